@@ -1,0 +1,8 @@
+//! swarm-exec: coalition-aware task allocation for drone swarms, and the MAVLink executor that flies it.
+//!
+//! - [`mission`]: the mission file (format, validation, geodesy).
+//! - [`alloc`]: the rules of the allocation problem: the event-driven simulator, observations, metrics.
+//! - [`policy`]: who picks the next task: greedy heuristic, search.
+pub mod alloc;
+pub mod mission;
+pub mod policy;
