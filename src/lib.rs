@@ -4,5 +4,6 @@
 //! - [`alloc`]: the rules of the allocation problem: the event-driven simulator, observations, metrics.
 //! - [`policy`]: who picks the next task: greedy heuristic, search.
 pub mod alloc;
+pub mod bench;
 pub mod mission;
 pub mod policy;

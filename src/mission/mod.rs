@@ -1,5 +1,26 @@
-//! Mission file: format, validation, geodesy. (being written)
+//! The mission: what the swarm has to do, where, and with how many vehicles.
+//!
+//! This module owns the in-memory [`Mission`] (every position already in local metres), the
+//! errors of reading one ([`MissionError`]), and the entry points [`load`], [`parse`] and
+//! [`Mission::to_json_pretty`]. The version-1 JSON file format and its validation live in
+//! `file`; the conversion between lat/lon and local metres in [`geodesy`]. The format is
+//! documented in `mission/schema.json`; `mission/*.json` are example missions:
+//!
+//! - `site-a.json`: a realistic site around PX4 SITL's default home, 10 vehicles, 20 tasks.
+//! - `small.json`: 3 vehicles, 4 tasks, one of them given by lat/lon.
+//! - `paper-n10-m20.json`: a benchmark instance in the paper's units (a 1 m square, 0.2 m/s),
+//!   drawn uniformly at random, rounded to 4 decimals: depot and task positions in [0, 1]²,
+//!   requirements in 1..=5, durations in [0, 5] s. It came from this (then laid out one task
+//!   per line):
+//!
+//!   ```text
+//!   python3 -c 'import json,random as r;r.seed(0);u=lambda a,b:round(r.uniform(a,b),4);d={"x":u(0,1),"y":u(0,1)};print(json.dumps({"version":1,"name":"paper-n10-m20","fleet":{"size":10,"speed_mps":0.2},"depot":d,"tasks":[{"id":f"t{i}","x":u(0,1),"y":u(0,1),"requirement":r.randint(1,5),"duration_s":u(0,5)} for i in range(20)]}))'
+//!   ```
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+mod file;
+pub mod geodesy;
 
 /// A point in the mission's local frame: metres, `x` east and `y` north of the origin (ENU).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -16,6 +37,7 @@ pub struct GeoOrigin {
     pub alt_m: f64,
 }
 
+/// The vehicles, all alike.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fleet {
     pub size: usize,
@@ -23,6 +45,7 @@ pub struct Fleet {
     pub altitude_m: Option<f64>,
 }
 
+/// A job at one place that needs `requirement` vehicles there together for `duration_s` seconds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Task {
     pub id: String,
@@ -40,4 +63,474 @@ pub struct Mission {
     pub depot: Point,
     pub max_wait_s: Option<f64>,
     pub tasks: Vec<Task>,
+}
+
+/// Why a mission could not be read. Every message names the field it is about (as a path
+/// like `tasks[3].requirement`) or, for malformed JSON, the line and column.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    /// The file could not be read: missing, unreadable, or not UTF-8.
+    #[error("cannot read mission file {}: {err}", path.display())]
+    Read { path: PathBuf, err: std::io::Error },
+    /// The text is empty or only whitespace.
+    #[error("the mission file is empty; expected a JSON object")]
+    Empty,
+    /// Not well-formed JSON, including numbers beyond f64's range. serde_json's message ends
+    /// with the line and column; `path` is where in the mission the parser was, when known.
+    #[error("JSON syntax error{}: {err}", in_field(path))]
+    Syntax {
+        path: Option<String>,
+        err: serde_json::Error,
+    },
+    /// Well-formed JSON that does not fit the format: a wrong type, a missing, unknown or
+    /// repeated field. `path` is `None` for the top-level object.
+    #[error("{}{err}", field_prefix(path))]
+    Format {
+        path: Option<String>,
+        err: serde_json::Error,
+    },
+    /// `version` is not one this build reads.
+    #[error(
+        "version: unsupported mission file version {found}; this build reads version {}",
+        file::VERSION
+    )]
+    UnsupportedVersion { found: serde_json::Value },
+    /// A value of the right type that breaks a rule, e.g. a requirement above the fleet size.
+    #[error("{path}: {msg}")]
+    Invalid { path: String, msg: String },
+    /// Two tasks share an id; `first` and `second` are their indices in `tasks`.
+    #[error("tasks[{second}].id: duplicate task id `{id}`, already used by tasks[{first}]")]
+    DuplicateTaskId {
+        id: String,
+        first: usize,
+        second: usize,
+    },
+}
+
+fn in_field(path: &Option<String>) -> String {
+    path.as_ref()
+        .map(|p| format!(" in {p}"))
+        .unwrap_or_default()
+}
+
+fn field_prefix(path: &Option<String>) -> String {
+    path.as_ref().map(|p| format!("{p}: ")).unwrap_or_default()
+}
+
+/// Reads, parses and validates the mission file at `path`.
+pub fn load(path: &Path) -> Result<Mission, MissionError> {
+    let text = std::fs::read_to_string(path).map_err(|err| MissionError::Read {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    parse(&text)
+}
+
+/// Parses and validates a mission from version-1 JSON text.
+pub fn parse(text: &str) -> Result<Mission, MissionError> {
+    file::validate(file::deserialize(text)?)
+}
+
+impl Mission {
+    /// The mission as a version-1 file, pretty-printed. Positions are written as local x/y
+    /// (points read as lat/lon come out converted); [`parse`] reads it back to an equal mission.
+    pub fn to_json_pretty(&self) -> String {
+        serde_json::to_string_pretty(&file::to_raw(self))
+            .expect("plain structs with string keys always serialize")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::{json, Value};
+
+    /// A small valid mission that each error test breaks in one place.
+    fn valid() -> Value {
+        json!({
+            "version": 1,
+            "name": "test",
+            "origin": {"lat": 47.397742, "lon": 8.545594, "alt_m": 488.0},
+            "fleet": {"size": 3, "speed_mps": 5.0, "altitude_m": 15.0},
+            "depot": {"x": 0.0, "y": 0.0},
+            "max_wait_s": 60.0,
+            "tasks": [
+                {"id": "crate-1", "x": 120.0, "y": 40.0, "requirement": 3, "duration_s": 30.0},
+                {"id": "brace-2", "x": -10.0, "y": 5.5, "requirement": 1, "duration_s": 0.0},
+                {"id": "inspect-3", "lat": 47.398, "lon": 8.546, "requirement": 2, "duration_s": 10.0}
+            ]
+        })
+    }
+
+    /// The error message for `mission`, which must fail to parse.
+    fn error(mission: &Value) -> String {
+        match parse(&mission.to_string()) {
+            Ok(m) => panic!("expected an error, parsed {m:?}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    /// `valid()` with `change` applied must fail with a message containing every one of `want`.
+    fn assert_error(change: impl FnOnce(&mut Value), want: &[&str]) {
+        let mut mission = valid();
+        change(&mut mission);
+        let msg = error(&mission);
+        for w in want {
+            assert!(msg.contains(w), "message {msg:?} lacks {w:?}");
+        }
+    }
+
+    fn example(name: &str) -> Mission {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("mission")
+            .join(name);
+        load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
+    }
+
+    #[test]
+    fn valid_mission_parses() {
+        let m = parse(&valid().to_string()).unwrap();
+        assert_eq!(m.name.as_deref(), Some("test"));
+        assert_eq!(
+            m.fleet,
+            Fleet {
+                size: 3,
+                speed_mps: 5.0,
+                altitude_m: Some(15.0)
+            }
+        );
+        assert_eq!(m.max_wait_s, Some(60.0));
+        assert_eq!(m.tasks.len(), 3);
+        assert_eq!(m.tasks[0].pos, Point { x: 120.0, y: 40.0 });
+        assert_eq!((m.tasks[0].requirement, m.tasks[0].duration_s), (3, 30.0));
+    }
+
+    #[test]
+    fn optional_fields_can_be_left_out() {
+        let m = parse(
+            r#"{"version": 1, "fleet": {"size": 1, "speed_mps": 1.0},
+                "depot": {"x": 0, "y": 0}, "tasks": []}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            (m.name, m.origin, m.fleet.altitude_m, m.max_wait_s),
+            (None, None, None, None)
+        );
+        assert!(m.tasks.is_empty());
+    }
+
+    #[test]
+    fn lat_lon_point_is_converted_to_local_metres() {
+        let m = parse(&valid().to_string()).unwrap();
+        let origin = m.origin.unwrap();
+        let enu = geodesy::geodetic_to_enu(&origin, 47.398, 8.546, origin.alt_m);
+        assert_eq!(m.tasks[2].pos, Point { x: enu.x, y: enu.y });
+        // 0.000258° north and 0.000406° east of the origin.
+        assert!(
+            (m.tasks[2].pos.x - 30.65).abs() < 0.01,
+            "{:?}",
+            m.tasks[2].pos
+        );
+        assert!(
+            (m.tasks[2].pos.y - 28.69).abs() < 0.01,
+            "{:?}",
+            m.tasks[2].pos
+        );
+    }
+
+    #[test]
+    fn examples_load() {
+        let site = example("site-a.json");
+        assert_eq!((site.fleet.size, site.tasks.len()), (10, 20));
+        assert_eq!(
+            site.origin,
+            Some(GeoOrigin {
+                lat: 47.397742,
+                lon: 8.545594,
+                alt_m: 488.0
+            })
+        );
+        let small = example("small.json");
+        assert_eq!((small.fleet.size, small.tasks.len()), (3, 4));
+        let paper = example("paper-n10-m20.json");
+        assert_eq!(
+            (paper.fleet.size, paper.tasks.len(), paper.fleet.speed_mps),
+            (10, 20, 0.2)
+        );
+        assert!(paper.tasks.iter().all(|t| (0.0..=1.0).contains(&t.pos.x)
+            && (0.0..=1.0).contains(&t.pos.y)
+            && (1..=5).contains(&t.requirement)
+            && (0.0..=5.0).contains(&t.duration_s)));
+    }
+
+    #[test]
+    fn to_json_pretty_round_trips() {
+        let missions = [
+            parse(&valid().to_string()).unwrap(),
+            example("site-a.json"),
+            example("small.json"),
+            example("paper-n10-m20.json"),
+        ];
+        for m in missions {
+            let text = m.to_json_pretty();
+            assert_eq!(parse(&text).unwrap(), m, "{text}");
+            // Points go out as local x/y: the only lat is the origin's.
+            assert!(text.matches("\"lat\"").count() <= 1, "{text}");
+        }
+    }
+
+    #[test]
+    fn empty_task_list_is_valid() {
+        let mut m = valid();
+        m["tasks"] = json!([]);
+        assert!(parse(&m.to_string()).unwrap().tasks.is_empty());
+    }
+
+    #[test]
+    fn version_is_required_and_must_be_1() {
+        assert_error(
+            |m| drop(m.as_object_mut().unwrap().remove("version")),
+            &["missing field `version`"],
+        );
+        for v in [json!(2), json!(0), json!("1"), json!(1.5)] {
+            assert_error(
+                |m| m["version"] = v.clone(),
+                &["version: unsupported", "reads version 1"],
+            );
+        }
+    }
+
+    #[test]
+    fn other_version_is_reported_before_fields_it_may_add() {
+        assert_error(
+            |m| {
+                m["version"] = json!(2);
+                m["tasks"][0]["priority"] = json!(7);
+            },
+            &["unsupported mission file version 2"],
+        );
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected_everywhere() {
+        assert_error(
+            |m| m["colour"] = json!("red"),
+            &["colour: unknown field `colour`"],
+        );
+        assert_error(
+            |m| m["origin"]["height"] = json!(1),
+            &["origin.height: unknown field"],
+        );
+        assert_error(
+            |m| m["fleet"]["kind"] = json!("quad"),
+            &["fleet.kind: unknown field"],
+        );
+        assert_error(|m| m["depot"]["z"] = json!(0), &["depot.z: unknown field"]);
+        assert_error(
+            |m| m["tasks"][1]["prio"] = json!(1),
+            &["tasks[1].prio: unknown field"],
+        );
+    }
+
+    #[test]
+    fn missing_and_mistyped_fields_name_their_path() {
+        assert_error(
+            |m| drop(m.as_object_mut().unwrap().remove("fleet")),
+            &["missing field `fleet`"],
+        );
+        assert_error(
+            |m| drop(m["tasks"][1].as_object_mut().unwrap().remove("duration_s")),
+            &["tasks[1]: missing field `duration_s`"],
+        );
+        assert_error(
+            |m| m["fleet"]["size"] = json!("ten"),
+            &["fleet.size: invalid type", "line 1 column"],
+        );
+        assert_error(
+            |m| m["tasks"][0]["requirement"] = json!(-1),
+            &["tasks[0].requirement: invalid value"],
+        );
+        assert_error(
+            |m| m["tasks"][0]["requirement"] = json!(2.5),
+            &["tasks[0].requirement: invalid type"],
+        );
+        assert_error(
+            |m| m["tasks"][2]["id"] = json!(3),
+            &["tasks[2].id: invalid type"],
+        );
+    }
+
+    #[test]
+    fn duplicate_task_ids_name_the_id_and_both_indices() {
+        assert_error(
+            |m| m["tasks"][2]["id"] = json!("crate-1"),
+            &["tasks[2].id", "`crate-1`", "tasks[0]"],
+        );
+    }
+
+    #[test]
+    fn empty_task_id_is_rejected() {
+        assert_error(
+            |m| m["tasks"][1]["id"] = json!(""),
+            &["tasks[1].id: task id is empty"],
+        );
+        assert_error(
+            |m| m["tasks"][1]["id"] = json!("  "),
+            &["tasks[1].id: task id is empty"],
+        );
+    }
+
+    #[test]
+    fn requirement_must_be_between_1_and_fleet_size() {
+        assert_error(
+            |m| m["tasks"][1]["requirement"] = json!(0),
+            &["tasks[1].requirement", "outside 1..=3"],
+        );
+        assert_error(
+            |m| m["tasks"][0]["requirement"] = json!(4),
+            &["tasks[0].requirement", "requirement 4"],
+        );
+    }
+
+    #[test]
+    fn numbers_out_of_range_are_rejected() {
+        assert_error(
+            |m| m["tasks"][0]["duration_s"] = json!(-1.0),
+            &["tasks[0].duration_s: -1 must not be negative"],
+        );
+        assert_error(
+            |m| m["max_wait_s"] = json!(0.0),
+            &["max_wait_s: 0 must be greater than 0"],
+        );
+        assert_error(|m| m["max_wait_s"] = json!(-5), &["max_wait_s"]);
+        assert_error(
+            |m| m["fleet"]["speed_mps"] = json!(0),
+            &["fleet.speed_mps", "greater than 0"],
+        );
+        assert_error(
+            |m| m["fleet"]["speed_mps"] = json!(-2.0),
+            &["fleet.speed_mps"],
+        );
+        assert_error(
+            |m| m["fleet"]["altitude_m"] = json!(0),
+            &["fleet.altitude_m"],
+        );
+        assert_error(
+            |m| m["fleet"]["size"] = json!(0),
+            &["fleet.size", "at least 1"],
+        );
+        assert_error(
+            |m| m["origin"]["lat"] = json!(91),
+            &["origin.lat", "outside [-90, 90]"],
+        );
+        assert_error(
+            |m| m["origin"]["lon"] = json!(-180.5),
+            &["origin.lon", "outside [-180, 180]"],
+        );
+        assert_error(|m| m["tasks"][2]["lat"] = json!(-90.1), &["tasks[2].lat"]);
+        assert_error(|m| m["tasks"][2]["lon"] = json!(181), &["tasks[2].lon"]);
+    }
+
+    #[test]
+    fn infinite_numbers_are_rejected_with_their_field() {
+        // serde_json refuses numbers beyond f64's range instead of reading them as infinity.
+        let text = valid()
+            .to_string()
+            .replace("\"duration_s\":30.0", "\"duration_s\":1e999");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(
+            msg.contains("tasks[0].duration_s") && msg.contains("number out of range"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn lat_lon_needs_an_origin() {
+        assert_error(
+            |m| drop(m.as_object_mut().unwrap().remove("origin")),
+            &["tasks[2]: lat/lon given but the mission has no `origin`"],
+        );
+    }
+
+    #[test]
+    fn a_point_needs_exactly_one_of_x_y_and_lat_lon() {
+        assert_error(
+            |m| m["tasks"][0]["lat"] = json!(47.4),
+            &["tasks[0]: give either x/y or lat/lon, not both"],
+        );
+        assert_error(
+            |m| m["depot"] = json!({"x": 0, "y": 0, "lat": 47.4, "lon": 8.5}),
+            &["depot: give either x/y or lat/lon"],
+        );
+        assert_error(|m| m["depot"] = json!({}), &["depot: no position"]);
+        assert_error(|m| m["depot"] = json!({"x": 1.0}), &["depot.y: missing"]);
+        assert_error(|m| m["depot"] = json!({"y": 1.0}), &["depot.x: missing"]);
+        assert_error(
+            |m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lon")),
+            &["tasks[2].lon: missing"],
+        );
+        assert_error(
+            |m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lat")),
+            &["tasks[2].lat: missing"],
+        );
+    }
+
+    #[test]
+    fn missing_file_names_the_path() {
+        let path = Path::new("/nonexistent/swarm-exec/mission.json");
+        let err = load(path).unwrap_err();
+        assert!(matches!(err, MissionError::Read { .. }), "{err:?}");
+        assert!(
+            err.to_string()
+                .contains("/nonexistent/swarm-exec/mission.json"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn empty_file_is_reported_as_empty() {
+        let path =
+            std::env::temp_dir().join(format!("swarm-exec-empty-{}.json", std::process::id()));
+        std::fs::write(&path, "\n  \n").unwrap();
+        let result = load(&path);
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(result, Err(MissionError::Empty)), "{result:?}");
+        assert!(matches!(parse(""), Err(MissionError::Empty)));
+    }
+
+    #[test]
+    fn json_syntax_errors_give_line_and_column() {
+        // Line 3 lacks the comma after the fleet object.
+        let text = "{\n  \"version\": 1,\n  \"fleet\": {\"size\": 1, \"speed_mps\": 1.0}\n  \"depot\": {}\n}";
+        let err = parse(text).unwrap_err();
+        let MissionError::Syntax { err: json, .. } = &err else {
+            panic!("{err:?}")
+        };
+        assert_eq!((json.line(), json.column()), (4, 3));
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with("JSON syntax error") && msg.contains("line 4 column 3"),
+            "{msg}"
+        );
+
+        // A missing closing brace: the parser is inside tasks[0] but before any key.
+        let unclosed = r#"{"version": 1, "fleet": {"size": 1, "speed_mps": 1.0}, "depot": {"x": 0, "y": 0},
+            "tasks": [{"id": "a", "x": 0, "y": 0, "requirement": 1, "duration_s": 1.0, {"id": "b"}]}"#;
+        let msg = parse(unclosed).unwrap_err().to_string();
+        assert!(
+            msg.starts_with("JSON syntax error in tasks[0]: key must be a string"),
+            "{msg}"
+        );
+
+        let truncated = parse("{\"version\": 1,").unwrap_err();
+        assert!(
+            truncated.to_string().contains("line 1 column 14"),
+            "{truncated}"
+        );
+        let trailing = parse(&format!("{} {{}}", valid())).unwrap_err();
+        assert!(
+            trailing.to_string().contains("trailing characters"),
+            "{trailing}"
+        );
+    }
 }

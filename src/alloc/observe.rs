@@ -1,0 +1,95 @@
+//! The paper's observation (Section IV-B) of one agent, as flat `f32` arrays for learned policies.
+//!
+//! Layout version [`FEATURE_VERSION`]; with m tasks and n agents, relative to the ego agent a:
+//! - `tasks`: (m + 1) rows of [`TASK_FEATURES`], row-major, the depot first:
+//!   depot `(dx, dy, 0, 0, 0)`, task k `(dx, dy, c_k, w_k, c_k − g_k)`;
+//! - `agents`: n rows of [`AGENT_FEATURES`], in agent order: `(dx, dy, b, d, e, n)` where b is the
+//!   time left to reach its node (0 when there), d the time it has waited at its task so far, e the
+//!   time left on the task it works on, n = 1 if it has chosen where to go (0 while free);
+//! - `mask`: m + 1 entries, 1 where the node cannot be chosen now (the task is finished, started
+//!   or fully committed); the depot is always 0. The paper masks finished tasks only; the
+//!   simulator accepts open tasks only, so the mask says exactly that.
+//!
+//! Positions are the node an agent is at or flying to (as the paper does), relative to the ego
+//! agent's node. Normalisation: lengths divided by the mission's extent L (the larger side of
+//! the bounding box of depot and tasks), times by the time to cross it, L / v. Counts (c, c − g)
+//! stay as they are. A paper instance (unit square, v = 0.2) and a 500 m site at 5 m/s look alike.
+use super::problem::{Metres, Problem, Seconds, TaskId};
+use super::sim::{AgentState, Sim};
+use crate::alloc::AgentId;
+
+pub const FEATURE_VERSION: u32 = 1;
+pub const TASK_FEATURES: usize = 5;
+pub const AGENT_FEATURES: usize = 6;
+
+/// The length and time scales that normalise a mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scale {
+    pub length: Metres,
+    pub time: Seconds,
+}
+
+impl Scale {
+    pub fn of(problem: &Problem) -> Scale {
+        let points = std::iter::once(problem.depot).chain(problem.tasks.iter().map(|t| t.pos));
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in points {
+            x0 = x0.min(p.x);
+            x1 = x1.max(p.x);
+            y0 = y0.min(p.y);
+            y1 = y1.max(p.y);
+        }
+        let extent = (x1 - x0).max(y1 - y0);
+        let length = if extent > 0.0 { extent } else { 1.0 };
+        Scale { length, time: length / problem.speed }
+    }
+}
+
+/// One agent's observation; buffers are reused between calls.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Observation {
+    pub tasks: Vec<f32>,
+    pub agents: Vec<f32>,
+    pub mask: Vec<f32>,
+}
+
+impl Observation {
+    /// Fills `self` with `ego`'s observation of `sim`.
+    pub fn build(&mut self, sim: &Sim<'_>, ego: AgentId) {
+        let problem = sim.problem();
+        let scale = Scale::of(problem);
+        let now = sim.now();
+        let origin = problem.node_pos(sim.agents()[ego.0].node);
+        let rel = |node: usize| {
+            let p = problem.node_pos(node);
+            (((p.x - origin.x) / scale.length) as f32, ((p.y - origin.y) / scale.length) as f32)
+        };
+        let t = |s: Seconds| (s / scale.time) as f32;
+
+        self.tasks.clear();
+        self.mask.clear();
+        let (dx, dy) = rel(0);
+        self.tasks.extend_from_slice(&[dx, dy, 0.0, 0.0, 0.0]);
+        self.mask.push(0.0);
+        for (k, spec) in problem.tasks.iter().enumerate() {
+            let (dx, dy) = rel(k + 1);
+            let g = sim.tasks()[k].committed_count();
+            let c = spec.requirement as f32;
+            self.tasks.extend_from_slice(&[dx, dy, c, t(spec.duration), c - g as f32]);
+            self.mask.push(if sim.is_open(TaskId(k)) { 0.0 } else { 1.0 });
+        }
+
+        self.agents.clear();
+        for agent in sim.agents() {
+            let (dx, dy) = rel(agent.node);
+            let (b, d, e, chosen) = match agent.state {
+                AgentState::Free => (0.0, 0.0, 0.0, 0.0),
+                AgentState::Travelling { arrive } => (t(arrive - now), 0.0, 0.0, 1.0),
+                AgentState::Waiting { since } => (0.0, t(now - since), 0.0, 1.0),
+                AgentState::Working { until } => (0.0, 0.0, t(until - now), 1.0),
+                AgentState::Home => (0.0, 0.0, 0.0, 1.0),
+            };
+            self.agents.extend_from_slice(&[dx, dy, b, d, e, chosen]);
+        }
+    }
+}

@@ -1,0 +1,132 @@
+//! The allocation problem as the simulator sees it: homogeneous agents, a depot, tasks with a
+//! requirement and a duration, straight-line travel at one speed.
+//!
+//! Node indices follow the paper: node 0 is the depot, node `k + 1` is task `k`.
+use crate::mission::{Mission, Point};
+
+/// Seconds of mission time.
+pub type Seconds = f64;
+/// Metres in the mission's local ENU frame.
+pub type Metres = f64;
+
+/// Index of a task in [`Problem::tasks`] (and in the mission file's task list).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TaskId(pub usize);
+
+/// Index of an agent (vehicle) in the fleet, 0-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct AgentId(pub usize);
+
+/// Where a free agent goes next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Choice {
+    /// Fly home and land; the agent is done.
+    Depot,
+    Task(TaskId),
+}
+
+impl Choice {
+    /// The node index (0 = depot, k + 1 = task k).
+    pub fn node(self) -> usize {
+        match self {
+            Choice::Depot => 0,
+            Choice::Task(TaskId(k)) => k + 1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSpec {
+    pub pos: Point,
+    /// Agents needed at the task before it can start (c_k ≥ 1).
+    pub requirement: usize,
+    /// How long the coalition works once assembled (w_k ≥ 0).
+    pub duration: Seconds,
+}
+
+/// Default time-out factor: a run ends as a failure once mission time passes
+/// `TIMEOUT_FACTOR × serial_bound` (see [`Problem::serial_bound`]).
+pub const TIMEOUT_FACTOR: f64 = 2.0;
+
+#[derive(Debug, Clone)]
+pub struct Problem {
+    pub depot: Point,
+    pub tasks: Vec<TaskSpec>,
+    pub agents: usize,
+    /// Travel speed in m/s (> 0).
+    pub speed: f64,
+    /// τ: an agent waiting this long at a task that has not started leaves it.
+    pub max_wait: Option<Seconds>,
+    /// Mission time after which an unfinished run is a failure.
+    pub timeout: Seconds,
+    /// Travel times between nodes, `(m + 1)²`, row-major.
+    travel: Vec<Seconds>,
+}
+
+impl Problem {
+    pub fn new(depot: Point, tasks: Vec<TaskSpec>, agents: usize, speed: f64, max_wait: Option<Seconds>) -> Problem {
+        let nodes: Vec<Point> = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos)).collect();
+        let travel = nodes
+            .iter()
+            .flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed))
+            .collect();
+        let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, travel };
+        problem.timeout = TIMEOUT_FACTOR * problem.serial_bound();
+        problem
+    }
+
+    pub fn from_mission(mission: &Mission) -> Problem {
+        let tasks = mission
+            .tasks
+            .iter()
+            .map(|t| TaskSpec { pos: t.pos, requirement: t.requirement, duration: t.duration_s })
+            .collect();
+        Problem::new(mission.depot, tasks, mission.fleet.size, mission.fleet.speed_mps, mission.max_wait_s)
+    }
+
+    pub fn with_timeout(mut self, timeout: Seconds) -> Problem {
+        self.timeout = timeout;
+        self
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.tasks.len() + 1
+    }
+
+    pub fn node_pos(&self, node: usize) -> Point {
+        if node == 0 {
+            self.depot
+        } else {
+            self.tasks[node - 1].pos
+        }
+    }
+
+    /// Travel time between two nodes.
+    #[inline]
+    pub fn travel(&self, from: usize, to: usize) -> Seconds {
+        self.travel[from * self.nodes() + to]
+    }
+
+    /// The time the whole fleet would need doing the tasks one after another, each as a
+    /// round trip from the depot: every sensible schedule is shorter, so it scales the time-out.
+    pub fn serial_bound(&self) -> Seconds {
+        1.0 + self.tasks.iter().enumerate().map(|(k, t)| 2.0 * self.travel(0, k + 1) + t.duration).sum::<f64>()
+    }
+
+    /// Lower bounds on any schedule's makespan: the farthest round trip plus its work, and the
+    /// total agent-time of work shared by the whole fleet.
+    pub fn makespan_lower_bound(&self) -> Seconds {
+        let trip = self
+            .tasks
+            .iter()
+            .enumerate()
+            .map(|(k, t)| 2.0 * self.travel(0, k + 1) + t.duration)
+            .fold(0.0, f64::max);
+        let work: f64 = self.tasks.iter().map(|t| t.requirement as f64 * t.duration).sum::<f64>() / self.agents as f64;
+        trip.max(work)
+    }
+}
+
+pub fn distance(a: Point, b: Point) -> Metres {
+    (a.x - b.x).hypot(a.y - b.y)
+}

@@ -1,0 +1,185 @@
+//! The paper's benchmark: its instance distribution, its Table II scenarios and rows
+//! (`paper-table2.json`, copied from the paper), and our runs beside them.
+use crate::alloc::{Mode, Problem};
+use crate::mission::{Fleet, Mission, Point, Task};
+use crate::policy::{plan, PlanOptions, Planner};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+const PAPER_TABLE: &str = include_str!("paper-table2.json");
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct PaperTable {
+    pub generator: Generator,
+    pub scenarios: Vec<Scenario>,
+}
+
+/// The paper's instance distribution.
+#[derive(Debug, Clone, Deserialize)]
+pub struct Generator {
+    pub square: [f64; 2],
+    pub requirement: [usize; 2],
+    pub duration: [f64; 2],
+    pub speed: f64,
+    pub instances_per_scenario: usize,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct Scenario {
+    pub name: String,
+    pub agents: usize,
+    pub tasks: usize,
+    pub trained: bool,
+    pub results: BTreeMap<String, PaperRow>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+pub struct PaperRow {
+    pub success: f64,
+    pub makespan: Option<f64>,
+    pub std: Option<f64>,
+    pub time_s: f64,
+}
+
+pub fn paper_table() -> PaperTable {
+    serde_json::from_str(PAPER_TABLE).expect("the embedded paper table is valid JSON")
+}
+
+impl Generator {
+    /// A mission drawn from the distribution: depot and tasks uniform in the square, requirement
+    /// uniform in its range (capped at the fleet size), duration uniform in its range.
+    pub fn mission(&self, agents: usize, tasks: usize, seed: u64) -> Mission {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let [lo, hi] = self.square;
+        let point = |rng: &mut ChaCha8Rng| Point { x: rng.gen_range(lo..hi), y: rng.gen_range(lo..hi) };
+        let name = format!("paper-n{agents}-m{tasks}-seed{seed}");
+        let depot = point(&mut rng);
+        let tasks = (0..tasks)
+            .map(|k| Task {
+                id: format!("t{}", k + 1),
+                pos: point(&mut rng),
+                requirement: rng.gen_range(self.requirement[0]..=self.requirement[1]).min(agents),
+                duration_s: rng.gen_range(self.duration[0]..self.duration[1]),
+            })
+            .collect();
+        Mission {
+            name: Some(name),
+            origin: None,
+            fleet: Fleet { size: agents, speed_mps: self.speed, altitude_m: None },
+            depot,
+            max_wait_s: None,
+            tasks,
+        }
+    }
+}
+
+/// Seed of instance `i` of a scenario: instances differ across scenarios and seeds.
+pub fn instance_seed(seed: u64, scenario: &Scenario, i: usize) -> u64 {
+    let tag = (scenario.agents as u64) << 32 | scenario.tasks as u64;
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ tag.wrapping_mul(0xBF58_476D_1CE4_E5B9) ^ i as u64
+}
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+pub fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// One of our rows: a planner on a scenario's instances.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub scenario: String,
+    pub method: String,
+    pub instances: usize,
+    pub success: f64,
+    /// Over successful instances.
+    pub makespan: f64,
+    pub std: f64,
+    pub awt: f64,
+    pub awt_std: f64,
+    pub time_s_mean: f64,
+    pub time_s_median: f64,
+    /// Makespan relative to the paper's best row on the same scenario (negative = better).
+    pub vs_paper_best: Option<f64>,
+}
+
+/// Our method label, e.g. `search 1000ms (lf)`.
+pub fn method_label(options: &PlanOptions) -> String {
+    let mode = match options.mode {
+        Mode::Independent => "ia",
+        Mode::LeaderFollower => "lf",
+    };
+    match options.planner {
+        Planner::Greedy => format!("greedy ({mode})"),
+        Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
+    }
+}
+
+/// The paper's best (lowest makespan with full success) row on a scenario.
+pub fn paper_best(scenario: &Scenario) -> Option<(&str, f64)> {
+    scenario
+        .results
+        .iter()
+        .filter(|(_, r)| r.success >= 1.0)
+        .filter_map(|(name, r)| r.makespan.map(|m| (name.as_str(), m)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// Runs `options` on `instances` instances of `scenario`; `tick` is called after each one.
+pub fn run_scenario(
+    table: &PaperTable,
+    scenario: &Scenario,
+    instances: usize,
+    seed: u64,
+    options: &PlanOptions,
+    mut tick: impl FnMut(),
+) -> Row {
+    let mut makespans = Vec::new();
+    let mut awts = Vec::new();
+    let mut times = Vec::new();
+    let mut successes = 0;
+    for i in 0..instances {
+        let mission = table.generator.mission(scenario.agents, scenario.tasks, instance_seed(seed, scenario, i));
+        let problem = Problem::from_mission(&mission);
+        let result = plan(&problem, options);
+        times.push(result.plan_time.as_secs_f64());
+        if result.outcome.success() {
+            successes += 1;
+            makespans.push(result.outcome.makespan);
+            awts.push(result.outcome.average_waiting_time);
+        }
+        tick();
+    }
+    let (makespan, std) = mean_std(&makespans);
+    let (awt, awt_std) = mean_std(&awts);
+    Row {
+        scenario: scenario.name.clone(),
+        method: method_label(options),
+        instances,
+        success: successes as f64 / instances.max(1) as f64,
+        makespan,
+        std,
+        awt,
+        awt_std,
+        time_s_mean: times.iter().sum::<f64>() / times.len().max(1) as f64,
+        time_s_median: median(&times),
+        vs_paper_best: paper_best(scenario).map(|(_, best)| makespan / best - 1.0),
+    }
+}

@@ -1,0 +1,66 @@
+//! `bench`: our planners on the paper's Table II scenarios, printed beside the paper's rows.
+use super::{input, CliResult, PlannerArgs};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::process::ExitCode;
+use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row};
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// A scenario name (e.g. n20-m50) or `all`.
+    #[arg(long, default_value = "all")]
+    pub scenario: String,
+    #[arg(long, default_value_t = 50)]
+    pub instances: usize,
+    #[command(flatten)]
+    pub planner: PlannerArgs,
+    /// Print rows as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn bench(args: BenchArgs) -> CliResult {
+    let table = paper_table();
+    let scenarios: Vec<_> = table
+        .scenarios
+        .iter()
+        .filter(|s| args.scenario == "all" || s.name == args.scenario)
+        .collect();
+    if scenarios.is_empty() {
+        let names: Vec<&str> = table.scenarios.iter().map(|s| s.name.as_str()).collect();
+        return Err(input(anyhow::anyhow!("unknown scenario {:?} (known: all, {})", args.scenario, names.join(", "))));
+    }
+    let options = args.planner.options();
+    let bar = ProgressBar::new((scenarios.len() * args.instances) as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {msg}  eta {eta}").expect("valid template"));
+    let mut rows: Vec<Row> = Vec::new();
+    for scenario in &scenarios {
+        bar.set_message(scenario.name.clone());
+        rows.push(run_scenario(&table, scenario, args.instances, args.planner.seed, &options, || bar.inc(1)));
+    }
+    bar.finish_and_clear();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{:<9} {:<24} {:>7} {:>18} {:>15} {:>10}  vs best", "scenario", "method", "success", "makespan", "AWT", "time");
+    for (scenario, row) in scenarios.iter().zip(&rows) {
+        for (name, paper) in &scenario.results {
+            let makespan = match (paper.makespan, paper.std) {
+                (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
+                _ => "-".into(),
+            };
+            println!("{:<9} {:<24} {:>6.0}% {:>18} {:>15} {:>9}s", scenario.name, format!("paper {name}"), paper.success * 100.0, makespan, "", paper.time_s);
+        }
+        let vs = row.vs_paper_best.map_or("-".into(), |v| format!("{:+.1}% vs {}", v * 100.0, paper_best(scenario).map_or("", |b| b.0)));
+        println!(
+            "{:<9} {:<24} {:>6.0}% {:>18} {:>15} {:>9.4}s  {vs}",
+            scenario.name,
+            row.method,
+            row.success * 100.0,
+            format!("{:.3} ± {:.3}", row.makespan, row.std),
+            format!("{:.3} ± {:.3}", row.awt, row.awt_std),
+            row.time_s_median,
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,104 @@
+//! The command line: one function per subcommand, each returning its exit code.
+mod bench;
+mod plan;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use swarm_exec::alloc::Mode;
+use swarm_exec::mission::{self, Mission};
+use swarm_exec::policy::Planner;
+
+/// Errors by exit code: bad input (2) or a run that could not be done (1).
+#[derive(Debug)]
+pub enum CliError {
+    Input(anyhow::Error),
+    Failed(anyhow::Error),
+}
+
+pub type CliResult = Result<ExitCode, CliError>;
+
+pub fn input(e: impl Into<anyhow::Error>) -> CliError {
+    CliError::Input(e.into())
+}
+
+#[derive(Debug, Parser)]
+#[command(name = "swarm-exec", version, about = "Coalition task allocation and MAVLink execution for PX4 drone swarms")]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Plan a mission in the simulator and print the schedule.
+    Plan(plan::PlanArgs),
+    /// Evaluate fixed per-agent routes (a `plan --json` report or {"routes": [...]}).
+    Evaluate(plan::EvaluateArgs),
+    /// Print a mission drawn from the paper's instance distribution.
+    Generate(plan::GenerateArgs),
+    /// Run the paper's Table II scenarios and print our rows beside the paper's.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Independent agents: each free agent decides.
+    Ia,
+    /// Leader-follower: a leader decides for agents freed with it.
+    Lf,
+}
+
+impl From<ModeArg> for Mode {
+    fn from(m: ModeArg) -> Mode {
+        match m {
+            ModeArg::Ia => Mode::Independent,
+            ModeArg::Lf => Mode::LeaderFollower,
+        }
+    }
+}
+
+/// Planner options shared by `plan` and `bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlannerArgs {
+    /// Planner: greedy (heuristic) or search (rollouts + local search under --budget-ms).
+    #[arg(long, default_value = "greedy")]
+    pub policy: Planner,
+    /// Time budget of budgeted planners, in milliseconds.
+    #[arg(long, default_value_t = 1000)]
+    pub budget_ms: u64,
+    #[arg(long, value_enum, default_value = "ia")]
+    pub mode: ModeArg,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Threads for budgeted planners (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl PlannerArgs {
+    pub fn options(&self) -> swarm_exec::policy::PlanOptions {
+        swarm_exec::policy::PlanOptions {
+            planner: self.policy,
+            mode: self.mode.into(),
+            budget: std::time::Duration::from_millis(self.budget_ms),
+            seed: self.seed,
+            threads: self
+                .threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        }
+    }
+}
+
+pub fn load_mission(path: &PathBuf) -> Result<Mission, CliError> {
+    mission::load(path).map_err(input)
+}
+
+pub fn run(args: Args) -> CliResult {
+    match args.command {
+        Command::Plan(a) => plan::plan(a),
+        Command::Evaluate(a) => plan::evaluate(a),
+        Command::Generate(a) => plan::generate(a),
+        Command::Bench(a) => bench::bench(a),
+    }
+}

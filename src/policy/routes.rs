@@ -1,0 +1,89 @@
+//! Fixed per-agent routes: the format `evaluate` reads (the `routes` field of a report), and the
+//! policy that follows them through the simulator.
+//!
+//! A task with fixed routes starts when every agent whose route holds it has arrived, so the
+//! routes are evaluated on a copy of the problem whose requirements are the route counts (never
+//! below c_k: an understaffed task simply never starts, and the simulator reports the deadlock).
+use super::Policy;
+use crate::alloc::{AgentId, Choice, Problem, Sim, TaskId};
+use serde::Deserialize;
+use std::collections::HashMap;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RoutesError {
+    #[error("routes file: {0}")]
+    Syntax(String),
+    #[error("routes file lists {given} routes but the fleet has {fleet} vehicles")]
+    TooManyRoutes { given: usize, fleet: usize },
+    #[error("routes[{agent}][{index}]: unknown task id {id:?}")]
+    UnknownTask { agent: usize, index: usize, id: String },
+    #[error("routes[{agent}]: task {id:?} appears twice")]
+    Repeated { agent: usize, id: String },
+}
+
+#[derive(Deserialize)]
+struct RoutesFile {
+    routes: Vec<Vec<String>>,
+}
+
+/// Per-agent routes as task indices; agents without a route stay home.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Routes(pub Vec<Vec<TaskId>>);
+
+impl Routes {
+    /// Reads `{"routes": [[id, ...], ...]}` (other fields, as in a report, are ignored).
+    pub fn parse(text: &str, task_ids: &[String], fleet: usize) -> Result<Routes, RoutesError> {
+        let file: RoutesFile = serde_json::from_str(text).map_err(|e| RoutesError::Syntax(e.to_string()))?;
+        if file.routes.len() > fleet {
+            return Err(RoutesError::TooManyRoutes { given: file.routes.len(), fleet });
+        }
+        let index: HashMap<&str, usize> = task_ids.iter().enumerate().map(|(k, id)| (id.as_str(), k)).collect();
+        let mut routes = vec![Vec::new(); fleet];
+        for (agent, route) in file.routes.iter().enumerate() {
+            for (i, id) in route.iter().enumerate() {
+                let &k = index
+                    .get(id.as_str())
+                    .ok_or_else(|| RoutesError::UnknownTask { agent, index: i, id: id.clone() })?;
+                if routes[agent].contains(&TaskId(k)) {
+                    return Err(RoutesError::Repeated { agent, id: id.clone() });
+                }
+                routes[agent].push(TaskId(k));
+            }
+        }
+        Ok(Routes(routes))
+    }
+
+    /// The problem these routes are evaluated on: each task's requirement is the number of
+    /// routes that hold it, or c_k if fewer do; no abandonment.
+    pub fn problem(&self, problem: &Problem) -> Problem {
+        let mut counts = vec![0; problem.tasks.len()];
+        for k in self.0.iter().flatten() {
+            counts[k.0] += 1;
+        }
+        let tasks = problem
+            .tasks
+            .iter()
+            .zip(counts)
+            .map(|(t, n)| crate::alloc::TaskSpec { requirement: t.requirement.max(n), ..t.clone() })
+            .collect();
+        Problem::new(problem.depot, tasks, problem.agents, problem.speed, None).with_timeout(problem.timeout)
+    }
+
+    pub fn policy(&self) -> FollowRoutes<'_> {
+        FollowRoutes { routes: &self.0, next: vec![0; self.0.len()] }
+    }
+}
+
+/// Sends each agent to the next task of its route, then home.
+pub struct FollowRoutes<'r> {
+    routes: &'r [Vec<TaskId>],
+    next: Vec<usize>,
+}
+
+impl Policy for FollowRoutes<'_> {
+    fn decide(&mut self, _sim: &Sim<'_>, agent: AgentId) -> Choice {
+        let i = self.next[agent.0];
+        self.next[agent.0] += 1;
+        self.routes[agent.0].get(i).map_or(Choice::Depot, |&k| Choice::Task(k))
+    }
+}

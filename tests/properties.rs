@@ -1,0 +1,84 @@
+//! Invariants of every schedule, for random missions and every planner.
+use proptest::prelude::*;
+use std::time::Duration;
+use swarm_exec::alloc::{AgentId, Mode, Outcome, Problem, Sim, TaskSpec};
+use swarm_exec::mission::Point;
+use swarm_exec::policy::routes::Routes;
+use swarm_exec::policy::{plan, PlanOptions, Planner};
+
+fn mission() -> impl Strategy<Value = Problem> {
+    (1usize..8, 0usize..12, prop::option::of(1.0f64..20.0)).prop_flat_map(|(agents, tasks, max_wait)| {
+        let task = (0.0f64..100.0, 0.0f64..100.0, 1usize..=agents, 0.0f64..30.0)
+            .prop_map(|(x, y, requirement, duration)| TaskSpec { pos: Point { x, y }, requirement, duration });
+        (prop::collection::vec(task, tasks), 0.0f64..100.0, 0.0f64..100.0, 0.5f64..10.0).prop_map(
+            move |(tasks, x, y, speed)| Problem::new(Point { x, y }, tasks, agents, speed, max_wait),
+        )
+    })
+}
+
+/// Checks a successful outcome against the problem.
+fn check(problem: &Problem, out: &Outcome) -> Result<(), TestCaseError> {
+    prop_assert!(out.success(), "failed: {:?}", out.failure);
+    for (k, (t, spec)) in out.tasks.iter().zip(&problem.tasks).enumerate() {
+        let (start, finish) = (t.start.unwrap(), t.finish.unwrap());
+        prop_assert_eq!(t.members.len(), spec.requirement, "task {} coalition size", k);
+        prop_assert!((finish - start - spec.duration).abs() < 1e-9);
+        for m in &t.members {
+            prop_assert_eq!(out.routes[m.0].iter().filter(|r| r.0 == k).count(), 1, "member {} route", m.0);
+        }
+    }
+    for (a, route) in out.routes.iter().enumerate() {
+        // Routes agree with memberships, and an agent is in one place at a time: its tasks
+        // follow each other with at least the travel time between them.
+        let mut free = 0.0;
+        let mut node = 0;
+        for k in route {
+            let t = &out.tasks[k.0];
+            prop_assert!(t.members.contains(&AgentId(a)), "agent {} not a member of task {}", a, k.0);
+            let arrive = free + problem.travel(node, k.0 + 1);
+            prop_assert!(t.start.unwrap() >= arrive - 1e-9, "agent {} at task {} before it could arrive", a, k.0);
+            free = t.finish.unwrap();
+            node = k.0 + 1;
+        }
+        prop_assert!(out.makespan >= free + problem.travel(node, 0) - 1e-9);
+    }
+    prop_assert!(out.makespan >= problem.makespan_lower_bound() - 1e-9);
+    Ok(())
+}
+
+fn options(planner: Planner, mode: Mode) -> PlanOptions {
+    PlanOptions { planner, mode, budget: Duration::from_millis(5), seed: 1, threads: 2 }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn every_planner_keeps_the_rules(problem in mission()) {
+        for planner in [Planner::Greedy, Planner::Search] {
+            for mode in [Mode::Independent, Mode::LeaderFollower] {
+                let result = plan(&problem, &options(planner, mode));
+                check(&problem, &result.outcome)?;
+            }
+        }
+    }
+
+    #[test]
+    fn evaluating_a_plans_routes_reproduces_it(problem in mission()) {
+        for mode in [Mode::Independent, Mode::LeaderFollower] {
+            let out = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+            let routes = Routes(out.routes.clone());
+            let fixed = routes.problem(&problem);
+            let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).unwrap();
+            check(&problem, &replay)?;
+            prop_assert!((replay.makespan - out.makespan).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn search_is_never_worse_than_greedy(problem in mission()) {
+        let greedy = plan(&problem, &options(Planner::Greedy, Mode::Independent)).outcome;
+        let search = plan(&problem, &options(Planner::Search, Mode::Independent)).outcome;
+        prop_assert!(search.cost() <= greedy.cost());
+    }
+}
