@@ -1,1 +1,30 @@
-fn main(){}
+//! Simulator + greedy speed: one full greedy plan of paper-distribution missions.
+use criterion::{criterion_group, criterion_main, Criterion};
+use swarm_exec::alloc::{Mode, Problem};
+use swarm_exec::bench::paper_table;
+use swarm_exec::policy::greedy::Greedy;
+use swarm_exec::policy::search::rollout;
+
+fn greedy_plans(c: &mut Criterion) {
+    let table = paper_table();
+    for (agents, tasks) in [(20, 50), (40, 200), (300, 1000)] {
+        let problem = Problem::from_mission(&table.generator.mission(agents, tasks, 1));
+        let mut group = c.benchmark_group(format!("greedy-n{agents}-m{tasks}"));
+        if agents >= 300 {
+            group.sample_size(10);
+        }
+        for (name, mode) in [("ia", Mode::Independent), ("lf", Mode::LeaderFollower)] {
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    let out = rollout(&problem, mode, &mut Greedy::new());
+                    assert!(out.success());
+                    out.makespan
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, greedy_plans);
+criterion_main!(benches);

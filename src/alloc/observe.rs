@@ -93,3 +93,38 @@ impl Observation {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::alloc::{Choice, Mode, TaskSpec};
+    use crate::mission::Point;
+
+    #[test]
+    fn features_follow_the_documented_layout_and_scales() {
+        // Depot (0, 0), tasks at (4, 0) [c 2, w 8] and (0, 2) [c 1, w 0]; extent 4 m, speed 2:
+        // lengths / 4, times / 2.
+        let tasks = vec![
+            TaskSpec { pos: Point { x: 4.0, y: 0.0 }, requirement: 2, duration: 8.0 },
+            TaskSpec { pos: Point { x: 0.0, y: 2.0 }, requirement: 1, duration: 0.0 },
+        ];
+        let p = Problem::new(Point { x: 0.0, y: 0.0 }, tasks, 2, 2.0, None);
+        assert_eq!(Scale::of(&p), Scale { length: 4.0, time: 2.0 });
+        let mut sim = Sim::new(&p, Mode::Independent);
+        let a = sim.next_decision().unwrap();
+        sim.apply(a, Choice::Task(TaskId(1))).unwrap(); // agent 0 flies to (0, 2): 1 s
+        let b = sim.next_decision().unwrap();
+        let mut obs = Observation::default();
+        obs.build(&sim, b);
+        #[rustfmt::skip]
+        let expected_tasks = vec![
+            0.0, 0.0, 0.0, 0.0, 0.0,
+            1.0, 0.0, 2.0, 4.0, 2.0,
+            0.0, 0.5, 1.0, 0.0, 0.0,
+        ];
+        assert_eq!(obs.tasks, expected_tasks);
+        // Agent 0 is (seen from agent 1 at the depot) at its destination, 1 s = 0.5 away; agent 1 free.
+        assert_eq!(obs.agents, vec![0.0, 0.5, 0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(obs.mask, vec![0.0, 0.0, 1.0]);
+    }
+}

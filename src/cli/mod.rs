@@ -91,7 +91,7 @@ impl PlannerArgs {
 }
 
 pub fn load_mission(path: &PathBuf) -> Result<Mission, CliError> {
-    mission::load(path).map_err(input)
+    mission::load(path).map_err(|e| input(anyhow::Error::new(e).context(format!("mission {}", path.display()))))
 }
 
 pub fn run(args: Args) -> CliResult {

@@ -1,0 +1,119 @@
+//! The command line, end to end: exit codes, reports, and error messages.
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swarm-exec")).args(args).output().expect("runs")
+}
+
+fn example(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("mission").join(name).display().to_string()
+}
+
+fn temp(name: &str, text: &str) -> String {
+    let path = std::env::temp_dir().join(format!("swarm-exec-cli-{}-{name}", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+#[test]
+fn plan_reports_every_field() {
+    for policy in ["greedy", "search"] {
+        let out = swarm(&["plan", "--mission", &example("site-a.json"), "--policy", policy, "--budget-ms", "200", "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let r = json(&out);
+        assert_eq!(r["success"], true);
+        assert!(r["makespan"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["routes"].as_array().unwrap().len(), 10);
+        assert_eq!(r["tasks"].as_array().unwrap().len(), 20);
+        for key in ["average_waiting_time", "total_travel_distance", "plan_time_ms"] {
+            assert!(r[key].as_f64().is_some(), "{key}");
+        }
+        assert_eq!(r["policy"], policy);
+    }
+}
+
+#[test]
+fn evaluate_reproduces_a_plan_from_its_report() {
+    let plan = swarm(&["plan", "--mission", &example("site-a.json"), "--mode", "lf", "--json"]);
+    let report = temp("report.json", std::str::from_utf8(&plan.stdout).unwrap());
+    let out = swarm(&["evaluate", "--mission", &example("site-a.json"), "--routes", &report, "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let (a, b) = (json(&plan), json(&out));
+    assert!((a["makespan"].as_f64().unwrap() - b["makespan"].as_f64().unwrap()).abs() < 1e-9);
+    assert_eq!(a["tasks"], b["tasks"]);
+}
+
+#[test]
+fn evaluate_reports_cyclic_waits_as_deadlock() {
+    let mission = temp(
+        "cycle.json",
+        r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1.0}, "depot": {"x": 0, "y": 0},
+            "tasks": [{"id": "a", "x": 1, "y": 0, "requirement": 2, "duration_s": 1},
+                      {"id": "b", "x": 0, "y": 1, "requirement": 2, "duration_s": 1}]}"#,
+    );
+    let routes = temp("cycle-routes.json", r#"{"routes": [["a", "b"], ["b", "a"]]}"#);
+    let out = swarm(&["evaluate", "--mission", &mission, "--routes", &routes, "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let r = json(&out);
+    assert_eq!(r["success"], false);
+    assert!(r["failure"].as_str().unwrap().contains("deadlock"));
+    let routes = temp("bad-routes.json", r#"{"routes": [["a", "zz"]]}"#);
+    let out = swarm(&["evaluate", "--mission", &mission, "--routes", &routes]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("routes[0][1]: unknown task id \"zz\""));
+}
+
+#[test]
+fn bad_input_exits_2_and_names_the_problem() {
+    let cases = [
+        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [{"id": "a", "x": 1, "y": 1, "requirement": 3, "duration_s": 1}]}"#, "tasks[0].requirement"),
+        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 0}, "depot": {"x": 0, "y": 0}, "tasks": []}"#, "fleet.speed_mps"),
+        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [], "colour": 1}"#, "colour"),
+        ("{\"version\": 1,\n \"fleet\": ", "line 2"),
+        ("", "empty"),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let out = swarm(&["plan", "--mission", &temp(&format!("bad{i}.json"), text)]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {stderr}");
+        assert!(stderr.contains(needle), "case {i}: {stderr:?} lacks {needle:?}");
+        assert!(!stderr.contains("panicked"));
+    }
+    let out = swarm(&["plan", "--mission", "/nonexistent/mission.json"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/mission.json"));
+    let out = swarm(&["bench", "--scenario", "nope"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn generate_writes_a_mission_that_plans() {
+    let out = swarm(&["generate", "--agents", "10", "--tasks", "20", "--seed", "4"]);
+    assert_eq!(out.status.code(), Some(0));
+    let mission = json(&out);
+    assert_eq!(mission["fleet"]["size"], 10);
+    assert_eq!(mission["fleet"]["speed_mps"], 0.2);
+    assert_eq!(mission["tasks"].as_array().unwrap().len(), 20);
+    let path = temp("generated.json", std::str::from_utf8(&out.stdout).unwrap());
+    assert_eq!(swarm(&["plan", "--mission", &path]).status.code(), Some(0));
+    // Same seed, same mission.
+    assert_eq!(swarm(&["generate", "--agents", "10", "--tasks", "20", "--seed", "4"]).stdout, out.stdout);
+}
+
+#[test]
+fn bench_prints_our_rows_beside_the_papers() {
+    let out = swarm(&["bench", "--scenario", "n10-m20", "--instances", "3", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let rows = json(&out);
+    assert_eq!(rows[0]["scenario"], "n10-m20");
+    assert_eq!(rows[0]["instances"], 3);
+    assert_eq!(rows[0]["success"], 1.0);
+    let out = swarm(&["bench", "--scenario", "n10-m20", "--instances", "3"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("paper CTAS-D 300s") && text.contains("greedy (ia)"), "{text}");
+}
