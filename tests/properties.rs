@@ -82,3 +82,19 @@ proptest! {
         prop_assert!(search.cost() <= greedy.cost());
     }
 }
+
+/// Paper-distribution instances (as `generate` draws them), including the high task-to-agent
+/// ratios where coalitions compete for few agents: the heuristic never deadlocks.
+#[test]
+fn greedy_succeeds_on_paper_instances() {
+    let table = swarm_exec::bench::paper_table();
+    for (agents, tasks) in [(10, 50), (10, 100), (20, 100)] {
+        for seed in 0..40 {
+            let problem = Problem::from_mission(&table.generator.mission(agents, tasks, seed));
+            for mode in [Mode::Independent, Mode::LeaderFollower] {
+                let out = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+                assert!(out.success(), "n{agents}-m{tasks} seed {seed} {mode:?}: {:?}", out.failure);
+            }
+        }
+    }
+}

@@ -14,7 +14,8 @@
 //! agent's node. Normalisation: lengths divided by the mission's extent L (the larger side of
 //! the bounding box of depot and tasks), times by the time to cross it, L / v. Counts (c, c − g)
 //! stay as they are. A paper instance (unit square, v = 0.2) and a 500 m site at 5 m/s look alike.
-use super::problem::{Metres, Problem, Seconds, TaskId};
+use super::problem::{Metres, Seconds, TaskId, TaskSpec};
+use crate::mission::Point;
 use super::sim::{AgentState, Sim};
 use crate::alloc::AgentId;
 
@@ -30,8 +31,9 @@ pub struct Scale {
 }
 
 impl Scale {
-    pub fn of(problem: &Problem) -> Scale {
-        let points = std::iter::once(problem.depot).chain(problem.tasks.iter().map(|t| t.pos));
+    /// Extent: the larger side of the bounding box of depot and tasks (1 m if they coincide).
+    pub fn of(depot: Point, tasks: &[TaskSpec], speed: f64) -> Scale {
+        let points = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos));
         let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for p in points {
             x0 = x0.min(p.x);
@@ -41,7 +43,7 @@ impl Scale {
         }
         let extent = (x1 - x0).max(y1 - y0);
         let length = if extent > 0.0 { extent } else { 1.0 };
-        Scale { length, time: length / problem.speed }
+        Scale { length, time: length / speed }
     }
 }
 
@@ -57,7 +59,7 @@ impl Observation {
     /// Fills `self` with `ego`'s observation of `sim`.
     pub fn build(&mut self, sim: &Sim<'_>, ego: AgentId) {
         let problem = sim.problem();
-        let scale = Scale::of(problem);
+        let scale = problem.scale();
         let now = sim.now();
         let origin = problem.node_pos(sim.agents()[ego.0].node);
         let rel = |node: usize| {
@@ -97,8 +99,7 @@ impl Observation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::{Choice, Mode, TaskSpec};
-    use crate::mission::Point;
+    use crate::alloc::{Choice, Mode, Problem};
 
     #[test]
     fn features_follow_the_documented_layout_and_scales() {
@@ -109,7 +110,7 @@ mod tests {
             TaskSpec { pos: Point { x: 0.0, y: 2.0 }, requirement: 1, duration: 0.0 },
         ];
         let p = Problem::new(Point { x: 0.0, y: 0.0 }, tasks, 2, 2.0, None);
-        assert_eq!(Scale::of(&p), Scale { length: 4.0, time: 2.0 });
+        assert_eq!(p.scale(), Scale { length: 4.0, time: 2.0 });
         let mut sim = Sim::new(&p, Mode::Independent);
         let a = sim.next_decision().unwrap();
         sim.apply(a, Choice::Task(TaskId(1))).unwrap(); // agent 0 flies to (0, 2): 1 s

@@ -2,6 +2,7 @@
 //! requirement and a duration, straight-line travel at one speed.
 //!
 //! Node indices follow the paper: node 0 is the depot, node `k + 1` is task `k`.
+use super::observe::Scale;
 use crate::mission::{Mission, Point};
 
 /// Seconds of mission time.
@@ -61,6 +62,7 @@ pub struct Problem {
     pub timeout: Seconds,
     /// Travel times between nodes, `(m + 1)²`, row-major.
     travel: Vec<Seconds>,
+    scale: Scale,
 }
 
 impl Problem {
@@ -70,7 +72,8 @@ impl Problem {
             .iter()
             .flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed))
             .collect();
-        let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, travel };
+        let scale = Scale::of(depot, &tasks, speed);
+        let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, travel, scale };
         problem.timeout = TIMEOUT_FACTOR * problem.serial_bound();
         problem
     }
@@ -87,6 +90,11 @@ impl Problem {
     pub fn with_timeout(mut self, timeout: Seconds) -> Problem {
         self.timeout = timeout;
         self
+    }
+
+    /// The mission's length and time scales (see [`Scale`]).
+    pub fn scale(&self) -> Scale {
+        self.scale
     }
 
     pub fn nodes(&self) -> usize {

@@ -17,7 +17,7 @@
 //!
 //! `bias` adds a per-task offset (seconds) to the scores: the search planner perturbs it.
 use super::Policy;
-use crate::alloc::{AgentId, AgentState, Choice, Seconds, Sim, TaskId};
+use crate::alloc::{AgentId, AgentState, Choice, Mode, Seconds, Sim, TaskId};
 
 /// Weights of the score terms (dimensionless, multiplying seconds) and the penalty for agents
 /// whose coalition is not complete, as a fraction of the mission's crossing time.
@@ -69,7 +69,7 @@ impl Greedy {
     /// to become free (their task is complete, running, or they are free now).
     fn collect_others(&mut self, sim: &Sim<'_>, me: AgentId) -> usize {
         let problem = sim.problem();
-        let penalty = self.weights.incomplete_penalty * crossing_time(sim);
+        let penalty = self.weights.incomplete_penalty * problem.scale().time;
         self.others.clear();
         self.incomplete.clear();
         let mut certain = 0;
@@ -123,18 +123,22 @@ impl Greedy {
     /// Whether, after the deciding agent commits to `k`, every incomplete coalition can still be
     /// filled: taking them smallest deficit first, the agents certain to become free fill one,
     /// and its members join the pool once it is done.
-    fn fillable(&self, sim: &Sim<'_>, k: TaskId, pool: usize) -> bool {
+    fn fillable(&self, sim: &Sim<'_>, k: TaskId, pool: usize, followers: usize) -> bool {
         let problem = sim.problem();
+        let requirement = problem.tasks[k.0].requirement;
+        let g = sim.tasks()[k.0].committed_count();
+        // In leader-follower mode some of the pool comes along at once.
+        let followers = followers.min(requirement - g - 1);
         let mut deficits: Vec<(usize, usize)> = self
             .incomplete
             .iter()
             .filter(|&&(j, _)| j != k.0)
             .map(|&(j, g)| (problem.tasks[j].requirement - g, g))
             .collect();
-        let mut pool = pool;
-        let g = sim.tasks()[k.0].committed_count() + 1;
-        if g < problem.tasks[k.0].requirement {
-            deficits.push((problem.tasks[k.0].requirement - g, g));
+        let mut pool = pool - followers;
+        let g = g + 1 + followers;
+        if g < requirement {
+            deficits.push((requirement - g, g));
         } else {
             // Committing completes k: its coalition will be free again once it is done.
             pool += g;
@@ -162,19 +166,22 @@ impl Greedy {
     }
 }
 
-/// Time to cross the mission's extent: the natural time scale of a mission.
-pub fn crossing_time(sim: &Sim<'_>) -> Seconds {
-    crate::alloc::observe::Scale::of(sim.problem()).time
-}
-
 impl Policy for Greedy {
     fn decide(&mut self, sim: &Sim<'_>, me: AgentId) -> Choice {
         let problem = sim.problem();
         let now = sim.now();
         let here = sim.agents()[me.0].node;
         let certain = self.collect_others(sim, me);
+        let followers = match sim.mode() {
+            Mode::Independent => 0,
+            Mode::LeaderFollower => {
+                let mut turns = sim.turns().iter();
+                let group = turns.next().map(|t| t.group);
+                turns.take_while(|t| Some(t.group) == group).count()
+            }
+        };
         let w = self.weights;
-        let scale = crossing_time(sim);
+        let scale = problem.scale().time;
         let mut best: Option<(f64, TaskId, Seconds)> = None;
         let mut fallback: Option<(f64, TaskId)> = None;
         let mut open_deficit = 0;
@@ -189,17 +196,26 @@ impl Policy for Greedy {
             let travel = problem.travel(here, k.0 + 1);
             let own = now + travel;
             let committed = if g > 0 { task.latest_arrival } else { f64::NEG_INFINITY };
+            let bias = self.bias.get(k.0).copied().unwrap_or(0.0);
+            let score_at = |start: Seconds| {
+                start + w.travel * travel + w.wait * (start - own)
+                    - w.work * spec.duration * spec.requirement as f64
+                    + w.need * scale * (spec.requirement - g - 1) as f64
+                    + bias
+            };
+            // The score grows with the start time: skip the others' arrivals when even the
+            // earliest possible start cannot beat the best task so far.
+            if best.is_some_and(|(s, _, _)| score_at(own.max(committed)) >= s) {
+                continue;
+            }
             self.arrivals_at(sim, k);
             let Some(rth) = self.rth_arrival(spec.requirement - g - 1) else { continue };
             let start = own.max(committed).max(rth);
-            let score = start + w.travel * travel + w.wait * (start - own)
-                - w.work * spec.duration * spec.requirement as f64
-                + w.need * scale * (spec.requirement - g - 1) as f64
-                + self.bias.get(k.0).copied().unwrap_or(0.0);
+            let score = score_at(start);
             if fallback.is_none_or(|(s, _)| score < s) {
                 fallback = Some((score, k));
             }
-            if best.is_none_or(|(s, _, _)| score < s) && self.fillable(sim, k, certain) {
+            if best.is_none_or(|(s, _, _)| score < s) && self.fillable(sim, k, certain, followers) {
                 best = Some((score, k, start));
             }
         }

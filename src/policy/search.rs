@@ -7,7 +7,7 @@
 //! when the makespan is no worse; now and then it restarts from a fresh random bias. Threads
 //! start from the unbiased greedy plan, so search is never worse than greedy. The result is
 //! the bias of the best plan, and [`Greedy::with_bias`] replays it decision by decision.
-use super::greedy::{crossing_time, Greedy};
+use super::greedy::Greedy;
 use crate::alloc::{Mode, Outcome, Problem, Sim};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -56,7 +56,7 @@ fn search_thread(problem: &Problem, config: &SearchConfig, thread: u64, deadline
     let m = problem.tasks.len();
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread.wrapping_mul(0x9E37_79B9_7F4A_7C15)));
     let mut greedy = Greedy::with_bias(vec![0.0; m]);
-    let scale = crossing_time(&Sim::new(problem, config.mode));
+    let scale = problem.scale().time;
     let mut best_outcome = rollout(problem, config.mode, &mut greedy);
     let mut best_bias = greedy.bias.clone();
     let mut rollouts = 1;
