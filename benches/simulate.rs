@@ -1,6 +1,6 @@
 //! Simulator + greedy speed: one full greedy plan of paper-distribution missions.
 use criterion::{criterion_group, criterion_main, Criterion};
-use swarm_exec::alloc::{Mode, Problem};
+use swarm_exec::alloc::{Mode, Problem, Sim};
 use swarm_exec::bench::paper_table;
 use swarm_exec::policy::greedy::Greedy;
 use swarm_exec::policy::search::rollout;
@@ -16,7 +16,7 @@ fn greedy_plans(c: &mut Criterion) {
         for (name, mode) in [("ia", Mode::Independent), ("lf", Mode::LeaderFollower)] {
             group.bench_function(name, |b| {
                 b.iter(|| {
-                    let out = rollout(&problem, mode, &mut Greedy::new());
+                    let out = rollout(&Sim::new(&problem, mode), &mut Greedy::new());
                     assert!(out.success());
                     out.makespan
                 })

@@ -98,3 +98,54 @@ fn greedy_succeeds_on_paper_instances() {
         }
     }
 }
+
+/// Drives a live simulation with the arrival times the simulator itself predicts: it must
+/// reproduce the offline run exactly, so the executor's loop and the planner share one set of rules.
+fn drive_live(problem: &Problem, mode: Mode) -> swarm_exec::alloc::Outcome {
+    use swarm_exec::alloc::AgentState;
+    use swarm_exec::policy::{greedy::Greedy, Policy};
+    let mut sim = Sim::live(problem, mode);
+    let mut greedy = Greedy::new();
+    loop {
+        while let Some(agent) = sim.next_turn() {
+            let choice = greedy.decide(&sim, agent);
+            sim.apply(agent, choice).unwrap();
+        }
+        if sim.is_over() {
+            return sim.outcome();
+        }
+        let arrival = sim
+            .agents()
+            .iter()
+            .enumerate()
+            .filter_map(|(a, s)| match s.state {
+                AgentState::Travelling { arrive } => Some((arrive, a)),
+                _ => None,
+            })
+            .min_by(|x, y| x.0.total_cmp(&y.0));
+        match (arrival, sim.next_event_time()) {
+            (Some((t, a)), None) => sim.arrived(AgentId(a), t),
+            (Some((t, a)), Some(e)) if t <= e => sim.arrived(AgentId(a), t),
+            (_, Some(e)) => sim.advance(e),
+            (None, None) => {
+                sim.advance(sim.now());
+                return sim.outcome();
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+
+    #[test]
+    fn live_mode_with_predicted_arrivals_reproduces_the_simulation(problem in mission()) {
+        for mode in [Mode::Independent, Mode::LeaderFollower] {
+            let offline = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+            let live = drive_live(&problem, mode);
+            prop_assert_eq!(live.success(), offline.success());
+            prop_assert!((live.makespan - offline.makespan).abs() < 1e-9, "{} vs {}", live.makespan, offline.makespan);
+            prop_assert_eq!(&live.routes, &offline.routes);
+        }
+    }
+}

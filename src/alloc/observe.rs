@@ -89,7 +89,7 @@ impl Observation {
                 AgentState::Travelling { arrive } => (t(arrive - now), 0.0, 0.0, 1.0),
                 AgentState::Waiting { since } => (0.0, t(now - since), 0.0, 1.0),
                 AgentState::Working { until } => (0.0, 0.0, t(until - now), 1.0),
-                AgentState::Home => (0.0, 0.0, 0.0, 1.0),
+                AgentState::Home | AgentState::Lost => (0.0, 0.0, 0.0, 1.0),
             };
             self.agents.extend_from_slice(&[dx, dy, b, d, e, chosen]);
         }

@@ -17,6 +17,12 @@
 //!
 //! The simulator is stepped: [`Sim::next_decision`] advances time until some agent must decide,
 //! [`Sim::apply`] records its choice. [`Sim::run`] drives that loop with a [`Policy`].
+//!
+//! **Live mode** ([`Sim::live`]) is the same state machine driven by the real world: arrivals
+//! are reported by the executor from telemetry ([`Sim::arrived`]) instead of predicted, time moves
+//! with the mission clock ([`Sim::advance`], which fires task ends and abandonments), vehicles can
+//! be lost ([`Sim::lose`]). [`Sim::predict`] turns a live state into an ordinary simulation from
+//! that instant, so planners and predictions start from any live mission state.
 use super::problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId};
 use crate::policy::Policy;
 use std::cmp::Ordering;
@@ -44,6 +50,8 @@ pub enum AgentState {
     Working { until: Seconds },
     /// Landed at the depot; done.
     Home,
+    /// Out of the mission (its telemetry stopped); its commitment, if any, was released.
+    Lost,
 }
 
 #[derive(Debug, Clone)]
@@ -231,6 +239,8 @@ pub struct Sim<'p> {
     decisions: usize,
     abandonments: usize,
     failure: Option<Failure>,
+    /// Arrivals come from outside (see the module doc).
+    live: bool,
 }
 
 impl<'p> Sim<'p> {
@@ -259,7 +269,106 @@ impl<'p> Sim<'p> {
             decisions: 0,
             abandonments: 0,
             failure: None,
+            live: false,
         }
+    }
+
+    /// A live simulation: every agent free at the depot at mission time 0, arrivals reported
+    /// by the caller.
+    pub fn live(problem: &'p Problem, mode: Mode) -> Sim<'p> {
+        Sim { live: true, ..Sim::new(problem, mode) }
+    }
+
+    /// The free agent whose turn it is now, in live mode (time does not move). Agents with no
+    /// open task are sent home on the way, as in [`Sim::next_decision`].
+    pub fn next_turn(&mut self) -> Option<AgentId> {
+        while let Some(turn) = self.turns.front().copied() {
+            if self.open > 0 {
+                return Some(turn.agent);
+            }
+            self.turns.pop_front();
+            self.dispatch(turn.agent, Choice::Depot);
+        }
+        None
+    }
+
+    /// Live mode: moves the clock to `to`, firing the task ends and abandonments due by then.
+    pub fn advance(&mut self, to: Seconds) {
+        self.fire(to, true);
+        if self.failure.is_none() && self.turns.is_empty() {
+            self.failure = self.stuck();
+        }
+    }
+
+    /// Fires the events before `to` (and at `to` when `inclusive`), then sets the clock to `to`.
+    fn fire(&mut self, to: Seconds, inclusive: bool) {
+        while let Some(event) = self.events.peek().copied() {
+            if event.time > to || (!inclusive && event.time == to) {
+                break;
+            }
+            self.events.pop();
+            self.now = self.now.max(event.time);
+            self.handle(event.kind);
+        }
+        self.now = self.now.max(to);
+    }
+
+    /// Live mode: the time of the next task end or abandonment, if any.
+    pub fn next_event_time(&self) -> Option<Seconds> {
+        self.events.peek().map(|e| e.time)
+    }
+
+    /// Live mode: `agent` reached its node at `at` (≥ the current time). As offline, the
+    /// arrival comes before the task ends and abandonments due at the same instant; those fire
+    /// with the next [`Sim::advance`].
+    pub fn arrived(&mut self, agent: AgentId, at: Seconds) {
+        if matches!(self.agents[agent.0].state, AgentState::Travelling { .. }) {
+            self.fire(at, false);
+            self.arrive(agent);
+        }
+    }
+
+    /// Live mode: a better estimate of when a travelling agent arrives.
+    pub fn update_eta(&mut self, agent: AgentId, arrive: Seconds) {
+        if let AgentState::Travelling { .. } = self.agents[agent.0].state {
+            self.agents[agent.0].state = AgentState::Travelling { arrive };
+            if let Some(k) = self.agents[agent.0].task {
+                self.refresh_latest_arrival(k);
+            }
+        }
+    }
+
+    /// Takes `agent` out of the mission: a commitment to a task that has not started is released
+    /// (the task may reopen); a running task goes on with the others.
+    pub fn lose(&mut self, agent: AgentId) {
+        let state = self.agents[agent.0].state;
+        if matches!(state, AgentState::Home | AgentState::Lost) {
+            return;
+        }
+        self.turns.retain(|t| t.agent != agent);
+        if let (AgentState::Travelling { .. } | AgentState::Waiting { .. }, Some(k)) = (state, self.agents[agent.0].task) {
+            self.release(agent, k);
+            self.agents[agent.0].route.pop();
+        }
+        let a = &mut self.agents[agent.0];
+        a.task = None;
+        a.state = AgentState::Lost;
+        self.home += 1;
+        if self.turns.is_empty() {
+            self.failure = self.failure.take().or_else(|| self.stuck());
+        }
+    }
+
+    /// An ordinary (predicting) simulation from this live state: travelling agents arrive at
+    /// their estimated times (never before now).
+    pub fn predict(&self) -> Sim<'p> {
+        let mut sim = Sim { live: false, ..self.clone() };
+        for a in 0..sim.agents.len() {
+            if let AgentState::Travelling { arrive } = sim.agents[a].state {
+                sim.push(arrive.max(sim.now), EventKind::Arrive(AgentId(a)));
+            }
+        }
+        sim
     }
 
     pub fn problem(&self) -> &'p Problem {
@@ -321,11 +430,15 @@ impl<'p> Sim<'p> {
                 return None;
             }
             self.now = event.time;
-            match event.kind {
-                EventKind::Arrive(a) => self.arrive(a),
-                EventKind::Finish(k) => self.finish(k),
-                EventKind::Abandon(a, since) => self.abandon(a, since),
-            }
+            self.handle(event.kind);
+        }
+    }
+
+    fn handle(&mut self, kind: EventKind) {
+        match kind {
+            EventKind::Arrive(a) => self.arrive(a),
+            EventKind::Finish(k) => self.finish(k),
+            EventKind::Abandon(a, since) => self.abandon(a, since),
         }
     }
 
@@ -371,8 +484,9 @@ impl<'p> Sim<'p> {
         Ok(self.outcome())
     }
 
+    /// Nothing more will happen: failed, or every agent home (or lost) with nothing pending.
     pub fn is_over(&self) -> bool {
-        self.failure.is_some() || (self.turns.is_empty() && self.events.is_empty())
+        self.failure.is_some() || (self.turns.is_empty() && self.events.is_empty() && self.home == self.agents.len())
     }
 
     /// The result so far; final once [`Sim::next_decision`] has returned `None`.
@@ -422,7 +536,9 @@ impl<'p> Sim<'p> {
                 self.open -= 1;
             }
         }
-        self.push(arrive, EventKind::Arrive(a));
+        if !self.live {
+            self.push(arrive, EventKind::Arrive(a));
+        }
     }
 
     fn arrive(&mut self, a: AgentId) {
@@ -463,6 +579,9 @@ impl<'p> Sim<'p> {
         self.finished += 1;
         for &(member, _) in &task.arrived {
             let agent = &mut self.agents[member.0];
+            if agent.state == AgentState::Lost {
+                continue;
+            }
             agent.state = AgentState::Free;
             agent.task = None;
             self.turns.push_back(Turn { agent: member, group });
@@ -474,20 +593,7 @@ impl<'p> Sim<'p> {
             return;
         }
         let k = self.agents[a.0].task.take().expect("a waiting agent has a task");
-        let requirement = self.problem.tasks[k.0].requirement;
-        let task = &mut self.tasks[k.0];
-        if task.committed.len() == requirement {
-            self.open += 1;
-        }
-        task.committed.retain(|&m| m != a);
-        task.arrived.retain(|&(m, _)| m != a);
-        let agents = &self.agents;
-        let arrived = task.arrived.iter().map(|&(_, t)| t);
-        let en_route = task.committed.iter().filter_map(|&m| match agents[m.0].state {
-            AgentState::Travelling { arrive } => Some(arrive),
-            _ => None,
-        });
-        task.latest_arrival = arrived.chain(en_route).fold(f64::NEG_INFINITY, f64::max);
+        self.release(a, k);
         let agent = &mut self.agents[a.0];
         agent.route.pop();
         agent.state = AgentState::Free;
@@ -499,9 +605,33 @@ impl<'p> Sim<'p> {
         self.turns.push_back(Turn { agent: a, group });
     }
 
+    /// Withdraws `a`'s commitment to `k`, which has not started.
+    fn release(&mut self, a: AgentId, k: TaskId) {
+        let requirement = self.problem.tasks[k.0].requirement;
+        let task = &mut self.tasks[k.0];
+        if task.committed.len() == requirement {
+            self.open += 1;
+        }
+        task.committed.retain(|&m| m != a);
+        task.arrived.retain(|&(m, _)| m != a);
+        self.refresh_latest_arrival(k);
+    }
+
+    fn refresh_latest_arrival(&mut self, k: TaskId) {
+        let agents = &self.agents;
+        let task = &mut self.tasks[k.0];
+        let arrived = task.arrived.iter().map(|&(_, t)| t);
+        let en_route = task.committed.iter().filter_map(|&m| match agents[m.0].state {
+            AgentState::Travelling { arrive } => Some(arrive),
+            _ => None,
+        });
+        task.latest_arrival = arrived.chain(en_route).fold(f64::NEG_INFINITY, f64::max);
+    }
+
     /// Once nothing more can happen: the failure, if the run did not end cleanly.
     fn stuck(&self) -> Option<Failure> {
-        if !(self.turns.is_empty() && self.events.is_empty()) {
+        let travelling = || self.agents.iter().any(|a| matches!(a.state, AgentState::Travelling { .. }));
+        if !(self.turns.is_empty() && self.events.is_empty()) || (self.live && travelling()) {
             return None;
         }
         if self.home < self.agents.len() {
@@ -728,5 +858,53 @@ mod tests {
         // A is fully committed: nothing is open, so agent 1 was sent home without a turn.
         assert_eq!(b, None);
         assert!(sim.outcome().success());
+    }
+
+    #[test]
+    fn a_lost_agent_releases_its_commitment() {
+        // A needs 2 at (4, 0). Live: agents 0 and 1 commit; agent 1 is lost on the way, so A
+        // reopens; agent 2 (back from B at (0, 3) at t = 3) takes its place.
+        let p = problem(3, vec![task(4.0, 0.0, 2, 1.0), task(0.0, 3.0, 1, 0.0)], None);
+        let mut sim = Sim::live(&p, Mode::Independent);
+        for (agent, choice) in [(0, A), (1, A), (2, B)] {
+            assert_eq!(sim.next_turn(), Some(AgentId(agent)));
+            sim.apply(AgentId(agent), choice).unwrap();
+        }
+        assert!(!sim.is_open(TaskId(0)));
+        sim.lose(AgentId(1));
+        assert!(sim.is_open(TaskId(0)));
+        assert_eq!(sim.agents()[1].state, AgentState::Lost);
+        sim.arrived(AgentId(2), 3.0);
+        sim.advance(3.0); // B (w = 0) ends
+        assert_eq!(sim.next_turn(), Some(AgentId(2)));
+        sim.apply(AgentId(2), A).unwrap();
+        sim.arrived(AgentId(0), 4.0);
+        sim.arrived(AgentId(2), 8.0); // 3 + 5
+        assert_eq!(sim.tasks()[0].start, Some(8.0));
+        sim.advance(9.0);
+        // Both go home (nothing open) and land; then the mission is over.
+        assert_eq!(sim.next_turn(), None);
+        sim.arrived(AgentId(0), 13.0);
+        sim.arrived(AgentId(2), 13.0);
+        assert!(sim.is_over());
+        let out = sim.outcome();
+        assert!(out.success(), "{:?}", out.failure);
+        assert_eq!(out.makespan, 13.0);
+        assert_eq!(out.routes[1], vec![]);
+    }
+
+    #[test]
+    fn predict_continues_a_live_state_offline() {
+        let p = problem(2, vec![task(4.0, 0.0, 2, 1.0)], None);
+        let mut sim = Sim::live(&p, Mode::Independent);
+        sim.apply(AgentId(0), A).unwrap();
+        sim.apply(AgentId(1), A).unwrap();
+        sim.advance(2.0);
+        // Agent 1 is slower than planned: it will arrive at 6.
+        sim.update_eta(AgentId(1), 6.0);
+        let mut script = Script::new(vec![]);
+        let out = sim.predict().run(&mut script).unwrap();
+        assert_eq!(out.tasks[0].start, Some(6.0));
+        assert_eq!(out.makespan, 11.0);
     }
 }

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use swarm_exec::alloc::report::{Report, RunInfo};
 use swarm_exec::alloc::{Mode, Problem, Sim};
 use swarm_exec::bench::paper_table;
+use swarm_exec::mission::Mission;
 use swarm_exec::policy::plan as plan_mission;
 use swarm_exec::policy::routes::Routes;
 
@@ -14,6 +15,9 @@ pub struct PlanArgs {
     pub mission: PathBuf,
     #[command(flatten)]
     pub planner: PlannerArgs,
+    /// End runs still going at this mission time as failures (default: 2 × the serial bound).
+    #[arg(long)]
+    pub timeout_s: Option<f64>,
     /// Print the JSON report instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -26,6 +30,9 @@ pub struct EvaluateArgs {
     /// Routes: {"routes": [[task id, ...], ...]}, one array per agent (a plan report works).
     #[arg(long)]
     pub routes: PathBuf,
+    /// End runs still going at this mission time as failures (default: 2 × the serial bound).
+    #[arg(long)]
+    pub timeout_s: Option<f64>,
     #[arg(long)]
     pub json: bool,
 }
@@ -42,7 +49,7 @@ pub struct GenerateArgs {
 
 pub fn plan(args: PlanArgs) -> CliResult {
     let mission = load_mission(&args.mission)?;
-    let problem = Problem::from_mission(&mission);
+    let problem = problem(&mission, args.timeout_s)?;
     let options = args.planner.options();
     let result = plan_mission(&problem, &options);
     let info = RunInfo {
@@ -63,7 +70,7 @@ pub fn evaluate(args: EvaluateArgs) -> CliResult {
     let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
     let routes = Routes::parse(&text, &ids, mission.fleet.size).map_err(input)?;
     let started = std::time::Instant::now();
-    let problem = routes.problem(&Problem::from_mission(&mission));
+    let problem = routes.problem(&problem(&mission, args.timeout_s)?);
     let outcome = Sim::new(&problem, Mode::Independent)
         .run(&mut routes.policy())
         .map_err(|e| CliError::Failed(e.into()))?;
@@ -84,6 +91,16 @@ pub fn generate(args: GenerateArgs) -> CliResult {
     let mission = paper_table().generator.mission(args.agents, args.tasks, args.seed);
     println!("{}", mission.to_json_pretty());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The mission's problem, with the `--timeout-s` override.
+fn problem(mission: &Mission, timeout_s: Option<f64>) -> Result<Problem, CliError> {
+    let problem = Problem::from_mission(mission);
+    match timeout_s {
+        None => Ok(problem),
+        Some(t) if t.is_finite() && t > 0.0 => Ok(problem.with_timeout(t)),
+        Some(t) => Err(input(anyhow::anyhow!("--timeout-s must be a positive number of seconds, got {t}"))),
+    }
 }
 
 pub fn mode_name(mode: Mode) -> &'static str {

@@ -65,20 +65,18 @@ pub struct Plan {
 
 /// Plans `problem` from t = 0 with the chosen planner.
 pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
+    plan_from(&crate::alloc::Sim::new(problem, options.mode), options)
+}
+
+/// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
+/// own mode is used.
+pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
     let started = std::time::Instant::now();
     let (outcome, bias) = match options.planner {
-        Planner::Greedy => {
-            let mut greedy = greedy::Greedy::new();
-            (search::rollout(problem, options.mode, &mut greedy), Vec::new())
-        }
+        Planner::Greedy => (search::rollout(start, &mut greedy::Greedy::new()), Vec::new()),
         Planner::Search => {
-            let config = search::SearchConfig {
-                budget: options.budget,
-                seed: options.seed,
-                threads: options.threads,
-                mode: options.mode,
-            };
-            let result = search::search(problem, &config);
+            let config = search::SearchConfig { budget: options.budget, seed: options.seed, threads: options.threads };
+            let result = search::search(start, &config);
             (result.outcome, result.bias)
         }
     };

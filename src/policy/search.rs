@@ -8,7 +8,7 @@
 //! start from the unbiased greedy plan, so search is never worse than greedy. The result is
 //! the bias of the best plan, and [`Greedy::with_bias`] replays it decision by decision.
 use super::greedy::Greedy;
-use crate::alloc::{Mode, Outcome, Problem, Sim};
+use crate::alloc::{Outcome, Sim};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -18,7 +18,6 @@ pub struct SearchConfig {
     pub budget: Duration,
     pub seed: u64,
     pub threads: usize,
-    pub mode: Mode,
 }
 
 #[derive(Debug, Clone)]
@@ -29,13 +28,14 @@ pub struct SearchResult {
     pub rollouts: u64,
 }
 
-/// Runs the search; the bias of its result replays the best plan through [`Greedy`].
-pub fn search(problem: &Problem, config: &SearchConfig) -> SearchResult {
+/// Searches for the best plan from `start` (t = 0, or any live state through
+/// [`Sim::predict`]); the bias of its result replays that plan through [`Greedy`].
+pub fn search(start: &Sim<'_>, config: &SearchConfig) -> SearchResult {
     let deadline = Instant::now() + config.budget;
     let threads = config.threads.max(1);
     let results: Vec<SearchResult> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
-            .map(|i| scope.spawn(move || search_thread(problem, config, i as u64, deadline)))
+            .map(|i| scope.spawn(move || search_thread(start, config, i as u64, deadline)))
             .collect();
         handles.into_iter().map(|h| h.join().expect("search thread panicked")).collect()
     });
@@ -47,17 +47,18 @@ pub fn search(problem: &Problem, config: &SearchConfig) -> SearchResult {
     SearchResult { rollouts, ..best }
 }
 
-/// Simulates the greedy plan under `bias`.
-pub fn rollout(problem: &Problem, mode: Mode, greedy: &mut Greedy) -> Outcome {
-    Sim::new(problem, mode).run(greedy).expect("greedy only picks open tasks")
+/// Simulates `greedy` (with its bias) to the end from `start`.
+pub fn rollout(start: &Sim<'_>, greedy: &mut Greedy) -> Outcome {
+    start.clone().run(greedy).expect("greedy only picks open tasks")
 }
 
-fn search_thread(problem: &Problem, config: &SearchConfig, thread: u64, deadline: Instant) -> SearchResult {
+fn search_thread(start: &Sim<'_>, config: &SearchConfig, thread: u64, deadline: Instant) -> SearchResult {
+    let problem = start.problem();
     let m = problem.tasks.len();
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread.wrapping_mul(0x9E37_79B9_7F4A_7C15)));
     let mut greedy = Greedy::with_bias(vec![0.0; m]);
     let scale = problem.scale().time;
-    let mut best_outcome = rollout(problem, config.mode, &mut greedy);
+    let mut best_outcome = rollout(start, &mut greedy);
     let mut best_bias = greedy.bias.clone();
     let mut rollouts = 1;
     if m == 0 {
@@ -78,7 +79,7 @@ fn search_thread(problem: &Problem, config: &SearchConfig, thread: u64, deadline
                 greedy.bias[k] += rng.gen_range(-1.0..1.0) * sigma;
             }
         }
-        let outcome = rollout(problem, config.mode, &mut greedy);
+        let outcome = rollout(start, &mut greedy);
         rollouts += 1;
         if outcome.cost() <= best_outcome.cost() {
             best_outcome = outcome;
