@@ -5,5 +5,6 @@
 //! - [`policy`]: who picks the next task: greedy heuristic, search.
 pub mod alloc;
 pub mod bench;
+pub mod exec;
 pub mod mission;
 pub mod policy;

@@ -72,24 +72,42 @@ impl SitlConfig {
     pub fn validate(&self) -> Result<(), SitlError> {
         let bad = |msg: String| Err(SitlError::Config(msg));
         if self.vehicles == 0 || self.vehicles > 255 {
-            return bad(format!("vehicles must be 1..=255 (MAVLink system ids), got {}", self.vehicles));
+            return bad(format!(
+                "vehicles must be 1..=255 (MAVLink system ids), got {}",
+                self.vehicles
+            ));
         }
         if !(self.speedup.is_finite() && self.speedup > 0.0) {
-            return bad(format!("speedup must be a positive number, got {}", self.speedup));
+            return bad(format!(
+                "speedup must be a positive number, got {}",
+                self.speedup
+            ));
         }
         if self.shared_port.is_none() {
-            for (name, base) in [("listen", self.listen_base_port), ("remote", self.remote_base_port)] {
+            for (name, base) in [
+                ("listen", self.listen_base_port),
+                ("remote", self.remote_base_port),
+            ] {
                 if usize::from(base) + self.vehicles - 1 > usize::from(u16::MAX) || base == 0 {
-                    return bad(format!("{name} base port {base} + {} vehicles is not a valid port range", self.vehicles));
+                    return bad(format!(
+                        "{name} base port {base} + {} vehicles is not a valid port range",
+                        self.vehicles
+                    ));
                 }
             }
         } else if self.shared_port == Some(0) || self.remote_base_port == 0 {
             return bad("shared and remote ports must be non-zero".into());
         }
         if !(self.spawn_spacing_m.is_finite() && self.spawn_spacing_m > 0.0) {
-            return bad(format!("spawn spacing must be positive, got {}", self.spawn_spacing_m));
+            return bad(format!(
+                "spawn spacing must be positive, got {}",
+                self.spawn_spacing_m
+            ));
         }
-        for (name, hz) in [("physics", self.physics_rate_hz), ("track", self.track_rate_hz)] {
+        for (name, hz) in [
+            ("physics", self.physics_rate_hz),
+            ("track", self.track_rate_hz),
+        ] {
             if !(hz.is_finite() && hz > 0.0) {
                 return bad(format!("{name} rate must be positive, got {hz}"));
             }
@@ -191,11 +209,16 @@ impl VehicleParams {
             ("disarm_preflight_s", self.disarm_preflight_s),
             ("disarm_land_s", self.disarm_land_s),
             ("battery_emergency_pct", self.battery_emergency_pct),
-            ("offboard_loss_land_after_s", self.offboard_loss_land_after_s.unwrap_or(0.0)),
+            (
+                "offboard_loss_land_after_s",
+                self.offboard_loss_land_after_s.unwrap_or(0.0),
+            ),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(SitlError::Config(format!("{name} must be positive, got {v}")));
+                return Err(SitlError::Config(format!(
+                    "{name} must be positive, got {v}"
+                )));
             }
         }
         for (name, v) in non_negative {
@@ -231,7 +254,7 @@ impl Default for TelemetryRates {
             extended_sys_state_hz: 5.0,
             sys_status_hz: 1.0,
             home_position_hz: 0.5,
-            attitude_hz: 0.0,
+            attitude_hz: 10.0,
             battery_status_hz: 1.0,
         }
     }
@@ -250,7 +273,9 @@ impl TelemetryRates {
             self.battery_status_hz,
         ] {
             if !(hz.is_finite() && hz >= 0.0) {
-                return Err(SitlError::Config(format!("telemetry rates must be >= 0, got {hz}")));
+                return Err(SitlError::Config(format!(
+                    "telemetry rates must be >= 0, got {hz}"
+                )));
             }
         }
         Ok(())
@@ -268,7 +293,11 @@ impl TelemetryRates {
             "home_position" => &mut self.home_position_hz,
             "attitude" => &mut self.attitude_hz,
             "battery_status" => &mut self.battery_status_hz,
-            other => return Err(SitlError::Config(format!("unknown telemetry stream {other:?}"))),
+            other => {
+                return Err(SitlError::Config(format!(
+                    "unknown telemetry stream {other:?}"
+                )))
+            }
         };
         *slot = hz;
         Ok(())
@@ -281,9 +310,15 @@ impl TelemetryRates {
 pub enum Fault {
     /// Each MAVLink packet on the link is dropped with this probability, independently in
     /// both directions, from a RNG seeded by [`SitlConfig::seed`]. `None` = every vehicle.
-    PacketLoss { vehicle: Option<usize>, probability: f64 },
+    PacketLoss {
+        vehicle: Option<usize>,
+        probability: f64,
+    },
     /// Every packet on the link is delayed by this many sim seconds, in both directions.
-    Latency { vehicle: Option<usize>, seconds: f64 },
+    Latency {
+        vehicle: Option<usize>,
+        seconds: f64,
+    },
     /// From `at_s` on the vehicle neither sends nor receives anything (it keeps flying and
     /// reacts as PX4 would to losing its offboard stream).
     Silent { vehicle: usize, at_s: f64 },
@@ -298,23 +333,32 @@ impl Fault {
             if v < vehicles {
                 Ok(())
             } else {
-                Err(SitlError::Config(format!("fault {self:?} names vehicle {v}, but there are only {vehicles}")))
+                Err(SitlError::Config(format!(
+                    "fault {self:?} names vehicle {v}, but there are only {vehicles}"
+                )))
             }
         };
         let check_time = |t: f64, what: &str| {
             if t.is_finite() && t >= 0.0 {
                 Ok(())
             } else {
-                Err(SitlError::Config(format!("fault {self:?}: {what} must be >= 0")))
+                Err(SitlError::Config(format!(
+                    "fault {self:?}: {what} must be >= 0"
+                )))
             }
         };
         match *self {
-            Fault::PacketLoss { vehicle, probability } => {
+            Fault::PacketLoss {
+                vehicle,
+                probability,
+            } => {
                 if let Some(v) = vehicle {
                     check_vehicle(v)?;
                 }
                 if !(0.0..=1.0).contains(&probability) {
-                    return Err(SitlError::Config(format!("packet loss probability {probability} is not in [0, 1]")));
+                    return Err(SitlError::Config(format!(
+                        "packet loss probability {probability} is not in [0, 1]"
+                    )));
                 }
                 Ok(())
             }
@@ -343,16 +387,32 @@ mod tests {
 
     #[test]
     fn rejects_port_overflow_and_bad_faults() {
-        let c = SitlConfig { vehicles: 10, listen_base_port: 65530, ..Default::default() };
-        assert!(c.validate().is_err());
-        let c = SitlConfig { faults: vec![Fault::Silent { vehicle: 3, at_s: 1.0 }], ..Default::default() };
-        assert!(c.validate().is_err());
         let c = SitlConfig {
-            faults: vec![Fault::PacketLoss { vehicle: None, probability: 1.5 }],
+            vehicles: 10,
+            listen_base_port: 65530,
             ..Default::default()
         };
         assert!(c.validate().is_err());
-        let c = SitlConfig { vehicles: 256, ..Default::default() };
+        let c = SitlConfig {
+            faults: vec![Fault::Silent {
+                vehicle: 3,
+                at_s: 1.0,
+            }],
+            ..Default::default()
+        };
+        assert!(c.validate().is_err());
+        let c = SitlConfig {
+            faults: vec![Fault::PacketLoss {
+                vehicle: None,
+                probability: 1.5,
+            }],
+            ..Default::default()
+        };
+        assert!(c.validate().is_err());
+        let c = SitlConfig {
+            vehicles: 256,
+            ..Default::default()
+        };
         assert!(c.validate().is_err());
     }
 }

@@ -1,1 +1,260 @@
-pub fn x(){}
+//! # swarm-sitl: a kinematic multi-vehicle PX4 SITL stub
+//!
+//! Stands in for N PX4 SITL instances: each vehicle speaks MAVLink 2 (common dialect) over
+//! real UDP, behaves like PX4's commander/navigator for arming, modes, offboard control and
+//! failsafes, and flies as a point mass with PX4's speed and acceleration limits. It is
+//! meant for the executor's `--dry-run`, for tests, and as `swarm-exec sim`.
+//!
+//! ## Network (PX4's multi-vehicle convention)
+//! Vehicle `i` (0-based) has system id `i + 1`, component 1 (MAV_COMP_ID_AUTOPILOT1), binds
+//! `host:listen_base_port + i` (14580 + i) and sends to `host:remote_base_port + i`
+//! (14540 + i), so a client listens with `udpin://0.0.0.0:14540+i`. After it hears a valid
+//! frame a socket replies to its source instead, as PX4 does. With
+//! [`SitlConfig::shared_port`] all vehicles share one socket (as behind mavlink-router), send
+//! to `host:remote_base_port`, and received messages are dispatched by `target_system`
+//! (0 / none: every vehicle).
+//!
+//! ## Time
+//! The stub runs a sim clock: `sim_time = wall time since start() × speedup` (see
+//! [`SimClock`]). **Every** time in the stub is sim time: physics (fixed 50 Hz steps by
+//! default), telemetry rates, the heartbeat, COM_OF_LOSS_T and the offboard-stream check,
+//! auto-disarm timers, injected latency and fault times. Telemetry rates are per sim second,
+//! so at speedup 10 a 10 Hz stream is 100 messages per wall second; a client streaming
+//! setpoints must stream at > 2 Hz of *sim* time, i.e. > 2·K Hz of wall time. MAVLink
+//! timestamps (`time_boot_ms`, `time_usec`, TIMESYNC) are sim time since start.
+//!
+//! ## Frames
+//! Internally everything is ENU metres in one frame centred on the depot ([`SitlConfig::origin`],
+//! ground at `up = 0`), converted to geodetic with PX4's own map projection ([`geo`]). Vehicles
+//! spawn on a grid around the depot ([`world::spawn_points`]); each vehicle's local NED origin
+//! and home is its spawn point, as in PX4. NED exists only in MAVLink messages.
+//!
+//! ## Behaviour and fidelity
+//! See [`vehicle`] for the PX4 rules modelled (arming, OFFBOARD entry and loss failsafe,
+//! auto-disarm, battery failsafe), [`autopilot`] for the messages and commands handled,
+//! [`telemetry`] for what is streamed, [`link`] for framing, loss and latency.
+//!
+//! ## API
+//! ```no_run
+//! # async fn demo() -> Result<(), swarm_sitl::SitlError> {
+//! use swarm_sitl::{start, Fault, SitlConfig};
+//! let handle = start(SitlConfig {
+//!     vehicles: 4,
+//!     speedup: 5.0,
+//!     faults: vec![Fault::PacketLoss { vehicle: None, probability: 0.05 }],
+//!     ..SitlConfig::default()
+//! })
+//! .await?;
+//! for e in handle.endpoints() {
+//!     println!("sysid {} on {} -> {}", e.system_id, e.local, e.remote);
+//! }
+//! handle.clock().sleep(60.0).await; // one sim minute = 12 s of wall time
+//! let states = handle.snapshot();
+//! let record = handle.shutdown().await;
+//! println!("{:?} {:?}", states[0].mode, record.min_separation_m());
+//! # Ok(()) }
+//! ```
+//! [`cli::SimArgs`] / [`cli::run_cli`] expose the same as a command line.
+
+pub mod autopilot;
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod geo;
+pub mod kinematics;
+pub mod link;
+pub mod mode;
+pub mod params;
+pub mod record;
+pub mod telemetry;
+pub mod vehicle;
+pub mod world;
+
+pub use cli::{run_cli, SimArgs};
+pub use config::{Fault, SitlConfig, TelemetryRates, VehicleParams};
+pub use error::SitlError;
+pub use geo::{Enu, GeoPoint, LocalTangentPlane};
+pub use link::VehicleEndpoint;
+pub use mode::{FlightMode, LandedState};
+pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
+pub use world::VehicleState;
+
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+use world::World;
+
+/// The stub's clock: sim seconds = wall seconds since [`start`] × speedup.
+/// Cheap to copy; an executor can share it to schedule in the same time base.
+#[derive(Debug, Clone, Copy)]
+pub struct SimClock {
+    start: Instant,
+    speedup: f64,
+}
+
+impl SimClock {
+    pub fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64() * self.speedup
+    }
+
+    pub fn speedup(&self) -> f64 {
+        self.speedup
+    }
+
+    /// Wall time that `sim_s` sim seconds take.
+    pub fn wall_duration(&self, sim_s: f64) -> Duration {
+        Duration::from_secs_f64((sim_s / self.speedup).max(0.0))
+    }
+
+    /// Sleeps `sim_s` sim seconds.
+    pub async fn sleep(&self, sim_s: f64) {
+        tokio::time::sleep(self.wall_duration(sim_s)).await;
+    }
+
+    /// Sleeps until the sim clock reads `t_s`.
+    pub async fn sleep_until(&self, t_s: f64) {
+        tokio::time::sleep_until(self.start + self.wall_duration(t_s)).await;
+    }
+}
+
+/// A running stub. Dropping it stops the tasks too; [`SitlHandle::shutdown`] also returns
+/// the record.
+pub struct SitlHandle {
+    world: Arc<Mutex<World>>,
+    clock: SimClock,
+    endpoints: Vec<VehicleEndpoint>,
+    config: SitlConfig,
+    stop: watch::Sender<bool>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+/// Locks the world; a panic elsewhere while holding it leaves plain data behind, still usable.
+fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
+    world.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Validates `config`, binds every socket and spawns the tasks; returns once the vehicles are
+/// on the air (sim time 0 is now). Must be called within a Tokio runtime.
+pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
+    config.validate()?;
+    let network = link::Network::bind(&config).await?;
+    let endpoints = network.endpoints().to_vec();
+    let world = Arc::new(Mutex::new(World::new(&config)));
+    let (stop, stop_rx) = watch::channel(false);
+    let (to_world, inbound) = mpsc::unbounded_channel();
+    let (outbound, mut tasks) = network.start(&config, to_world, stop_rx.clone());
+    let clock = SimClock {
+        start: Instant::now(),
+        speedup: config.speedup,
+    };
+    let step_s = 1.0 / config.physics_rate_hz;
+    // One wall tick per physics step, but no faster than 1 ms; `advance_to` catches up on
+    // several steps when the tick is slower than the steps.
+    let tick = Duration::from_secs_f64((step_s / config.speedup).max(0.001));
+    tasks.push(tokio::spawn(run_world(
+        world.clone(),
+        clock,
+        tick,
+        inbound,
+        outbound,
+        stop_rx,
+    )));
+    Ok(SitlHandle {
+        world,
+        clock,
+        endpoints,
+        config,
+        stop,
+        tasks,
+    })
+}
+
+/// The world loop: physics and telemetry on every tick, replies as soon as messages arrive.
+async fn run_world(
+    world: Arc<Mutex<World>>,
+    clock: SimClock,
+    tick: Duration,
+    mut inbound: mpsc::UnboundedReceiver<link::Inbound>,
+    mut outbound: link::Outbound,
+    mut stop: watch::Receiver<bool>,
+) {
+    let mut ticker = tokio::time::interval(tick);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {
+                lock(&world).advance_to(clock.now_s(), &mut |v, msg| outbound.send(v, msg));
+            }
+            Some(m) = inbound.recv() => {
+                for reply in lock(&world).deliver(m.vehicle, m.header, &m.msg) {
+                    outbound.send(m.vehicle, &reply);
+                }
+            }
+            _ = stop.changed() => break,
+        }
+    }
+}
+
+impl SitlHandle {
+    /// Sim seconds since start (the clock, slightly ahead of the last physics step).
+    pub fn sim_time(&self) -> f64 {
+        self.clock.now_s()
+    }
+
+    pub fn clock(&self) -> SimClock {
+        self.clock
+    }
+
+    pub fn config(&self) -> &SitlConfig {
+        &self.config
+    }
+
+    /// One entry per vehicle, in index order.
+    pub fn endpoints(&self) -> &[VehicleEndpoint] {
+        &self.endpoints
+    }
+
+    /// Every vehicle's state at the last physics step.
+    pub fn snapshot(&self) -> Vec<VehicleState> {
+        lock(&self.world).snapshot()
+    }
+
+    /// Smallest distance so far between two airborne vehicles (`None`: never two airborne).
+    pub fn min_separation_m(&self) -> Option<f64> {
+        self.closest_approach().map(|c| c.distance_m)
+    }
+
+    pub fn closest_approach(&self) -> Option<ClosestApproach> {
+        lock(&self.world).recorder().closest_approach()
+    }
+
+    /// Tracks so far, sampled at [`SitlConfig::track_rate_hz`].
+    pub fn tracks(&self) -> Vec<Track> {
+        lock(&self.world).recorder().tracks().to_vec()
+    }
+
+    /// Stops all tasks, closes the sockets and returns the record of the run.
+    pub async fn shutdown(self) -> SitlRecord {
+        let _ = self.stop.send(true);
+        for task in self.tasks {
+            if let Err(e) = task.await {
+                tracing::error!("SITL task failed: {e}");
+            }
+        }
+        let mut w = lock(&self.world);
+        // Bring the physics up to the moment of shutdown, so the record covers the whole run
+        // (the loop may be up to one tick behind); the sockets are closed, nothing is sent.
+        w.advance_to(self.clock.now_s(), &mut |_, _| {});
+        SitlRecord {
+            vehicles: self.config.vehicles,
+            speedup: self.config.speedup,
+            origin: self.config.origin,
+            sim_duration_s: w.time_s(),
+            closest_approach: w.recorder().closest_approach(),
+            tracks: w.recorder().tracks().to_vec(),
+            final_states: w.snapshot(),
+        }
+    }
+}

@@ -1,8 +1,8 @@
 //! One vehicle: PX4's commander/navigator behaviour reduced to a synchronous state machine.
 //!
 //! Owns arming, flight modes, the offboard-stream bookkeeping, failsafes, auto-disarm, the
-//! battery model and the guidance that turns the mode into a [`MotionTarget`] for the
-//! [`PointMass`]. Nothing here knows about MAVLink or time sources: the caller feeds commands
+//! battery model and the guidance that turns the mode into a `MotionTarget` for the
+//! `PointMass`. Nothing here knows about MAVLink or time sources: the caller feeds commands
 //! (in domain types, ENU metres, sim seconds) and calls [`Vehicle::step`] at a fixed rate.
 //!
 //! PX4 behaviours modelled (parameter names in [`VehicleParams`]):
@@ -59,12 +59,23 @@ enum Guidance {
     /// On the ground: stay there.
     Ground,
     Hold(Enu),
-    Takeoff { east: f64, north: f64, up: f64 },
+    Takeoff {
+        east: f64,
+        north: f64,
+        up: f64,
+    },
     Offboard,
-    RtlClimb { up: f64 },
-    RtlReturn { up: f64 },
+    RtlClimb {
+        up: f64,
+    },
+    RtlReturn {
+        up: f64,
+    },
     /// Vertical descent at MPC_LAND_SPEED (AUTO.LAND, last RTL phase).
-    Descend { east: f64, north: f64 },
+    Descend {
+        east: f64,
+        north: f64,
+    },
 }
 
 /// Setpoints received, for the "is streaming" and "is lost" checks.
@@ -262,21 +273,29 @@ impl Vehicle {
 
     /// MAV_CMD_DO_SET_MODE.
     pub fn set_mode(&mut self, mode: FlightMode) -> CommandResult {
-        if mode == self.mode {
-            return CommandResult::Accepted;
-        }
         if self.battery_failsafe && mode != FlightMode::AutoLand {
             return CommandResult::Denied("Mode change denied: battery failsafe active");
+        }
+        if mode == self.mode {
+            // Re-selecting the current mode is still the client taking over from a failsafe.
+            self.offboard_failsafe_since_s = None;
+            return CommandResult::Accepted;
         }
         match mode {
             FlightMode::Manual | FlightMode::Posctl => {
                 return CommandResult::Denied("Mode change denied: no manual control input")
             }
-            FlightMode::AutoMission => return CommandResult::Denied("Mode change denied: no valid mission"),
+            FlightMode::AutoMission => {
+                return CommandResult::Denied("Mode change denied: no valid mission")
+            }
             FlightMode::Offboard
-                if !self.offboard.established(self.now_s, self.params.offboard_stream_min_s) =>
+                if !self
+                    .offboard
+                    .established(self.now_s, self.params.offboard_stream_min_s) =>
             {
-                return CommandResult::TemporarilyRejected("Mode change denied: no offboard setpoint stream")
+                return CommandResult::TemporarilyRejected(
+                    "Mode change denied: no offboard setpoint stream",
+                )
             }
             FlightMode::AutoTakeoff => return self.takeoff(None),
             _ => {}
@@ -295,11 +314,20 @@ impl Vehicle {
         if self.battery_failsafe {
             return CommandResult::Denied("Takeoff denied: battery failsafe active");
         }
-        let up = up.unwrap_or(self.home.up + self.params.takeoff_alt_m);
         let p = self.body.position;
+        let up = up.unwrap_or(self.home.up + self.params.takeoff_alt_m);
+        if up <= p.up + ALTITUDE_REACHED_M && self.on_ground {
+            return CommandResult::Denied("Takeoff denied: altitude not above ground");
+        }
+        // In the air, a takeoff to below the current altitude just holds (it never descends).
+        let up = up.max(p.up);
         self.offboard_failsafe_since_s = None;
         self.mode = FlightMode::AutoTakeoff;
-        self.guidance = Guidance::Takeoff { east: p.east, north: p.north, up };
+        self.guidance = Guidance::Takeoff {
+            east: p.east,
+            north: p.north,
+            up,
+        };
         CommandResult::Accepted
     }
 
@@ -337,7 +365,10 @@ impl Vehicle {
                 FlightMode::AutoRtl => Guidance::RtlClimb {
                     up: (self.home.up + self.params.rtl_return_alt_m).max(p.up),
                 },
-                FlightMode::AutoLand => Guidance::Descend { east: p.east, north: p.north },
+                FlightMode::AutoLand => Guidance::Descend {
+                    east: p.east,
+                    north: p.north,
+                },
                 // Hold, and the modes `set_mode` refuses before getting here.
                 _ => Guidance::Hold(stopping_point(p, self.body.velocity, &self.params)),
             }
@@ -370,7 +401,10 @@ impl Vehicle {
             self.touchdown_at_s = None;
         } else if !was_on_ground {
             self.touchdown_at_s = Some(now);
-            self.guidance = Guidance::Ground;
+            // Offboard keeps following setpoints (it may take off again); the rest stay down.
+            if self.guidance != Guidance::Offboard {
+                self.guidance = Guidance::Ground;
+            }
             self.battery_failsafe = false;
         }
 
@@ -382,12 +416,17 @@ impl Vehicle {
         if !self.armed {
             return;
         }
-        if self.mode == FlightMode::Offboard && self.offboard.age(now) > self.params.offboard_loss_timeout_s {
+        if self.mode == FlightMode::Offboard
+            && self.offboard.age(now) > self.params.offboard_loss_timeout_s
+        {
             tracing::warn!("offboard setpoints lost: failsafe to AUTO.LOITER");
             self.enter(FlightMode::AutoLoiter);
             self.offboard_failsafe_since_s = Some(now);
         }
-        if let (Some(since), Some(after)) = (self.offboard_failsafe_since_s, self.params.offboard_loss_land_after_s) {
+        if let (Some(since), Some(after)) = (
+            self.offboard_failsafe_since_s,
+            self.params.offboard_loss_land_after_s,
+        ) {
             if self.mode == FlightMode::AutoLoiter && now - since >= after {
                 tracing::warn!("offboard loss failsafe: landing");
                 self.enter(FlightMode::AutoLand);
@@ -407,12 +446,19 @@ impl Vehicle {
         match self.guidance {
             Guidance::Ground => MotionTarget::position(Enu::new(p.east, p.north, 0.0)),
             Guidance::Hold(at) => MotionTarget::position(at),
-            Guidance::Takeoff { east, north, up } => MotionTarget::position(Enu::new(east, north, up)),
+            Guidance::Takeoff { east, north, up } => {
+                MotionTarget::position(Enu::new(east, north, up))
+            }
             Guidance::RtlClimb { up } => MotionTarget {
-                horizontal: Horizontal::Velocity { east: 0.0, north: 0.0 },
+                horizontal: Horizontal::Velocity {
+                    east: 0.0,
+                    north: 0.0,
+                },
                 vertical: Vertical::Position(up),
             },
-            Guidance::RtlReturn { up } => MotionTarget::position(Enu::new(self.home.east, self.home.north, up)),
+            Guidance::RtlReturn { up } => {
+                MotionTarget::position(Enu::new(self.home.east, self.home.north, up))
+            }
             Guidance::Descend { east, north } => MotionTarget {
                 horizontal: Horizontal::Position { east, north },
                 vertical: Vertical::Velocity(-self.params.land_speed_mps),
@@ -425,7 +471,10 @@ impl Vehicle {
                     match sp {
                         Setpoint::Position(at) => MotionTarget::position(at),
                         Setpoint::Velocity(v) => MotionTarget {
-                            horizontal: Horizontal::Velocity { east: v.east, north: v.north },
+                            horizontal: Horizontal::Velocity {
+                                east: v.east,
+                                north: v.north,
+                            },
                             vertical: Vertical::Velocity(v.up),
                         },
                     }
@@ -437,7 +486,9 @@ impl Vehicle {
 
     /// Turns towards the target heading at MPC_YAWRAUTO_MAX.
     fn turn(&mut self, dt: f64) {
-        let Some(target) = self.target_heading else { return };
+        let Some(target) = self.target_heading else {
+            return;
+        };
         let diff = (target - self.heading + PI).rem_euclid(TAU) - PI;
         let max = self.params.max_yaw_rate_dps.to_radians() * dt;
         self.heading = (self.heading + diff.clamp(-max, max)).rem_euclid(TAU);
@@ -446,7 +497,9 @@ impl Vehicle {
     fn complete_guidance_phase(&mut self) {
         let p = self.body.position;
         match self.guidance {
-            Guidance::Takeoff { up, .. } if (p.up - up).abs() < ALTITUDE_REACHED_M && !self.on_ground => {
+            Guidance::Takeoff { up, .. }
+                if (p.up - up).abs() < ALTITUDE_REACHED_M && !self.on_ground =>
+            {
                 self.enter(FlightMode::AutoLoiter);
             }
             Guidance::RtlClimb { up } if p.up >= up - ALTITUDE_REACHED_M => {
@@ -456,7 +509,10 @@ impl Vehicle {
                 if (p - self.home).horizontal_norm() < HOME_REACHED_M
                     && self.body.velocity.horizontal_norm() < HOME_REACHED_SPEED_MPS =>
             {
-                self.guidance = Guidance::Descend { east: self.home.east, north: self.home.north };
+                self.guidance = Guidance::Descend {
+                    east: self.home.east,
+                    north: self.home.north,
+                };
             }
             _ => {}
         }
@@ -466,8 +522,11 @@ impl Vehicle {
         if !self.armed || !self.on_ground {
             return;
         }
-        let preflight = !self.flew_since_arming && now - self.armed_at_s >= self.params.disarm_preflight_s;
-        let landed = self.touchdown_at_s.is_some_and(|t| self.flew_since_arming && now - t >= self.params.disarm_land_s);
+        let preflight =
+            !self.flew_since_arming && now - self.armed_at_s >= self.params.disarm_preflight_s;
+        let landed = self
+            .touchdown_at_s
+            .is_some_and(|t| self.flew_since_arming && now - t >= self.params.disarm_land_s);
         if preflight || landed {
             tracing::info!(preflight, landed, "auto-disarm");
             self.disarm_now();
@@ -522,16 +581,49 @@ mod tests {
         assert_eq!(v.mode(), FlightMode::AutoLoiter);
         assert_eq!(v.landed_state(), LandedState::InAir);
         assert!((v.position().up - 2.5).abs() < 0.15, "{:?}", v.position());
-        assert!((v.position() - v.home()).horizontal_norm() < 1e-6, "takeoff is vertical");
+        assert!(
+            (v.position() - v.home()).horizontal_norm() < 1e-6,
+            "takeoff is vertical"
+        );
         run(&mut v, 30.0);
         assert!(v.armed(), "no auto-disarm in the air");
         assert!((v.position().up - 2.5).abs() < 0.15);
     }
 
     #[test]
-    fn takeoff_refused_when_disarmed() {
+    fn takeoff_refused_when_disarmed_or_below_ground() {
         let mut v = vehicle();
         assert!(matches!(v.takeoff(None), CommandResult::Denied(_)));
+        v.arm(false);
+        assert!(matches!(v.takeoff(Some(-5.0)), CommandResult::Denied(_)));
+    }
+
+    #[test]
+    fn takeoff_below_current_altitude_in_the_air_holds() {
+        let mut v = airborne(10.0);
+        assert_eq!(v.takeoff(Some(3.0)), CommandResult::Accepted);
+        run(&mut v, 1.0);
+        assert_eq!(v.mode(), FlightMode::AutoLoiter);
+        assert!((v.position().up - 10.0).abs() < 0.15);
+    }
+
+    #[test]
+    fn offboard_can_land_and_take_off_again() {
+        let mut v = airborne(5.0);
+        let ground = Enu::new(v.home().east, v.home().north, 0.0);
+        stream(&mut v, ground, 20.0, 1.0);
+        assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
+        let mut t = 0.0;
+        while v.landed_state() != LandedState::OnGround {
+            stream(&mut v, ground, 20.0, 0.05);
+            t += 0.05;
+            assert!(t < 10.0, "never touched down");
+        }
+        stream(&mut v, ground, 20.0, 1.0);
+        assert!(v.armed(), "within COM_DISARM_LAND");
+        let up = ground + Enu::new(0.0, 0.0, 4.0);
+        stream(&mut v, up, 20.0, 5.0);
+        assert!((v.position().up - 4.0).abs() < 0.05, "{:?}", v.position());
     }
 
     #[test]
@@ -550,21 +642,40 @@ mod tests {
         assert!(matches!(v.disarm(false), CommandResult::Denied(_)));
         assert_eq!(v.arm(false), CommandResult::Accepted, "already armed");
         assert_eq!(v.disarm(true), CommandResult::Accepted);
-        assert!(matches!(v.arm(false), CommandResult::Denied(_)), "not landed");
+        assert!(
+            matches!(v.arm(false), CommandResult::Denied(_)),
+            "not landed"
+        );
         run(&mut v, 5.0);
-        assert_eq!(v.landed_state(), LandedState::OnGround, "falls when force-disarmed");
+        assert_eq!(
+            v.landed_state(),
+            LandedState::OnGround,
+            "falls when force-disarmed"
+        );
     }
 
     #[test]
     fn offboard_refused_without_stream_and_too_short_or_slow_stream() {
         let mut v = airborne(10.0);
         let at = Enu::new(10.0, 10.0, 10.0);
-        assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)));
+        assert!(matches!(
+            v.set_mode(FlightMode::Offboard),
+            CommandResult::TemporarilyRejected(_)
+        ));
         stream(&mut v, at, 20.0, 0.5);
-        assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)));
+        assert!(matches!(
+            v.set_mode(FlightMode::Offboard),
+            CommandResult::TemporarilyRejected(_)
+        ));
         let mut slow = airborne(10.0);
         stream(&mut slow, at, 1.0, 3.0);
-        assert!(matches!(slow.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)), "1 Hz is not > 2 Hz");
+        assert!(
+            matches!(
+                slow.set_mode(FlightMode::Offboard),
+                CommandResult::TemporarilyRejected(_)
+            ),
+            "1 Hz is not > 2 Hz"
+        );
     }
 
     #[test]
@@ -603,7 +714,10 @@ mod tests {
             assert!(waited < 30.0, "never touched down");
         }
         run(&mut v, 1.9);
-        assert!(v.armed(), "disarms COM_DISARM_LAND after touchdown, not before");
+        assert!(
+            v.armed(),
+            "disarms COM_DISARM_LAND after touchdown, not before"
+        );
         run(&mut v, 0.2);
         assert!(!v.armed());
     }
@@ -619,6 +733,7 @@ mod tests {
         assert_eq!(v.set_mode(FlightMode::AutoRtl), CommandResult::Accepted);
         run(&mut v, 6.0);
         assert_eq!(v.mode(), FlightMode::AutoRtl);
+        assert!(!v.in_failsafe());
     }
 
     #[test]
@@ -640,7 +755,11 @@ mod tests {
         stream(&mut v, away, 20.0, 20.0);
         assert_eq!(v.return_to_launch(), CommandResult::Accepted);
         run(&mut v, 8.0);
-        assert!(v.position().up > 29.0, "climbs to RTL_RETURN_ALT first: {:?}", v.position());
+        assert!(
+            v.position().up > 29.0,
+            "climbs to RTL_RETURN_ALT first: {:?}",
+            v.position()
+        );
         run(&mut v, 80.0);
         assert_eq!(v.landed_state(), LandedState::OnGround);
         assert!((v.position() - v.home()).horizontal_norm() < 0.5);
@@ -651,8 +770,14 @@ mod tests {
     #[test]
     fn manual_and_mission_modes_refused() {
         let mut v = vehicle();
-        assert!(matches!(v.set_mode(FlightMode::Posctl), CommandResult::Denied(_)));
-        assert!(matches!(v.set_mode(FlightMode::AutoMission), CommandResult::Denied(_)));
+        assert!(matches!(
+            v.set_mode(FlightMode::Posctl),
+            CommandResult::Denied(_)
+        ));
+        assert!(matches!(
+            v.set_mode(FlightMode::AutoMission),
+            CommandResult::Denied(_)
+        ));
     }
 
     #[test]
@@ -662,7 +787,10 @@ mod tests {
         run(&mut v, 0.1);
         assert_eq!(v.mode(), FlightMode::AutoLand);
         assert_eq!(v.battery_remaining_pct(), 0.0);
-        assert!(matches!(v.set_mode(FlightMode::AutoLoiter), CommandResult::Denied(_)));
+        assert!(matches!(
+            v.set_mode(FlightMode::AutoLoiter),
+            CommandResult::Denied(_)
+        ));
         run(&mut v, 20.0);
         run(&mut v, 3.0);
         assert!(!v.armed());
@@ -675,19 +803,28 @@ mod tests {
         let before = v.battery_remaining_pct();
         run(&mut v, 60.0);
         let drained = before - v.battery_remaining_pct();
-        assert!((drained - 5.0).abs() < 0.01, "60 s of 1200 s endurance: {drained}");
+        assert!(
+            (drained - 5.0).abs() < 0.01,
+            "60 s of 1200 s endurance: {drained}"
+        );
     }
 
     #[test]
     fn offboard_velocity_setpoint_is_clamped() {
         let mut v = airborne(10.0);
         for _ in 0..(1.5 / DT) as usize {
-            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
+            v.offboard_setpoint(
+                Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)),
+                Some(PI / 2.0),
+            );
             v.step(DT);
         }
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
         for _ in 0..(10.0 / DT) as usize {
-            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
+            v.offboard_setpoint(
+                Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)),
+                Some(PI / 2.0),
+            );
             v.step(DT);
         }
         assert!((v.velocity().east - 10.0).abs() < 1e-6);

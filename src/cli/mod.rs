@@ -1,5 +1,6 @@
 //! The command line: one function per subcommand, each returning its exit code.
 mod bench;
+mod fly;
 mod plan;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -23,10 +24,18 @@ pub fn input(e: impl Into<anyhow::Error>) -> CliError {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "swarm-exec", version, about = "Coalition task allocation and MAVLink execution for PX4 drone swarms")]
+#[command(
+    name = "swarm-exec",
+    version,
+    about = "Coalition task allocation and MAVLink execution for PX4 drone swarms",
+    args_conflicts_with_subcommands = true
+)]
 pub struct Args {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    /// Without a subcommand: fly the mission.
+    #[command(flatten)]
+    pub fly: fly::FlyArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -39,6 +48,8 @@ pub enum Command {
     Generate(plan::GenerateArgs),
     /// Run the paper's Table II scenarios and print our rows beside the paper's.
     Bench(bench::BenchArgs),
+    /// Run the kinematic PX4 SITL stub alone, for other MAVLink tools.
+    Sim(swarm_sitl::SimArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -96,9 +107,11 @@ pub fn load_mission(path: &PathBuf) -> Result<Mission, CliError> {
 
 pub fn run(args: Args) -> CliResult {
     match args.command {
-        Command::Plan(a) => plan::plan(a),
-        Command::Evaluate(a) => plan::evaluate(a),
-        Command::Generate(a) => plan::generate(a),
-        Command::Bench(a) => bench::bench(a),
+        None => fly::fly(args.fly),
+        Some(Command::Plan(a)) => plan::plan(a),
+        Some(Command::Evaluate(a)) => plan::evaluate(a),
+        Some(Command::Generate(a)) => plan::generate(a),
+        Some(Command::Bench(a)) => bench::bench(a),
+        Some(Command::Sim(a)) => fly::sim(a),
     }
 }

@@ -1,0 +1,289 @@
+//! The command line: [`SimArgs`] (a `clap::Args` block, mounted by the main binary as
+//! `swarm-exec sim` and by the standalone `swarm-sitl` binary) and [`run_cli`].
+//!
+//! Vehicles are named by 0-based index in fault flags (system id = index + 1); all times are
+//! sim seconds (see the crate docs).
+
+use crate::config::{Fault, SitlConfig, VehicleParams};
+use crate::error::SitlError;
+use crate::geo::GeoPoint;
+use std::net::IpAddr;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// `VEH@T`: vehicle index and sim time in seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleAt {
+    pub vehicle: usize,
+    pub at_s: f64,
+}
+
+impl FromStr for VehicleAt {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (v, t) = s
+            .split_once('@')
+            .ok_or_else(|| format!("expected VEH@SECONDS, got {s:?}"))?;
+        Ok(VehicleAt {
+            vehicle: v
+                .trim()
+                .parse()
+                .map_err(|e| format!("vehicle index {v:?}: {e}"))?,
+            at_s: t.trim().parse().map_err(|e| format!("time {t:?}: {e}"))?,
+        })
+    }
+}
+
+fn parse_geo(s: &str) -> Result<GeoPoint, String> {
+    let parts: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [lat, lon, alt] => Ok(GeoPoint::new(lat, lon, alt)),
+        _ => Err(format!("expected LAT,LON,ALT_AMSL, got {s:?}")),
+    }
+}
+
+fn parse_rate(s: &str) -> Result<(String, f64), String> {
+    let (name, hz) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected STREAM=HZ, got {s:?}"))?;
+    Ok((
+        name.trim().to_owned(),
+        hz.trim().parse().map_err(|e| format!("rate {hz:?}: {e}"))?,
+    ))
+}
+
+/// Kinematic PX4 SITL stub: N vehicles speaking MAVLink 2 over UDP.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// Number of vehicles (system ids 1..=N).
+    #[arg(long, default_value_t = 1)]
+    pub vehicles: usize,
+    /// Sim seconds per wall second; all rates and timeouts are in sim time.
+    #[arg(long, default_value_t = 1.0)]
+    pub speedup: f64,
+    /// Address to bind and send to.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: IpAddr,
+    /// Vehicle i binds this + i (PX4: 14580 + instance).
+    #[arg(long, default_value_t = 14580)]
+    pub listen_base_port: u16,
+    /// Vehicle i sends to this + i (PX4: 14540 + instance); with --shared-port, the one remote port.
+    #[arg(long, default_value_t = 14540)]
+    pub remote_base_port: u16,
+    /// One socket on this port for all vehicles, dispatching by target system.
+    #[arg(long)]
+    pub shared_port: Option<u16>,
+    /// Depot position LAT,LON,ALT_AMSL (degrees, degrees, metres).
+    #[arg(long, value_parser = parse_geo, default_value = "47.397742,8.545594,488")]
+    pub origin: GeoPoint,
+    /// Spacing of the spawn grid around the depot (m).
+    #[arg(long, default_value_t = 3.0)]
+    pub spawn_spacing_m: f64,
+    /// Horizontal speed limit, MPC_XY_VEL_MAX (m/s).
+    #[arg(long, default_value_t = 10.0)]
+    pub max_h_speed: f64,
+    /// Armed time from full to empty battery (sim s).
+    #[arg(long, default_value_t = 1200.0)]
+    pub battery_endurance_s: f64,
+    /// Packet loss probability on every link, each direction.
+    #[arg(long, default_value_t = 0.0)]
+    pub loss: f64,
+    /// Added latency on every link, each direction (sim ms).
+    #[arg(long, default_value_t = 0.0)]
+    pub latency_ms: f64,
+    /// VEH@T: vehicle VEH (0-based) stops sending and receiving at sim time T (repeatable).
+    #[arg(long, value_name = "VEH@T")]
+    pub silent: Vec<VehicleAt>,
+    /// VEH@T: vehicle VEH's battery fails at sim time T; it lands (repeatable).
+    #[arg(long, value_name = "VEH@T")]
+    pub battery_fail: Vec<VehicleAt>,
+    /// STREAM=HZ telemetry rate (sim Hz; 0 = off), repeatable. Streams: heartbeat,
+    /// global_position_int, local_position_ned, extended_sys_state, sys_status,
+    /// home_position, attitude, battery_status.
+    #[arg(long, value_name = "STREAM=HZ", value_parser = parse_rate)]
+    pub rate: Vec<(String, f64)>,
+    /// Seed of the packet-loss RNG.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write tracks, minimum separation and final states as JSON here on exit.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Stop after this many sim seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+impl SimArgs {
+    pub fn to_config(&self) -> Result<SitlConfig, SitlError> {
+        let mut config = SitlConfig {
+            vehicles: self.vehicles,
+            speedup: self.speedup,
+            host: self.host,
+            listen_base_port: self.listen_base_port,
+            remote_base_port: self.remote_base_port,
+            shared_port: self.shared_port,
+            origin: self.origin,
+            spawn_spacing_m: self.spawn_spacing_m,
+            vehicle: VehicleParams {
+                max_h_speed_mps: self.max_h_speed,
+                battery_endurance_s: self.battery_endurance_s,
+                ..VehicleParams::default()
+            },
+            seed: self.seed,
+            ..SitlConfig::default()
+        };
+        for (name, hz) in &self.rate {
+            config.telemetry.set_by_name(name, *hz)?;
+        }
+        if self.loss > 0.0 {
+            config.faults.push(Fault::PacketLoss {
+                vehicle: None,
+                probability: self.loss,
+            });
+        }
+        if self.latency_ms > 0.0 {
+            config.faults.push(Fault::Latency {
+                vehicle: None,
+                seconds: self.latency_ms / 1000.0,
+            });
+        }
+        config
+            .faults
+            .extend(self.silent.iter().map(|s| Fault::Silent {
+                vehicle: s.vehicle,
+                at_s: s.at_s,
+            }));
+        config
+            .faults
+            .extend(self.battery_fail.iter().map(|s| Fault::BatteryFailure {
+                vehicle: s.vehicle,
+                at_s: s.at_s,
+            }));
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(SitlError::Config(format!(
+                    "duration must be positive, got {d}"
+                )));
+            }
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+/// Runs the stub until Ctrl-C or `--duration-s`; prints one line per vehicle with its ports
+/// when ready, and a summary (and the `--record` file) at the end.
+pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
+    let config = args.to_config()?;
+    let handle = crate::start(config).await?;
+    for e in handle.endpoints() {
+        println!(
+            "vehicle {} sysid {}: listening {} sending to {}",
+            e.index, e.system_id, e.local, e.remote
+        );
+    }
+    println!(
+        "swarm-sitl ready: {} vehicle(s), speedup {}",
+        handle.endpoints().len(),
+        handle.clock().speedup()
+    );
+    let clock = handle.clock();
+    match args.duration_s {
+        Some(d) => tokio::select! {
+            _ = clock.sleep(d) => {}
+            r = tokio::signal::ctrl_c() => r?,
+        },
+        None => tokio::signal::ctrl_c().await?,
+    }
+    let record = handle.shutdown().await;
+    match record.closest_approach {
+        Some(c) => println!(
+            "sim time {:.1} s; minimum separation {:.2} m (vehicles {} and {} at t = {:.1} s)",
+            record.sim_duration_s, c.distance_m, c.vehicles[0], c.vehicles[1], c.t_s
+        ),
+        None => println!(
+            "sim time {:.1} s; never two vehicles airborne at once",
+            record.sim_duration_s
+        ),
+    }
+    if let Some(path) = &args.record {
+        record.write_json(path)?;
+        println!("record written to {}", path.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sim: SimArgs,
+    }
+
+    #[test]
+    fn flags_become_config() {
+        let cli = Cli::try_parse_from([
+            "sim",
+            "--vehicles",
+            "3",
+            "--speedup",
+            "4",
+            "--loss",
+            "0.1",
+            "--latency-ms",
+            "50",
+            "--silent",
+            "1@30",
+            "--battery-fail",
+            "2@12.5",
+            "--rate",
+            "attitude=10",
+            "--origin",
+            "1,2,3",
+        ])
+        .unwrap();
+        let c = cli.sim.to_config().unwrap();
+        assert_eq!(c.vehicles, 3);
+        assert_eq!(c.speedup, 4.0);
+        assert_eq!(c.telemetry.attitude_hz, 10.0);
+        assert_eq!(c.origin, GeoPoint::new(1.0, 2.0, 3.0));
+        assert_eq!(
+            c.faults,
+            vec![
+                Fault::PacketLoss {
+                    vehicle: None,
+                    probability: 0.1
+                },
+                Fault::Latency {
+                    vehicle: None,
+                    seconds: 0.05
+                },
+                Fault::Silent {
+                    vehicle: 1,
+                    at_s: 30.0
+                },
+                Fault::BatteryFailure {
+                    vehicle: 2,
+                    at_s: 12.5
+                },
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_flags_are_errors() {
+        assert!(Cli::try_parse_from(["sim", "--silent", "1"]).is_err());
+        assert!(Cli::try_parse_from(["sim", "--origin", "1,2"]).is_err());
+        let cli = Cli::try_parse_from(["sim", "--silent", "5@1"]).unwrap();
+        assert!(cli.sim.to_config().is_err(), "vehicle 5 does not exist");
+        let cli = Cli::try_parse_from(["sim", "--rate", "nope=1"]).unwrap();
+        assert!(cli.sim.to_config().is_err());
+    }
+}

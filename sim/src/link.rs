@@ -1,0 +1,470 @@
+//! The radio: UDP sockets, MAVLink 2 framing, and the link faults (loss, latency).
+//!
+//! Owns the sockets (one per vehicle, or one shared by all), the address each socket replies
+//! to, encoding outgoing messages as MAVLink 2 frames (one frame per datagram, each vehicle
+//! with its own sequence counter, component MAV_COMP_ID_AUTOPILOT1), decoding received
+//! datagrams (MAVLink 1 or 2; malformed or unknown frames are dropped and logged), routing
+//! them to vehicles, and per-vehicle packet loss and latency in both directions.
+//!
+//! Reply address: a socket first sends to its configured remote; once it receives a valid
+//! MAVLink frame it replies to that frame's source address instead (PX4 does the same), so a
+//! client may listen on the remote port or send from anywhere.
+//!
+//! Loss is decided per MAVLink message by a ChaCha8 RNG seeded with the config seed, one
+//! stream per vehicle and direction, so a run is reproducible for a given seed and traffic.
+//! Latency is in sim seconds, turned into wall time with the speedup; a constant delay keeps
+//! packet order.
+
+use crate::autopilot::AUTOPILOT_COMPONENT_ID;
+use crate::config::{Fault, SitlConfig};
+use crate::error::SitlError;
+use mavlink::dialects::common::MavMessage;
+use mavlink::error::MessageReadError;
+use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, Message};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::net::UdpSocket;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+
+/// Where a vehicle can be reached, for printing and for clients in tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VehicleEndpoint {
+    pub index: usize,
+    pub system_id: u8,
+    /// The stub's socket for this vehicle (shared by all vehicles in shared-port mode).
+    pub local: SocketAddr,
+    /// Where it sends until it hears from a client.
+    pub remote: SocketAddr,
+}
+
+/// A decoded message for one vehicle.
+#[derive(Debug, Clone)]
+pub(crate) struct Inbound {
+    pub vehicle: usize,
+    pub header: MavHeader,
+    pub msg: MavMessage,
+}
+
+/// Loss probability and latency of one vehicle's link (the same in both directions).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct LinkQuality {
+    loss: f64,
+    latency_s: f64,
+}
+
+/// Per-vehicle link quality from the fault list: entries apply in order, a `vehicle: None`
+/// entry to every vehicle, so a later per-vehicle entry refines an earlier global one.
+fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
+    let mut q = vec![LinkQuality::default(); config.vehicles];
+    let targets = |vehicle: Option<usize>| match vehicle {
+        Some(v) => v..v + 1,
+        None => 0..config.vehicles,
+    };
+    for fault in &config.faults {
+        match *fault {
+            Fault::PacketLoss {
+                vehicle,
+                probability,
+            } => targets(vehicle).for_each(|v| q[v].loss = probability),
+            Fault::Latency { vehicle, seconds } => {
+                targets(vehicle).for_each(|v| q[v].latency_s = seconds)
+            }
+            Fault::Silent { .. } | Fault::BatteryFailure { .. } => {}
+        }
+    }
+    q
+}
+
+/// One socket and the address it currently sends to.
+struct Socket {
+    socket: UdpSocket,
+    peer: Mutex<SocketAddr>,
+}
+
+impl Socket {
+    fn peer(&self) -> SocketAddr {
+        *self.peer.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn send(&self, bytes: &[u8]) {
+        // Non-blocking: the world loop must not wait on the network. A full socket buffer
+        // drops the datagram, as a congested UDP link would.
+        if let Err(e) = self.socket.try_send_to(bytes, self.peer()) {
+            tracing::debug!(peer = %self.peer(), "UDP send failed, datagram dropped: {e}");
+        }
+    }
+}
+
+/// Wall-clock delay queue: items come out `delay` after they went in, in order.
+struct DelayLine<T> {
+    tx: mpsc::UnboundedSender<(Instant, T)>,
+    delay: Duration,
+}
+
+impl<T: Send + 'static> DelayLine<T> {
+    /// Spawns the task that releases items to `deliver`; it ends when the line is dropped.
+    fn spawn(delay: Duration, mut deliver: impl FnMut(T) + Send + 'static) -> Self {
+        let (tx, mut rx) = mpsc::unbounded_channel::<(Instant, T)>();
+        tokio::spawn(async move {
+            while let Some((due, item)) = rx.recv().await {
+                tokio::time::sleep_until(due).await;
+                deliver(item);
+            }
+        });
+        Self { tx, delay }
+    }
+
+    fn push(&self, item: T) {
+        // Fails only when the task is gone, i.e. during shutdown.
+        let _ = self.tx.send((Instant::now() + self.delay, item));
+    }
+}
+
+/// A direction of one vehicle's link: loss RNG and optional delay.
+struct Path<T> {
+    loss: f64,
+    rng: ChaCha8Rng,
+    delay: Option<DelayLine<T>>,
+}
+
+impl<T> Path<T> {
+    fn new(seed: u64, stream: u64, loss: f64, delay: Option<DelayLine<T>>) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(stream);
+        Self { loss, rng, delay }
+    }
+
+    fn lost(&mut self) -> bool {
+        self.loss > 0.0 && self.rng.gen_bool(self.loss)
+    }
+}
+
+fn wall_delay(latency_s: f64, speedup: f64) -> Option<Duration> {
+    (latency_s > 0.0).then(|| Duration::from_secs_f64(latency_s / speedup))
+}
+
+/// Encodes one message as a MAVLink 2 frame from `system_id`/autopilot.
+pub(crate) fn encode(system_id: u8, sequence: u8, msg: &MavMessage) -> Option<Vec<u8>> {
+    let header = MavHeader {
+        system_id: system_id.into(),
+        component_id: AUTOPILOT_COMPONENT_ID,
+        sequence,
+    };
+    let mut buf = Vec::with_capacity(mavlink::consts::MAX_FRAME_SIZE);
+    match mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, msg) {
+        Ok(_) => Some(buf),
+        Err(e) => {
+            tracing::error!(message = msg.message_name(), "cannot encode: {e}");
+            None
+        }
+    }
+}
+
+/// Decodes every valid MAVLink 1/2 frame in a datagram; the rest is dropped and logged.
+pub(crate) fn decode(datagram: &[u8], from: SocketAddr) -> Vec<(MavHeader, MavMessage)> {
+    let mut reader = MavlinkReader::new(datagram);
+    let mut out = Vec::new();
+    loop {
+        match reader.read_any_message::<MavMessage>() {
+            Ok(frame) => out.push(frame),
+            Err(MessageReadError::Parse(e)) => {
+                tracing::warn!(%from, "malformed MAVLink frame dropped: {e}")
+            }
+            // End of the datagram (a truncated trailing frame ends here too).
+            Err(MessageReadError::Io(_)) => break,
+        }
+    }
+    if out.is_empty() {
+        tracing::warn!(%from, len = datagram.len(), "datagram without a valid MAVLink frame dropped");
+    }
+    out
+}
+
+/// The bound sockets, before the tasks start.
+pub(crate) struct Network {
+    sockets: Vec<Arc<Socket>>,
+    /// Socket index of each vehicle.
+    socket_of: Vec<usize>,
+    quality: Vec<LinkQuality>,
+    endpoints: Vec<VehicleEndpoint>,
+}
+
+impl Network {
+    pub async fn bind(config: &SitlConfig) -> Result<Network, SitlError> {
+        let n = config.vehicles;
+        let addr = |port: u16| SocketAddr::new(config.host, port);
+        // (listen, remote) per socket.
+        let layout: Vec<(SocketAddr, SocketAddr)> = match config.shared_port {
+            Some(port) => vec![(addr(port), addr(config.remote_base_port))],
+            None => (0..n)
+                .map(|i| {
+                    (
+                        addr(config.listen_base_port + i as u16),
+                        addr(config.remote_base_port + i as u16),
+                    )
+                })
+                .collect(),
+        };
+        let mut sockets = Vec::with_capacity(layout.len());
+        for &(listen, remote) in &layout {
+            let socket = UdpSocket::bind(listen)
+                .await
+                .map_err(|source| SitlError::Bind {
+                    addr: listen,
+                    source,
+                })?;
+            let local = socket.local_addr().map_err(|source| SitlError::Bind {
+                addr: listen,
+                source,
+            })?;
+            tracing::debug!(%local, %remote, "bound");
+            sockets.push(Arc::new(Socket {
+                socket,
+                peer: Mutex::new(remote),
+            }));
+        }
+        let socket_of: Vec<usize> = (0..n)
+            .map(|i| if config.shared_port.is_some() { 0 } else { i })
+            .collect();
+        let endpoints = (0..n)
+            .map(|i| {
+                let s = &sockets[socket_of[i]];
+                VehicleEndpoint {
+                    index: i,
+                    system_id: (i + 1) as u8,
+                    local: s.socket.local_addr().unwrap_or(layout[socket_of[i]].0),
+                    remote: s.peer(),
+                }
+            })
+            .collect();
+        Ok(Network {
+            sockets,
+            socket_of,
+            quality: link_qualities(config),
+            endpoints,
+        })
+    }
+
+    pub fn endpoints(&self) -> &[VehicleEndpoint] {
+        &self.endpoints
+    }
+
+    /// Starts one receive task per socket, feeding `to_world`; returns the sending half.
+    pub fn start(
+        self,
+        config: &SitlConfig,
+        to_world: mpsc::UnboundedSender<Inbound>,
+        shutdown: watch::Receiver<bool>,
+    ) -> (Outbound, Vec<JoinHandle<()>>) {
+        let n = self.socket_of.len();
+        let mut receivers = Vec::new();
+        for (s, socket) in self.sockets.iter().enumerate() {
+            let paths: Vec<(usize, Path<Inbound>)> = (0..n)
+                .filter(|&v| self.socket_of[v] == s)
+                .map(|v| {
+                    let q = self.quality[v];
+                    let delay = wall_delay(q.latency_s, config.speedup).map(|d| {
+                        let tx = to_world.clone();
+                        DelayLine::spawn(d, move |m| {
+                            let _ = tx.send(m);
+                        })
+                    });
+                    (v, Path::new(config.seed, 2 * v as u64 + 1, q.loss, delay))
+                })
+                .collect();
+            let receiver = Receiver {
+                socket: socket.clone(),
+                shared: config.shared_port.is_some(),
+                paths,
+                to_world: to_world.clone(),
+            };
+            receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
+        }
+        let paths = (0..n)
+            .map(|v| {
+                let q = self.quality[v];
+                let socket = self.sockets[self.socket_of[v]].clone();
+                let delay = wall_delay(q.latency_s, config.speedup)
+                    .map(|d| DelayLine::spawn(d, move |bytes: Vec<u8>| socket.send(&bytes)));
+                Path::new(config.seed, 2 * v as u64, q.loss, delay)
+            })
+            .collect();
+        let system_ids = self.endpoints.iter().map(|e| e.system_id).collect();
+        let outbound = Outbound {
+            sockets: self.sockets,
+            socket_of: self.socket_of,
+            system_ids,
+            paths,
+            sequence: vec![0; n],
+        };
+        (outbound, receivers)
+    }
+}
+
+/// The sending side, owned by the world loop.
+pub(crate) struct Outbound {
+    sockets: Vec<Arc<Socket>>,
+    socket_of: Vec<usize>,
+    system_ids: Vec<u8>,
+    paths: Vec<Path<Vec<u8>>>,
+    sequence: Vec<u8>,
+}
+
+impl Outbound {
+    /// Sends `msg` as vehicle `vehicle` (subject to its link's loss and latency).
+    pub fn send(&mut self, vehicle: usize, msg: &MavMessage) {
+        let seq = self.sequence[vehicle];
+        // The sequence advances even for lost packets, so the receiver can see the loss.
+        self.sequence[vehicle] = seq.wrapping_add(1);
+        let path = &mut self.paths[vehicle];
+        if path.lost() {
+            return;
+        }
+        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg) else {
+            return;
+        };
+        match &path.delay {
+            Some(line) => line.push(bytes),
+            None => self.sockets[self.socket_of[vehicle]].send(&bytes),
+        }
+    }
+}
+
+struct Receiver {
+    socket: Arc<Socket>,
+    shared: bool,
+    /// (vehicle index, inbound path) of the vehicles on this socket.
+    paths: Vec<(usize, Path<Inbound>)>,
+    to_world: mpsc::UnboundedSender<Inbound>,
+}
+
+impl Receiver {
+    async fn run(mut self, mut shutdown: watch::Receiver<bool>) {
+        let mut buf = vec![0u8; 65_536];
+        loop {
+            tokio::select! {
+                r = self.socket.socket.recv_from(&mut buf) => match r {
+                    Ok((len, from)) => self.datagram(&buf[..len], from),
+                    Err(e) => tracing::debug!("UDP receive error: {e}"),
+                },
+                // A value or a dropped handle both mean stop.
+                _ = shutdown.changed() => break,
+            }
+        }
+    }
+
+    fn datagram(&mut self, datagram: &[u8], from: SocketAddr) {
+        let frames = decode(datagram, from);
+        if frames.is_empty() {
+            return;
+        }
+        *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = from;
+        for (header, msg) in frames {
+            // Shared socket: dispatch by target system (broadcasts and untargeted messages
+            // go to every vehicle); own socket: everything goes to its vehicle, which ignores
+            // what is addressed to others.
+            let target = msg.target_system_id().filter(|&t| t != 0);
+            for (vehicle, path) in &mut self.paths {
+                if self.shared && target.is_some_and(|t| usize::from(t) != *vehicle + 1) {
+                    continue;
+                }
+                if path.lost() {
+                    continue;
+                }
+                let inbound = Inbound {
+                    vehicle: *vehicle,
+                    header,
+                    msg: msg.clone(),
+                };
+                match &path.delay {
+                    Some(line) => line.push(inbound),
+                    None => {
+                        let _ = self.to_world.send(inbound);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::HEARTBEAT_DATA;
+
+    #[test]
+    fn encode_decode_round_trip_and_garbage_is_dropped() {
+        let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        let mut datagram = b"garbage".to_vec();
+        datagram.extend(encode(7, 42, &msg).unwrap());
+        datagram.extend(encode(7, 43, &msg).unwrap());
+        datagram.extend([0xFD, 9, 0, 0]); // truncated frame at the end
+        let from: SocketAddr = "127.0.0.1:1".parse().unwrap();
+        let frames = decode(&datagram, from);
+        assert_eq!(frames.len(), 2);
+        assert_eq!(frames[0].0.system_id, 7);
+        assert_eq!(frames[0].0.component_id, AUTOPILOT_COMPONENT_ID);
+        assert_eq!(frames[1].0.sequence, 43);
+        assert!(decode(&[0xFD; 40], from).is_empty());
+    }
+
+    #[test]
+    fn link_quality_global_then_specific() {
+        let config = SitlConfig {
+            vehicles: 3,
+            faults: vec![
+                Fault::PacketLoss {
+                    vehicle: None,
+                    probability: 0.1,
+                },
+                Fault::PacketLoss {
+                    vehicle: Some(2),
+                    probability: 0.5,
+                },
+                Fault::Latency {
+                    vehicle: Some(0),
+                    seconds: 0.2,
+                },
+            ],
+            ..Default::default()
+        };
+        let q = link_qualities(&config);
+        assert_eq!(
+            q[0],
+            LinkQuality {
+                loss: 0.1,
+                latency_s: 0.2
+            }
+        );
+        assert_eq!(
+            q[1],
+            LinkQuality {
+                loss: 0.1,
+                latency_s: 0.0
+            }
+        );
+        assert_eq!(
+            q[2],
+            LinkQuality {
+                loss: 0.5,
+                latency_s: 0.0
+            }
+        );
+    }
+
+    #[test]
+    fn loss_is_seeded_and_close_to_its_probability() {
+        let draws = |seed| {
+            let mut p: Path<()> = Path::new(seed, 0, 0.3, None);
+            (0..10_000).filter(|_| p.lost()).count()
+        };
+        assert_eq!(draws(1), draws(1));
+        let lost = draws(1);
+        assert!((2700..3300).contains(&lost), "{lost}");
+    }
+}

@@ -1,0 +1,245 @@
+//! The simulated world: all vehicles, the fixed-step sim clock, scheduled faults, the recorder.
+//!
+//! Owns spawning (a grid around the depot), stepping every vehicle at the physics rate up to a
+//! requested sim time, the time-triggered faults (silent link, battery failure) and routing of
+//! messages into and out of the vehicles. Synchronous: the async runtime in `lib.rs` calls
+//! `World::advance_to` with the sim clock and `World::deliver` for received messages.
+
+use crate::autopilot::Autopilot;
+use crate::config::{Fault, SitlConfig};
+use crate::geo::{Enu, GeoPoint, LocalTangentPlane};
+use crate::mode::{FlightMode, LandedState};
+use crate::record::Recorder;
+use crate::telemetry::StreamScheduler;
+use crate::vehicle::Vehicle;
+use mavlink::dialects::common::MavMessage;
+use mavlink::MavHeader;
+use serde::{Deserialize, Serialize};
+
+/// A vehicle as seen from outside, at one instant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    pub index: usize,
+    pub system_id: u8,
+    pub t_s: f64,
+    pub position_enu_m: Enu,
+    pub velocity_enu_mps: Enu,
+    pub position_geo: GeoPoint,
+    /// Compass heading, 0 = north, clockwise, 0..360.
+    pub heading_deg: f64,
+    pub home_enu_m: Enu,
+    pub armed: bool,
+    pub mode: FlightMode,
+    pub landed_state: LandedState,
+    pub battery_remaining_pct: f64,
+    pub battery_failed: bool,
+    pub in_failsafe: bool,
+    /// The [`Fault::Silent`] fault has struck: nothing goes in or out any more.
+    pub link_silent: bool,
+}
+
+/// Spawn points: a grid centred on the depot with `spacing` metres between neighbours,
+/// filled row by row (west to east, south to north).
+pub fn spawn_points(vehicles: usize, spacing: f64) -> Vec<Enu> {
+    let cols = (vehicles as f64).sqrt().ceil().max(1.0) as usize;
+    let rows = vehicles.div_ceil(cols);
+    let centre = |i: usize, n: usize| (i as f64 - (n as f64 - 1.0) / 2.0) * spacing;
+    (0..vehicles)
+        .map(|i| Enu::new(centre(i % cols, cols), centre(i / cols, rows), 0.0))
+        .collect()
+}
+
+pub(crate) struct World {
+    autopilots: Vec<Autopilot>,
+    plane: LocalTangentPlane,
+    /// Physics steps taken; sim time is `steps * step_s` (a count does not drift like a sum).
+    steps: u64,
+    step_s: f64,
+    silent_from_s: Vec<Option<f64>>,
+    battery_fails_at_s: Vec<Option<f64>>,
+    recorder: Recorder,
+}
+
+impl World {
+    pub fn new(config: &SitlConfig) -> Self {
+        let plane = LocalTangentPlane::new(config.origin);
+        let n = config.vehicles;
+        // Golden-ratio phases spread the vehicles' telemetry evenly over each interval.
+        let phase = |i: usize| (i as f64 * 0.618_033_988_75).fract();
+        let autopilots: Vec<Autopilot> = spawn_points(n, config.spawn_spacing_m)
+            .into_iter()
+            .enumerate()
+            .map(|(i, home)| {
+                let system_id = u8::try_from(i + 1).expect("validated: at most 255 vehicles");
+                Autopilot::new(
+                    system_id,
+                    Vehicle::new(config.vehicle.clone(), home),
+                    plane,
+                    StreamScheduler::new(&config.telemetry, phase(i)),
+                )
+            })
+            .collect();
+        let mut silent_from_s = vec![None; n];
+        let mut battery_fails_at_s = vec![None; n];
+        for fault in &config.faults {
+            // Earliest wins if a fault is listed twice.
+            let earliest =
+                |slot: &mut Option<f64>, t: f64| *slot = Some(slot.map_or(t, |s: f64| s.min(t)));
+            match *fault {
+                Fault::Silent { vehicle, at_s } => earliest(&mut silent_from_s[vehicle], at_s),
+                Fault::BatteryFailure { vehicle, at_s } => {
+                    earliest(&mut battery_fails_at_s[vehicle], at_s)
+                }
+                Fault::PacketLoss { .. } | Fault::Latency { .. } => {} // applied by the link
+            }
+        }
+        let recorder = Recorder::new(
+            autopilots.iter().map(Autopilot::system_id),
+            config.track_rate_hz,
+        );
+        Self {
+            autopilots,
+            plane,
+            steps: 0,
+            step_s: 1.0 / config.physics_rate_hz,
+            silent_from_s,
+            battery_fails_at_s,
+            recorder,
+        }
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.steps as f64 * self.step_s
+    }
+
+    pub fn is_silent(&self, vehicle: usize) -> bool {
+        self.silent_from_s[vehicle].is_some_and(|t| self.time_s() >= t)
+    }
+
+    /// Steps the physics up to sim time `t_s` (whole steps only) and hands every telemetry
+    /// message due on the way to `emit(vehicle, message)`.
+    pub fn advance_to(&mut self, t_s: f64, emit: &mut dyn FnMut(usize, &MavMessage)) {
+        while (self.steps + 1) as f64 * self.step_s <= t_s + 1e-9 {
+            self.steps += 1;
+            let now = self.time_s();
+            for (i, ap) in self.autopilots.iter_mut().enumerate() {
+                if self.battery_fails_at_s[i].is_some_and(|t| now >= t) {
+                    tracing::warn!(system_id = ap.system_id(), "injected battery failure");
+                    ap.vehicle_mut().fail_battery();
+                    self.battery_fails_at_s[i] = None;
+                }
+                ap.vehicle_mut().step(self.step_s);
+            }
+            let observed: Vec<(Enu, bool)> = self
+                .autopilots
+                .iter()
+                .map(|ap| {
+                    (
+                        ap.vehicle().position(),
+                        ap.vehicle().landed_state().is_airborne(),
+                    )
+                })
+                .collect();
+            self.recorder.observe(now, &observed);
+            for i in 0..self.autopilots.len() {
+                if self.is_silent(i) {
+                    continue;
+                }
+                for msg in self.autopilots[i].due_telemetry() {
+                    emit(i, &msg);
+                }
+            }
+        }
+    }
+
+    /// A message received for `vehicle`; returns its replies (none once the link is silent).
+    pub fn deliver(
+        &mut self,
+        vehicle: usize,
+        from: MavHeader,
+        msg: &MavMessage,
+    ) -> Vec<MavMessage> {
+        if self.is_silent(vehicle) {
+            return Vec::new();
+        }
+        self.autopilots[vehicle].handle(from, msg)
+    }
+
+    pub fn snapshot(&self) -> Vec<VehicleState> {
+        self.autopilots
+            .iter()
+            .enumerate()
+            .map(|(index, ap)| {
+                let v = ap.vehicle();
+                VehicleState {
+                    index,
+                    system_id: ap.system_id(),
+                    t_s: self.time_s(),
+                    position_enu_m: v.position(),
+                    velocity_enu_mps: v.velocity(),
+                    position_geo: self.plane.to_geo(v.position()),
+                    heading_deg: v.heading().to_degrees(),
+                    home_enu_m: v.home(),
+                    armed: v.armed(),
+                    mode: v.mode(),
+                    landed_state: v.landed_state(),
+                    battery_remaining_pct: v.battery_remaining_pct(),
+                    battery_failed: v.battery_failed(),
+                    in_failsafe: v.in_failsafe(),
+                    link_silent: self.is_silent(index),
+                }
+            })
+            .collect()
+    }
+
+    pub fn recorder(&self) -> &Recorder {
+        &self.recorder
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spawn_grid_keeps_spacing_and_is_centred() {
+        for n in 1..=30 {
+            let pts = spawn_points(n, 3.0);
+            assert_eq!(pts.len(), n);
+            for (i, a) in pts.iter().enumerate() {
+                for b in &pts[i + 1..] {
+                    assert!(a.distance(*b) >= 3.0 - 1e-9);
+                }
+            }
+        }
+        assert_eq!(spawn_points(1, 3.0), vec![Enu::ZERO]);
+        assert_eq!(
+            spawn_points(2, 3.0),
+            vec![Enu::new(-1.5, 0.0, 0.0), Enu::new(1.5, 0.0, 0.0)]
+        );
+    }
+
+    #[test]
+    fn silent_vehicle_stops_talking_and_listening_at_its_time() {
+        let config = SitlConfig {
+            vehicles: 2,
+            faults: vec![Fault::Silent {
+                vehicle: 1,
+                at_s: 2.0,
+            }],
+            ..Default::default()
+        };
+        let mut world = World::new(&config);
+        let mut heartbeats = [0usize; 2];
+        let mut count = |v: usize, m: &MavMessage| {
+            if matches!(m, MavMessage::HEARTBEAT(_)) {
+                heartbeats[v] += 1;
+            }
+        };
+        world.advance_to(10.0, &mut count);
+        assert_eq!(heartbeats[0], 11, "t = 0.02 (first step), 1, 2, ..., 10");
+        assert_eq!(heartbeats[1], 2, "only before t = 2 s");
+        assert!(world.is_silent(1) && !world.is_silent(0));
+        assert!(world.snapshot()[1].link_silent);
+    }
+}

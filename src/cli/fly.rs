@@ -1,0 +1,171 @@
+//! The main job: `swarm-exec --mission FILE` flies the mission (against PX4 SITL / real vehicles
+//! over UDP, or the built-in stub with `--dry-run`); and `swarm-exec sim`, the stub alone.
+use super::{input, load_mission, CliError, CliResult, ModeArg};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
+use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
+use swarm_exec::policy::{PlanOptions, Planner};
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct FlyArgs {
+    /// The mission file to fly.
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// UDP address to listen on for vehicles, repeatable (`0.0.0.0:14540` or `udpin://…`);
+    /// default: PX4 SITL's 0.0.0.0:14540+i for each vehicle i.
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Planner in flight (default: the best that `bench` measures).
+    #[arg(long, default_value = "search")]
+    pub policy: Planner,
+    #[arg(long, value_enum, default_value = "lf")]
+    pub mode: ModeArg,
+    /// Budget of the plan before take-off, ms (budgeted planners).
+    #[arg(long, default_value_t = 1000)]
+    pub budget_ms: u64,
+    /// Budget of each re-plan from the live state when a vehicle becomes free, ms.
+    #[arg(long, default_value_t = 100)]
+    pub replan_ms: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Time acceleration shared with the stub (dry runs; 1 for real vehicles).
+    #[arg(long, default_value_t = 1.0)]
+    pub speedup: f64,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// A vehicle is at its target within this distance, m.
+    #[arg(long, default_value_t = 1.0)]
+    pub arrival_radius_m: f64,
+    /// ... and slower than this, m/s.
+    #[arg(long, default_value_t = 0.5)]
+    pub arrival_speed_mps: f64,
+    /// Vertical distance between the vehicles' transit altitude layers, m.
+    #[arg(long, default_value_t = 2.5)]
+    pub layer_spacing_m: f64,
+    /// Distance between neighbouring members of a coalition at a task, m.
+    #[arg(long, default_value_t = 3.0)]
+    pub slot_spacing_m: f64,
+    /// Geofence: the mission's extent plus this margin, m.
+    #[arg(long, default_value_t = 30.0)]
+    pub fence_margin_m: f64,
+    /// A vehicle silent this long (mission seconds) is lost.
+    #[arg(long, default_value_t = 2.0)]
+    pub lost_after_s: f64,
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(input(anyhow::anyhow!("--{name} must be a positive number, got {v}")))
+    }
+}
+
+fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
+    let addr = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udp://")).unwrap_or(s);
+    let listen: SocketAddr = addr
+        .parse()
+        .map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected HOST:PORT to listen on ({e})")))?;
+    Ok(Endpoint::Udp { listen })
+}
+
+pub fn fly(args: FlyArgs) -> CliResult {
+    let Some(path) = &args.mission else {
+        return Err(input(anyhow::anyhow!("nothing to do: give --mission FILE to fly, or a subcommand (see --help)")));
+    };
+    let mission = load_mission(path)?;
+    let speedup = positive("speedup", args.speedup)?;
+    let options = ExecOptions {
+        planner: PlanOptions {
+            planner: args.policy,
+            mode: args.mode.into(),
+            budget: Duration::from_millis(args.budget_ms),
+            seed: args.seed,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        },
+        replan_budget: Duration::from_millis(args.replan_ms),
+        arrival_radius_m: positive("arrival-radius-m", args.arrival_radius_m)?,
+        arrival_speed_mps: positive("arrival-speed-mps", args.arrival_speed_mps)?,
+        layers: Layers {
+            base: mission.fleet.altitude_m.unwrap_or(DEFAULT_ALTITUDE_M),
+            spacing: positive("layer-spacing-m", args.layer_spacing_m)?,
+        },
+        slot_spacing_m: positive("slot-spacing-m", args.slot_spacing_m)?,
+        fence_margin_m: positive("fence-margin-m", args.fence_margin_m)?,
+        tick_hz: 10.0,
+    };
+    let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
+    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    let report = if args.dry_run {
+        let dry = DryRun { speedup, ..DryRun::default() };
+        runtime.block_on(dry_run(&mission, &options, &dry, ctrl_c)).map(|(r, _)| r)
+    } else {
+        if mission.origin.is_none() {
+            return Err(input(anyhow::anyhow!(
+                "mission {} has no origin: flying real vehicles needs one (or use --dry-run)",
+                path.display()
+            )));
+        }
+        let mut config = FleetConfig::px4_sitl(mission.fleet.size, origin_of(&mission));
+        if !args.connect.is_empty() {
+            config.endpoints = args.connect.iter().map(|s| parse_endpoint(s)).collect::<Result<_, _>>()?;
+        }
+        config.speedup = speedup;
+        config.lost_after_s = lost_after_s;
+        runtime.block_on(async {
+            let fleet = Fleet::connect(config).await?;
+            execute(&mission, &fleet, &options, ctrl_c).await
+        })
+    }
+    .map_err(|e| CliError::Failed(e.into()))?;
+    if let Some(file) = &args.report {
+        let json = serde_json::to_string_pretty(&report).expect("reports serialise");
+        std::fs::write(file, json)
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("cannot write report {}: {e}", file.display())))?;
+    }
+    print!("{}", summary(&report));
+    Ok(if report.executed.success { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn summary(r: &ExecReport) -> String {
+    let e = &r.executed;
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} s"));
+    let done = e.tasks.iter().filter(|t| t.finish.is_some()).count();
+    let mut s = format!(
+        "{}: {done}/{} tasks done, makespan {} (predicted {}, same decisions in the simulator {}), all landed at {}\n",
+        if r.interrupted { "INTERRUPTED" } else if e.success { "mission complete" } else { "MISSION FAILED" },
+        e.tasks.len(),
+        opt(e.makespan),
+        opt(r.predicted_makespan),
+        opt(r.replayed_makespan),
+        opt(r.all_landed_s),
+    );
+    s += &format!(
+        "minimum separation {}   lost vehicles {:?}   unstaffed tasks {:?}\n",
+        r.min_separation_m.map_or("-".into(), |d| format!("{d:.2} m")),
+        r.lost_vehicles,
+        r.unstaffed_tasks
+    );
+    if let Some(f) = &e.failure {
+        s += &format!("failure: {f}\n");
+    }
+    s
+}
+
+pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
+    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
+    runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;
+    Ok(ExitCode::SUCCESS)
+}

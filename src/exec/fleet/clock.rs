@@ -1,0 +1,75 @@
+//! Mission time: wall time since [`super::Fleet::connect`] × speedup.
+//!
+//! Owns [`Clock`]. Every duration and rate in the fleet is in mission seconds, so one clock
+//! converts them to wall time. The SITL stub keeps its own clock with the same definition
+//! (wall × speedup since its start); the two differ only by the gap between the two starts.
+
+use std::time::Duration;
+use tokio::time::Instant;
+
+/// Mission seconds = wall seconds since the clock started × speedup. Cheap to copy.
+#[derive(Debug, Clone, Copy)]
+pub struct Clock {
+    start: Instant,
+    speedup: f64,
+}
+
+impl Clock {
+    /// Starts at mission time 0 now. `speedup` must be positive and finite (checked by
+    /// [`super::FleetConfig`] validation).
+    pub(crate) fn start(speedup: f64) -> Clock {
+        Clock { start: Instant::now(), speedup }
+    }
+
+    /// Mission seconds since the start.
+    pub fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64() * self.speedup
+    }
+
+    pub fn speedup(&self) -> f64 {
+        self.speedup
+    }
+
+    /// Wall time that `mission_s` mission seconds take. Negative or NaN is zero; values too
+    /// large for a `Duration` saturate (so a huge timeout never panics).
+    pub fn wall(&self, mission_s: f64) -> Duration {
+        Duration::try_from_secs_f64((mission_s / self.speedup).max(0.0)).unwrap_or(Duration::MAX)
+    }
+
+    /// Sleeps `mission_s` mission seconds.
+    pub async fn sleep(&self, mission_s: f64) {
+        tokio::time::sleep(self.wall(mission_s)).await;
+    }
+
+    /// Sleeps until the clock reads `t_s` (returns at once if it already does).
+    pub async fn sleep_until(&self, t_s: f64) {
+        match self.start.checked_add(self.wall(t_s)) {
+            Some(deadline) => tokio::time::sleep_until(deadline).await,
+            None => tokio::time::sleep(Duration::MAX).await,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wall_time_scales_and_never_panics() {
+        let c = Clock::start(10.0);
+        assert_eq!(c.wall(1.0), Duration::from_millis(100));
+        assert_eq!(c.wall(-3.0), Duration::ZERO);
+        assert_eq!(c.wall(f64::NAN), Duration::ZERO);
+        assert_eq!(c.wall(f64::INFINITY), Duration::MAX);
+    }
+
+    #[tokio::test]
+    async fn sleep_until_follows_mission_time() {
+        let c = Clock::start(20.0);
+        c.sleep_until(2.0).await; // 0.1 s of wall time
+        let t = c.now_s();
+        assert!((2.0..3.0).contains(&t), "{t}");
+        c.sleep_until(1.0).await; // in the past: returns at once
+        assert!(c.now_s() - t < 0.5);
+    }
+}

@@ -1,0 +1,156 @@
+//! The MAVLink command protocol: COMMAND_LONG, its COMMAND_ACK, retries, and confirmation of
+//! the effect in telemetry.
+//!
+//! Owns [`Command`] and [`run`]. Over UDP the command or its ACK may be lost, so a command
+//! without an ACK is resent (`confirmation` counts the retransmissions, as the protocol asks).
+//! An ACK is not the effect: PX4 may accept a mode change and then leave the mode, and an ACK
+//! can be lost while the effect happened. So a command is done only when its `done` check on
+//! the vehicle's telemetry holds (e.g. the HEARTBEAT shows the mode), and is resent until then
+//! or the deadline. TEMPORARILY_REJECTED is retried after a pause (e.g. OFFBOARD before PX4 has
+//! seen the setpoint stream); DENIED, FAILED, UNSUPPORTED and CANCELLED are final. One command
+//! at a time per vehicle, as the protocol requires.
+
+use super::error::FleetError;
+use super::link::AUTOPILOT_COMPONENT_ID;
+use super::vehicle::{system_id, Telemetry};
+use super::{lock, Shared};
+use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA};
+use tokio::sync::broadcast::{self, error::RecvError};
+
+/// How long to wait for a COMMAND_ACK before resending (mission seconds).
+const ACK_TIMEOUT_S: f64 = 1.0;
+/// After an ACCEPTED, how long the effect may take to show: PX4 sends HEARTBEAT at 1 Hz, so
+/// this covers two of them, one of which may be lost (mission seconds).
+const CONFIRM_TIMEOUT_S: f64 = 2.5;
+/// Pause after TEMPORARILY_REJECTED (mission seconds).
+const RETRY_DELAY_S: f64 = 0.5;
+
+/// A COMMAND_LONG to send, with a name for logs and errors.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Command {
+    pub what: &'static str,
+    pub id: MavCmd,
+    pub params: [f32; 7],
+}
+
+enum Reply {
+    Done,
+    Ack(MavResult),
+    NoAck,
+}
+
+/// Sends `command` to `vehicle` until `done(telemetry)` holds (retrying as the module docs
+/// say); fails on a final refusal or after `timeout_s` mission seconds.
+pub(crate) async fn run(
+    shared: &Shared,
+    vehicle: usize,
+    command: Command,
+    done: impl Fn(&Telemetry) -> bool,
+    timeout_s: f64,
+) -> Result<(), FleetError> {
+    let slot = &shared.vehicles[vehicle];
+    let sysid = system_id(vehicle);
+    let _one_at_a_time = slot.command_lock.lock().await;
+    let clock = shared.clock;
+    let deadline = clock.now_s() + timeout_s;
+    let is_done = || done(&lock(&slot.telemetry));
+    let mut confirmation: u8 = 0;
+    loop {
+        if is_done() {
+            return Ok(());
+        }
+        let left = deadline - clock.now_s();
+        if left <= 0.0 {
+            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: command.what, timeout_s });
+        }
+        // Subscribe before sending so that a fast ACK cannot be missed.
+        let mut acks = shared.acks.subscribe();
+        shared.link.send(vehicle, &command_long(sysid, command, confirmation));
+        confirmation = confirmation.saturating_add(1);
+        let pause = match wait_ack(shared, vehicle, command.id, &mut acks, &is_done, ACK_TIMEOUT_S.min(left)).await {
+            Reply::Done => return Ok(()),
+            Reply::Ack(MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS) => {
+                if shared.wait_until(CONFIRM_TIMEOUT_S.min(left), is_done).await {
+                    return Ok(());
+                }
+                tracing::warn!(vehicle, system_id = sysid, "{}: accepted but not shown in telemetry; resending", command.what);
+                0.0
+            }
+            Reply::Ack(MavResult::MAV_RESULT_TEMPORARILY_REJECTED) => {
+                tracing::warn!(vehicle, system_id = sysid, "{}: temporarily rejected; retrying", command.what);
+                RETRY_DELAY_S
+            }
+            Reply::Ack(result) => return Err(FleetError::Rejected { vehicle, system_id: sysid, what: command.what, result }),
+            Reply::NoAck => {
+                tracing::warn!(vehicle, system_id = sysid, "{}: no ACK; resending", command.what);
+                0.0
+            }
+        };
+        if pause > 0.0 && shared.wait_until(pause.min(left), is_done).await {
+            return Ok(());
+        }
+    }
+}
+
+/// Waits up to `timeout_s` for this command's ACK from `vehicle`, or for `is_done`.
+async fn wait_ack(
+    shared: &Shared,
+    vehicle: usize,
+    id: MavCmd,
+    acks: &mut broadcast::Receiver<(usize, COMMAND_ACK_DATA)>,
+    is_done: &impl Fn() -> bool,
+    timeout_s: f64,
+) -> Reply {
+    let until = shared.clock.now_s() + timeout_s;
+    loop {
+        let notified = shared.notify.notified();
+        tokio::pin!(notified);
+        notified.as_mut().enable();
+        if is_done() {
+            return Reply::Done;
+        }
+        let left = until - shared.clock.now_s();
+        if left <= 0.0 {
+            return Reply::NoAck;
+        }
+        tokio::select! {
+            r = acks.recv() => match r {
+                Ok((v, ack)) if v == vehicle && ack.command == id => return Reply::Ack(ack.result),
+                Ok(_) | Err(RecvError::Lagged(_)) => {}
+                Err(RecvError::Closed) => return Reply::NoAck,
+            },
+            _ = &mut notified => {}
+            _ = shared.clock.sleep(left) => return Reply::NoAck,
+        }
+    }
+}
+
+fn command_long(target_system: u8, command: Command, confirmation: u8) -> MavMessage {
+    let [param1, param2, param3, param4, param5, param6, param7] = command.params;
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1,
+        param2,
+        param3,
+        param4,
+        param5,
+        param6,
+        param7,
+        command: command.id,
+        target_system,
+        target_component: AUTOPILOT_COMPONENT_ID,
+        confirmation,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn command_long_addresses_the_autopilot_and_counts_retransmissions() {
+        let cmd = Command { what: "arm", id: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] };
+        let MavMessage::COMMAND_LONG(c) = command_long(4, cmd, 2) else { unreachable!() };
+        assert_eq!((c.target_system, c.target_component, c.confirmation), (4, 1, 2));
+        assert_eq!((c.command, c.param1), (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0));
+    }
+}

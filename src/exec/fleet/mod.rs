@@ -1,0 +1,755 @@
+//! The executor's MAVLink side: flies N PX4 vehicles in OFFBOARD over UDP.
+//!
+//! [`Fleet`] is the whole interface: [`Fleet::connect`], [`Fleet::take_off`],
+//! [`Fleet::set_target`], telemetry ([`Fleet::status`], [`Fleet::changed`], [`Fleet::lost`]),
+//! [`Fleet::land_at_home`], the failsafe [`Fleet::return_all`] and [`Fleet::stats`]. Positions
+//! are in the mission frame ([`Enu`]); every time, timeout and rate is in mission seconds
+//! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
+//!
+//! Modules, one concern each:
+//! - `link`: UDP sockets, MAVLink 2 framing, routing by system id;
+//! - `vehicle`: telemetry per system id and its decoding (pure);
+//! - `frame`: the mission frame ↔ MAVLink positions (pure);
+//! - `stream`: the per-vehicle setpoint stream task;
+//! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
+//! - `clock`, `error`.
+//!
+//! Tasks (aborted when the last clone of the [`Fleet`] is dropped): one receiver per socket,
+//! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, sysid 255 comp 190: routers and PX4 only
+//! send to peers they have heard), a lost-vehicle watchdog, and one setpoint stream per vehicle.
+//!
+//! ## Flight sequence, and the PX4 behaviour it relies on
+//! - **Take-off is OFFBOARD from the ground**, not NAV_TAKEOFF then OFFBOARD: the stream starts
+//!   holding the vehicle's x, y at its altitude; after more than 1 s of it the vehicle is armed
+//!   and switched to OFFBOARD, and PX4's position controller climbs to the setpoint with its
+//!   own take-off ramp. One mode transition instead of three (AUTO.TAKEOFF → AUTO.LOITER →
+//!   OFFBOARD, each of which can be refused or lost), and the altitude goes through the same
+//!   global-relative setpoint path as every later target. PX4 accepts OFFBOARD only with a live
+//!   stream, so the stream comes first; arming comes right before the switch, so the time armed
+//!   on the ground stays far below COM_DISARM_PRFLT (if PX4 disarms anyway, take-off re-arms).
+//! - **Commands are confirmed by telemetry**: arming by the HEARTBEAT's armed flag, a mode by
+//!   its `custom_mode`, not by COMMAND_ACK alone (see `command`).
+//! - **Landing** flies to home (x, y at the transit altitude) in OFFBOARD, then sends NAV_LAND.
+//!   The stream goes on until the HEARTBEAT shows AUTO.LAND (stopping earlier would trip the
+//!   offboard-loss failsafe); done when EXTENDED_SYS_STATE says ON_GROUND and the vehicle is
+//!   disarmed (PX4 disarms by itself, COM_DISARM_LAND). A vehicle found outside OFFBOARD is
+//!   brought home with RTL instead.
+//! - **Lost**: no telemetry for `lost_after_s`. Its setpoints stop, so PX4's offboard-loss
+//!   failsafe (hold, then land or RTL) takes a vehicle the executor can no longer watch.
+//! - **return_all**: NAV_RETURN_TO_LAUNCH to every vehicle not landed (NAV_LAND if RTL is
+//!   refused, disarm if still on the ground), then waits until they are down and disarmed.
+
+mod clock;
+mod command;
+mod error;
+mod frame;
+mod link;
+mod stream;
+mod vehicle;
+
+pub use clock::Clock;
+pub use error::{FleetError, Missing};
+pub use frame::Enu;
+pub use vehicle::{FlightMode, LandedState, VehicleStatus};
+
+use crate::mission::GeoOrigin;
+use command::Command;
+use link::{Link, OWN_SYSTEM_ID};
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
+use std::net::{Ipv4Addr, SocketAddr};
+use std::sync::{Arc, Mutex, MutexGuard};
+use stream::StreamState;
+use tokio::sync::{broadcast, Notify};
+use tokio::task::{JoinHandle, JoinSet};
+use vehicle::{main_mode, system_id, Telemetry};
+
+/// How long setpoints stream before the switch to OFFBOARD (PX4 wants them flowing first;
+/// the stub insists on 1 s).
+const STREAM_BEFORE_OFFBOARD_S: f64 = 1.2;
+/// Deadline of one command including its retries.
+const COMMAND_TIMEOUT_S: f64 = 20.0;
+/// Arm-and-switch attempts when PX4 disarms on the ground before OFFBOARD engaged.
+const TAKEOFF_ATTEMPTS: usize = 3;
+/// Lowest take-off altitude: below it PX4's land detector may never report the vehicle airborne.
+const MIN_TAKEOFF_ALTITUDE_M: f64 = 1.0;
+/// Take-off is done within this of the altitude.
+const ALTITUDE_TOLERANCE_M: f64 = 0.5;
+/// Over home: within this radius and slower than this, NAV_LAND may start.
+const HOME_RADIUS_M: f64 = 1.0;
+const HOME_SPEED_MPS: f64 = 0.5;
+/// Timeouts of the flight phases: the distance at these (deliberately slow) rates, plus slack.
+const MIN_CLIMB_RATE_MPS: f64 = 0.5;
+const MIN_CRUISE_SPEED_MPS: f64 = 1.0;
+const MIN_DESCENT_RATE_MPS: f64 = 0.3;
+const PHASE_SLACK_S: f64 = 30.0;
+const HEARTBEAT_PERIOD_S: f64 = 1.0;
+/// PX4 SITL instance `i` sends to UDP port 14540 + i.
+const PX4_SITL_BASE_PORT: u16 = 14540;
+
+/// Where the fleet listens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Endpoint {
+    /// A UDP socket bound to `listen`; any number of vehicles may talk to it.
+    Udp { listen: SocketAddr },
+}
+
+#[derive(Debug, Clone)]
+pub struct FleetConfig {
+    pub endpoints: Vec<Endpoint>,
+    /// Expected vehicles: system ids 1..=vehicles (vehicle index + 1), at most 254.
+    pub vehicles: usize,
+    /// Origin of the mission frame.
+    pub origin: GeoOrigin,
+    /// Mission time = wall time × speedup.
+    pub speedup: f64,
+    /// Setpoints per mission second, ≥ 10.
+    pub setpoint_rate_hz: f64,
+    /// Telemetry silence after which a vehicle is lost.
+    pub lost_after_s: f64,
+    /// How long [`Fleet::connect`] waits for every vehicle's HEARTBEAT and position.
+    pub connect_timeout_s: f64,
+    /// How long a return (RTL) may take until the vehicle is down and disarmed.
+    pub return_timeout_s: f64,
+}
+
+impl FleetConfig {
+    /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
+    pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
+        let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
+            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
+            .collect();
+        FleetConfig {
+            endpoints,
+            vehicles,
+            origin,
+            speedup: 1.0,
+            setpoint_rate_hz: 20.0,
+            lost_after_s: 2.0,
+            connect_timeout_s: 30.0,
+            return_timeout_s: 600.0,
+        }
+    }
+
+    fn validate(&self) -> Result<(), FleetError> {
+        let bad = |msg: String| Err(FleetError::Config(msg));
+        if !(1..=254).contains(&self.vehicles) {
+            return bad(format!("vehicles must be 1..=254 (system ids; 255 is the executor), got {}", self.vehicles));
+        }
+        if self.endpoints.is_empty() {
+            return bad("no endpoint to listen on".into());
+        }
+        if !(self.speedup.is_finite() && self.speedup > 0.0) {
+            return bad(format!("speedup must be positive, got {}", self.speedup));
+        }
+        if !(self.setpoint_rate_hz.is_finite() && self.setpoint_rate_hz >= 10.0) {
+            return bad(format!("setpoint rate must be at least 10 Hz, got {}", self.setpoint_rate_hz));
+        }
+        for (name, s) in [
+            ("lost_after_s", self.lost_after_s),
+            ("connect_timeout_s", self.connect_timeout_s),
+            ("return_timeout_s", self.return_timeout_s),
+        ] {
+            if !(s.is_finite() && s > 0.0) {
+                return bad(format!("{name} must be positive, got {s}"));
+            }
+        }
+        let o = self.origin;
+        if !(o.lat.abs() <= 90.0 && o.lon.abs() <= 180.0 && o.alt_m.is_finite()) {
+            return bad(format!("origin {o:?} is not a valid position"));
+        }
+        Ok(())
+    }
+}
+
+/// Link statistics of one vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkStats {
+    pub vehicle: usize,
+    pub system_id: u8,
+    /// Messages sent to it (commands and setpoints; the HEARTBEAT goes per address).
+    pub sent: u64,
+    pub received: u64,
+    /// Setpoints per mission second over the last second (0 when not streaming).
+    pub setpoint_rate_hz: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetStats {
+    pub vehicles: Vec<LinkStats>,
+    /// Frames from systems or components outside the fleet, and malformed data.
+    pub ignored_frames: u64,
+}
+
+/// A connected fleet. Cheap to clone (all clones drive the same vehicles); the tasks stop
+/// when the last clone is dropped.
+#[derive(Clone)]
+pub struct Fleet {
+    shared: Arc<Shared>,
+    _tasks: Arc<Tasks>,
+}
+
+struct Tasks(Vec<JoinHandle<()>>);
+
+impl Drop for Tasks {
+    fn drop(&mut self) {
+        for task in &self.0 {
+            task.abort();
+        }
+    }
+}
+
+/// State shared by the [`Fleet`] handle and its tasks.
+pub(crate) struct Shared {
+    pub config: FleetConfig,
+    pub clock: Clock,
+    pub link: Link,
+    pub vehicles: Vec<Slot>,
+    /// Woken on every received message and on every lost/found transition.
+    pub notify: Notify,
+    /// Every COMMAND_ACK addressed to the executor, with its vehicle index.
+    pub acks: broadcast::Sender<(usize, COMMAND_ACK_DATA)>,
+}
+
+#[derive(Default)]
+pub(crate) struct Slot {
+    pub telemetry: Mutex<Telemetry>,
+    pub stream: Mutex<StreamState>,
+    /// One command in flight per vehicle.
+    pub command_lock: tokio::sync::Mutex<()>,
+}
+
+/// Locks plain data; a panic elsewhere while holding it leaves data that is still usable.
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn arm_command(arm: bool) -> Command {
+    Command {
+        what: if arm { "arming" } else { "disarming" },
+        id: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        params: [if arm { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    }
+}
+
+const OFFBOARD: Command = Command {
+    what: "switch to OFFBOARD",
+    id: MavCmd::MAV_CMD_DO_SET_MODE,
+    params: [MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32, main_mode::OFFBOARD as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+};
+/// NaN: keep the heading, land where the vehicle is.
+const LAND: Command = Command {
+    what: "NAV_LAND",
+    id: MavCmd::MAV_CMD_NAV_LAND,
+    params: [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+};
+const RTL: Command = Command { what: "RTL", id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, params: [0.0; 7] };
+const REQUEST_HOME: Command = Command {
+    what: "request of HOME_POSITION",
+    id: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+    params: [HOME_POSITION_DATA::ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+};
+
+impl Fleet {
+    /// Binds the endpoints, starts the tasks, and waits until every expected system id has sent
+    /// a HEARTBEAT and a GLOBAL_POSITION_INT (PX4 sends positions only with a valid global
+    /// estimate, which global setpoints need). Mission time 0 is now.
+    pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
+        config.validate()?;
+        let link = Link::bind(&config.endpoints, config.vehicles).await?;
+        let (acks, _) = broadcast::channel(64);
+        let shared = Arc::new(Shared {
+            clock: Clock::start(config.speedup),
+            vehicles: (0..config.vehicles).map(|_| Slot::default()).collect(),
+            config,
+            link,
+            notify: Notify::new(),
+            acks,
+        });
+        let mut tasks: Vec<JoinHandle<()>> =
+            (0..shared.link.sockets()).map(|socket| tokio::spawn(receive(shared.clone(), socket))).collect();
+        tasks.push(tokio::spawn(heartbeat(shared.clone())));
+        tasks.push(tokio::spawn(watch_lost(shared.clone())));
+        tasks.extend((0..shared.vehicles.len()).map(|v| tokio::spawn(stream::run(shared.clone(), v))));
+        // From here on, an early return drops `fleet` and so stops the tasks.
+        let fleet = Fleet { shared, _tasks: Arc::new(Tasks(tasks)) };
+        fleet.shared.wait_connected().await?;
+        Ok(fleet)
+    }
+
+    pub fn clock(&self) -> Clock {
+        self.shared.clock
+    }
+
+    pub fn vehicles(&self) -> usize {
+        self.shared.vehicles.len()
+    }
+
+    /// Takes every vehicle off in parallel to its altitude (metres above its home; one per
+    /// vehicle), each holding its x, y; see the module docs for the sequence. Returns when all
+    /// hover there, or the first error once every vehicle's attempt has ended (the others
+    /// then hover at their altitude: the caller decides, e.g. [`Fleet::return_all`]).
+    pub async fn take_off(&self, altitudes_m: &[f64]) -> Result<(), FleetError> {
+        let n = self.vehicles();
+        if altitudes_m.len() != n {
+            return Err(FleetError::Config(format!("{} take-off altitudes for {n} vehicles", altitudes_m.len())));
+        }
+        if let Some(bad) = altitudes_m.iter().find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M)) {
+            return Err(FleetError::Config(format!("take-off altitude {bad} m: must be at least {MIN_TAKEOFF_ALTITUDE_M} m")));
+        }
+        let mut all = JoinSet::new();
+        for (v, &altitude) in altitudes_m.iter().enumerate() {
+            let shared = self.shared.clone();
+            all.spawn(async move { shared.take_off_one(v, altitude).await });
+        }
+        first_error(all).await
+    }
+
+    /// From the next setpoint on, `vehicle` flies to `target`. Non-blocking. Ignored (with a
+    /// warning) for an unknown vehicle, a non-finite target, or a vehicle not flying (take-off
+    /// starts the stream; a landed vehicle stays down).
+    pub fn set_target(&self, vehicle: usize, target: Enu) {
+        let Some(slot) = self.shared.vehicles.get(vehicle) else {
+            tracing::warn!(vehicle, "set_target: no such vehicle");
+            return;
+        };
+        if !target.is_finite() {
+            tracing::warn!(vehicle, ?target, "set_target: target is not finite; ignored");
+            return;
+        }
+        let flying = {
+            let t = lock(&slot.telemetry);
+            t.armed || !matches!(t.landed_state, LandedState::OnGround | LandedState::Undefined)
+        };
+        if !flying {
+            tracing::warn!(vehicle, system_id = system_id(vehicle), "set_target: vehicle is not flying; ignored");
+            return;
+        }
+        lock(&slot.stream).set_target(target);
+    }
+
+    /// A snapshot of every vehicle, in index order.
+    pub fn status(&self) -> Vec<VehicleStatus> {
+        let s = &self.shared;
+        let now = s.clock.now_s();
+        s.vehicles.iter().enumerate().map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.config.lost_after_s)).collect()
+    }
+
+    /// Resolves on the next received message or lost/found transition after the call.
+    pub async fn changed(&self) {
+        self.shared.notify.notified().await;
+    }
+
+    /// Vehicles silent for more than `lost_after_s`.
+    pub fn lost(&self) -> Vec<usize> {
+        let s = &self.shared;
+        let now = s.clock.now_s();
+        (0..s.vehicles.len()).filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.config.lost_after_s)).collect()
+    }
+
+    /// The mission's "go home": fly to home at the transit altitude, NAV_LAND, wait until down
+    /// and disarmed (see the module docs). Already landed and disarmed: done at once.
+    pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
+        self.shared.check_index(vehicle)?;
+        self.shared.land_at_home(vehicle).await
+    }
+
+    /// Failsafe for Ctrl-C and fatal errors: every vehicle not landed returns (RTL, or LAND
+    /// if RTL is refused) and lands; waits until all are down and disarmed or
+    /// `return_timeout_s` passed. Failures are logged, since there is nobody left to tell.
+    pub async fn return_all(&self) {
+        let mut all = JoinSet::new();
+        for v in 0..self.vehicles() {
+            if lock(&self.shared.vehicles[v].telemetry).landed_and_disarmed() {
+                lock(&self.shared.vehicles[v].stream).stop();
+                continue;
+            }
+            let shared = self.shared.clone();
+            all.spawn(async move { (v, shared.return_one(v).await) });
+        }
+        while let Some(joined) = all.join_next().await {
+            match joined {
+                Ok((v, Ok(()))) => tracing::info!(vehicle = v, system_id = system_id(v), "returned: landed and disarmed"),
+                Ok((_, Err(e))) => tracing::warn!("return failed: {e}"),
+                Err(e) => tracing::error!("return task failed: {e}"),
+            }
+        }
+    }
+
+    pub fn stats(&self) -> FleetStats {
+        let s = &self.shared;
+        let now = s.clock.now_s();
+        let vehicles = (0..s.vehicles.len())
+            .map(|v| {
+                let (sent, received) = s.link.counts(v);
+                let setpoint_rate_hz = lock(&s.vehicles[v].stream).rate_hz(now);
+                LinkStats { vehicle: v, system_id: system_id(v), sent, received, setpoint_rate_hz }
+            })
+            .collect();
+        FleetStats { vehicles, ignored_frames: s.link.ignored() }
+    }
+}
+
+/// Waits for every task; the first error, if any (the others are logged).
+async fn first_error(mut all: JoinSet<Result<(), FleetError>>) -> Result<(), FleetError> {
+    let mut first = None;
+    while let Some(joined) = all.join_next().await {
+        let result = joined.unwrap_or_else(|e| Err(FleetError::Config(format!("vehicle task failed: {e}"))));
+        if let Err(e) = result {
+            if first.is_none() {
+                first = Some(e);
+            } else {
+                tracing::warn!("{e}");
+            }
+        }
+    }
+    first.map_or(Ok(()), Err)
+}
+
+impl Shared {
+    fn telemetry(&self, vehicle: usize) -> Telemetry {
+        lock(&self.vehicles[vehicle].telemetry).clone()
+    }
+
+    fn is_lost(&self, t: &Telemetry) -> bool {
+        t.is_lost(self.clock.now_s(), self.config.lost_after_s)
+    }
+
+    fn check_index(&self, vehicle: usize) -> Result<(), FleetError> {
+        if vehicle < self.vehicles.len() {
+            Ok(())
+        } else {
+            Err(FleetError::NoSuchVehicle { vehicle, vehicles: self.vehicles.len() })
+        }
+    }
+
+    fn lost_error(&self, vehicle: usize) -> FleetError {
+        FleetError::Lost { vehicle, system_id: system_id(vehicle), after_s: self.config.lost_after_s }
+    }
+
+    /// Waits up to `timeout_s` for `f` to hold, re-checking on every change; false on timeout.
+    pub(crate) async fn wait_until(&self, timeout_s: f64, f: impl Fn() -> bool) -> bool {
+        let until = self.clock.now_s() + timeout_s;
+        loop {
+            let notified = self.notify.notified();
+            tokio::pin!(notified);
+            // Registered before the check, so a change in between still wakes us.
+            notified.as_mut().enable();
+            if f() {
+                return true;
+            }
+            let left = until - self.clock.now_s();
+            if left <= 0.0 {
+                return false;
+            }
+            tokio::select! {
+                _ = &mut notified => {}
+                _ = self.clock.sleep(left) => {}
+            }
+        }
+    }
+
+    /// [`Shared::wait_until`] on one vehicle's telemetry and lost flag.
+    async fn wait_vehicle(&self, vehicle: usize, timeout_s: f64, f: impl Fn(&Telemetry, bool) -> bool) -> bool {
+        self.wait_until(timeout_s, || {
+            let t = lock(&self.vehicles[vehicle].telemetry);
+            f(&t, self.is_lost(&t))
+        })
+        .await
+    }
+
+    /// A message from `vehicle`'s autopilot.
+    fn on_message(&self, vehicle: usize, msg: MavMessage) {
+        let now = self.clock.now_s();
+        match &msg {
+            MavMessage::COMMAND_ACK(ack) if ack.target_system == 0 || ack.target_system == OWN_SYSTEM_ID => {
+                // No receiver (no command waiting) is fine.
+                let _ = self.acks.send((vehicle, ack.clone()));
+            }
+            MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("(not UTF-8)");
+                use MavSeverity::*;
+                if matches!(s.severity, MAV_SEVERITY_EMERGENCY | MAV_SEVERITY_ALERT | MAV_SEVERITY_CRITICAL | MAV_SEVERITY_ERROR | MAV_SEVERITY_WARNING) {
+                    tracing::warn!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
+                } else {
+                    tracing::debug!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
+                }
+            }
+            _ => {}
+        }
+        let (before, after) = {
+            let mut t = lock(&self.vehicles[vehicle].telemetry);
+            let before = (t.mode(), t.armed);
+            t.apply(&msg, now, &self.config.origin);
+            (before, (t.mode(), t.armed))
+        };
+        let sysid = system_id(vehicle);
+        if let (Some(from), Some(to)) = (before.0, after.0) {
+            if from != to {
+                tracing::info!(vehicle, system_id = sysid, "mode {from} -> {to}");
+            }
+        }
+        if before.0.is_some() && before.1 != after.1 {
+            tracing::info!(vehicle, system_id = sysid, "{}", if after.1 { "armed" } else { "disarmed" });
+        }
+        self.notify.notify_waiters();
+    }
+
+    async fn wait_connected(&self) -> Result<(), FleetError> {
+        let ready = |t: &Telemetry| t.has_heartbeat() && t.position.is_some();
+        let all_ready = || self.vehicles.iter().all(|slot| ready(&lock(&slot.telemetry)));
+        if !self.wait_until(self.config.connect_timeout_s, all_ready).await {
+            let missing = self
+                .vehicles
+                .iter()
+                .enumerate()
+                .filter_map(|(v, slot)| {
+                    let t = lock(&slot.telemetry);
+                    let what = match (t.has_heartbeat(), t.position.is_some()) {
+                        (true, true) => return None,
+                        (false, false) => "HEARTBEAT and GLOBAL_POSITION_INT",
+                        (false, true) => "HEARTBEAT",
+                        (true, false) => "GLOBAL_POSITION_INT",
+                    };
+                    Some(Missing { system_id: system_id(v), what })
+                })
+                .collect();
+            return Err(FleetError::ConnectTimeout { timeout_s: self.config.connect_timeout_s, missing });
+        }
+        for v in 0..self.vehicles.len() {
+            let t = self.telemetry(v);
+            let addr = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
+            let mode = t.mode().map_or_else(String::new, |m| m.to_string());
+            tracing::info!(vehicle = v, system_id = system_id(v), %addr, %mode, "connected");
+            if !t.is_px4 {
+                tracing::warn!(vehicle = v, system_id = system_id(v), "autopilot is not PX4: flight modes are decoded as PX4's");
+            }
+        }
+        Ok(())
+    }
+
+    async fn take_off_one(&self, vehicle: usize, altitude: f64) -> Result<(), FleetError> {
+        let sysid = system_id(vehicle);
+        let t = self.telemetry(vehicle);
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        let p = t.position.unwrap_or_default(); // known since connect
+        let slot = &self.vehicles[vehicle];
+        let target = Enu::new(p.x, p.y, altitude);
+        for attempt in 1..=TAKEOFF_ATTEMPTS {
+            lock(&slot.stream).set_target(target);
+            let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
+            if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
+                return Err(if self.is_lost(&self.telemetry(vehicle)) {
+                    self.lost_error(vehicle)
+                } else {
+                    FleetError::Timeout { vehicle, system_id: sysid, what: "setpoint stream before OFFBOARD", timeout_s: COMMAND_TIMEOUT_S }
+                });
+            }
+            command::run(self, vehicle, arm_command(true), |t| t.armed, COMMAND_TIMEOUT_S).await?;
+            command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S).await?;
+            if self.telemetry(vehicle).armed {
+                break;
+            }
+            if attempt == TAKEOFF_ATTEMPTS {
+                return Err(FleetError::Aborted {
+                    vehicle,
+                    system_id: sysid,
+                    what: "take-off",
+                    reason: format!("disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"),
+                });
+            }
+            tracing::warn!(vehicle, system_id = sysid, "disarmed before climbing; arming again");
+        }
+        tracing::info!(vehicle, system_id = sysid, "OFFBOARD: climbing to {altitude} m");
+        let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
+        let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M);
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
+            reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
+        })
+        .await;
+        let t = self.telemetry(vehicle);
+        let aborted = |reason: String| FleetError::Aborted { vehicle, system_id: sysid, what: "take-off", reason };
+        if reached(&t) {
+            Ok(())
+        } else if self.is_lost(&t) {
+            Err(self.lost_error(vehicle))
+        } else if !t.armed {
+            Err(aborted("disarmed during the climb".into()))
+        } else if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            Err(aborted(format!("PX4 switched to {mode} during the climb")))
+        } else {
+            Err(FleetError::Timeout { vehicle, system_id: sysid, what: "climb to take-off altitude", timeout_s })
+        }
+    }
+
+    async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
+        let sysid = system_id(vehicle);
+        let slot = &self.vehicles[vehicle];
+        let t = self.telemetry(vehicle);
+        if t.landed_and_disarmed() {
+            lock(&slot.stream).stop();
+            return Ok(());
+        }
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            tracing::warn!(vehicle, system_id = sysid, "not in OFFBOARD ({mode}): returning with RTL instead");
+            return self.return_one(vehicle).await;
+        }
+        let home = match t.home {
+            Some(home) => home,
+            None => {
+                command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), COMMAND_TIMEOUT_S).await?;
+                self.telemetry(vehicle).home.unwrap_or_default()
+            }
+        };
+        let position = t.position.unwrap_or_default();
+        let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.up);
+        lock(&slot.stream).set_target(Enu::new(home.x, home.y, transit_up));
+        let over_home = |t: &Telemetry| {
+            t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_RADIUS_M) && t.velocity.norm() <= HOME_SPEED_MPS
+        };
+        let timeout_s = position.horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| over_home(t) || lost || t.mode() != Some(FlightMode::Offboard)).await;
+        let t = self.telemetry(vehicle);
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            tracing::warn!(vehicle, system_id = sysid, "left OFFBOARD on the way home ({mode}): returning with RTL instead");
+            return self.return_one(vehicle).await;
+        }
+        if !over_home(&t) {
+            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: "flight home", timeout_s });
+        }
+        let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
+        command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
+        lock(&slot.stream).stop();
+        let descent_s = transit_up.max(0.0) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
+        self.wait_down(vehicle, descent_s, "landing at home").await
+    }
+
+    /// Brings `vehicle` down: disarm if it is still on the ground, else RTL (LAND where it is
+    /// if RTL is refused); then waits until it is down and disarmed.
+    async fn return_one(&self, vehicle: usize) -> Result<(), FleetError> {
+        let sysid = system_id(vehicle);
+        let t = self.telemetry(vehicle);
+        if t.landed_state == LandedState::OnGround && t.armed {
+            command::run(self, vehicle, arm_command(false), |t| !t.armed, COMMAND_TIMEOUT_S).await?;
+        } else {
+            let returning = |t: &Telemetry| {
+                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand)) || t.landed_and_disarmed()
+            };
+            if let Err(e) = command::run(self, vehicle, RTL, returning, COMMAND_TIMEOUT_S).await {
+                tracing::warn!(vehicle, system_id = sysid, "{e}; landing where it is");
+                let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
+                command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
+            }
+        }
+        lock(&self.vehicles[vehicle].stream).stop();
+        self.wait_down(vehicle, self.config.return_timeout_s, "return").await
+    }
+
+    /// Waits until `vehicle` is on the ground and disarmed.
+    async fn wait_down(&self, vehicle: usize, timeout_s: f64, what: &'static str) -> Result<(), FleetError> {
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| t.landed_and_disarmed() || lost).await;
+        let t = self.telemetry(vehicle);
+        if t.landed_and_disarmed() {
+            Ok(())
+        } else if self.is_lost(&t) {
+            Err(self.lost_error(vehicle))
+        } else {
+            Err(FleetError::Timeout { vehicle, system_id: system_id(vehicle), what, timeout_s })
+        }
+    }
+}
+
+/// Receiver task of one socket.
+async fn receive(shared: Arc<Shared>, socket: usize) {
+    let mut buf = vec![0u8; 65_536];
+    loop {
+        for (vehicle, msg) in shared.link.recv(socket, &mut buf).await {
+            shared.on_message(vehicle, msg);
+        }
+    }
+}
+
+/// The executor's own HEARTBEAT, to every address heard from.
+async fn heartbeat(shared: Arc<Shared>) {
+    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    let mut ticker = tokio::time::interval(shared.clock.wall(HEARTBEAT_PERIOD_S));
+    loop {
+        ticker.tick().await;
+        shared.link.send_to_all(&msg);
+    }
+}
+
+/// Logs lost/found transitions and wakes waiters on them (silence produces no message).
+async fn watch_lost(shared: Arc<Shared>) {
+    let after_s = shared.config.lost_after_s;
+    let mut was_lost = vec![false; shared.vehicles.len()];
+    let mut ticker = tokio::time::interval(shared.clock.wall(after_s / 10.0));
+    loop {
+        ticker.tick().await;
+        let now = shared.clock.now_s();
+        let mut changed = false;
+        for (v, slot) in shared.vehicles.iter().enumerate() {
+            let (lost, silent_s) = {
+                let t = lock(&slot.telemetry);
+                (t.is_lost(now, after_s), t.last_heard_s.map_or(0.0, |h| now - h))
+            };
+            if lost != was_lost[v] {
+                was_lost[v] = lost;
+                changed = true;
+                if lost {
+                    tracing::warn!(vehicle = v, system_id = system_id(v), "lost: no telemetry for {silent_s:.1} s");
+                } else {
+                    tracing::info!(vehicle = v, system_id = system_id(v), "heard again");
+                }
+            }
+        }
+        if changed {
+            shared.notify.notify_waiters();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+
+    #[test]
+    fn px4_sitl_layout_and_validation() {
+        let c = FleetConfig::px4_sitl(3, ORIGIN);
+        assert_eq!(c.endpoints[2], Endpoint::Udp { listen: "0.0.0.0:14542".parse().unwrap() });
+        c.validate().unwrap();
+        for bad in [
+            FleetConfig { vehicles: 0, ..c.clone() },
+            FleetConfig { vehicles: 255, ..c.clone() },
+            FleetConfig { endpoints: vec![], ..c.clone() },
+            FleetConfig { speedup: 0.0, ..c.clone() },
+            FleetConfig { setpoint_rate_hz: 5.0, ..c.clone() },
+            FleetConfig { lost_after_s: f64::NAN, ..c.clone() },
+        ] {
+            assert!(matches!(bad.validate(), Err(FleetError::Config(_))), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn offboard_command_is_px4_custom_mode_6() {
+        assert_eq!(OFFBOARD.params[..3], [1.0, 6.0, 0.0]);
+        assert_eq!(REQUEST_HOME.params[0], 242.0);
+    }
+}

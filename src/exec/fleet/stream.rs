@@ -1,0 +1,199 @@
+//! Setpoint streams: one task per vehicle sending its position target as
+//! SET_POSITION_TARGET_GLOBAL_INT at the configured rate.
+//!
+//! Owns [`StreamState`] (the target, since when it has been streaming without a gap, the
+//! achieved rate), the task [`run`] and the message builder [`setpoint`].
+//!
+//! Why a stream: PX4 enters OFFBOARD only while setpoints are arriving, and leaves it (its
+//! offboard-loss failsafe, COM_OF_LOSS_T) when they stop, so the current target is resent at a
+//! fixed rate until it changes. Nothing is sent while a vehicle has no target (before
+//! take-off, once landing or RTL has taken over), while it is lost (then PX4's failsafe takes
+//! the vehicle the executor can no longer watch), and a stream stops by itself once its
+//! vehicle, having been armed, is on the ground and disarmed.
+
+use super::frame::{global_from_horizontal, Enu};
+use super::link::AUTOPILOT_COMPONENT_ID;
+use super::vehicle::system_id;
+use super::{lock, Shared};
+use crate::mission::GeoOrigin;
+use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
+use std::sync::Arc;
+
+/// Position only: velocity, acceleration, yaw and yaw rate ignored (0b0000_1101_1111_1000).
+const POSITION_ONLY: u16 = 0x0DF8;
+/// Window over which the achieved setpoint rate is measured (mission seconds).
+const RATE_WINDOW_S: f64 = 1.0;
+
+#[derive(Debug, Clone, Default)]
+pub(crate) struct StreamState {
+    target: Option<Enu>,
+    /// Mission time of the first setpoint sent in the current gap-free run.
+    streaming_since_s: Option<f64>,
+    /// The vehicle was seen armed during this stream (so on-ground-and-disarmed means landed).
+    armed_seen: bool,
+    meter: RateMeter,
+}
+
+impl StreamState {
+    /// Flies to `target` from the next setpoint on; starts the stream if it was stopped.
+    pub fn set_target(&mut self, target: Enu) {
+        if self.target.is_none() {
+            self.streaming_since_s = None;
+            self.armed_seen = false;
+        }
+        self.target = Some(target);
+    }
+
+    pub fn stop(&mut self) {
+        self.target = None;
+        self.streaming_since_s = None;
+    }
+
+    pub fn target(&self) -> Option<Enu> {
+        self.target
+    }
+
+    /// How long setpoints have been flowing without interruption (0 when they are not).
+    pub fn streamed_for_s(&self, now_s: f64) -> f64 {
+        self.streaming_since_s.map_or(0.0, |t| now_s - t)
+    }
+
+    pub fn rate_hz(&self, now_s: f64) -> f64 {
+        self.meter.rate_hz(now_s)
+    }
+}
+
+/// Setpoints sent per mission second, over the last complete window.
+#[derive(Debug, Clone, Default)]
+struct RateMeter {
+    window_start_s: f64,
+    count: u32,
+    rate_hz: f64,
+}
+
+impl RateMeter {
+    fn record(&mut self, now_s: f64) {
+        if self.count == 0 && now_s - self.window_start_s > 2.0 * RATE_WINDOW_S {
+            self.window_start_s = now_s; // first send after a pause: start a fresh window
+        }
+        self.count += 1;
+        let elapsed = now_s - self.window_start_s;
+        if elapsed >= RATE_WINDOW_S {
+            self.rate_hz = f64::from(self.count - 1) / elapsed;
+            self.window_start_s = now_s;
+            self.count = 1;
+        }
+    }
+
+    /// 0 once no setpoint has been sent for two windows.
+    fn rate_hz(&self, now_s: f64) -> f64 {
+        if now_s - self.window_start_s > 2.0 * RATE_WINDOW_S {
+            0.0
+        } else {
+            self.rate_hz
+        }
+    }
+}
+
+/// The setpoint message for `target`, or `None` if it has no global position.
+#[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
+pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, target: Enu, time_boot_ms: u32) -> Option<MavMessage> {
+    let (lat_int, lon_int) = global_from_horizontal(origin, target.x, target.y)?;
+    if !target.up.is_finite() {
+        return None;
+    }
+    Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
+        time_boot_ms,
+        lat_int,
+        lon_int,
+        alt: target.up as f32,
+        type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
+        target_system: system_id(vehicle),
+        target_component: AUTOPILOT_COMPONENT_ID,
+        // Altitude relative to home: independent of each vehicle's AMSL estimate and local
+        // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
+        // but it is the one PX4's receiver handles for this message.
+        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ..Default::default()
+    }))
+}
+
+/// The stream task of `vehicle`: one tick per setpoint period, forever (aborted with the fleet).
+pub(crate) async fn run(shared: Arc<Shared>, vehicle: usize) {
+    let period_s = 1.0 / shared.config.setpoint_rate_hz;
+    let mut ticker = tokio::time::interval(shared.clock.wall(period_s));
+    // After a stall (a loaded machine) resume the rate instead of sending a burst.
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        ticker.tick().await;
+        tick(&shared, vehicle);
+    }
+}
+
+fn tick(shared: &Shared, vehicle: usize) {
+    let now = shared.clock.now_s();
+    let slot = &shared.vehicles[vehicle];
+    let (lost, armed, landed_and_disarmed) = {
+        let t = lock(&slot.telemetry);
+        (t.is_lost(now, shared.config.lost_after_s), t.armed, t.landed_and_disarmed())
+    };
+    let mut stream = lock(&slot.stream);
+    let Some(target) = stream.target else { return };
+    stream.armed_seen |= armed;
+    if stream.armed_seen && landed_and_disarmed {
+        tracing::info!(vehicle, system_id = system_id(vehicle), "landed and disarmed: setpoint stream stopped");
+        stream.stop();
+        return;
+    }
+    if lost {
+        stream.streaming_since_s = None;
+        return;
+    }
+    let Some(msg) = setpoint(vehicle, &shared.config.origin, target, (now * 1e3) as u32) else {
+        tracing::warn!(vehicle, ?target, "target has no global position; stream stopped");
+        stream.stop();
+        return;
+    };
+    if shared.link.send(vehicle, &msg) {
+        stream.streaming_since_s.get_or_insert(now);
+        stream.meter.record(now);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+
+    #[test]
+    fn setpoint_is_global_relative_position_only() {
+        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234) else {
+            panic!("no setpoint")
+        };
+        assert_eq!((sp.target_system, sp.target_component), (3, 1));
+        #[allow(deprecated)]
+        let frame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+        assert_eq!(sp.coordinate_frame, frame);
+        assert_eq!(sp.type_mask.bits(), 0b0000_1101_1111_1000);
+        assert_eq!((sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms), (473_977_420, 85_455_940, 12.5, 1234));
+        assert!(setpoint(0, &ORIGIN, Enu::new(0.0, 0.0, f64::NAN), 0).is_none());
+    }
+
+    #[test]
+    fn state_restarts_and_measures_its_rate() {
+        let mut s = StreamState::default();
+        assert_eq!(s.streamed_for_s(5.0), 0.0);
+        s.set_target(Enu::new(1.0, 2.0, 3.0));
+        s.streaming_since_s = Some(4.0);
+        s.set_target(Enu::new(5.0, 2.0, 3.0));
+        assert_eq!(s.streamed_for_s(5.5), 1.5, "a new target does not restart a running stream");
+        for i in 0..=40 {
+            s.meter.record(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s
+        }
+        assert!((s.rate_hz(6.0) - 20.0).abs() < 0.5, "{}", s.rate_hz(6.0));
+        assert_eq!(s.rate_hz(9.0), 0.0, "stalled");
+        s.stop();
+        assert_eq!((s.target(), s.streamed_for_s(10.0)), (None, 0.0));
+    }
+}

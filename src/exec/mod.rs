@@ -1,0 +1,10 @@
+//! The executor: flies a mission with a PX4 fleet over MAVLink.
+//!
+//! - [`fleet`]: the MAVLink side — links, telemetry per vehicle, setpoint streams, commands.
+//! - [`run`]: the allocation loop in flight, on a live simulator.
+//! - [`safety`]: altitude layers, coalition slots, geofence, separation.
+//! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
+pub mod dry_run;
+pub mod fleet;
+pub mod run;
+pub mod safety;

@@ -1,0 +1,422 @@
+//! The allocation loop in flight.
+//!
+//! The mission's state lives in a live [`Sim`]: the same rules as planning, driven by the
+//! world. Every tick (mission time) the loop
+//! 1. reads telemetry: a travelling vehicle within the arrival radius of its slot and slower
+//!    than the threshold has *arrived* ([`Sim::arrived`]); a silent one is *lost* ([`Sim::lose`]);
+//! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
+//! 3. lets every free vehicle decide, in the simulator's order, with the chosen policy on the
+//!    live state (a budgeted planner first re-plans from that state, [`Sim::predict`]);
+//! 4. flies each travelling vehicle's setpoint along the straight leg at the fleet speed (a
+//!    carrot moving at v, so PX4's own speed limits do not change the schedule), at its own
+//!    altitude layer, checked against the geofence; a vehicle sent home flies to its home and
+//!    lands.
+//!
+//! Mission time 0 is the moment every vehicle hovers at its layer above its spawn point. The
+//! makespan is, as in the problem, the last arrival over home; landing is reported separately.
+use super::fleet::{Enu, Fleet, VehicleStatus};
+use super::safety::{min_separation, slot, Geofence, Layers, OutsideFence, Target};
+use crate::alloc::report::{Report, RunInfo};
+use crate::alloc::{distance, AgentId, AgentState, Mode, Problem, Seconds, Sim};
+use crate::mission::{Mission, Point};
+use crate::policy::greedy::Greedy;
+use crate::policy::routes::Routes;
+use crate::policy::{plan, plan_from, PlanOptions, Planner, Policy};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+pub struct ExecOptions {
+    /// Policy, mode, and the budget of the plan made before take-off.
+    pub planner: PlanOptions,
+    /// Budget of each re-plan from the live state (budgeted planners only).
+    pub replan_budget: Duration,
+    pub arrival_radius_m: f64,
+    pub arrival_speed_mps: f64,
+    pub layers: Layers,
+    /// Distance between neighbouring slots of a coalition.
+    pub slot_spacing_m: f64,
+    pub fence_margin_m: f64,
+    /// Control loop rate, per mission second.
+    pub tick_hz: f64,
+}
+
+/// One thing that happened, in mission time.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimelineEvent {
+    pub t: Seconds,
+    pub vehicle: Option<usize>,
+    pub event: String,
+    pub task: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ExecReport {
+    /// The executed schedule, in the `plan` report's fields.
+    #[serde(flatten)]
+    pub executed: Report,
+    /// Makespan the simulator predicted before take-off.
+    pub predicted_makespan: Option<Seconds>,
+    /// Makespan the simulator gives for the executed routes (the same decisions).
+    pub replayed_makespan: Option<Seconds>,
+    pub timeline: Vec<TimelineEvent>,
+    /// Closest approach of two airborne vehicles seen in telemetry.
+    pub min_separation_m: Option<f64>,
+    pub lost_vehicles: Vec<usize>,
+    /// Tasks left undone because too few vehicles remained.
+    pub unstaffed_tasks: Vec<String>,
+    /// Mission time at which the last vehicle had landed.
+    pub all_landed_s: Option<Seconds>,
+    pub interrupted: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExecError {
+    #[error(transparent)]
+    Fleet(#[from] super::fleet::FleetError),
+    #[error(transparent)]
+    Fence(#[from] OutsideFence),
+    #[error("the policy chose what the rules forbid: {0}")]
+    Rules(#[from] crate::alloc::SimError),
+    #[error("SITL stub: {0}")]
+    Sitl(String),
+}
+
+/// A leg: where a vehicle flies now, from where and since when.
+#[derive(Debug, Clone, Copy)]
+struct Leg {
+    from: Point,
+    to: Point,
+    depart: Seconds,
+    home: bool,
+    arrived: bool,
+}
+
+struct Loop<'m> {
+    mission: &'m Mission,
+    problem: &'m Problem,
+    options: &'m ExecOptions,
+    fleet: &'m Fleet,
+    fence: Geofence,
+    legs: Vec<Option<Leg>>,
+    lost: Vec<bool>,
+    landing: Vec<bool>,
+    timeline: Vec<TimelineEvent>,
+    started: Vec<bool>,
+    finished: Vec<bool>,
+    min_sep: Option<f64>,
+    /// Bias of the latest re-plan and the mission time it was made for.
+    replan: Option<(Seconds, Vec<f64>)>,
+    t0: f64,
+}
+
+/// Flies `mission` with `fleet` (connected, not yet airborne) until every vehicle is home and
+/// landed, or `shutdown` resolves (then every vehicle returns and lands).
+pub async fn execute(
+    mission: &Mission,
+    fleet: &Fleet,
+    options: &ExecOptions,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<ExecReport, ExecError> {
+    let problem = Problem::from_mission(mission);
+    let started = Instant::now();
+    let prediction = plan(&problem, &options.planner);
+    let plan_time_ms = started.elapsed().as_secs_f64() * 1e3;
+    tracing::info!(
+        "plan before take-off: {} ({:.1} ms), predicted makespan {:.1} s",
+        options.planner.planner,
+        plan_time_ms,
+        prediction.outcome.makespan
+    );
+    let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
+    let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
+    let fence = Geofence::around(mission, options.fence_margin_m, ceiling);
+    tokio::pin!(shutdown);
+    let mut run = Loop {
+        mission,
+        problem: &problem,
+        options,
+        fleet,
+        fence,
+        legs: vec![None; problem.agents],
+        lost: vec![false; problem.agents],
+        landing: vec![false; problem.agents],
+        timeline: Vec::new(),
+        started: vec![false; problem.tasks.len()],
+        finished: vec![false; problem.tasks.len()],
+        min_sep: None,
+        replan: None,
+        t0: 0.0,
+    };
+    let flown = tokio::select! {
+        r = run.fly(&altitudes) => r.map(|sim| (sim, false)),
+        _ = &mut shutdown => Err(None),
+    };
+    let (sim, interrupted) = match flown {
+        Ok(done) => done,
+        Err(cause) => {
+            if let Some(e) = &cause {
+                tracing::error!("fatal: {e}; every vehicle returns and lands");
+            } else {
+                tracing::warn!("interrupted: every vehicle returns and lands");
+            }
+            fleet.return_all().await;
+            match cause {
+                Some(e) => return Err(e),
+                None => (None, true),
+            }
+        }
+    };
+    Ok(run.report(sim.as_ref(), &prediction.outcome, plan_time_ms, interrupted))
+}
+
+impl<'m> Loop<'m> {
+    fn now(&self) -> Seconds {
+        self.fleet.clock().now_s() - self.t0
+    }
+
+    fn note(&mut self, t: Seconds, vehicle: Option<usize>, event: &str, task: Option<usize>) {
+        let task = task.map(|k| self.mission.tasks[k].id.clone());
+        tracing::info!(t = format!("{t:.1}"), vehicle, task = task.as_deref().unwrap_or(""), "{event}");
+        self.timeline.push(TimelineEvent { t, vehicle, event: event.into(), task });
+    }
+
+    /// Take-off, then the loop until every vehicle is home and landed. Returns the final
+    /// simulator state (as `Some`, `Err(Some(e))` on a fatal error).
+    async fn fly(&mut self, altitudes: &[f64]) -> Result<Option<Sim<'m>>, Option<ExecError>> {
+        self.fleet.take_off(altitudes).await.map_err(|e| Some(e.into()))?;
+        self.t0 = self.fleet.clock().now_s();
+        let mut sim = Sim::live(self.problem, self.options.planner.mode);
+        let tick = 1.0 / self.options.tick_hz;
+        let mut last_progress = Instant::now();
+        loop {
+            let now = self.now();
+            let status = self.fleet.status();
+            self.track_separation(&status);
+            for v in self.fleet.lost() {
+                if !self.lost[v] {
+                    self.lost[v] = true;
+                    sim.lose(AgentId(v));
+                    self.note(now, Some(v), "lost", None);
+                }
+            }
+            self.detect_arrivals(&mut sim, &status, now);
+            sim.advance(now);
+            self.note_tasks(&sim, now);
+            self.decide(&mut sim, now).map_err(Some)?;
+            self.steer(now).map_err(|e| Some(e.into()))?;
+            if last_progress.elapsed() > Duration::from_secs(2) {
+                last_progress = Instant::now();
+                progress(&sim, now);
+            }
+            let landed_all = (0..self.problem.agents).all(|v| self.lost[v] || self.landed(&status[v]));
+            if sim.is_over() && landed_all {
+                return Ok(Some(sim));
+            }
+            let wake = sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
+            self.fleet.clock().sleep_until(self.t0 + wake).await;
+        }
+    }
+
+    fn landed(&self, s: &VehicleStatus) -> bool {
+        s.landed && !s.armed
+    }
+
+    fn track_separation(&mut self, status: &[VehicleStatus]) {
+        let airborne: Vec<Target> = status
+            .iter()
+            .zip(&self.lost)
+            .filter(|(s, lost)| !**lost && !s.landed)
+            .map(|(s, _)| Target { x: s.position.x, y: s.position.y, up: s.position.up })
+            .collect();
+        if let Some(d) = min_separation(&airborne) {
+            self.min_sep = Some(self.min_sep.map_or(d, |m: f64| m.min(d)));
+        }
+    }
+
+    fn detect_arrivals(&mut self, sim: &mut Sim<'m>, status: &[VehicleStatus], now: Seconds) {
+        for v in 0..self.problem.agents {
+            let Some(leg) = self.legs[v] else { continue };
+            if leg.arrived || self.lost[v] || !matches!(sim.agents()[v].state, AgentState::Travelling { .. }) {
+                continue;
+            }
+            let s = &status[v];
+            let there = if leg.home {
+                // Home: over its home point at its layer (the problem's arrival); landing follows.
+                horizontal(s.position, leg.to) <= self.options.arrival_radius_m
+            } else {
+                let target = Enu { x: leg.to.x, y: leg.to.y, up: self.options.layers.altitude(v) };
+                distance3(s.position, target) <= self.options.arrival_radius_m
+            };
+            let slow = speed(s.velocity) <= self.options.arrival_speed_mps;
+            if there && slow {
+                self.legs[v] = Some(Leg { arrived: true, ..leg });
+                let task = sim.agents()[v].task.map(|k| k.0);
+                sim.arrived(AgentId(v), now);
+                self.note(now, Some(v), if leg.home { "home" } else { "arrived" }, task);
+            }
+        }
+    }
+
+    fn note_tasks(&mut self, sim: &Sim<'m>, now: Seconds) {
+        for k in 0..self.problem.tasks.len() {
+            let t = &sim.tasks()[k];
+            if t.start.is_some() && !self.started[k] {
+                self.started[k] = true;
+                self.note(t.start.unwrap_or(now), None, "start", Some(k));
+            }
+            if t.finish.is_some() && !self.finished[k] {
+                self.finished[k] = true;
+                self.note(t.finish.unwrap_or(now), None, "finish", Some(k));
+            }
+        }
+    }
+
+    /// Lets every free vehicle decide and gives each newly dispatched one its leg.
+    fn decide(&mut self, sim: &mut Sim<'m>, now: Seconds) -> Result<(), ExecError> {
+        while let Some(agent) = sim.next_turn() {
+            let choice = match self.options.planner.planner {
+                Planner::Greedy => Greedy::new().decide(sim, agent),
+                Planner::Search => {
+                    if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
+                        let options = PlanOptions { budget: self.options.replan_budget, ..self.options.planner.clone() };
+                        let replanned = plan_from(&sim.predict(), &options);
+                        self.replan = Some((now, replanned.bias));
+                    }
+                    let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
+                    Greedy::with_bias(bias).decide(sim, agent)
+                }
+            };
+            sim.apply(agent, choice)?;
+        }
+        self.dispatch_new_legs(sim, now);
+        Ok(())
+    }
+
+    fn dispatch_new_legs(&mut self, sim: &Sim<'m>, now: Seconds) {
+        for v in 0..self.problem.agents {
+            let agent = &sim.agents()[v];
+            let travelling = matches!(agent.state, AgentState::Travelling { .. });
+            let needs_leg = self.legs[v].is_none_or(|l| l.arrived);
+            if !travelling || !needs_leg || self.lost[v] {
+                continue;
+            }
+            let from = self.legs[v].map_or(self.home_of(v), |l| l.to);
+            let (to, home, task) = match agent.task {
+                Some(k) => {
+                    let committed = &sim.tasks()[k.0].committed;
+                    let index = committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
+                    let requirement = self.problem.tasks[k.0].requirement;
+                    (slot(self.problem.tasks[k.0].pos, index, requirement, self.options.slot_spacing_m), false, Some(k.0))
+                }
+                None => (self.home_of(v), true, None),
+            };
+            self.legs[v] = Some(Leg { from, to, depart: now, home, arrived: false });
+            self.note(now, Some(v), if home { "go home" } else { "commit" }, task);
+        }
+    }
+
+    /// Vehicle `v`'s home (spawn point) in the mission frame; the depot until it reports one.
+    fn home_of(&self, v: usize) -> Point {
+        self.fleet.status()[v].home.map_or(self.mission.depot, |h| Point { x: h.x, y: h.y })
+    }
+
+    /// Moves every travelling vehicle's carrot along its leg; sends home legs that arrived to land.
+    fn steer(&mut self, now: Seconds) -> Result<(), OutsideFence> {
+        let speed = self.problem.speed;
+        for v in 0..self.problem.agents {
+            let Some(leg) = self.legs[v] else { continue };
+            if self.lost[v] {
+                continue;
+            }
+            if leg.home && leg.arrived {
+                if !self.landing[v] {
+                    self.landing[v] = true;
+                    let fleet = self.fleet.clone();
+                    tokio::spawn(async move {
+                        if let Err(e) = fleet.land_at_home(v).await {
+                            tracing::warn!(vehicle = v, "landing: {e}");
+                        }
+                    });
+                }
+                continue;
+            }
+            let length = distance(leg.from, leg.to);
+            let f = if length > 0.0 { ((now - leg.depart) * speed / length).clamp(0.0, 1.0) } else { 1.0 };
+            let target = Target {
+                x: leg.from.x + (leg.to.x - leg.from.x) * f,
+                y: leg.from.y + (leg.to.y - leg.from.y) * f,
+                up: self.options.layers.altitude(v),
+            };
+            // Waiting and working vehicles hold at their slot: the carrot stays at the leg's end.
+            let target = self.fence.check(target)?;
+            self.fleet.set_target(v, Enu { x: target.x, y: target.y, up: target.up });
+        }
+        Ok(())
+    }
+
+    fn report(&self, sim: Option<&Sim<'m>>, prediction: &crate::alloc::Outcome, plan_time_ms: f64, interrupted: bool) -> ExecReport {
+        let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
+        let info = RunInfo {
+            policy: self.options.planner.planner.to_string(),
+            mode: match self.options.planner.mode {
+                Mode::Independent => "ia".into(),
+                Mode::LeaderFollower => "lf".into(),
+            },
+            seed: self.options.planner.seed,
+            plan_time_ms,
+        };
+        let outcome = sim.map(|s| s.outcome());
+        let executed = match &outcome {
+            Some(o) => Report::new(o, &ids, info),
+            None => Report::new(&Sim::new(self.problem, Mode::Independent).outcome(), &ids, info),
+        };
+        let replayed_makespan = outcome.as_ref().and_then(|o| {
+            let routes = Routes(o.routes.clone());
+            let fixed = routes.problem(self.problem);
+            let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).ok()?;
+            replay.success().then_some(replay.makespan)
+        });
+        let unstaffed_tasks = (0..self.problem.tasks.len())
+            .filter(|&k| sim.is_some_and(|s| s.tasks()[k].finish.is_none()))
+            .map(|k| ids[k].clone())
+            .collect();
+        let landed: Vec<&TimelineEvent> = self.timeline.iter().filter(|e| e.event == "home").collect();
+        ExecReport {
+            executed: Report { success: executed.success && !interrupted, ..executed },
+            predicted_makespan: prediction.success().then_some(prediction.makespan),
+            replayed_makespan,
+            timeline: self.timeline.clone(),
+            min_separation_m: self.min_sep,
+            lost_vehicles: (0..self.problem.agents).filter(|&v| self.lost[v]).collect(),
+            unstaffed_tasks,
+            all_landed_s: (!interrupted && !landed.is_empty()).then(|| self.now()),
+            interrupted,
+        }
+    }
+}
+
+fn progress(sim: &Sim<'_>, now: Seconds) {
+    let done = sim.tasks().iter().filter(|t| t.finish.is_some()).count();
+    let count = |f: fn(&AgentState) -> bool| sim.agents().iter().filter(|a| f(&a.state)).count();
+    eprintln!(
+        "t={now:>7.1}s  tasks {done}/{}  travelling {}  waiting {}  working {}  home {}",
+        sim.tasks().len(),
+        count(|s| matches!(s, AgentState::Travelling { .. })),
+        count(|s| matches!(s, AgentState::Waiting { .. })),
+        count(|s| matches!(s, AgentState::Working { .. })),
+        count(|s| matches!(s, AgentState::Home | AgentState::Lost)),
+    );
+}
+
+fn horizontal(p: Enu, q: Point) -> f64 {
+    (p.x - q.x).hypot(p.y - q.y)
+}
+
+fn distance3(p: Enu, q: Enu) -> f64 {
+    ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt()
+}
+
+fn speed(v: Enu) -> f64 {
+    (v.x * v.x + v.y * v.y + v.up * v.up).sqrt()
+}

@@ -1,0 +1,146 @@
+//! Separation and containment rules of the executor, pure and unit-tested:
+//! - every vehicle flies at its own transit altitude layer, so two vehicles in transit are
+//!   always at least one layer spacing apart vertically;
+//! - a coalition's members hover at distinct slots on a circle around the task point;
+//! - a geofence, the mission's extent plus a margin, refuses setpoints outside it.
+use crate::alloc::Metres;
+use crate::mission::{Mission, Point};
+
+/// A position target in the mission frame (ENU metres; `up` above the depot's ground).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    pub x: Metres,
+    pub y: Metres,
+    pub up: Metres,
+}
+
+/// Default transit altitude of the lowest layer when the mission names none.
+pub const DEFAULT_ALTITUDE_M: Metres = 15.0;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Layers {
+    pub base: Metres,
+    pub spacing: Metres,
+}
+
+impl Layers {
+    /// Vehicle `i` flies at `base + i × spacing`.
+    pub fn altitude(&self, vehicle: usize) -> Metres {
+        self.base + vehicle as f64 * self.spacing
+    }
+}
+
+/// The point of slot `index` of `count` around `center`: the first slot is the task point
+/// itself for a single vehicle; otherwise slots lie on a circle whose chord between neighbours
+/// is `spacing`.
+pub fn slot(center: Point, index: usize, count: usize, spacing: Metres) -> Point {
+    if count <= 1 {
+        return center;
+    }
+    let step = std::f64::consts::TAU / count as f64;
+    let radius = spacing / (2.0 * (step / 2.0).sin());
+    let angle = step * index as f64;
+    Point { x: center.x + radius * angle.cos(), y: center.y + radius * angle.sin() }
+}
+
+/// An axis-aligned box in the mission frame with an altitude ceiling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geofence {
+    pub min: Point,
+    pub max: Point,
+    pub ceiling: Metres,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("setpoint ({x:.1}, {y:.1}, {up:.1}) m lies outside the geofence")]
+pub struct OutsideFence {
+    pub x: Metres,
+    pub y: Metres,
+    pub up: Metres,
+}
+
+impl Geofence {
+    /// The bounding box of depot and tasks grown by `margin` (which also has to hold the
+    /// slots and spawn points), up to the highest layer plus `margin`.
+    pub fn around(mission: &Mission, margin: Metres, ceiling: Metres) -> Geofence {
+        let points = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos));
+        let (mut min, mut max) = (Point { x: f64::INFINITY, y: f64::INFINITY }, Point { x: f64::NEG_INFINITY, y: f64::NEG_INFINITY });
+        for p in points {
+            min = Point { x: min.x.min(p.x), y: min.y.min(p.y) };
+            max = Point { x: max.x.max(p.x), y: max.y.max(p.y) };
+        }
+        Geofence {
+            min: Point { x: min.x - margin, y: min.y - margin },
+            max: Point { x: max.x + margin, y: max.y + margin },
+            ceiling: ceiling + margin,
+        }
+    }
+
+    pub fn check(&self, t: Target) -> Result<Target, OutsideFence> {
+        let inside = (self.min.x..=self.max.x).contains(&t.x)
+            && (self.min.y..=self.max.y).contains(&t.y)
+            && (0.0..=self.ceiling).contains(&t.up);
+        if inside {
+            Ok(t)
+        } else {
+            Err(OutsideFence { x: t.x, y: t.y, up: t.up })
+        }
+    }
+}
+
+/// The smallest distance between any two of `positions` (None with fewer than two).
+pub fn min_separation(positions: &[Target]) -> Option<Metres> {
+    let mut best: Option<Metres> = None;
+    for (i, a) in positions.iter().enumerate() {
+        for b in &positions[i + 1..] {
+            let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.up - b.up).powi(2)).sqrt();
+            best = Some(best.map_or(d, |m| m.min(d)));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slots_are_spacing_apart_and_centred() {
+        let c = Point { x: 10.0, y: -5.0 };
+        assert_eq!(slot(c, 0, 1, 3.0), c);
+        for count in 2..8 {
+            let pts: Vec<Point> = (0..count).map(|i| slot(c, i, count, 3.0)).collect();
+            for i in 0..count {
+                let (a, b) = (pts[i], pts[(i + 1) % count]);
+                let chord = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+                assert!((chord - 3.0).abs() < 1e-9, "count {count}: {chord}");
+            }
+            let mx: f64 = pts.iter().map(|p| p.x).sum::<f64>() / count as f64;
+            assert!((mx - c.x).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn layers_and_fence() {
+        let layers = Layers { base: 15.0, spacing: 2.5 };
+        assert_eq!(layers.altitude(0), 15.0);
+        assert_eq!(layers.altitude(4), 25.0);
+        let mission = crate::mission::parse(
+            r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
+                "tasks": [{"id": "a", "x": 100, "y": 50, "requirement": 1, "duration_s": 1}]}"#,
+        )
+        .unwrap();
+        let fence = Geofence::around(&mission, 20.0, 30.0);
+        assert!(fence.check(Target { x: 110.0, y: -15.0, up: 40.0 }).is_ok());
+        assert!(fence.check(Target { x: 121.0, y: 0.0, up: 10.0 }).is_err());
+        assert!(fence.check(Target { x: 0.0, y: 0.0, up: 51.0 }).is_err());
+        assert!(fence.check(Target { x: 0.0, y: 0.0, up: -1.0 }).is_err());
+    }
+
+    #[test]
+    fn separation_is_the_closest_pair() {
+        let p = |x, y, up| Target { x, y, up };
+        assert_eq!(min_separation(&[p(0.0, 0.0, 0.0)]), None);
+        assert_eq!(min_separation(&[p(0.0, 0.0, 0.0), p(3.0, 4.0, 0.0), p(3.0, 4.0, 2.0)]), Some(2.0));
+    }
+}
