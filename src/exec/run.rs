@@ -67,6 +67,8 @@ pub struct ExecReport {
     pub unstaffed_tasks: Vec<String>,
     /// Mission time at which the last vehicle had landed.
     pub all_landed_s: Option<Seconds>,
+    /// Vehicles on the ground and disarmed at the end (lost ones included if they say so).
+    pub vehicles_landed: usize,
     pub interrupted: bool,
 }
 
@@ -105,6 +107,8 @@ struct Loop<'m> {
     started: Vec<bool>,
     finished: Vec<bool>,
     min_sep: Option<f64>,
+    /// The mission's state, in mission time.
+    sim: Sim<'m>,
     /// Bias of the latest re-plan and the mission time it was made for.
     replan: Option<(Seconds, Vec<f64>)>,
     t0: f64,
@@ -145,29 +149,31 @@ pub async fn execute(
         started: vec![false; problem.tasks.len()],
         finished: vec![false; problem.tasks.len()],
         min_sep: None,
+        sim: Sim::live(&problem, options.planner.mode),
         replan: None,
         t0: 0.0,
     };
     let flown = tokio::select! {
-        r = run.fly(&altitudes) => r.map(|sim| (sim, false)),
+        r = run.fly(&altitudes) => r,
         _ = &mut shutdown => Err(None),
     };
-    let (sim, interrupted) = match flown {
-        Ok(done) => done,
+    let interrupted = match flown {
+        Ok(()) => false,
         Err(cause) => {
             if let Some(e) = &cause {
                 tracing::error!("fatal: {e}; every vehicle returns and lands");
             } else {
                 tracing::warn!("interrupted: every vehicle returns and lands");
             }
-            fleet.return_all().await;
+            bring_home(fleet).await;
             match cause {
                 Some(e) => return Err(e),
-                None => (None, true),
+                None => true,
             }
         }
     };
-    Ok(run.report(sim.as_ref(), &prediction.outcome, plan_time_ms, interrupted))
+    let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
+    Ok(run.report(&prediction.outcome, plan_time_ms, interrupted, landed))
 }
 
 impl<'m> Loop<'m> {
@@ -181,12 +187,11 @@ impl<'m> Loop<'m> {
         self.timeline.push(TimelineEvent { t, vehicle, event: event.into(), task });
     }
 
-    /// Take-off, then the loop until every vehicle is home and landed. Returns the final
-    /// simulator state (as `Some`, `Err(Some(e))` on a fatal error).
-    async fn fly(&mut self, altitudes: &[f64]) -> Result<Option<Sim<'m>>, Option<ExecError>> {
+    /// Take-off, then the loop until every vehicle is home and landed (`Err(Some(e))` on a
+    /// fatal error).
+    async fn fly(&mut self, altitudes: &[f64]) -> Result<(), Option<ExecError>> {
         self.fleet.take_off(altitudes).await.map_err(|e| Some(e.into()))?;
         self.t0 = self.fleet.clock().now_s();
-        let mut sim = Sim::live(self.problem, self.options.planner.mode);
         let tick = 1.0 / self.options.tick_hz;
         let mut last_progress = Instant::now();
         loop {
@@ -196,24 +201,24 @@ impl<'m> Loop<'m> {
             for v in self.fleet.lost() {
                 if !self.lost[v] {
                     self.lost[v] = true;
-                    sim.lose(AgentId(v));
+                    self.sim.lose(AgentId(v));
                     self.note(now, Some(v), "lost", None);
                 }
             }
-            self.detect_arrivals(&mut sim, &status, now);
-            sim.advance(now);
-            self.note_tasks(&sim, now);
-            self.decide(&mut sim, now).map_err(Some)?;
+            self.detect_arrivals(&status, now);
+            self.sim.advance(now);
+            self.note_tasks();
+            self.decide(now).map_err(Some)?;
             self.steer(now).map_err(|e| Some(e.into()))?;
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
-                progress(&sim, now);
+                progress(&self.sim, now);
             }
             let landed_all = (0..self.problem.agents).all(|v| self.lost[v] || self.landed(&status[v]));
-            if sim.is_over() && landed_all {
-                return Ok(Some(sim));
+            if self.sim.is_over() && landed_all {
+                return Ok(());
             }
-            let wake = sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
+            let wake = self.sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
             self.fleet.clock().sleep_until(self.t0 + wake).await;
         }
     }
@@ -234,10 +239,10 @@ impl<'m> Loop<'m> {
         }
     }
 
-    fn detect_arrivals(&mut self, sim: &mut Sim<'m>, status: &[VehicleStatus], now: Seconds) {
+    fn detect_arrivals(&mut self, status: &[VehicleStatus], now: Seconds) {
         for v in 0..self.problem.agents {
             let Some(leg) = self.legs[v] else { continue };
-            if leg.arrived || self.lost[v] || !matches!(sim.agents()[v].state, AgentState::Travelling { .. }) {
+            if leg.arrived || self.lost[v] || !matches!(self.sim.agents()[v].state, AgentState::Travelling { .. }) {
                 continue;
             }
             let s = &status[v];
@@ -251,66 +256,68 @@ impl<'m> Loop<'m> {
             let slow = speed(s.velocity) <= self.options.arrival_speed_mps;
             if there && slow {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
-                let task = sim.agents()[v].task.map(|k| k.0);
-                sim.arrived(AgentId(v), now);
+                let task = self.sim.agents()[v].task.map(|k| k.0);
+                self.sim.arrived(AgentId(v), now);
                 self.note(now, Some(v), if leg.home { "home" } else { "arrived" }, task);
             }
         }
     }
 
-    fn note_tasks(&mut self, sim: &Sim<'m>, now: Seconds) {
+    fn note_tasks(&mut self) {
         for k in 0..self.problem.tasks.len() {
-            let t = &sim.tasks()[k];
-            if t.start.is_some() && !self.started[k] {
+            let (start, finish) = (self.sim.tasks()[k].start, self.sim.tasks()[k].finish);
+            if let (Some(t), false) = (start, self.started[k]) {
                 self.started[k] = true;
-                self.note(t.start.unwrap_or(now), None, "start", Some(k));
+                self.note(t, None, "start", Some(k));
             }
-            if t.finish.is_some() && !self.finished[k] {
+            if let (Some(t), false) = (finish, self.finished[k]) {
                 self.finished[k] = true;
-                self.note(t.finish.unwrap_or(now), None, "finish", Some(k));
+                self.note(t, None, "finish", Some(k));
             }
         }
     }
 
     /// Lets every free vehicle decide and gives each newly dispatched one its leg.
-    fn decide(&mut self, sim: &mut Sim<'m>, now: Seconds) -> Result<(), ExecError> {
-        while let Some(agent) = sim.next_turn() {
+    fn decide(&mut self, now: Seconds) -> Result<(), ExecError> {
+        while let Some(agent) = self.sim.next_turn() {
             let choice = match self.options.planner.planner {
-                Planner::Greedy => Greedy::new().decide(sim, agent),
+                Planner::Greedy => Greedy::new().decide(&self.sim, agent),
                 Planner::Search => {
                     if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
                         let options = PlanOptions { budget: self.options.replan_budget, ..self.options.planner.clone() };
-                        let replanned = plan_from(&sim.predict(), &options);
+                        let replanned = plan_from(&self.sim.predict(), &options);
                         self.replan = Some((now, replanned.bias));
                     }
                     let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
-                    Greedy::with_bias(bias).decide(sim, agent)
+                    Greedy::with_bias(bias).decide(&self.sim, agent)
                 }
             };
-            sim.apply(agent, choice)?;
+            self.sim.apply(agent, choice)?;
         }
-        self.dispatch_new_legs(sim, now);
+        self.dispatch_new_legs(now);
         Ok(())
     }
 
-    fn dispatch_new_legs(&mut self, sim: &Sim<'m>, now: Seconds) {
-        for v in 0..self.problem.agents {
-            let agent = &sim.agents()[v];
+    fn dispatch_new_legs(&mut self, now: Seconds) {
+        let mut new_legs = Vec::new();
+        for (v, agent) in self.sim.agents().iter().enumerate() {
             let travelling = matches!(agent.state, AgentState::Travelling { .. });
-            let needs_leg = self.legs[v].is_none_or(|l| l.arrived);
-            if !travelling || !needs_leg || self.lost[v] {
+            if !travelling || self.lost[v] || self.legs[v].is_some_and(|l| !l.arrived) {
                 continue;
             }
-            let from = self.legs[v].map_or(self.home_of(v), |l| l.to);
-            let (to, home, task) = match agent.task {
+            let (to, task) = match agent.task {
                 Some(k) => {
-                    let committed = &sim.tasks()[k.0].committed;
-                    let index = committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
-                    let requirement = self.problem.tasks[k.0].requirement;
-                    (slot(self.problem.tasks[k.0].pos, index, requirement, self.options.slot_spacing_m), false, Some(k.0))
+                    let index = self.sim.tasks()[k.0].committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
+                    let spec = &self.problem.tasks[k.0];
+                    (slot(spec.pos, index, spec.requirement, self.options.slot_spacing_m), Some(k.0))
                 }
-                None => (self.home_of(v), true, None),
+                None => (self.home_of(v), None),
             };
+            new_legs.push((v, to, task));
+        }
+        for (v, to, task) in new_legs {
+            let from = self.legs[v].map_or_else(|| self.home_of(v), |l| l.to);
+            let home = task.is_none();
             self.legs[v] = Some(Leg { from, to, depart: now, home, arrived: false });
             self.note(now, Some(v), if home { "go home" } else { "commit" }, task);
         }
@@ -355,7 +362,13 @@ impl<'m> Loop<'m> {
         Ok(())
     }
 
-    fn report(&self, sim: Option<&Sim<'m>>, prediction: &crate::alloc::Outcome, plan_time_ms: f64, interrupted: bool) -> ExecReport {
+    fn report(
+        &self,
+        prediction: &crate::alloc::Outcome,
+        plan_time_ms: f64,
+        interrupted: bool,
+        vehicles_landed: usize,
+    ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
             policy: self.options.planner.planner.to_string(),
@@ -366,19 +379,16 @@ impl<'m> Loop<'m> {
             seed: self.options.planner.seed,
             plan_time_ms,
         };
-        let outcome = sim.map(|s| s.outcome());
-        let executed = match &outcome {
-            Some(o) => Report::new(o, &ids, info),
-            None => Report::new(&Sim::new(self.problem, Mode::Independent).outcome(), &ids, info),
-        };
-        let replayed_makespan = outcome.as_ref().and_then(|o| {
+        let outcome = self.sim.outcome();
+        let executed = Report::new(&outcome, &ids, info);
+        let replayed_makespan = (!interrupted).then_some(&outcome).and_then(|o| {
             let routes = Routes(o.routes.clone());
             let fixed = routes.problem(self.problem);
             let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).ok()?;
             replay.success().then_some(replay.makespan)
         });
         let unstaffed_tasks = (0..self.problem.tasks.len())
-            .filter(|&k| sim.is_some_and(|s| s.tasks()[k].finish.is_none()))
+            .filter(|&k| !interrupted && self.sim.tasks()[k].finish.is_none())
             .map(|k| ids[k].clone())
             .collect();
         let landed: Vec<&TimelineEvent> = self.timeline.iter().filter(|e| e.event == "home").collect();
@@ -391,8 +401,29 @@ impl<'m> Loop<'m> {
             lost_vehicles: (0..self.problem.agents).filter(|&v| self.lost[v]).collect(),
             unstaffed_tasks,
             all_landed_s: (!interrupted && !landed.is_empty()).then(|| self.now()),
+            vehicles_landed,
             interrupted,
         }
+    }
+}
+
+/// Failsafe: every vehicle flies home at its own layer and lands (PX4's RTL would take all of
+/// them to the same return altitude); a vehicle that cannot is sent RTL as a last resort.
+async fn bring_home(fleet: &Fleet) {
+    let mut all = tokio::task::JoinSet::new();
+    for v in 0..fleet.vehicles() {
+        let fleet = fleet.clone();
+        all.spawn(async move { fleet.land_at_home(v).await.map_err(|e| (v, e)) });
+    }
+    let mut failed = false;
+    while let Some(joined) = all.join_next().await {
+        if let Ok(Err((v, e))) = joined {
+            tracing::warn!(vehicle = v, "going home failed ({e}); RTL");
+            failed = true;
+        }
+    }
+    if failed {
+        fleet.return_all().await;
     }
 }
 

@@ -22,9 +22,10 @@ if [[ ! -x "$venv/bin/python" ]]; then
 fi
 "$venv/bin/python" -c 'import mavsdk, pymavlink' 2>/dev/null || "$venv/bin/pip" install --quiet mavsdk pymavlink
 
-(cd "$repo" && cargo build --quiet -p swarm-sitl --bin swarm-sitl)
+# Release, as the test suite builds it: no second build of the dependencies.
+(cd "$repo" && cargo build --quiet --release -p swarm-sitl --bin swarm-sitl)
 target_dir="${CARGO_TARGET_DIR:-$(cd "$repo" && cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')}"
-stub="$target_dir/debug/swarm-sitl"
+stub="$target_dir/release/swarm-sitl"
 
 status=0
 for k in ${SITL_MAVSDK_SPEEDUPS:-1 4}; do

@@ -1,0 +1,117 @@
+//! The executor end to end: dry runs against the SITL stub over loopback UDP (real MAVLink
+//! bytes), with faults. Each test uses its own ports so they can run in parallel.
+use std::time::Duration;
+use swarm_exec::exec::dry_run::{dry_run, DryRun};
+use swarm_exec::exec::run::{ExecOptions, ExecReport};
+use swarm_exec::exec::safety::Layers;
+use swarm_exec::mission::{self, Mission};
+use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_sitl::{Fault, LandedState, SitlRecord};
+
+const SPEEDUP: f64 = 10.0;
+
+fn site_a() -> Mission {
+    mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap()
+}
+
+fn options(planner: Planner) -> ExecOptions {
+    ExecOptions {
+        planner: PlanOptions {
+            planner,
+            mode: swarm_exec::alloc::Mode::LeaderFollower,
+            budget: Duration::from_millis(300),
+            seed: 0,
+            threads: 1,
+        },
+        replan_budget: Duration::from_millis(20),
+        arrival_radius_m: 1.0,
+        arrival_speed_mps: 0.5,
+        layers: Layers { base: 15.0, spacing: 2.5 },
+        slot_spacing_m: 3.0,
+        fence_margin_m: 30.0,
+        tick_hz: 10.0,
+    }
+}
+
+fn fly(mission: &Mission, planner: Planner, port: u16, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
+    let dry = DryRun { speedup: SPEEDUP, listen_base_port: port + 100, remote_base_port: port, faults, seed: 7 };
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime
+        .block_on(dry_run(mission, &options(planner), &dry, std::future::pending()))
+        .expect("the dry run flies")
+}
+
+fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
+    for (i, v) in record.final_states.iter().enumerate() {
+        if !except.contains(&i) {
+            assert_eq!(v.landed_state, LandedState::OnGround, "vehicle {i}");
+            assert!(!v.armed, "vehicle {i} still armed");
+        }
+    }
+}
+
+#[test]
+fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
+    let mission = site_a();
+    let (report, record) = fly(&mission, Planner::Search, 24540, vec![]);
+    let r = &report.executed;
+    assert!(r.success, "{:?}", r.failure);
+    for (t, spec) in r.tasks.iter().zip(&mission.tasks) {
+        assert!(t.finish.is_some(), "task {} not done", t.id);
+        assert_eq!(t.members.len(), spec.requirement, "task {} coalition", t.id);
+    }
+    all_landed_and_disarmed(&record, &[]);
+    assert_eq!(report.vehicles_landed, 10);
+    let separation = report.min_separation_m.unwrap();
+    assert!(separation >= 2.0, "min separation {separation} m");
+    let (executed, replayed) = (r.makespan.unwrap(), report.replayed_makespan.unwrap());
+    assert!((executed - replayed).abs() <= 0.1 * replayed, "executed {executed} s vs simulator {replayed} s");
+}
+
+#[test]
+fn a_vehicle_lost_mid_mission_releases_its_work() {
+    let mission = site_a();
+    let (report, record) = fly(&mission, Planner::Greedy, 24740, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
+    assert_eq!(report.lost_vehicles, vec![3]);
+    assert!(report.timeline.iter().any(|e| e.event == "lost" && e.vehicle == Some(3)));
+    // Nine vehicles remain and every task needs at most five: everything still gets done.
+    let r = &report.executed;
+    assert!(r.success, "{:?}", r.failure);
+    assert!(r.tasks.iter().all(|t| t.finish.is_some()));
+    assert!(report.unstaffed_tasks.is_empty());
+    all_landed_and_disarmed(&record, &[3]);
+}
+
+#[test]
+fn twenty_percent_packet_loss() {
+    let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
+    let (report, record) =
+        fly(&mission, Planner::Greedy, 24940, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
+    assert!(report.executed.success, "{:?}", report.executed.failure);
+    assert!(report.lost_vehicles.is_empty());
+    all_landed_and_disarmed(&record, &[]);
+}
+
+#[cfg(unix)]
+#[test]
+fn sigint_mid_flight_brings_everyone_home() {
+    let dir = std::env::temp_dir().join(format!("swarm-exec-sigint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report_path = dir.join("report.json");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .args(["--mission", &format!("{}/mission/site-a.json", env!("CARGO_MANIFEST_DIR"))])
+        .args(["--dry-run", "--speedup", "10", "--policy", "greedy", "--report"])
+        .arg(&report_path)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(8));
+    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert_eq!(exit.code(), Some(1), "an interrupted mission is not a success");
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    assert_eq!(report["interrupted"], true);
+    assert_eq!(report["vehicles_landed"], 10);
+    // Everyone flew home at its own layer: no two vehicles came close.
+    assert!(report["min_separation_m"].as_f64().unwrap() >= 2.0, "{}", report["min_separation_m"]);
+}
