@@ -71,7 +71,12 @@ proptest! {
             let fixed = routes.problem(&problem);
             let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).unwrap();
             check(&problem, &replay)?;
-            prop_assert!((replay.makespan - out.makespan).abs() < 1e-9);
+            // Routes hold the tasks worked on; an abandoned visit (with τ) is not in them, so
+            // only a plan without abandonments replays to the same times.
+            if out.abandonments == 0 {
+                prop_assert!((replay.makespan - out.makespan).abs() < 1e-9);
+                prop_assert_eq!(&replay.tasks, &out.tasks);
+            }
         }
     }
 
