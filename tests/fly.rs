@@ -30,6 +30,7 @@ fn options(planner: Planner) -> ExecOptions {
         slot_spacing_m: 3.0,
         fence_margin_m: 30.0,
         tick_hz: 10.0,
+        routes: None,
     }
 }
 
@@ -114,4 +115,21 @@ fn sigint_mid_flight_brings_everyone_home() {
     assert_eq!(report["vehicles_landed"], 10);
     // Everyone flew home at its own layer: no two vehicles came close.
     assert!(report["min_separation_m"].as_f64().unwrap() >= 2.0, "{}", report["min_separation_m"]);
+}
+
+#[test]
+fn flies_a_fixed_plan() {
+    let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
+    let problem = swarm_exec::alloc::Problem::from_mission(&mission);
+    let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).outcome;
+    let routes = swarm_exec::policy::routes::Routes(planned.routes.clone());
+    let dry = DryRun { speedup: SPEEDUP, listen_base_port: 25240, remote_base_port: 25140, faults: vec![], seed: 7 };
+    let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
+    assert!(report.executed.success, "{:?}", report.executed.failure);
+    assert_eq!(report.executed.policy, "routes");
+    let ids = |r: &Vec<swarm_exec::alloc::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
+    assert_eq!(report.executed.routes, planned.routes.iter().map(ids).collect::<Vec<_>>());
+    all_landed_and_disarmed(&record, &[]);
 }

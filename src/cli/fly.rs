@@ -9,6 +9,7 @@ use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
 use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
+use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{PlanOptions, Planner};
 
 #[derive(Debug, Clone, clap::Args)]
@@ -42,6 +43,10 @@ pub struct FlyArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Fly these fixed routes (the `evaluate` format, e.g. a `plan --json` report) instead of
+    /// deciding in flight.
+    #[arg(long)]
+    pub routes: Option<PathBuf>,
     /// A vehicle is at its target within this distance, m.
     #[arg(long, default_value_t = 1.0)]
     pub arrival_radius_m: f64,
@@ -102,6 +107,15 @@ pub fn fly(args: FlyArgs) -> CliResult {
         slot_spacing_m: positive("slot-spacing-m", args.slot_spacing_m)?,
         fence_margin_m: positive("fence-margin-m", args.fence_margin_m)?,
         tick_hz: 10.0,
+        routes: match &args.routes {
+            None => None,
+            Some(file) => {
+                let text = std::fs::read_to_string(file)
+                    .map_err(|e| input(anyhow::anyhow!("cannot read routes file {}: {e}", file.display())))?;
+                let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
+                Some(Routes::parse(&text, &ids, mission.fleet.size).map_err(input)?)
+            }
+        },
     };
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;

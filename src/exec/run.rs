@@ -20,7 +20,7 @@ use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{distance, AgentId, AgentState, Mode, Problem, Seconds, Sim};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
-use crate::policy::routes::Routes;
+use crate::policy::routes::{FollowRoutes, Routes};
 use crate::policy::{plan, plan_from, PlanOptions, Planner, Policy};
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -39,6 +39,8 @@ pub struct ExecOptions {
     pub fence_margin_m: f64,
     /// Control loop rate, per mission second.
     pub tick_hz: f64,
+    /// Fly these fixed routes instead of deciding (the `evaluate` format).
+    pub routes: Option<Routes>,
 }
 
 /// One thing that happened, in mission time.
@@ -109,6 +111,8 @@ struct Loop<'m> {
     min_sep: Option<f64>,
     /// The mission's state, in mission time.
     sim: Sim<'m>,
+    /// With fixed routes: the policy that follows them.
+    follow: Option<FollowRoutes<'m>>,
     /// Bias of the latest re-plan and the mission time it was made for.
     replan: Option<(Seconds, Vec<f64>)>,
     t0: f64,
@@ -122,15 +126,26 @@ pub async fn execute(
     options: &ExecOptions,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> Result<ExecReport, ExecError> {
-    let problem = Problem::from_mission(mission);
+    let base = Problem::from_mission(mission);
     let started = Instant::now();
-    let prediction = plan(&problem, &options.planner);
+    let (problem, prediction) = match &options.routes {
+        // Fixed routes: each task waits for every vehicle whose route holds it.
+        Some(routes) => {
+            let fixed = routes.problem(&base);
+            let outcome = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy())?;
+            (fixed, outcome)
+        }
+        None => {
+            let outcome = plan(&base, &options.planner).outcome;
+            (base, outcome)
+        }
+    };
     let plan_time_ms = started.elapsed().as_secs_f64() * 1e3;
     tracing::info!(
         "plan before take-off: {} ({:.1} ms), predicted makespan {:.1} s",
         options.planner.planner,
         plan_time_ms,
-        prediction.outcome.makespan
+        prediction.makespan
     );
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
     let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
@@ -149,7 +164,8 @@ pub async fn execute(
         started: vec![false; problem.tasks.len()],
         finished: vec![false; problem.tasks.len()],
         min_sep: None,
-        sim: Sim::live(&problem, options.planner.mode),
+        sim: Sim::live(&problem, if options.routes.is_some() { Mode::Independent } else { options.planner.mode }),
+        follow: options.routes.as_ref().map(|r| r.policy()),
         replan: None,
         t0: 0.0,
     };
@@ -173,7 +189,7 @@ pub async fn execute(
         }
     };
     let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
-    Ok(run.report(&prediction.outcome, plan_time_ms, interrupted, landed))
+    Ok(run.report(&prediction, plan_time_ms, interrupted, landed))
 }
 
 impl<'m> Loop<'m> {
@@ -280,9 +296,10 @@ impl<'m> Loop<'m> {
     /// Lets every free vehicle decide and gives each newly dispatched one its leg.
     fn decide(&mut self, now: Seconds) -> Result<(), ExecError> {
         while let Some(agent) = self.sim.next_turn() {
-            let choice = match self.options.planner.planner {
-                Planner::Greedy => Greedy::new().decide(&self.sim, agent),
-                Planner::Search => {
+            let choice = match (&mut self.follow, self.options.planner.planner) {
+                (Some(follow), _) => follow.decide(&self.sim, agent),
+                (None, Planner::Greedy) => Greedy::new().decide(&self.sim, agent),
+                (None, Planner::Search) => {
                     if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
                         let options = PlanOptions { budget: self.options.replan_budget, ..self.options.planner.clone() };
                         let replanned = plan_from(&self.sim.predict(), &options);
@@ -371,7 +388,7 @@ impl<'m> Loop<'m> {
     ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
-            policy: self.options.planner.planner.to_string(),
+            policy: if self.follow.is_some() { "routes".into() } else { self.options.planner.planner.to_string() },
             mode: match self.options.planner.mode {
                 Mode::Independent => "ia".into(),
                 Mode::LeaderFollower => "lf".into(),
