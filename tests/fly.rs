@@ -63,6 +63,10 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
     }
     all_landed_and_disarmed(&record, &[]);
     assert_eq!(report.vehicles_landed, 10);
+    // Every vehicle's setpoint stream ran at PX4's required rate or better (10 Hz here).
+    for (v, rate) in report.setpoint_rate_hz.iter().enumerate() {
+        assert!(rate.unwrap() >= 10.0, "vehicle {v}: {rate:?} Hz");
+    }
     let separation = report.min_separation_m.unwrap();
     assert!(separation >= 2.0, "min separation {separation} m");
     let (executed, replayed) = (r.makespan.unwrap(), report.replayed_makespan.unwrap());
@@ -74,7 +78,7 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Greedy, 24740, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
     assert_eq!(report.lost_vehicles, vec![3]);
-    assert!(report.timeline.iter().any(|e| e.event == "lost" && e.vehicle == Some(3)));
+    assert!(report.timeline.iter().any(|e| e.event.starts_with("lost") && e.vehicle == Some(3)));
     // Nine vehicles remain and every task needs at most five: everything still gets done.
     let r = &report.executed;
     assert!(r.success, "{:?}", r.failure);

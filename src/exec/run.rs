@@ -10,11 +10,11 @@
 //! 4. flies each travelling vehicle's setpoint along the straight leg at the fleet speed (a
 //!    carrot moving at v, so PX4's own speed limits do not change the schedule), at its own
 //!    altitude layer, checked against the geofence; a vehicle sent home flies to its home and
-//!    lands.
+//!    hovers there until every vehicle is home, then all land together.
 //!
 //! Mission time 0 is the moment every vehicle hovers at its layer above its spawn point. The
 //! makespan is, as in the problem, the last arrival over home; landing is reported separately.
-use super::fleet::{Enu, Fleet, VehicleStatus};
+use super::fleet::{Enu, Fleet, FlightMode, VehicleStatus};
 use super::safety::{min_separation, slot, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{distance, AgentId, AgentState, Mode, Problem, Seconds, Sim};
@@ -71,6 +71,9 @@ pub struct ExecReport {
     pub all_landed_s: Option<Seconds>,
     /// Vehicles on the ground and disarmed at the end (lost ones included if they say so).
     pub vehicles_landed: usize,
+    /// Achieved setpoint rate per vehicle (mission Hz), the mean of samples taken every 2 s
+    /// while its stream was running.
+    pub setpoint_rate_hz: Vec<Option<f64>>,
     pub interrupted: bool,
 }
 
@@ -111,6 +114,8 @@ struct Loop<'m> {
     min_sep: Option<f64>,
     /// The mission's state, in mission time.
     sim: Sim<'m>,
+    /// Per vehicle: sum and count of setpoint-rate samples.
+    rates: Vec<(f64, u32)>,
     /// With fixed routes: the policy that follows them.
     follow: Option<FollowRoutes<'m>>,
     /// Bias of the latest re-plan and the mission time it was made for.
@@ -166,6 +171,7 @@ pub async fn execute(
         min_sep: None,
         sim: Sim::live(&problem, if options.routes.is_some() { Mode::Independent } else { options.planner.mode }),
         follow: options.routes.as_ref().map(|r| r.policy()),
+        rates: vec![(0.0, 0); problem.agents],
         replan: None,
         t0: 0.0,
     };
@@ -214,11 +220,15 @@ impl<'m> Loop<'m> {
             let now = self.now();
             let status = self.fleet.status();
             self.track_separation(&status);
-            for v in self.fleet.lost() {
-                if !self.lost[v] {
+            // Out of the mission: silent, or no longer in OFFBOARD without being sent to land
+            // (a PX4 failsafe such as a low battery, or a pilot taking over).
+            for (v, s) in status.iter().enumerate() {
+                let left_offboard = s.mode != FlightMode::Offboard && !self.landing[v];
+                if !self.lost[v] && (s.lost || left_offboard) {
                     self.lost[v] = true;
                     self.sim.lose(AgentId(v));
-                    self.note(now, Some(v), "lost", None);
+                    let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
+                    self.note(now, Some(v), &why, None);
                 }
             }
             self.detect_arrivals(&status, now);
@@ -229,6 +239,13 @@ impl<'m> Loop<'m> {
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
                 progress(&self.sim, now);
+                for link in self.fleet.stats().vehicles {
+                    if link.setpoint_rate_hz > 0.0 {
+                        let (sum, n) = &mut self.rates[link.vehicle];
+                        *sum += link.setpoint_rate_hz;
+                        *n += 1;
+                    }
+                }
             }
             let landed_all = (0..self.problem.agents).all(|v| self.lost[v] || self.landed(&status[v]));
             if self.sim.is_over() && landed_all {
@@ -348,12 +365,15 @@ impl<'m> Loop<'m> {
     /// Moves every travelling vehicle's carrot along its leg; sends home legs that arrived to land.
     fn steer(&mut self, now: Seconds) -> Result<(), OutsideFence> {
         let speed = self.problem.speed;
+        // Vehicles hover over their homes until all are back, then land together: each descends
+        // vertically over its own spawn point, never through the layer of a vehicle in transit.
+        let all_home = (0..self.problem.agents).all(|v| self.lost[v] || self.legs[v].is_some_and(|l| l.home && l.arrived));
         for v in 0..self.problem.agents {
             let Some(leg) = self.legs[v] else { continue };
             if self.lost[v] {
                 continue;
             }
-            if leg.home && leg.arrived {
+            if leg.home && leg.arrived && all_home {
                 if !self.landing[v] {
                     self.landing[v] = true;
                     let fleet = self.fleet.clone();
@@ -419,6 +439,7 @@ impl<'m> Loop<'m> {
             unstaffed_tasks,
             all_landed_s: (!interrupted && !landed.is_empty()).then(|| self.now()),
             vehicles_landed,
+            setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
             interrupted,
         }
     }

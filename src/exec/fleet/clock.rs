@@ -18,7 +18,10 @@ impl Clock {
     /// Starts at mission time 0 now. `speedup` must be positive and finite (checked by
     /// [`super::FleetConfig`] validation).
     pub(crate) fn start(speedup: f64) -> Clock {
-        Clock { start: Instant::now(), speedup }
+        Clock {
+            start: Instant::now(),
+            speedup,
+        }
     }
 
     /// Mission seconds since the start.
@@ -36,13 +39,22 @@ impl Clock {
         Duration::try_from_secs_f64((mission_s / self.speedup).max(0.0)).unwrap_or(Duration::MAX)
     }
 
-    /// Sleeps `mission_s` mission seconds.
-    pub async fn sleep(&self, mission_s: f64) {
+    /// A ticker every `period_s` mission seconds (at least 1 ms of wall time, so no speedup
+    /// makes it spin). After a stall it resumes the rate rather than catching up in a burst.
+    pub(crate) fn interval(&self, period_s: f64) -> tokio::time::Interval {
+        let mut ticker = tokio::time::interval(self.wall(period_s).max(Duration::from_millis(1)));
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        ticker
+    }
+
+    /// Sleeps `mission_s` mission seconds. (Takes the clock by value so that
+    /// `fleet.clock().sleep(s)` can be polled in a `select!`.)
+    pub async fn sleep(self, mission_s: f64) {
         tokio::time::sleep(self.wall(mission_s)).await;
     }
 
     /// Sleeps until the clock reads `t_s` (returns at once if it already does).
-    pub async fn sleep_until(&self, t_s: f64) {
+    pub async fn sleep_until(self, t_s: f64) {
         match self.start.checked_add(self.wall(t_s)) {
             Some(deadline) => tokio::time::sleep_until(deadline).await,
             None => tokio::time::sleep(Duration::MAX).await,

@@ -50,7 +50,12 @@ impl Link {
         let mut sockets = Vec::with_capacity(endpoints.len());
         for endpoint in endpoints {
             let Endpoint::Udp { listen } = *endpoint;
-            let socket = UdpSocket::bind(listen).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
+            let socket = UdpSocket::bind(listen)
+                .await
+                .map_err(|source| FleetError::Bind {
+                    addr: listen,
+                    source,
+                })?;
             tracing::debug!(%listen, "listening");
             sockets.push(socket);
         }
@@ -74,14 +79,20 @@ impl Link {
 
     /// Where `vehicle` was last heard from.
     pub fn address(&self, vehicle: usize) -> Option<SocketAddr> {
-        self.routes().get(vehicle).copied().flatten().map(|r| r.addr)
+        self.routes()
+            .get(vehicle)
+            .copied()
+            .flatten()
+            .map(|r| r.addr)
     }
 
     /// Sends `msg` to `vehicle`'s last known address. False when it has not been heard yet
     /// or the socket refused the datagram (a full send buffer counts as a lost packet: every
     /// protocol on top retries or streams).
     pub fn send(&self, vehicle: usize, msg: &MavMessage) -> bool {
-        let Some(route) = self.routes().get(vehicle).copied().flatten() else { return false };
+        let Some(route) = self.routes().get(vehicle).copied().flatten() else {
+            return false;
+        };
         let ok = self.send_to(route, msg);
         if ok {
             self.sent[vehicle].fetch_add(1, Ordering::Relaxed);
@@ -100,7 +111,9 @@ impl Link {
     }
 
     fn send_to(&self, route: Route, msg: &MavMessage) -> bool {
-        let Some(bytes) = encode(self.sequence.fetch_add(1, Ordering::Relaxed), msg) else { return false };
+        let Some(bytes) = encode(self.sequence.fetch_add(1, Ordering::Relaxed), msg) else {
+            return false;
+        };
         match self.sockets[route.socket].try_send_to(&bytes, route.addr) {
             Ok(_) => true,
             Err(e) => {
@@ -146,7 +159,10 @@ impl Link {
 
     /// (sent, received) messages of `vehicle`.
     pub fn counts(&self, vehicle: usize) -> (u64, u64) {
-        (self.sent[vehicle].load(Ordering::Relaxed), self.received[vehicle].load(Ordering::Relaxed))
+        (
+            self.sent[vehicle].load(Ordering::Relaxed),
+            self.received[vehicle].load(Ordering::Relaxed),
+        )
     }
 
     pub fn ignored(&self) -> u64 {
@@ -156,7 +172,11 @@ impl Link {
 
 /// One MAVLink 2 frame from the executor's identity.
 fn encode(sequence: u8, msg: &MavMessage) -> Option<Vec<u8>> {
-    let header = MavHeader { system_id: OWN_SYSTEM_ID.into(), component_id: OWN_COMPONENT_ID, sequence };
+    let header = MavHeader {
+        system_id: OWN_SYSTEM_ID.into(),
+        component_id: OWN_COMPONENT_ID,
+        sequence,
+    };
     let mut buf = Vec::with_capacity(mavlink::consts::MAX_FRAME_SIZE);
     match mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, msg) {
         Ok(_) => Some(buf),
@@ -167,8 +187,9 @@ fn encode(sequence: u8, msg: &MavMessage) -> Option<Vec<u8>> {
     }
 }
 
-/// Every valid MAVLink 1/2 frame in a datagram, and how many malformed ones were skipped
-/// (bad CRC, unknown message id, junk between frames counts once per failed parse).
+/// Every valid MAVLink 1/2 frame in a datagram, and a count of what was unusable: frames that
+/// do not parse (unknown message, bad enum value), or 1 for a datagram without any frame.
+/// (Junk between frames and frames with a bad CRC are skipped by the reader itself.)
 fn decode(datagram: &[u8]) -> (Vec<(MavHeader, MavMessage)>, u64) {
     let mut reader = MavlinkReader::new(datagram);
     let (mut frames, mut malformed) = (Vec::new(), 0);
@@ -199,9 +220,19 @@ mod tests {
     use mavlink::dialects::common::HEARTBEAT_DATA;
 
     fn frame(system_id: u8, component_id: u8, seq: u8) -> Vec<u8> {
-        let header = MavHeader { system_id: system_id.into(), component_id, sequence: seq };
+        let header = MavHeader {
+            system_id: system_id.into(),
+            component_id,
+            sequence: seq,
+        };
         let mut buf = Vec::new();
-        mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())).unwrap();
+        mavlink::write_versioned_msg(
+            &mut buf,
+            MavlinkVersion::V2,
+            header,
+            &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
+        )
+        .unwrap();
         buf
     }
 
@@ -215,11 +246,19 @@ mod tests {
         datagram.extend(frame(3, 1, 9));
         datagram.extend([0xFD, 9, 0]); // truncated
         let (frames, malformed) = decode(&datagram);
-        assert_eq!(frames.iter().map(|(h, _)| h.sequence).collect::<Vec<_>>(), [7, 9]);
-        assert!(malformed >= 1);
+        // The reader skips a frame with a bad CRC and resynchronises on the next one.
+        assert_eq!(
+            frames.iter().map(|(h, _)| h.sequence).collect::<Vec<_>>(),
+            [7, 9]
+        );
+        assert_eq!(malformed, 0);
         assert_eq!(decode(b"no mavlink here").0.len(), 0);
         assert_eq!(decode(b"no mavlink here").1, 1);
-        assert_eq!(decode(&[0xFD; 300]).0.len(), 0, "no panic on magic-only junk");
+        assert_eq!(
+            decode(&[0xFD; 300]).0.len(),
+            0,
+            "no panic on magic-only junk"
+        );
     }
 
     #[test]
@@ -232,25 +271,42 @@ mod tests {
 
     #[test]
     fn only_autopilots_of_the_fleet_are_vehicles() {
-        let h = |system_id: u32, component_id: u8| MavHeader { system_id, component_id, sequence: 0 };
+        let h = |system_id: u32, component_id: u8| MavHeader {
+            system_id,
+            component_id,
+            sequence: 0,
+        };
         assert_eq!(vehicle_of(&h(1, 1), 3), Some(0));
         assert_eq!(vehicle_of(&h(3, 1), 3), Some(2));
         assert_eq!(vehicle_of(&h(4, 1), 3), None, "beyond the fleet");
         assert_eq!(vehicle_of(&h(0, 1), 3), None);
-        assert_eq!(vehicle_of(&h(255, 190), 3), None, "our own echo through a router");
+        assert_eq!(
+            vehicle_of(&h(255, 190), 3),
+            None,
+            "our own echo through a router"
+        );
         assert_eq!(vehicle_of(&h(2, 100), 3), None, "a camera on vehicle 2");
     }
 
     #[tokio::test]
     async fn routes_are_learned_per_system_id_on_a_shared_socket() {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-        let link = Link::bind(&[Endpoint::Udp { listen: any }], 3).await.unwrap();
+        let link = Link::bind(&[Endpoint::Udp { listen: any }], 3)
+            .await
+            .unwrap();
         let port = link.sockets[0].local_addr().unwrap();
-        assert!(!link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())), "no route yet");
+        assert!(
+            !link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())),
+            "no route yet"
+        );
         // Two "vehicles" behind different source sockets, talking to the one fleet socket.
-        let (a, b) = (std::net::UdpSocket::bind(any).unwrap(), std::net::UdpSocket::bind(any).unwrap());
+        let (a, b) = (
+            std::net::UdpSocket::bind(any).unwrap(),
+            std::net::UdpSocket::bind(any).unwrap(),
+        );
         a.send_to(&frame(1, 1, 0), port).unwrap();
-        b.send_to(&[frame(3, 1, 0), frame(7, 1, 0)].concat(), port).unwrap();
+        b.send_to(&[frame(3, 1, 0), frame(7, 1, 0)].concat(), port)
+            .unwrap();
         let mut buf = vec![0u8; 65_536];
         let first = link.recv(0, &mut buf).await;
         let second = link.recv(0, &mut buf).await;
@@ -262,7 +318,8 @@ mod tests {
         assert_eq!(link.address(1), None);
         assert_eq!(link.ignored(), 1, "sysid 7 is not in a fleet of 3");
         assert!(link.send(2, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
-        b.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+        b.set_read_timeout(Some(std::time::Duration::from_secs(5)))
+            .unwrap();
         let mut got = [0u8; 512];
         let (len, _) = b.recv_from(&mut got).unwrap();
         assert_eq!(decode(&got[..len]).0[0].0.system_id, 255);

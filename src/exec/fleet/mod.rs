@@ -69,6 +69,8 @@ use vehicle::{main_mode, system_id, Telemetry};
 const STREAM_BEFORE_OFFBOARD_S: f64 = 1.2;
 /// Deadline of one command including its retries.
 const COMMAND_TIMEOUT_S: f64 = 20.0;
+/// Deadline of the requests for missing telemetry at connect.
+const TELEMETRY_REQUEST_TIMEOUT_S: f64 = 5.0;
 /// Arm-and-switch attempts when PX4 disarms on the ground before OFFBOARD engaged.
 const TAKEOFF_ATTEMPTS: usize = 3;
 /// Lowest take-off altitude: below it PX4's land detector may never report the vehicle airborne.
@@ -116,8 +118,11 @@ pub struct FleetConfig {
 impl FleetConfig {
     /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
     pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
+        // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
         let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
-            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
+            .map(|i| Endpoint::Udp {
+                listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)),
+            })
             .collect();
         FleetConfig {
             endpoints,
@@ -134,7 +139,10 @@ impl FleetConfig {
     fn validate(&self) -> Result<(), FleetError> {
         let bad = |msg: String| Err(FleetError::Config(msg));
         if !(1..=254).contains(&self.vehicles) {
-            return bad(format!("vehicles must be 1..=254 (system ids; 255 is the executor), got {}", self.vehicles));
+            return bad(format!(
+                "vehicles must be 1..=254 (system ids; 255 is the executor), got {}",
+                self.vehicles
+            ));
         }
         if self.endpoints.is_empty() {
             return bad("no endpoint to listen on".into());
@@ -143,7 +151,10 @@ impl FleetConfig {
             return bad(format!("speedup must be positive, got {}", self.speedup));
         }
         if !(self.setpoint_rate_hz.is_finite() && self.setpoint_rate_hz >= 10.0) {
-            return bad(format!("setpoint rate must be at least 10 Hz, got {}", self.setpoint_rate_hz));
+            return bad(format!(
+                "setpoint rate must be at least 10 Hz, got {}",
+                self.setpoint_rate_hz
+            ));
         }
         for (name, s) in [
             ("lost_after_s", self.lost_after_s),
@@ -235,7 +246,15 @@ fn arm_command(arm: bool) -> Command {
 const OFFBOARD: Command = Command {
     what: "switch to OFFBOARD",
     id: MavCmd::MAV_CMD_DO_SET_MODE,
-    params: [MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32, main_mode::OFFBOARD as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+    params: [
+        MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32,
+        main_mode::OFFBOARD as f32,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
 };
 /// NaN: keep the heading, land where the vehicle is.
 const LAND: Command = Command {
@@ -243,7 +262,25 @@ const LAND: Command = Command {
     id: MavCmd::MAV_CMD_NAV_LAND,
     params: [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
 };
-const RTL: Command = Command { what: "RTL", id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, params: [0.0; 7] };
+const RTL: Command = Command {
+    what: "RTL",
+    id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    params: [0.0; 7],
+};
+/// EXTENDED_SYS_STATE every 0.2 s: landing is confirmed by its landed state.
+const LANDED_STATE_STREAM: Command = Command {
+    what: "EXTENDED_SYS_STATE stream request",
+    id: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+    params: [
+        EXTENDED_SYS_STATE_DATA::ID as f32,
+        200_000.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
+};
 const REQUEST_HOME: Command = Command {
     what: "request of HOME_POSITION",
     id: MavCmd::MAV_CMD_REQUEST_MESSAGE,
@@ -253,7 +290,8 @@ const REQUEST_HOME: Command = Command {
 impl Fleet {
     /// Binds the endpoints, starts the tasks, and waits until every expected system id has sent
     /// a HEARTBEAT and a GLOBAL_POSITION_INT (PX4 sends positions only with a valid global
-    /// estimate, which global setpoints need). Mission time 0 is now.
+    /// estimate, which global setpoints need). Then asks for what has not arrived yet of
+    /// EXTENDED_SYS_STATE and HOME_POSITION (not fatal). Mission time 0 is the call.
     pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
         config.validate()?;
         let link = Link::bind(&config.endpoints, config.vehicles).await?;
@@ -266,14 +304,26 @@ impl Fleet {
             notify: Notify::new(),
             acks,
         });
-        let mut tasks: Vec<JoinHandle<()>> =
-            (0..shared.link.sockets()).map(|socket| tokio::spawn(receive(shared.clone(), socket))).collect();
+        let mut tasks: Vec<JoinHandle<()>> = (0..shared.link.sockets())
+            .map(|socket| tokio::spawn(receive(shared.clone(), socket)))
+            .collect();
         tasks.push(tokio::spawn(heartbeat(shared.clone())));
         tasks.push(tokio::spawn(watch_lost(shared.clone())));
-        tasks.extend((0..shared.vehicles.len()).map(|v| tokio::spawn(stream::run(shared.clone(), v))));
+        tasks.extend(
+            (0..shared.vehicles.len()).map(|v| tokio::spawn(stream::run(shared.clone(), v))),
+        );
         // From here on, an early return drops `fleet` and so stops the tasks.
-        let fleet = Fleet { shared, _tasks: Arc::new(Tasks(tasks)) };
+        let fleet = Fleet {
+            shared,
+            _tasks: Arc::new(Tasks(tasks)),
+        };
         fleet.shared.wait_connected().await?;
+        let mut all = JoinSet::new();
+        for v in 0..fleet.vehicles() {
+            let shared = fleet.shared.clone();
+            all.spawn(async move { shared.complete_telemetry(v).await });
+        }
+        while all.join_next().await.is_some() {}
         Ok(fleet)
     }
 
@@ -292,10 +342,18 @@ impl Fleet {
     pub async fn take_off(&self, altitudes_m: &[f64]) -> Result<(), FleetError> {
         let n = self.vehicles();
         if altitudes_m.len() != n {
-            return Err(FleetError::Config(format!("{} take-off altitudes for {n} vehicles", altitudes_m.len())));
+            return Err(FleetError::Config(format!(
+                "{} take-off altitudes for {n} vehicles",
+                altitudes_m.len()
+            )));
         }
-        if let Some(bad) = altitudes_m.iter().find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M)) {
-            return Err(FleetError::Config(format!("take-off altitude {bad} m: must be at least {MIN_TAKEOFF_ALTITUDE_M} m")));
+        if let Some(bad) = altitudes_m
+            .iter()
+            .find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M))
+        {
+            return Err(FleetError::Config(format!(
+                "take-off altitude {bad} m: must be at least {MIN_TAKEOFF_ALTITUDE_M} m"
+            )));
         }
         let mut all = JoinSet::new();
         for (v, &altitude) in altitudes_m.iter().enumerate() {
@@ -305,8 +363,8 @@ impl Fleet {
         first_error(all).await
     }
 
-    /// From the next setpoint on, `vehicle` flies to `target`. Non-blocking. Ignored (with a
-    /// warning) for an unknown vehicle, a non-finite target, or a vehicle not flying (take-off
+    /// From the next setpoint on, `vehicle` flies to `target`. Non-blocking. Ignored (and
+    /// logged) for an unknown vehicle, a non-finite target, or a vehicle not flying (take-off
     /// starts the stream; a landed vehicle stays down).
     pub fn set_target(&self, vehicle: usize, target: Enu) {
         let Some(slot) = self.shared.vehicles.get(vehicle) else {
@@ -314,15 +372,27 @@ impl Fleet {
             return;
         };
         if !target.is_finite() {
-            tracing::warn!(vehicle, ?target, "set_target: target is not finite; ignored");
+            tracing::warn!(
+                vehicle,
+                ?target,
+                "set_target: target is not finite; ignored"
+            );
             return;
         }
         let flying = {
             let t = lock(&slot.telemetry);
-            t.armed || !matches!(t.landed_state, LandedState::OnGround | LandedState::Undefined)
+            t.armed
+                || !matches!(
+                    t.landed_state,
+                    LandedState::OnGround | LandedState::Undefined
+                )
         };
         if !flying {
-            tracing::warn!(vehicle, system_id = system_id(vehicle), "set_target: vehicle is not flying; ignored");
+            tracing::debug!(
+                vehicle,
+                system_id = system_id(vehicle),
+                "set_target: vehicle is not flying; ignored"
+            );
             return;
         }
         lock(&slot.stream).set_target(target);
@@ -332,7 +402,11 @@ impl Fleet {
     pub fn status(&self) -> Vec<VehicleStatus> {
         let s = &self.shared;
         let now = s.clock.now_s();
-        s.vehicles.iter().enumerate().map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.config.lost_after_s)).collect()
+        s.vehicles
+            .iter()
+            .enumerate()
+            .map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.config.lost_after_s))
+            .collect()
     }
 
     /// Resolves on the next received message or lost/found transition after the call.
@@ -344,7 +418,9 @@ impl Fleet {
     pub fn lost(&self) -> Vec<usize> {
         let s = &self.shared;
         let now = s.clock.now_s();
-        (0..s.vehicles.len()).filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.config.lost_after_s)).collect()
+        (0..s.vehicles.len())
+            .filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.config.lost_after_s))
+            .collect()
     }
 
     /// The mission's "go home": fly to home at the transit altitude, NAV_LAND, wait until down
@@ -369,7 +445,11 @@ impl Fleet {
         }
         while let Some(joined) = all.join_next().await {
             match joined {
-                Ok((v, Ok(()))) => tracing::info!(vehicle = v, system_id = system_id(v), "returned: landed and disarmed"),
+                Ok((v, Ok(()))) => tracing::info!(
+                    vehicle = v,
+                    system_id = system_id(v),
+                    "returned: landed and disarmed"
+                ),
                 Ok((_, Err(e))) => tracing::warn!("return failed: {e}"),
                 Err(e) => tracing::error!("return task failed: {e}"),
             }
@@ -383,10 +463,19 @@ impl Fleet {
             .map(|v| {
                 let (sent, received) = s.link.counts(v);
                 let setpoint_rate_hz = lock(&s.vehicles[v].stream).rate_hz(now);
-                LinkStats { vehicle: v, system_id: system_id(v), sent, received, setpoint_rate_hz }
+                LinkStats {
+                    vehicle: v,
+                    system_id: system_id(v),
+                    sent,
+                    received,
+                    setpoint_rate_hz,
+                }
             })
             .collect();
-        FleetStats { vehicles, ignored_frames: s.link.ignored() }
+        FleetStats {
+            vehicles,
+            ignored_frames: s.link.ignored(),
+        }
     }
 }
 
@@ -394,7 +483,11 @@ impl Fleet {
 async fn first_error(mut all: JoinSet<Result<(), FleetError>>) -> Result<(), FleetError> {
     let mut first = None;
     while let Some(joined) = all.join_next().await {
-        let result = joined.unwrap_or_else(|e| Err(FleetError::Config(format!("vehicle task failed: {e}"))));
+        let result = joined.unwrap_or_else(|e| {
+            Err(FleetError::Internal(format!(
+                "a vehicle's task failed: {e}"
+            )))
+        });
         if let Err(e) = result {
             if first.is_none() {
                 first = Some(e);
@@ -419,12 +512,19 @@ impl Shared {
         if vehicle < self.vehicles.len() {
             Ok(())
         } else {
-            Err(FleetError::NoSuchVehicle { vehicle, vehicles: self.vehicles.len() })
+            Err(FleetError::NoSuchVehicle {
+                vehicle,
+                vehicles: self.vehicles.len(),
+            })
         }
     }
 
     fn lost_error(&self, vehicle: usize) -> FleetError {
-        FleetError::Lost { vehicle, system_id: system_id(vehicle), after_s: self.config.lost_after_s }
+        FleetError::Lost {
+            vehicle,
+            system_id: system_id(vehicle),
+            after_s: self.config.lost_after_s,
+        }
     }
 
     /// Waits up to `timeout_s` for `f` to hold, re-checking on every change; false on timeout.
@@ -450,7 +550,12 @@ impl Shared {
     }
 
     /// [`Shared::wait_until`] on one vehicle's telemetry and lost flag.
-    async fn wait_vehicle(&self, vehicle: usize, timeout_s: f64, f: impl Fn(&Telemetry, bool) -> bool) -> bool {
+    async fn wait_vehicle(
+        &self,
+        vehicle: usize,
+        timeout_s: f64,
+        f: impl Fn(&Telemetry, bool) -> bool,
+    ) -> bool {
         self.wait_until(timeout_s, || {
             let t = lock(&self.vehicles[vehicle].telemetry);
             f(&t, self.is_lost(&t))
@@ -462,14 +567,23 @@ impl Shared {
     fn on_message(&self, vehicle: usize, msg: MavMessage) {
         let now = self.clock.now_s();
         match &msg {
-            MavMessage::COMMAND_ACK(ack) if ack.target_system == 0 || ack.target_system == OWN_SYSTEM_ID => {
+            MavMessage::COMMAND_ACK(ack)
+                if ack.target_system == 0 || ack.target_system == OWN_SYSTEM_ID =>
+            {
                 // No receiver (no command waiting) is fine.
                 let _ = self.acks.send((vehicle, ack.clone()));
             }
             MavMessage::STATUSTEXT(s) => {
                 let text = s.text.to_str().unwrap_or("(not UTF-8)");
                 use MavSeverity::*;
-                if matches!(s.severity, MAV_SEVERITY_EMERGENCY | MAV_SEVERITY_ALERT | MAV_SEVERITY_CRITICAL | MAV_SEVERITY_ERROR | MAV_SEVERITY_WARNING) {
+                if matches!(
+                    s.severity,
+                    MAV_SEVERITY_EMERGENCY
+                        | MAV_SEVERITY_ALERT
+                        | MAV_SEVERITY_CRITICAL
+                        | MAV_SEVERITY_ERROR
+                        | MAV_SEVERITY_WARNING
+                ) {
                     tracing::warn!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
                 } else {
                     tracing::debug!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
@@ -490,15 +604,27 @@ impl Shared {
             }
         }
         if before.0.is_some() && before.1 != after.1 {
-            tracing::info!(vehicle, system_id = sysid, "{}", if after.1 { "armed" } else { "disarmed" });
+            tracing::info!(
+                vehicle,
+                system_id = sysid,
+                "{}",
+                if after.1 { "armed" } else { "disarmed" }
+            );
         }
         self.notify.notify_waiters();
     }
 
     async fn wait_connected(&self) -> Result<(), FleetError> {
         let ready = |t: &Telemetry| t.has_heartbeat() && t.position.is_some();
-        let all_ready = || self.vehicles.iter().all(|slot| ready(&lock(&slot.telemetry)));
-        if !self.wait_until(self.config.connect_timeout_s, all_ready).await {
+        let all_ready = || {
+            self.vehicles
+                .iter()
+                .all(|slot| ready(&lock(&slot.telemetry)))
+        };
+        if !self
+            .wait_until(self.config.connect_timeout_s, all_ready)
+            .await
+        {
             let missing = self
                 .vehicles
                 .iter()
@@ -511,21 +637,61 @@ impl Shared {
                         (false, true) => "HEARTBEAT",
                         (true, false) => "GLOBAL_POSITION_INT",
                     };
-                    Some(Missing { system_id: system_id(v), what })
+                    Some(Missing {
+                        system_id: system_id(v),
+                        what,
+                    })
                 })
                 .collect();
-            return Err(FleetError::ConnectTimeout { timeout_s: self.config.connect_timeout_s, missing });
+            return Err(FleetError::ConnectTimeout {
+                timeout_s: self.config.connect_timeout_s,
+                missing,
+            });
         }
         for v in 0..self.vehicles.len() {
             let t = self.telemetry(v);
-            let addr = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
+            let addr = self
+                .link
+                .address(v)
+                .map_or_else(|| "?".to_string(), |a| a.to_string());
             let mode = t.mode().map_or_else(String::new, |m| m.to_string());
             tracing::info!(vehicle = v, system_id = system_id(v), %addr, %mode, "connected");
             if !t.is_px4 {
-                tracing::warn!(vehicle = v, system_id = system_id(v), "autopilot is not PX4: flight modes are decoded as PX4's");
+                tracing::warn!(
+                    vehicle = v,
+                    system_id = system_id(v),
+                    "autopilot is not PX4: flight modes are decoded as PX4's"
+                );
             }
         }
         Ok(())
+    }
+
+    /// Makes sure the landed state and home of `vehicle` are known, asking for them if they
+    /// have not arrived yet (PX4 streams both, at low rates and depending on the link's
+    /// MAVLink mode). Not fatal: a refusal is logged, and landing asks for home again.
+    async fn complete_telemetry(&self, vehicle: usize) {
+        let requests = [
+            command::run(
+                self,
+                vehicle,
+                LANDED_STATE_STREAM,
+                |t| t.landed_state != LandedState::Undefined,
+                TELEMETRY_REQUEST_TIMEOUT_S,
+            )
+            .await,
+            command::run(
+                self,
+                vehicle,
+                REQUEST_HOME,
+                |t| t.home.is_some(),
+                TELEMETRY_REQUEST_TIMEOUT_S,
+            )
+            .await,
+        ];
+        for e in requests.into_iter().filter_map(Result::err) {
+            tracing::warn!("{e}");
+        }
     }
 
     async fn take_off_one(&self, vehicle: usize, altitude: f64) -> Result<(), FleetError> {
@@ -539,16 +705,37 @@ impl Shared {
         let target = Enu::new(p.x, p.y, altitude);
         for attempt in 1..=TAKEOFF_ATTEMPTS {
             lock(&slot.stream).set_target(target);
-            let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
+            let streamed = || {
+                lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S
+            };
             if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
                 return Err(if self.is_lost(&self.telemetry(vehicle)) {
                     self.lost_error(vehicle)
                 } else {
-                    FleetError::Timeout { vehicle, system_id: sysid, what: "setpoint stream before OFFBOARD", timeout_s: COMMAND_TIMEOUT_S }
+                    FleetError::Timeout {
+                        vehicle,
+                        system_id: sysid,
+                        what: "setpoint stream before OFFBOARD",
+                        timeout_s: COMMAND_TIMEOUT_S,
+                    }
                 });
             }
-            command::run(self, vehicle, arm_command(true), |t| t.armed, COMMAND_TIMEOUT_S).await?;
-            command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S).await?;
+            command::run(
+                self,
+                vehicle,
+                arm_command(true),
+                |t| t.armed,
+                COMMAND_TIMEOUT_S,
+            )
+            .await?;
+            command::run(
+                self,
+                vehicle,
+                OFFBOARD,
+                |t| t.mode() == Some(FlightMode::Offboard),
+                COMMAND_TIMEOUT_S,
+            )
+            .await?;
             if self.telemetry(vehicle).armed {
                 break;
             }
@@ -557,20 +744,38 @@ impl Shared {
                     vehicle,
                     system_id: sysid,
                     what: "take-off",
-                    reason: format!("disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"),
+                    reason: format!(
+                        "disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"
+                    ),
                 });
             }
-            tracing::warn!(vehicle, system_id = sysid, "disarmed before climbing; arming again");
+            tracing::warn!(
+                vehicle,
+                system_id = sysid,
+                "disarmed before climbing; arming again"
+            );
         }
-        tracing::info!(vehicle, system_id = sysid, "OFFBOARD: climbing to {altitude} m");
+        tracing::info!(
+            vehicle,
+            system_id = sysid,
+            "OFFBOARD: climbing to {altitude} m"
+        );
         let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
-        let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M);
+        let reached = |t: &Telemetry| {
+            t.position
+                .is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M)
+        };
         self.wait_vehicle(vehicle, timeout_s, |t, lost| {
             reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
         })
         .await;
         let t = self.telemetry(vehicle);
-        let aborted = |reason: String| FleetError::Aborted { vehicle, system_id: sysid, what: "take-off", reason };
+        let aborted = |reason: String| FleetError::Aborted {
+            vehicle,
+            system_id: sysid,
+            what: "take-off",
+            reason,
+        };
         if reached(&t) {
             Ok(())
         } else if self.is_lost(&t) {
@@ -580,7 +785,12 @@ impl Shared {
         } else if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
             Err(aborted(format!("PX4 switched to {mode} during the climb")))
         } else {
-            Err(FleetError::Timeout { vehicle, system_id: sysid, what: "climb to take-off altitude", timeout_s })
+            Err(FleetError::Timeout {
+                vehicle,
+                system_id: sysid,
+                what: "climb to take-off altitude",
+                timeout_s,
+            })
         }
     }
 
@@ -596,36 +806,64 @@ impl Shared {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(vehicle, system_id = sysid, "not in OFFBOARD ({mode}): returning with RTL instead");
+            tracing::warn!(
+                vehicle,
+                system_id = sysid,
+                "not in OFFBOARD ({mode}): returning with RTL instead"
+            );
             return self.return_one(vehicle).await;
         }
         let home = match t.home {
             Some(home) => home,
             None => {
-                command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), COMMAND_TIMEOUT_S).await?;
+                command::run(
+                    self,
+                    vehicle,
+                    REQUEST_HOME,
+                    |t| t.home.is_some(),
+                    COMMAND_TIMEOUT_S,
+                )
+                .await?;
                 self.telemetry(vehicle).home.unwrap_or_default()
             }
         };
         let position = t.position.unwrap_or_default();
-        let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.up);
+        let transit_up = lock(&slot.stream)
+            .target()
+            .map_or(position.up, |target| target.up);
         lock(&slot.stream).set_target(Enu::new(home.x, home.y, transit_up));
         let over_home = |t: &Telemetry| {
-            t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_RADIUS_M) && t.velocity.norm() <= HOME_SPEED_MPS
+            t.position
+                .is_some_and(|p| p.horizontal_distance(home) <= HOME_RADIUS_M)
+                && t.velocity.norm() <= HOME_SPEED_MPS
         };
         let timeout_s = position.horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| over_home(t) || lost || t.mode() != Some(FlightMode::Offboard)).await;
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
+            over_home(t) || lost || t.mode() != Some(FlightMode::Offboard)
+        })
+        .await;
         let t = self.telemetry(vehicle);
         if self.is_lost(&t) {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(vehicle, system_id = sysid, "left OFFBOARD on the way home ({mode}): returning with RTL instead");
+            tracing::warn!(
+                vehicle,
+                system_id = sysid,
+                "left OFFBOARD on the way home ({mode}): returning with RTL instead"
+            );
             return self.return_one(vehicle).await;
         }
         if !over_home(&t) {
-            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: "flight home", timeout_s });
+            return Err(FleetError::Timeout {
+                vehicle,
+                system_id: sysid,
+                what: "flight home",
+                timeout_s,
+            });
         }
-        let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
+        let landing =
+            |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
         command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
         lock(&slot.stream).stop();
         let descent_s = transit_up.max(0.0) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
@@ -638,31 +876,55 @@ impl Shared {
         let sysid = system_id(vehicle);
         let t = self.telemetry(vehicle);
         if t.landed_state == LandedState::OnGround && t.armed {
-            command::run(self, vehicle, arm_command(false), |t| !t.armed, COMMAND_TIMEOUT_S).await?;
+            command::run(
+                self,
+                vehicle,
+                arm_command(false),
+                |t| !t.armed,
+                COMMAND_TIMEOUT_S,
+            )
+            .await?;
         } else {
             let returning = |t: &Telemetry| {
-                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand)) || t.landed_and_disarmed()
+                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand))
+                    || t.landed_and_disarmed()
             };
             if let Err(e) = command::run(self, vehicle, RTL, returning, COMMAND_TIMEOUT_S).await {
                 tracing::warn!(vehicle, system_id = sysid, "{e}; landing where it is");
-                let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
+                let landing = |t: &Telemetry| {
+                    t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed()
+                };
                 command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
             }
         }
         lock(&self.vehicles[vehicle].stream).stop();
-        self.wait_down(vehicle, self.config.return_timeout_s, "return").await
+        self.wait_down(vehicle, self.config.return_timeout_s, "return")
+            .await
     }
 
     /// Waits until `vehicle` is on the ground and disarmed.
-    async fn wait_down(&self, vehicle: usize, timeout_s: f64, what: &'static str) -> Result<(), FleetError> {
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| t.landed_and_disarmed() || lost).await;
+    async fn wait_down(
+        &self,
+        vehicle: usize,
+        timeout_s: f64,
+        what: &'static str,
+    ) -> Result<(), FleetError> {
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
+            t.landed_and_disarmed() || lost
+        })
+        .await;
         let t = self.telemetry(vehicle);
         if t.landed_and_disarmed() {
             Ok(())
         } else if self.is_lost(&t) {
             Err(self.lost_error(vehicle))
         } else {
-            Err(FleetError::Timeout { vehicle, system_id: system_id(vehicle), what, timeout_s })
+            Err(FleetError::Timeout {
+                vehicle,
+                system_id: system_id(vehicle),
+                what,
+                timeout_s,
+            })
         }
     }
 }
@@ -687,7 +949,7 @@ async fn heartbeat(shared: Arc<Shared>) {
         system_status: MavState::MAV_STATE_ACTIVE,
         mavlink_version: 3,
     });
-    let mut ticker = tokio::time::interval(shared.clock.wall(HEARTBEAT_PERIOD_S));
+    let mut ticker = shared.clock.interval(HEARTBEAT_PERIOD_S);
     loop {
         ticker.tick().await;
         shared.link.send_to_all(&msg);
@@ -698,7 +960,7 @@ async fn heartbeat(shared: Arc<Shared>) {
 async fn watch_lost(shared: Arc<Shared>) {
     let after_s = shared.config.lost_after_s;
     let mut was_lost = vec![false; shared.vehicles.len()];
-    let mut ticker = tokio::time::interval(shared.clock.wall(after_s / 10.0));
+    let mut ticker = shared.clock.interval(after_s / 10.0);
     loop {
         ticker.tick().await;
         let now = shared.clock.now_s();
@@ -706,13 +968,20 @@ async fn watch_lost(shared: Arc<Shared>) {
         for (v, slot) in shared.vehicles.iter().enumerate() {
             let (lost, silent_s) = {
                 let t = lock(&slot.telemetry);
-                (t.is_lost(now, after_s), t.last_heard_s.map_or(0.0, |h| now - h))
+                (
+                    t.is_lost(now, after_s),
+                    t.last_heard_s.map_or(0.0, |h| now - h),
+                )
             };
             if lost != was_lost[v] {
                 was_lost[v] = lost;
                 changed = true;
                 if lost {
-                    tracing::warn!(vehicle = v, system_id = system_id(v), "lost: no telemetry for {silent_s:.1} s");
+                    tracing::warn!(
+                        vehicle = v,
+                        system_id = system_id(v),
+                        "lost: no telemetry for {silent_s:.1} s"
+                    );
                 } else {
                     tracing::info!(vehicle = v, system_id = system_id(v), "heard again");
                 }
@@ -728,22 +997,52 @@ async fn watch_lost(shared: Arc<Shared>) {
 mod tests {
     use super::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+    const ORIGIN: GeoOrigin = GeoOrigin {
+        lat: 47.397742,
+        lon: 8.545594,
+        alt_m: 488.0,
+    };
 
     #[test]
     fn px4_sitl_layout_and_validation() {
         let c = FleetConfig::px4_sitl(3, ORIGIN);
-        assert_eq!(c.endpoints[2], Endpoint::Udp { listen: "0.0.0.0:14542".parse().unwrap() });
+        assert_eq!(
+            c.endpoints[2],
+            Endpoint::Udp {
+                listen: "0.0.0.0:14542".parse().unwrap()
+            }
+        );
         c.validate().unwrap();
         for bad in [
-            FleetConfig { vehicles: 0, ..c.clone() },
-            FleetConfig { vehicles: 255, ..c.clone() },
-            FleetConfig { endpoints: vec![], ..c.clone() },
-            FleetConfig { speedup: 0.0, ..c.clone() },
-            FleetConfig { setpoint_rate_hz: 5.0, ..c.clone() },
-            FleetConfig { lost_after_s: f64::NAN, ..c.clone() },
+            FleetConfig {
+                vehicles: 0,
+                ..c.clone()
+            },
+            FleetConfig {
+                vehicles: 255,
+                ..c.clone()
+            },
+            FleetConfig {
+                endpoints: vec![],
+                ..c.clone()
+            },
+            FleetConfig {
+                speedup: 0.0,
+                ..c.clone()
+            },
+            FleetConfig {
+                setpoint_rate_hz: 5.0,
+                ..c.clone()
+            },
+            FleetConfig {
+                lost_after_s: f64::NAN,
+                ..c.clone()
+            },
         ] {
-            assert!(matches!(bad.validate(), Err(FleetError::Config(_))), "{bad:?}");
+            assert!(
+                matches!(bad.validate(), Err(FleetError::Config(_))),
+                "{bad:?}"
+            );
         }
     }
 

@@ -16,7 +16,9 @@ use super::link::AUTOPILOT_COMPONENT_ID;
 use super::vehicle::system_id;
 use super::{lock, Shared};
 use crate::mission::GeoOrigin;
-use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
+use mavlink::dialects::common::{
+    MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+};
 use std::sync::Arc;
 
 /// Position only: velocity, acceleration, yaw and yaw rate ignored (0b0000_1101_1111_1000).
@@ -97,33 +99,37 @@ impl RateMeter {
 
 /// The setpoint message for `target`, or `None` if it has no global position.
 #[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
-pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, target: Enu, time_boot_ms: u32) -> Option<MavMessage> {
+pub(crate) fn setpoint(
+    vehicle: usize,
+    origin: &GeoOrigin,
+    target: Enu,
+    time_boot_ms: u32,
+) -> Option<MavMessage> {
     let (lat_int, lon_int) = global_from_horizontal(origin, target.x, target.y)?;
     if !target.up.is_finite() {
         return None;
     }
-    Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
-        time_boot_ms,
-        lat_int,
-        lon_int,
-        alt: target.up as f32,
-        type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
-        target_system: system_id(vehicle),
-        target_component: AUTOPILOT_COMPONENT_ID,
-        // Altitude relative to home: independent of each vehicle's AMSL estimate and local
-        // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
-        // but it is the one PX4's receiver handles for this message.
-        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        ..Default::default()
-    }))
+    Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(
+        SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            time_boot_ms,
+            lat_int,
+            lon_int,
+            alt: target.up as f32,
+            type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
+            target_system: system_id(vehicle),
+            target_component: AUTOPILOT_COMPONENT_ID,
+            // Altitude relative to home: independent of each vehicle's AMSL estimate and local
+            // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
+            // but it is the one PX4's receiver handles for this message.
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            ..Default::default()
+        },
+    ))
 }
 
 /// The stream task of `vehicle`: one tick per setpoint period, forever (aborted with the fleet).
 pub(crate) async fn run(shared: Arc<Shared>, vehicle: usize) {
-    let period_s = 1.0 / shared.config.setpoint_rate_hz;
-    let mut ticker = tokio::time::interval(shared.clock.wall(period_s));
-    // After a stall (a loaded machine) resume the rate instead of sending a burst.
-    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
     loop {
         ticker.tick().await;
         tick(&shared, vehicle);
@@ -135,13 +141,21 @@ fn tick(shared: &Shared, vehicle: usize) {
     let slot = &shared.vehicles[vehicle];
     let (lost, armed, landed_and_disarmed) = {
         let t = lock(&slot.telemetry);
-        (t.is_lost(now, shared.config.lost_after_s), t.armed, t.landed_and_disarmed())
+        (
+            t.is_lost(now, shared.config.lost_after_s),
+            t.armed,
+            t.landed_and_disarmed(),
+        )
     };
     let mut stream = lock(&slot.stream);
     let Some(target) = stream.target else { return };
     stream.armed_seen |= armed;
     if stream.armed_seen && landed_and_disarmed {
-        tracing::info!(vehicle, system_id = system_id(vehicle), "landed and disarmed: setpoint stream stopped");
+        tracing::info!(
+            vehicle,
+            system_id = system_id(vehicle),
+            "landed and disarmed: setpoint stream stopped"
+        );
         stream.stop();
         return;
     }
@@ -150,7 +164,11 @@ fn tick(shared: &Shared, vehicle: usize) {
         return;
     }
     let Some(msg) = setpoint(vehicle, &shared.config.origin, target, (now * 1e3) as u32) else {
-        tracing::warn!(vehicle, ?target, "target has no global position; stream stopped");
+        tracing::warn!(
+            vehicle,
+            ?target,
+            "target has no global position; stream stopped"
+        );
         stream.stop();
         return;
     };
@@ -164,11 +182,17 @@ fn tick(shared: &Shared, vehicle: usize) {
 mod tests {
     use super::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+    const ORIGIN: GeoOrigin = GeoOrigin {
+        lat: 47.397742,
+        lon: 8.545594,
+        alt_m: 488.0,
+    };
 
     #[test]
     fn setpoint_is_global_relative_position_only() {
-        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234) else {
+        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) =
+            setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234)
+        else {
             panic!("no setpoint")
         };
         assert_eq!((sp.target_system, sp.target_component), (3, 1));
@@ -176,7 +200,10 @@ mod tests {
         let frame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
         assert_eq!(sp.coordinate_frame, frame);
         assert_eq!(sp.type_mask.bits(), 0b0000_1101_1111_1000);
-        assert_eq!((sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms), (473_977_420, 85_455_940, 12.5, 1234));
+        assert_eq!(
+            (sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms),
+            (473_977_420, 85_455_940, 12.5, 1234)
+        );
         assert!(setpoint(0, &ORIGIN, Enu::new(0.0, 0.0, f64::NAN), 0).is_none());
     }
 
@@ -187,7 +214,11 @@ mod tests {
         s.set_target(Enu::new(1.0, 2.0, 3.0));
         s.streaming_since_s = Some(4.0);
         s.set_target(Enu::new(5.0, 2.0, 3.0));
-        assert_eq!(s.streamed_for_s(5.5), 1.5, "a new target does not restart a running stream");
+        assert_eq!(
+            s.streamed_for_s(5.5),
+            1.5,
+            "a new target does not restart a running stream"
+        );
         for i in 0..=40 {
             s.meter.record(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s
         }

@@ -51,7 +51,10 @@ pub enum FlightMode {
     AutoFollowTarget,
     AutoPrecland,
     /// A mode this decoder does not name (newer PX4, or another autopilot's numbering).
-    Other { main: u8, sub: u8 },
+    Other {
+        main: u8,
+        sub: u8,
+    },
 }
 
 impl FlightMode {
@@ -194,7 +197,9 @@ impl Telemetry {
             MavMessage::HEARTBEAT(hb) => {
                 self.custom_mode = Some(hb.custom_mode);
                 self.is_px4 = hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4;
-                self.armed = hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.armed = hb
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
                 let (x, y) = horizontal_from_global(origin, p.lat, p.lon, p.alt);
@@ -217,8 +222,9 @@ impl Telemetry {
         }
     }
 
-    /// The public snapshot. Before the first HEARTBEAT/position (only possible before
-    /// [`super::Fleet::connect`] returns) mode and position read as MANUAL-less defaults.
+    /// The public snapshot. Before the first HEARTBEAT and position, which only happens before
+    /// [`super::Fleet::connect`] returns, the mode reads `Other { main: 0, sub: 0 }` and the
+    /// position the origin.
     pub fn status(&self, vehicle: usize, now_s: f64, lost_after_s: f64) -> VehicleStatus {
         VehicleStatus {
             vehicle,
@@ -248,23 +254,51 @@ mod tests {
     use super::*;
     use mavlink::dialects::common::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+    const ORIGIN: GeoOrigin = GeoOrigin {
+        lat: 47.397742,
+        lon: 8.545594,
+        alt_m: 488.0,
+    };
 
     #[test]
     fn custom_mode_decodes_px4_modes() {
         let px4 = |main: u32, sub: u32| (main << 16) | (sub << 24);
-        assert_eq!(FlightMode::from_custom_mode(px4(6, 0)), FlightMode::Offboard);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 3)), FlightMode::AutoLoiter);
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(6, 0)),
+            FlightMode::Offboard
+        );
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(4, 3)),
+            FlightMode::AutoLoiter
+        );
         assert_eq!(FlightMode::from_custom_mode(px4(4, 5)), FlightMode::AutoRtl);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 6)), FlightMode::AutoLand);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 2)), FlightMode::AutoTakeoff);
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(4, 6)),
+            FlightMode::AutoLand
+        );
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(4, 2)),
+            FlightMode::AutoTakeoff
+        );
         assert_eq!(FlightMode::from_custom_mode(px4(3, 0)), FlightMode::Posctl);
         // The sub mode only matters for AUTO.
-        assert_eq!(FlightMode::from_custom_mode(px4(6, 9)), FlightMode::Offboard);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 7)), FlightMode::Other { main: 4, sub: 7 });
-        assert_eq!(FlightMode::from_custom_mode(0), FlightMode::Other { main: 0, sub: 0 });
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(6, 9)),
+            FlightMode::Offboard
+        );
+        assert_eq!(
+            FlightMode::from_custom_mode(px4(4, 7)),
+            FlightMode::Other { main: 4, sub: 7 }
+        );
+        assert_eq!(
+            FlightMode::from_custom_mode(0),
+            FlightMode::Other { main: 0, sub: 0 }
+        );
         assert_eq!(FlightMode::AutoLand.to_string(), "AUTO.LAND");
-        assert_eq!(FlightMode::Other { main: 4, sub: 7 }.to_string(), "mode 4.7");
+        assert_eq!(
+            FlightMode::Other { main: 4, sub: 7 }.to_string(),
+            "mode 4.7"
+        );
     }
 
     fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
@@ -297,14 +331,37 @@ mod tests {
     #[test]
     fn landed_state_and_battery() {
         let mut t = Telemetry::default();
-        let ext = |s| MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA { vtol_state: MavVtolState::MAV_VTOL_STATE_MC, landed_state: s });
+        let ext = |s| {
+            MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
+                landed_state: s,
+            })
+        };
         t.apply(&ext(MavLandedState::MAV_LANDED_STATE_IN_AIR), 0.0, &ORIGIN);
         assert_eq!(t.landed_state, LandedState::InAir);
-        t.apply(&ext(MavLandedState::MAV_LANDED_STATE_ON_GROUND), 0.0, &ORIGIN);
+        t.apply(
+            &ext(MavLandedState::MAV_LANDED_STATE_ON_GROUND),
+            0.0,
+            &ORIGIN,
+        );
         assert!(t.landed_and_disarmed());
-        t.apply(&MavMessage::SYS_STATUS(SYS_STATUS_DATA { battery_remaining: -1, ..Default::default() }), 0.0, &ORIGIN);
+        t.apply(
+            &MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                battery_remaining: -1,
+                ..Default::default()
+            }),
+            0.0,
+            &ORIGIN,
+        );
         assert_eq!(t.battery_pct, None, "-1 is unknown");
-        t.apply(&MavMessage::SYS_STATUS(SYS_STATUS_DATA { battery_remaining: 87, ..Default::default() }), 0.0, &ORIGIN);
+        t.apply(
+            &MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                battery_remaining: 87,
+                ..Default::default()
+            }),
+            0.0,
+            &ORIGIN,
+        );
         assert_eq!(t.battery_pct, Some(87.0));
     }
 
@@ -327,23 +384,37 @@ mod tests {
             &ORIGIN,
         );
         let p = t.position.unwrap();
-        assert!(p.x.abs() < 1e-3 && (p.y - 111.187).abs() < 0.01 && p.up == 10.0, "{p:?}");
+        assert!(
+            p.x.abs() < 1e-3 && (p.y - 111.187).abs() < 0.01 && p.up == 10.0,
+            "{p:?}"
+        );
         assert_eq!(t.velocity, Enu::new(4.0, 3.0, 1.0));
         t.apply(
-            &MavMessage::HOME_POSITION(HOME_POSITION_DATA { latitude: 473_977_420, longitude: 85_455_940, altitude: 488_000, ..Default::default() }),
+            &MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: 473_977_420,
+                longitude: 85_455_940,
+                altitude: 488_000,
+                ..Default::default()
+            }),
             3.5,
             &ORIGIN,
         );
         let home = t.home.unwrap();
         assert!(home.x.abs() < 1e-6 && home.y.abs() < 1e-6 && home.up == 0.0);
         let s = t.status(2, 4.0, 2.0);
-        assert_eq!((s.vehicle, s.system_id, s.last_heard_s, s.lost), (2, 3, 3.5, false));
+        assert_eq!(
+            (s.vehicle, s.system_id, s.last_heard_s, s.lost),
+            (2, 3, 3.5, false)
+        );
     }
 
     #[test]
     fn lost_only_after_having_been_heard() {
         let mut t = Telemetry::default();
-        assert!(!t.is_lost(100.0, 2.0), "never heard is not lost (connect reports that)");
+        assert!(
+            !t.is_lost(100.0, 2.0),
+            "never heard is not lost (connect reports that)"
+        );
         t.apply(&heartbeat(0, false), 10.0, &ORIGIN);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));

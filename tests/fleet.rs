@@ -1,0 +1,405 @@
+//! The fleet against the SITL stub over real loopback UDP: take-off, goto, landing, a silent
+//! vehicle, the return failsafe, a missing vehicle, packet loss, and one socket for all.
+//! Each test takes its own free ports and runs at 10× speed.
+
+use std::sync::atomic::{AtomicU16, Ordering};
+use std::time::Duration;
+use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
+use swarm_exec::mission::GeoOrigin;
+use swarm_sitl::{start, Fault, LandedState, SitlConfig, SitlHandle};
+
+const K: f64 = 10.0;
+
+static NEXT_BLOCK: AtomicU16 = AtomicU16::new(0);
+
+/// A base port `b` with `b .. b + n` free right now (n ≤ 16); blocks differ per test and per
+/// process and are probed, so parallel tests do not collide.
+fn free_port_block(n: u16) -> u16 {
+    let pid_offset = (std::process::id() % 500) as u16 * 64;
+    loop {
+        let block = NEXT_BLOCK.fetch_add(1, Ordering::Relaxed);
+        let base = 21_000 + (pid_offset + block * 16) % 40_000;
+        if (base..base + n).all(|p| std::net::UdpSocket::bind(("127.0.0.1", p)).is_ok()) {
+            return base;
+        }
+    }
+}
+
+fn trace() {
+    let _ = tracing_subscriber::fmt()
+        .with_test_writer()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .try_init();
+}
+
+fn localhost(port: u16) -> Endpoint {
+    Endpoint::Udp {
+        listen: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
+    }
+}
+
+fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) -> FleetConfig {
+    let o = stub.origin;
+    FleetConfig {
+        endpoints,
+        vehicles,
+        origin: GeoOrigin {
+            lat: o.lat_deg,
+            lon: o.lon_deg,
+            alt_m: o.alt_m,
+        },
+        speedup: K,
+        setpoint_rate_hz: 20.0,
+        lost_after_s: 2.0,
+        connect_timeout_s: 10.0,
+        return_timeout_s: 300.0,
+    }
+}
+
+/// `n` stub vehicles, each on its own port pair (PX4's layout), and a fleet connected to them.
+async fn fly(n: usize, faults: Vec<Fault>) -> (SitlHandle, Fleet) {
+    trace();
+    let base = free_port_block(2 * n as u16);
+    let stub = SitlConfig {
+        vehicles: n,
+        speedup: K,
+        listen_base_port: base,
+        remote_base_port: base + n as u16,
+        faults,
+        seed: 7,
+        ..SitlConfig::default()
+    };
+    let endpoints = (0..n).map(|i| localhost(base + (n + i) as u16)).collect();
+    let config = fleet_config(&stub, endpoints, n);
+    let sitl = start(stub).await.unwrap();
+    let fleet = Fleet::connect(config).await.unwrap();
+    (sitl, fleet)
+}
+
+/// Fails the test instead of hanging it.
+async fn within<T>(wall_s: u64, f: impl std::future::Future<Output = T>) -> T {
+    tokio::time::timeout(Duration::from_secs(wall_s), f)
+        .await
+        .expect("test timed out")
+}
+
+/// Waits (on telemetry, mission time) until vehicle `v` of `targets` is within 1 m of its
+/// target and slower than 0.5 m/s, for every listed vehicle.
+async fn arrive(fleet: &Fleet, targets: &[(usize, Enu)], timeout_s: f64) {
+    let clock = fleet.clock();
+    let deadline = clock.now_s() + timeout_s;
+    loop {
+        let status = fleet.status();
+        let there = |&(v, t): &(usize, Enu)| {
+            status[v].position.distance(t) < 1.0 && status[v].velocity.norm() < 0.5
+        };
+        if targets.iter().all(there) {
+            return;
+        }
+        assert!(
+            clock.now_s() < deadline,
+            "not there within {timeout_s} s: {status:#?}"
+        );
+        tokio::select! {
+            _ = fleet.changed() => {}
+            _ = clock.sleep(0.5) => {}
+        }
+    }
+}
+
+fn assert_airborne_at(fleet: &Fleet, altitudes: &[f64]) {
+    for (s, alt) in fleet.status().iter().zip(altitudes) {
+        assert!(s.armed && s.mode == FlightMode::Offboard, "{s:?}");
+        assert!(
+            (s.position.up - alt).abs() <= 0.5,
+            "vehicle {} at {} m, expected {alt}",
+            s.vehicle,
+            s.position.up
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_vehicles_take_off_fly_and_land_at_home() {
+    within(90, async {
+        let (sitl, fleet) = fly(3, vec![]).await;
+        let altitudes = [10.0, 13.0, 16.0];
+        fleet.take_off(&altitudes).await.unwrap();
+        assert_airborne_at(&fleet, &altitudes);
+
+        let targets: Vec<(usize, Enu)> = (0..3)
+            .map(|v| (v, Enu::new(-30.0 + 30.0 * v as f64, 20.0, altitudes[v])))
+            .collect();
+        for &(v, t) in &targets {
+            fleet.set_target(v, t);
+        }
+        arrive(&fleet, &targets, 60.0).await;
+        // The stub's ground truth agrees (its spherical projection differs from WGS-84 by
+        // ~0.3 % east-west: 9 cm at 30 m).
+        for (state, &(_, t)) in sitl.snapshot().iter().zip(&targets) {
+            let p = state.position_enu_m;
+            assert!(
+                Enu::new(p.east, p.north, p.up).distance(t) < 1.0,
+                "stub has {p:?} for {t:?}"
+            );
+        }
+        for s in fleet.stats().vehicles {
+            assert!((15.0..=25.0).contains(&s.setpoint_rate_hz), "{s:?}");
+            assert!(s.sent > 100 && s.received > 100, "{s:?}");
+        }
+        let status = fleet.status();
+        assert!(status
+            .iter()
+            .all(|s| s.home.is_some() && s.battery_pct.is_some() && !s.lost));
+
+        let (a, b, c) = tokio::join!(
+            fleet.land_at_home(0),
+            fleet.land_at_home(1),
+            fleet.land_at_home(2)
+        );
+        a.unwrap();
+        b.unwrap();
+        c.unwrap();
+        for s in fleet.status() {
+            assert!(s.landed && !s.armed, "{s:?}");
+            assert!(
+                s.position.horizontal_distance(s.home.unwrap()) < 1.0,
+                "{s:?}"
+            );
+        }
+        let record = sitl.shutdown().await;
+        for (state, track) in record.final_states.iter().zip(&record.tracks) {
+            assert!(
+                !state.armed && state.landed_state == LandedState::OnGround,
+                "{state:?}"
+            );
+            assert!(
+                (state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0,
+                "{state:?}"
+            );
+            let top = track
+                .samples
+                .iter()
+                .map(|s| s.position_enu_m.up)
+                .fold(0.0, f64::max);
+            assert!(
+                top > altitudes[track.vehicle] - 0.5,
+                "vehicle {} flew only up to {top} m",
+                track.vehicle
+            );
+        }
+        assert!(
+            record.min_separation_m().unwrap() > 2.9,
+            "{:?}",
+            record.closest_approach
+        );
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
+    within(90, async {
+        const SILENT_AT_S: f64 = 30.0;
+        let (sitl, fleet) = fly(
+            3,
+            vec![Fault::Silent {
+                vehicle: 2,
+                at_s: SILENT_AT_S,
+            }],
+        )
+        .await;
+        fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
+        assert!(
+            sitl.sim_time() < SILENT_AT_S - 2.0,
+            "take-off took too long for this test"
+        );
+        assert!(fleet.lost().is_empty());
+
+        let stub_clock = sitl.clock();
+        stub_clock.sleep_until(SILENT_AT_S).await;
+        while fleet.lost().is_empty() {
+            assert!(
+                stub_clock.now_s() < SILENT_AT_S + 5.0,
+                "silence not detected"
+            );
+            tokio::select! {
+                _ = fleet.changed() => {}
+                _ = fleet.clock().sleep(0.5) => {}
+            }
+        }
+        let detected_after = stub_clock.now_s() - SILENT_AT_S;
+        assert_eq!(fleet.lost(), [2]);
+        assert!(
+            detected_after <= 2.6,
+            "lost after {detected_after} s of silence (lost_after_s = 2)"
+        );
+        assert!(fleet.status()[2].lost);
+        assert!(matches!(
+            fleet.land_at_home(2).await,
+            Err(FleetError::Lost {
+                vehicle: 2,
+                system_id: 3,
+                ..
+            })
+        ));
+
+        let targets = [
+            (0, Enu::new(20.0, 0.0, 10.0)),
+            (1, Enu::new(-20.0, 0.0, 13.0)),
+        ];
+        for (v, t) in targets {
+            fleet.set_target(v, t);
+        }
+        arrive(&fleet, &targets, 40.0).await;
+        let (a, b) = tokio::join!(fleet.land_at_home(0), fleet.land_at_home(1));
+        a.unwrap();
+        b.unwrap();
+        // The silent one has lost its setpoints too: PX4's offboard failsafe took it.
+        let silent = &sitl.snapshot()[2];
+        assert!(
+            silent.link_silent && silent.mode != swarm_sitl::FlightMode::Offboard,
+            "{silent:?}"
+        );
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn return_all_mid_flight_lands_everyone_at_home() {
+    within(120, async {
+        let (sitl, fleet) = fly(3, vec![]).await;
+        fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
+        for v in 0..3 {
+            fleet.set_target(
+                v,
+                Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64),
+            );
+        }
+        fleet.clock().sleep(2.0).await;
+        assert!(
+            fleet.status().iter().all(|s| s.velocity.norm() > 1.0),
+            "mid-flight"
+        );
+        fleet.return_all().await;
+        for s in fleet.status() {
+            assert!(s.landed && !s.armed, "{s:?}");
+        }
+        for state in sitl.shutdown().await.final_states {
+            assert!(
+                !state.armed && state.landed_state == LandedState::OnGround,
+                "{state:?}"
+            );
+            assert!(
+                (state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0,
+                "RTL lands at home: {state:?}"
+            );
+        }
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connect_names_the_missing_vehicle() {
+    within(30, async {
+        trace();
+        let base = free_port_block(6);
+        let stub = SitlConfig {
+            vehicles: 2,
+            speedup: K,
+            listen_base_port: base,
+            remote_base_port: base + 3,
+            ..SitlConfig::default()
+        };
+        let config = FleetConfig {
+            connect_timeout_s: 3.0,
+            ..fleet_config(&stub, (0..3).map(|i| localhost(base + 3 + i)).collect(), 3)
+        };
+        let sitl = start(stub).await.unwrap();
+        let err = Fleet::connect(config)
+            .await
+            .err()
+            .expect("sysid 3 does not exist");
+        match &err {
+            FleetError::ConnectTimeout { missing, .. } => {
+                assert_eq!(
+                    missing,
+                    &[Missing {
+                        system_id: 3,
+                        what: "HEARTBEAT and GLOBAL_POSITION_INT"
+                    }]
+                );
+            }
+            other => panic!("{other}"),
+        }
+        assert!(err.to_string().contains("sysid 3"), "{err}");
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn twenty_percent_packet_loss_is_retried_through() {
+    within(90, async {
+        let (sitl, fleet) = fly(
+            2,
+            vec![Fault::PacketLoss {
+                vehicle: None,
+                probability: 0.2,
+            }],
+        )
+        .await;
+        fleet.take_off(&[10.0, 13.0]).await.unwrap();
+        assert_airborne_at(&fleet, &[10.0, 13.0]);
+        let targets = [
+            (0, Enu::new(25.0, 10.0, 10.0)),
+            (1, Enu::new(-25.0, 10.0, 13.0)),
+        ];
+        for (v, t) in targets {
+            fleet.set_target(v, t);
+        }
+        arrive(&fleet, &targets, 40.0).await;
+        let (a, b) = tokio::join!(fleet.land_at_home(0), fleet.land_at_home(1));
+        a.unwrap();
+        b.unwrap();
+        assert!(fleet.lost().is_empty());
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_socket_carries_every_vehicle() {
+    within(60, async {
+        trace();
+        let base = free_port_block(2);
+        // As behind mavlink-router: one stub socket for all, sending to one fleet port.
+        let stub = SitlConfig {
+            vehicles: 3,
+            speedup: K,
+            shared_port: Some(base),
+            remote_base_port: base + 1,
+            ..SitlConfig::default()
+        };
+        let config = fleet_config(&stub, vec![localhost(base + 1)], 3);
+        let sitl = start(stub).await.unwrap();
+        let fleet = Fleet::connect(config).await.unwrap();
+        let altitudes = [5.0, 7.0, 9.0];
+        fleet.take_off(&altitudes).await.unwrap();
+        assert_airborne_at(&fleet, &altitudes);
+        for (state, alt) in sitl.snapshot().iter().zip(altitudes) {
+            assert!(
+                (state.position_enu_m.up - alt).abs() < 0.6,
+                "each vehicle got its own setpoints: {state:?}"
+            );
+        }
+        fleet.return_all().await;
+        assert!(sitl
+            .snapshot()
+            .iter()
+            .all(|s| !s.armed && s.landed_state == LandedState::OnGround));
+        sitl.shutdown().await;
+    })
+    .await;
+}
