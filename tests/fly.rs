@@ -137,3 +137,21 @@ fn flies_a_fixed_plan() {
     assert_eq!(report.executed.routes, planned.routes.iter().map(ids).collect::<Vec<_>>());
     all_landed_and_disarmed(&record, &[]);
 }
+
+#[test]
+fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
+    // Two drones; "pair" needs both. Drone 1 goes silent early, so "pair" can never start.
+    let mission = mission::parse(
+        r#"{"version": 1, "name": "unstaffable", "fleet": {"size": 2, "speed_mps": 5.0, "altitude_m": 10.0},
+            "depot": {"x": 0, "y": 0},
+            "tasks": [{"id": "solo", "x": 60, "y": 0, "requirement": 1, "duration_s": 30},
+                      {"id": "pair", "x": 0, "y": 150, "requirement": 2, "duration_s": 10}]}"#,
+    )
+    .unwrap();
+    let (report, record) = fly(&mission, Planner::Greedy, 25440, vec![Fault::Silent { vehicle: 1, at_s: 25.0 }]);
+    assert_eq!(report.lost_vehicles, vec![1]);
+    assert!(!report.executed.success);
+    assert_eq!(report.unstaffed_tasks, vec!["pair".to_string()]);
+    assert!(report.executed.tasks[0].finish.is_some(), "solo was still done");
+    all_landed_and_disarmed(&record, &[1]);
+}
