@@ -292,7 +292,9 @@ impl<'p> Sim<'p> {
         None
     }
 
-    /// Live mode: moves the clock to `to`, firing the task ends and abandonments due by then.
+    /// Live mode: moves the clock towards `to`, firing the task ends and abandonments due by
+    /// then one at a time. As offline, it stops at the first event that frees an agent, so that
+    /// those agents decide before anything later happens: decide their turns, then call it again.
     pub fn advance(&mut self, to: Seconds) {
         self.fire(to, true);
         if self.failure.is_none() && self.turns.is_empty() {
@@ -300,9 +302,11 @@ impl<'p> Sim<'p> {
         }
     }
 
-    /// Fires the events before `to` (and at `to` when `inclusive`), then sets the clock to `to`.
+    /// Fires the events before `to` (and at `to` when `inclusive`) until one frees an agent;
+    /// the clock reaches `to` once none is left due.
     fn fire(&mut self, to: Seconds, inclusive: bool) {
-        while let Some(event) = self.events.peek().copied() {
+        while self.turns.is_empty() {
+            let Some(event) = self.events.peek().copied() else { break };
             if event.time > to || (!inclusive && event.time == to) {
                 break;
             }
@@ -310,7 +314,9 @@ impl<'p> Sim<'p> {
             self.now = self.now.max(event.time);
             self.handle(event.kind);
         }
-        self.now = self.now.max(to);
+        if self.turns.is_empty() {
+            self.now = self.now.max(to);
+        }
     }
 
     /// Live mode: the time of the next task end or abandonment, if any.
@@ -425,6 +431,9 @@ impl<'p> Sim<'p> {
                 self.failure = self.stuck();
                 return None;
             };
+            if self.is_stale(&event.kind) {
+                continue;
+            }
             if event.time > self.problem.timeout {
                 self.failure = Some(Failure::Timeout { at: event.time });
                 return None;
@@ -432,6 +441,11 @@ impl<'p> Sim<'p> {
             self.now = event.time;
             self.handle(event.kind);
         }
+    }
+
+    /// An abandonment is void once its agent no longer waits there (the task started).
+    fn is_stale(&self, kind: &EventKind) -> bool {
+        matches!(*kind, EventKind::Abandon(a, since) if self.agents[a.0].state != (AgentState::Waiting { since }))
     }
 
     fn handle(&mut self, kind: EventKind) {
@@ -589,7 +603,7 @@ impl<'p> Sim<'p> {
     }
 
     fn abandon(&mut self, a: AgentId, since: Seconds) {
-        if self.agents[a.0].state != (AgentState::Waiting { since }) {
+        if self.is_stale(&EventKind::Abandon(a, since)) {
             return;
         }
         let k = self.agents[a.0].task.take().expect("a waiting agent has a task");
@@ -906,5 +920,15 @@ mod tests {
         let out = sim.predict().run(&mut script).unwrap();
         assert_eq!(out.tasks[0].start, Some(6.0));
         assert_eq!(out.makespan, 11.0);
+    }
+
+    #[test]
+    fn a_void_abandonment_after_the_time_out_is_no_failure() {
+        // Both agents reach A at 1 and it starts; the abandonment due at 1 + τ = 21 is void and
+        // must not trip the 10 s time-out of a mission that ends at 2.
+        let p = problem(2, vec![task(1.0, 0.0, 2, 0.0)], Some(20.0)).with_timeout(10.0);
+        let out = Sim::new(&p, Mode::Independent).run(&mut Script::new(vec![(0, A), (1, A)])).unwrap();
+        assert!(out.success(), "{:?}", out.failure);
+        assert_eq!(out.makespan, 2.0);
     }
 }

@@ -232,9 +232,16 @@ impl<'m> Loop<'m> {
                 }
             }
             self.detect_arrivals(&status, now);
-            self.sim.advance(now);
-            self.note_tasks();
-            self.decide(now).map_err(Some)?;
+            // Each event that frees vehicles is followed by their decisions, as in planning.
+            loop {
+                self.sim.advance(now);
+                self.note_tasks();
+                if self.sim.turns().is_empty() {
+                    break;
+                }
+                self.decide(now).map_err(Some)?;
+            }
+            self.dispatch_new_legs(now);
             self.steer(now).map_err(|e| Some(e.into()))?;
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
@@ -310,7 +317,7 @@ impl<'m> Loop<'m> {
         }
     }
 
-    /// Lets every free vehicle decide and gives each newly dispatched one its leg.
+    /// Lets every free vehicle decide.
     fn decide(&mut self, now: Seconds) -> Result<(), ExecError> {
         while let Some(agent) = self.sim.next_turn() {
             let choice = match (&mut self.follow, self.options.planner.planner) {
@@ -328,7 +335,6 @@ impl<'m> Loop<'m> {
             };
             self.sim.apply(agent, choice)?;
         }
-        self.dispatch_new_legs(now);
         Ok(())
     }
 
