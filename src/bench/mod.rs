@@ -129,6 +129,7 @@ pub fn method_label(options: &PlanOptions) -> String {
     match options.planner {
         Planner::Greedy => format!("greedy ({mode})"),
         Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
+        Planner::Onnx(_) => format!("{} ({mode})", options.planner),
     }
 }
 

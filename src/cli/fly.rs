@@ -25,7 +25,7 @@ pub struct FlyArgs {
     #[arg(long)]
     pub dry_run: bool,
     /// Planner in flight (default: the best that `bench` measures).
-    #[arg(long, default_value = "search")]
+    #[arg(long, default_value = "search", value_parser = super::parse_planner)]
     pub policy: Planner,
     #[arg(long, value_enum, default_value = "lf")]
     pub mode: ModeArg,

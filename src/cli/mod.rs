@@ -72,8 +72,9 @@ impl From<ModeArg> for Mode {
 /// Planner options shared by `plan` and `bench`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlannerArgs {
-    /// Planner: greedy (heuristic) or search (rollouts + local search under --budget-ms).
-    #[arg(long, default_value = "greedy")]
+    /// Planner: greedy (heuristic), search (rollouts + local search under --budget-ms), or
+    /// onnx[:PATH] (the learned policy; default models/dcmrta.onnx).
+    #[arg(long, default_value = "greedy", value_parser = parse_planner)]
     pub policy: Planner,
     /// Time budget of budgeted planners, in milliseconds.
     #[arg(long, default_value_t = 1000)]
@@ -85,6 +86,16 @@ pub struct PlannerArgs {
     /// Threads for budgeted planners (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// `--policy`: a learned policy's model is loaded here, so that a bad model is an input error
+/// (exit 2) and plan times exclude loading.
+pub fn parse_planner(s: &str) -> Result<Planner, String> {
+    let planner: Planner = s.parse()?;
+    if let Planner::Onnx(path) = planner {
+        swarm_exec::policy::onnx::shared(path).map_err(|e| format!("{e:#}"))?;
+    }
+    Ok(planner)
 }
 
 impl PlannerArgs {

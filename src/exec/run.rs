@@ -332,6 +332,13 @@ impl<'m> Loop<'m> {
                     let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
                     Greedy::with_bias(bias).decide(&self.sim, agent)
                 }
+                // The learned policy decides from the live state; its model was loaded (once per
+                // process) by the prediction at the start of the run.
+                (None, Planner::Onnx(path)) => {
+                    let policy = crate::policy::onnx::shared(path).expect("loaded for the prediction");
+                    let mut policy = policy.lock().expect("no thread panicked holding the policy");
+                    policy.decide(&self.sim, agent)
+                }
             };
             self.sim.apply(agent, choice)?;
         }

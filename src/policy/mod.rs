@@ -7,7 +7,9 @@
 //! - [`greedy`]: the coalition-aware heuristic.
 //! - [`search`]: randomised greedy rollouts with local search, under a time budget.
 //! - [`routes`]: follows fixed per-agent routes (`evaluate`, `--routes`).
+//! - [`onnx`]: the learned attention policy (`models/dcmrta.onnx`) through `ort`.
 pub mod greedy;
+pub mod onnx;
 pub mod routes;
 pub mod search;
 
@@ -23,6 +25,10 @@ pub trait Policy {
 pub enum Planner {
     Greedy,
     Search,
+    /// The learned policy in this ONNX model: `onnx` ([`onnx::DEFAULT_MODEL`]) or `onnx:PATH`.
+    /// [`plan_from`] panics if the model cannot be loaded; [`onnx::shared`] loads it first with
+    /// an error instead (the CLI does so while parsing `--policy`).
+    Onnx(&'static std::path::Path),
 }
 
 impl std::str::FromStr for Planner {
@@ -31,17 +37,23 @@ impl std::str::FromStr for Planner {
         match s {
             "greedy" => Ok(Planner::Greedy),
             "search" => Ok(Planner::Search),
-            other => Err(format!("unknown policy {other:?} (expected greedy or search)")),
+            "onnx" => Ok(Planner::Onnx(onnx::intern(std::path::Path::new(onnx::DEFAULT_MODEL)))),
+            other => match other.strip_prefix("onnx:") {
+                Some(path) if !path.is_empty() => Ok(Planner::Onnx(onnx::intern(std::path::Path::new(path)))),
+                _ => Err(format!("unknown policy {other:?} (expected greedy, search, onnx or onnx:PATH)")),
+            },
         }
     }
 }
 
 impl std::fmt::Display for Planner {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Planner::Greedy => "greedy",
-            Planner::Search => "search",
-        })
+        match self {
+            Planner::Greedy => f.write_str("greedy"),
+            Planner::Search => f.write_str("search"),
+            Planner::Onnx(path) if *path == std::path::Path::new(onnx::DEFAULT_MODEL) => f.write_str("onnx"),
+            Planner::Onnx(path) => write!(f, "onnx:{}", path.display()),
+        }
     }
 }
 
@@ -71,6 +83,12 @@ pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
 /// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
 /// own mode is used.
 pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
+    // A learned policy is loaded (once per process) before the clock starts: plan time is
+    // inference only.
+    let model = match options.planner {
+        Planner::Onnx(path) => Some(onnx::shared(path).unwrap_or_else(|e| panic!("{e:#}"))),
+        _ => None,
+    };
     let started = std::time::Instant::now();
     let (outcome, bias) = match options.planner {
         Planner::Greedy => (search::rollout(start, &mut greedy::Greedy::new()), Vec::new()),
@@ -78,6 +96,11 @@ pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
             let config = search::SearchConfig { budget: options.budget, seed: options.seed, threads: options.threads };
             let result = search::search(start, &config);
             (result.outcome, result.bias)
+        }
+        Planner::Onnx(_) => {
+            let model = model.expect("loaded above");
+            let mut policy = model.lock().expect("no thread panicked holding the policy");
+            (start.clone().run(&mut *policy).expect("the learned policy picks unmasked (open) nodes only"), Vec::new())
         }
     };
     Plan { outcome, plan_time: started.elapsed(), bias }

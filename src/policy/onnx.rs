@@ -14,6 +14,7 @@ use crate::alloc::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_F
 use crate::alloc::{AgentId, Choice, Sim, TaskId};
 use anyhow::{anyhow, bail, Context};
 use ort::session::builder::GraphOptimizationLevel;
+use ort::environment::Environment;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::collections::HashMap;
@@ -39,9 +40,7 @@ impl OnnxPolicy {
     /// layout version must be this crate's [`FEATURE_VERSION`].
     pub fn load(path: &Path) -> anyhow::Result<OnnxPolicy> {
         check_card(path)?;
-        // Returns false when the API was set before, which is fine: it is the same one.
-        ort::set_api(ort_tract::api());
-        let session = Session::builder()
+        let session = Session::builder(&environment()?)
             .map_err(|e| anyhow!("{e}"))?
             .with_optimization_level(GraphOptimizationLevel::Level3)
             .map_err(|e| anyhow!("{e}"))?
@@ -92,6 +91,19 @@ impl Policy for OnnxPolicy {
     }
 }
 
+/// The process's one `ort` environment (ort allows no second), on the tract backend.
+fn environment() -> anyhow::Result<Environment> {
+    static ENVIRONMENT: Mutex<Option<Environment>> = Mutex::new(None);
+    let mut environment = ENVIRONMENT.lock().expect("ort environment lock");
+    if let Some(env) = environment.as_ref() {
+        return Ok(env.clone());
+    }
+    ort::set_api(ort_tract::api());
+    let env = ort::init().with_name("swarm-exec").build().map_err(|e| anyhow!("{e}"))?;
+    *environment = Some(env.clone());
+    Ok(env)
+}
+
 /// The model card's feature version must match ours; a model without a card is accepted.
 fn check_card(model: &Path) -> anyhow::Result<()> {
     let card = model.with_extension("json");
@@ -115,4 +127,17 @@ pub fn shared(path: &Path) -> anyhow::Result<Arc<Mutex<OnnxPolicy>>> {
     let policy = Arc::new(Mutex::new(OnnxPolicy::load(path)?));
     models.insert(path.to_path_buf(), Arc::clone(&policy));
     Ok(policy)
+}
+
+/// `path` with a `'static` lifetime, so that [`super::Planner`] stays `Copy`: each distinct path
+/// is leaked once.
+pub fn intern(path: &Path) -> &'static Path {
+    static PATHS: OnceLock<Mutex<Vec<&'static Path>>> = OnceLock::new();
+    let mut paths = PATHS.get_or_init(Default::default).lock().expect("path interner lock");
+    if let Some(p) = paths.iter().find(|p| **p == path) {
+        return p;
+    }
+    let p: &'static Path = Box::leak(path.to_path_buf().into_boxed_path());
+    paths.push(p);
+    p
 }

@@ -1,0 +1,198 @@
+"""Exports a training checkpoint to the files swarm-exec loads (run from models/train/):
+
+  models/dcmrta.onnx          the network (ONNX opset 17, TorchScript exporter, dynamic B, M, N)
+  models/dcmrta.json          model card: feature layout, normalisation, training config and
+                              length, code commit, held-out results
+  models/dcmrta.fixture.json  parity fixture: recorded observations and PyTorch's logits, which
+                              tests/onnx_parity.rs compares with the Rust (ort) output
+  models/training_log.csv, models/training_curve.png   the run's log and learning curve
+
+The exported weights are the checkpoint's baseline network (the last policy that passed the
+paired t-test, or the imitation result if none did), which is what the held-out results in the
+checkpoint were measured on.
+"""
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import onnxruntime
+import torch
+
+import simenv
+from net import MASKED, Policy
+from train import rollout
+
+MODELS = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+# Fixture cases: (agents, tasks, mission seed, mode, decisions to record).
+FIXTURE_CASES = [(3, 5, 11, "ia", 2), (10, 20, 12, "lf", 2), (14, 37, 13, "ia", 1)]
+# Whole greedy-decoded episodes whose makespans Rust must reproduce: (agents, tasks, seed, mode).
+FIXTURE_EPISODES = [(10, 20, 21, "lf"), (10, 20, 22, "ia")]
+# The code the model depends on: its hash goes into the model card.
+CODE_FILES = ["models/train/net.py", "models/train/train.py", "models/train/simenv/src/lib.rs",
+              "src/alloc/sim.rs", "src/alloc/observe.rs", "src/alloc/problem.rs"]
+
+
+def git(*args):
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True, cwd=os.path.dirname(MODELS)).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def export_onnx(net, path):
+    tasks, agents, mask = torch.zeros(2, 7, 5), torch.zeros(2, 4, 6), torch.zeros(2, 7)
+    torch.onnx.export(
+        net, (tasks, agents, mask), path, dynamo=False, opset_version=17,
+        input_names=["tasks", "agents", "mask"], output_names=["logits"],
+        dynamic_axes={"tasks": {0: "B", 1: "M1"}, "agents": {0: "B", 1: "N"}, "mask": {0: "B", 1: "M1"},
+                      "logits": {0: "B", 1: "M1"}},
+    )
+
+
+def fixture(net):
+    """Real observations from the simulator (greedy decoding of the network itself), with the
+    network's logits; masked entries are stored as null (they are MASKED exactly)."""
+    cases = []
+    for n, m, seed, mode, count in FIXTURE_CASES:
+        env = simenv.BatchEnv(1, mode)
+        env.reset_missions(n, m, [seed])
+        for _ in range(count):
+            tasks, agents, mask, valid = env.observe()
+            assert valid[0]
+            with torch.inference_mode():
+                logits = net(torch.from_numpy(tasks), torch.from_numpy(agents), torch.from_numpy(mask))[0]
+            cases.append({
+                "agents_n": n, "tasks_m": m,
+                "tasks": tasks[0].flatten().tolist(), "agents": agents[0].flatten().tolist(),
+                "mask": mask[0].tolist(),
+                "logits": [None if mk > 0.5 else float(v) for v, mk in zip(logits.tolist(), mask[0])],
+                "argmax": int(logits.argmax()),
+            })
+            env.step(np.array([int(logits.argmax())], dtype=np.int64))
+    return cases
+
+
+def fixture_episodes(net):
+    episodes = []
+    for n, m, seed, mode in FIXTURE_EPISODES:
+        env = simenv.BatchEnv(1, mode)
+        env.reset_missions(n, m, [seed])
+        rollout(env, net, "greedy")
+        makespan, success = env.outcomes()
+        episodes.append({"agents_n": n, "tasks_m": m, "seed": seed, "mode": mode, "makespan": float(makespan[0]),
+                         "success": bool(success[0]), "decisions": int(env.decisions()[0])})
+    return episodes
+
+
+def code_sha256():
+    digest = hashlib.sha256()
+    root = os.path.dirname(MODELS)
+    for path in CODE_FILES:
+        digest.update(path.encode())
+        digest.update(open(os.path.join(root, path), "rb").read())
+    return digest.hexdigest()
+
+
+def check_onnxruntime(net, path):
+    """The exported graph must equal PyTorch on shapes other than the tracing ones."""
+    session = onnxruntime.InferenceSession(path, providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for b, m1, n in [(1, 21, 10), (3, 51, 20), (2, 101, 40)]:
+        tasks = rng.normal(size=(b, m1, 5)).astype(np.float32)
+        agents = rng.normal(size=(b, n, 6)).astype(np.float32)
+        mask = (rng.random((b, m1)) < 0.3).astype(np.float32)
+        mask[:, 0] = 0.0
+        (ort_logits,) = session.run(None, {"tasks": tasks, "agents": agents, "mask": mask})
+        with torch.inference_mode():
+            torch_logits = net(torch.from_numpy(tasks), torch.from_numpy(agents), torch.from_numpy(mask)).numpy()
+        assert ort_logits.shape == (b, m1)
+        assert np.all(ort_logits[mask > 0.5] == MASKED)
+        worst = max(worst, float(np.abs(ort_logits - torch_logits)[mask < 0.5].max()))
+    assert worst < 1e-4, f"onnxruntime differs from PyTorch by {worst}"
+    return worst
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", default="runs/main/checkpoint.pt")
+    parser.add_argument("--out", default=MODELS, help="folder for the exported files")
+    parser.add_argument("--note", default=None, help="how the run went, for the model card (e.g. resumes)")
+    args = parser.parse_args()
+
+    ckpt = torch.load(args.checkpoint, weights_only=False)
+    net = Policy(**ckpt["net_config"])
+    weights = "baseline" if ckpt.get("baseline") is not None else "net"
+    net.load_state_dict(ckpt[weights])
+    net.eval()
+
+    onnx_path = os.path.join(args.out, "dcmrta.onnx")
+    export_onnx(net, onnx_path)
+    worst = check_onnxruntime(net, onnx_path)
+    with open(os.path.join(args.out, "dcmrta.fixture.json"), "w") as f:
+        json.dump({"feature_version": simenv.FEATURE_VERSION, "tolerance": 1e-4, "cases": fixture(net),
+                   "episodes": fixture_episodes(net)}, f)
+
+    run_dir = os.path.dirname(os.path.abspath(args.checkpoint))
+    for src, dst in [("log.csv", "training_log.csv"), ("curve.png", "training_curve.png")]:
+        if os.path.exists(os.path.join(run_dir, src)):
+            shutil.copyfile(os.path.join(run_dir, src), os.path.join(args.out, dst))
+
+    state, config = ckpt["state"], ckpt["config"]
+    dirty = git("status", "--porcelain", "--", *CODE_FILES)
+    card = {
+        "name": "dcmrta",
+        "description": "The DCMRTA paper's attention policy (Section IV-C), trained on swarm-exec's simulator.",
+        "onnx": {
+            "opset": 17, "exporter": "torch.onnx TorchScript (dynamo=False)",
+            "inputs": {"tasks": "[B, M+1, 5] f32", "agents": "[B, N, 6] f32", "mask": "[B, M+1] f32 (1 = not selectable)"},
+            "outputs": {"logits": f"[B, M+1] f32, 10·tanh-clipped; masked entries exactly {MASKED}"},
+            "decoding": "argmax over unmasked entries; node 0 = depot, k + 1 = task k",
+            "max_abs_diff_onnxruntime_vs_pytorch": worst,
+        },
+        "features": {
+            "version": simenv.FEATURE_VERSION,
+            "source": "src/alloc/observe.rs (Observation::build)",
+            "normalisation": "lengths / mission extent L (larger side of the depot+tasks bounding box), "
+                             "times / (L / speed); counts raw; positions relative to the deciding agent's node",
+        },
+        "network": dict(ckpt["net_config"], exported_weights=weights),
+        "training": {
+            "command": "python train.py " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in config.items()
+                                                     if k not in ("agents", "tasks", "smoke")),
+            "config": config,
+            "distribution": {"agents": list(config["agents"]), "tasks": list(config["tasks"]),
+                             "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)"},
+            "imitation": {"iterations": config["il_iterations"], "expert": f"search planner, {config['il_budget_ms']} ms/instance",
+                          "wall_s": state.get("il_wall_s")},
+            "reinforce": {"iterations": state["iteration"] if state["phase"] == "rl" else 0,
+                          "wall_s": state.get("rl_wall_s"), "baseline_updates": state["baseline_updates"]},
+            "episodes": state["episodes"],
+            "wall_s": state["wall_s"],
+            "finished": bool(ckpt.get("final")),
+            "machine": "2 CPU cores, no GPU",
+            "note": args.note,
+        },
+        "code": {"git_commit": git("rev-parse", "HEAD"),
+                 "uncommitted_changes_at_export": bool(dirty) if dirty is not None else None,
+                 "sha256_of_files": code_sha256(), "files": CODE_FILES},
+        "heldout": {
+            "what": "mean makespan (failed runs count the time-out) of greedy decoding on unseen instances "
+                    "of the paper's trained scenarios, beside swarm-exec's greedy heuristic (successful runs)",
+            "instances_per_scenario": config["heldout_instances"],
+            "untrained": state.get("init_result"),
+            "after_imitation": state.get("il_result"),
+            "final": state.get("final_result"),
+        },
+    }
+    with open(os.path.join(args.out, "dcmrta.json"), "w") as f:
+        json.dump(card, f, indent=2)
+    print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), onnxruntime parity {worst:.2e}")
+
+
+if __name__ == "__main__":
+    main()
