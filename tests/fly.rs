@@ -22,6 +22,7 @@ fn options(planner: Planner) -> ExecOptions {
             budget: Duration::from_millis(300),
             seed: 0,
             threads: 1,
+            samples: 0,
         },
         replan_budget: Duration::from_millis(20),
         arrival_radius_m: 1.0,

@@ -1,72 +1,58 @@
-//! The committed ONNX model, run from Rust through `ort` (tract backend), against what PyTorch
-//! recorded at export (`models/dcmrta.fixture.json`, written by `models/train/export.py`):
-//! - logits on recorded observations agree within the fixture's tolerance, masked entries are
-//!   masked, and the greedy choice is the same;
-//! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way);
-//! - `swarm-exec plan --policy onnx` uses the model, and a model whose card names another
-//!   feature layout is refused.
+//! The committed ONNX model on the default backend, tract (pure Rust): parity with PyTorch
+//! (`parity/`), the CLI's use of the model, sampling, and refused models.
+mod parity;
+
+use parity::models;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-use swarm_exec::alloc::{Mode, Problem, Sim};
+use std::time::Duration;
+use swarm_exec::alloc::{Mode, Problem};
 use swarm_exec::bench::paper_table;
 use swarm_exec::policy::onnx::OnnxPolicy;
-
-fn models() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
-}
-
-fn fixture() -> Value {
-    let text = std::fs::read_to_string(models().join("dcmrta.fixture.json")).expect("models/dcmrta.fixture.json");
-    serde_json::from_str(&text).expect("fixture is JSON")
-}
-
-fn floats(v: &Value) -> Vec<f32> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number") as f32).collect()
-}
+use swarm_exec::policy::{plan, PlanOptions, Planner};
 
 #[test]
 fn logits_match_pytorch_on_recorded_observations() {
-    let fixture = fixture();
-    let tolerance = fixture["tolerance"].as_f64().unwrap() as f32;
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
-    let cases = fixture["cases"].as_array().unwrap();
-    assert!(!cases.is_empty());
-    for (c, case) in cases.iter().enumerate() {
-        let mask = floats(&case["mask"]);
-        let logits = policy.logits(&floats(&case["tasks"]), &floats(&case["agents"]), &mask).unwrap();
-        let expected = case["logits"].as_array().unwrap();
-        assert_eq!(logits.len(), expected.len(), "case {c}");
-        for (i, (got, want)) in logits.iter().zip(expected).enumerate() {
-            match want.as_f64() {
-                None => assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} node {i}: masked entry gave {got}"),
-                Some(w) => assert!((got - w as f32).abs() <= tolerance, "case {c} node {i}: {got} vs PyTorch {w}"),
-            }
-        }
-        let argmax = (0..logits.len()).fold(0, |b, i| if logits[i] > logits[b] { i } else { b });
-        assert_eq!(argmax as u64, case["argmax"].as_u64().unwrap(), "case {c}");
-    }
+    parity::logits_match_pytorch_on_recorded_observations();
+}
+
+#[test]
+fn a_batch_gives_each_observation_its_own_logits() {
+    parity::a_batch_gives_each_observation_its_own_logits();
 }
 
 #[test]
 fn greedy_episodes_reproduce_pytorch_makespans() {
-    let fixture = fixture();
+    parity::greedy_episodes_reproduce_pytorch_makespans();
+}
+
+#[test]
+fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
+    let model = swarm_exec::policy::onnx::intern(&models().join("dcmrta.onnx"));
     let generator = paper_table().generator;
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
-    let episodes = fixture["episodes"].as_array().unwrap();
-    assert!(!episodes.is_empty());
-    for episode in episodes {
-        let n = episode["agents_n"].as_u64().unwrap() as usize;
-        let m = episode["tasks_m"].as_u64().unwrap() as usize;
-        let mission = generator.mission(n, m, episode["seed"].as_u64().unwrap());
-        let problem = Problem::from_mission(&mission);
-        let mode = if episode["mode"] == "lf" { Mode::LeaderFollower } else { Mode::Independent };
-        let out = Sim::new(&problem, mode).run(&mut policy).unwrap();
-        assert_eq!(out.success(), episode["success"].as_bool().unwrap(), "{episode}");
-        assert_eq!(out.decisions as u64, episode["decisions"].as_u64().unwrap(), "{episode}");
-        let want = episode["makespan"].as_f64().unwrap();
-        assert!((out.makespan - want).abs() < 1e-9, "makespan {} vs PyTorch {want} ({episode})", out.makespan);
+    let options = |samples| PlanOptions {
+        planner: Planner::Onnx(model),
+        mode: Mode::LeaderFollower,
+        // Generous: the sample count, not the clock, ends these runs.
+        budget: Duration::from_secs(600),
+        seed: 3,
+        threads: 2,
+        samples,
+    };
+    let mut improved = 0;
+    for seed in 0..4 {
+        let problem = Problem::from_mission(&generator.mission(10, 20, seed));
+        let greedy = plan(&problem, &options(0)).outcome;
+        let sampled = plan(&problem, &options(40)).outcome;
+        assert!(sampled.success());
+        assert!(sampled.makespan <= greedy.cost() + 1e-9, "{} vs greedy {}", sampled.makespan, greedy.cost());
+        improved += usize::from(sampled.makespan < greedy.cost() - 1e-9);
+        let again = plan(&problem, &options(40)).outcome;
+        assert_eq!(sampled.makespan, again.makespan, "same seed, same samples");
+        assert_eq!(sampled.routes, again.routes);
     }
+    assert!(improved > 0, "40 samples never beat greedy decoding on 4 instances");
 }
 
 #[test]

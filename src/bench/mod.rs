@@ -116,6 +116,9 @@ pub struct Row {
     pub awt_std: f64,
     pub time_s_mean: f64,
     pub time_s_median: f64,
+    /// Plan time divided by the plan's decisions (median over instances), ms: the latency of
+    /// one decision for greedy planners (greedy, onnx); budgeted planners spend their budget.
+    pub decision_ms_median: f64,
     /// Makespan relative to the paper's best row on the same scenario (negative = better).
     pub vs_paper_best: Option<f64>,
 }
@@ -129,6 +132,9 @@ pub fn method_label(options: &PlanOptions) -> String {
     match options.planner {
         Planner::Greedy => format!("greedy ({mode})"),
         Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
+        Planner::Onnx(_) if options.samples > 0 => {
+            format!("{} s{} {}ms ({mode})", options.planner, options.samples, options.budget.as_millis())
+        }
         Planner::Onnx(_) => format!("{} ({mode})", options.planner),
     }
 }
@@ -155,12 +161,14 @@ pub fn run_scenario(
     let mut makespans = Vec::new();
     let mut awts = Vec::new();
     let mut times = Vec::new();
+    let mut per_decision = Vec::new();
     let mut successes = 0;
     for i in 0..instances {
         let mission = table.generator.mission(scenario.agents, scenario.tasks, instance_seed(seed, scenario, i));
         let problem = Problem::from_mission(&mission);
         let result = plan(&problem, options);
         times.push(result.plan_time.as_secs_f64());
+        per_decision.push(result.plan_time.as_secs_f64() * 1e3 / result.outcome.decisions.max(1) as f64);
         if result.outcome.success() {
             successes += 1;
             makespans.push(result.outcome.makespan);
@@ -181,6 +189,7 @@ pub fn run_scenario(
         awt_std,
         time_s_mean: times.iter().sum::<f64>() / times.len().max(1) as f64,
         time_s_median: median(&times),
+        decision_ms_median: median(&per_decision),
         vs_paper_best: paper_best(scenario).map(|(_, best)| makespan / best - 1.0),
     }
 }

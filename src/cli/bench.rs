@@ -29,7 +29,7 @@ pub fn bench(args: BenchArgs) -> CliResult {
         let names: Vec<&str> = table.scenarios.iter().map(|s| s.name.as_str()).collect();
         return Err(input(anyhow::anyhow!("unknown scenario {:?} (known: all, {})", args.scenario, names.join(", "))));
     }
-    let options = args.planner.options();
+    let options = args.planner.options()?;
     let bar = ProgressBar::new((scenarios.len() * args.instances) as u64);
     bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {msg}  eta {eta}").expect("valid template"));
     let mut rows: Vec<Row> = Vec::new();
@@ -42,24 +42,28 @@ pub fn bench(args: BenchArgs) -> CliResult {
         println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{:<9} {:<24} {:>7} {:>18} {:>15} {:>10}  vs best", "scenario", "method", "success", "makespan", "AWT", "time");
+    println!(
+        "{:<9} {:<28} {:>7} {:>18} {:>15} {:>10} {:>8}  vs best",
+        "scenario", "method", "success", "makespan", "AWT", "time", "ms/dec"
+    );
     for (scenario, row) in scenarios.iter().zip(&rows) {
         for (name, paper) in &scenario.results {
             let makespan = match (paper.makespan, paper.std) {
                 (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
                 _ => "-".into(),
             };
-            println!("{:<9} {:<24} {:>6.0}% {:>18} {:>15} {:>9}s", scenario.name, format!("paper {name}"), paper.success * 100.0, makespan, "", paper.time_s);
+            println!("{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9}s", scenario.name, format!("paper {name}"), paper.success * 100.0, makespan, "", paper.time_s);
         }
         let vs = row.vs_paper_best.map_or("-".into(), |v| format!("{:+.1}% vs {}", v * 100.0, paper_best(scenario).map_or("", |b| b.0)));
         println!(
-            "{:<9} {:<24} {:>6.0}% {:>18} {:>15} {:>9.4}s  {vs}",
+            "{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9.4}s {:>8.3}  {vs}",
             scenario.name,
             row.method,
             row.success * 100.0,
             format!("{:.3} ± {:.3}", row.makespan, row.std),
             format!("{:.3} ± {:.3}", row.awt, row.awt_std),
             row.time_s_median,
+            row.decision_ms_median,
         );
     }
     Ok(ExitCode::SUCCESS)

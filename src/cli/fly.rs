@@ -25,13 +25,15 @@ pub struct FlyArgs {
     #[arg(long)]
     pub dry_run: bool,
     /// Planner in flight (default: the best that `bench` measures).
-    #[arg(long, default_value = "search", value_parser = super::parse_planner)]
+    #[arg(long, default_value = "search")]
     pub policy: Planner,
     #[arg(long, value_enum, default_value = "lf")]
     pub mode: ModeArg,
     /// Budget of the plan before take-off, ms (budgeted planners).
     #[arg(long, default_value_t = 1000)]
     pub budget_ms: u64,
+    #[command(flatten)]
+    pub learned: super::LearnedArgs,
     /// Budget of each re-plan from the live state when a vehicle becomes free, ms.
     #[arg(long, default_value_t = 100)]
     pub replan_ms: u64,
@@ -89,13 +91,16 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     let mission = load_mission(path)?;
     let speedup = positive("speedup", args.speedup)?;
+    let threads = super::default_threads();
+    args.learned.prepare(args.policy, threads)?;
     let options = ExecOptions {
         planner: PlanOptions {
             planner: args.policy,
             mode: args.mode.into(),
             budget: Duration::from_millis(args.budget_ms),
             seed: args.seed,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            threads,
+            samples: args.learned.samples,
         },
         replan_budget: Duration::from_millis(args.replan_ms),
         arrival_radius_m: positive("arrival-radius-m", args.arrival_radius_m)?,

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use swarm_exec::alloc::Mode;
 use swarm_exec::mission::{self, Mission};
-use swarm_exec::policy::Planner;
+use swarm_exec::policy::onnx::{self, Backend};
+use swarm_exec::policy::{PlanOptions, Planner};
 
 /// Errors by exit code: bad input (2) or a run that could not be done (1).
 #[derive(Debug)]
@@ -74,7 +75,7 @@ impl From<ModeArg> for Mode {
 pub struct PlannerArgs {
     /// Planner: greedy (heuristic), search (rollouts + local search under --budget-ms), or
     /// onnx[:PATH] (the learned policy; default models/dcmrta.onnx).
-    #[arg(long, default_value = "greedy", value_parser = parse_planner)]
+    #[arg(long, default_value = "greedy")]
     pub policy: Planner,
     /// Time budget of budgeted planners, in milliseconds.
     #[arg(long, default_value_t = 1000)]
@@ -86,29 +87,53 @@ pub struct PlannerArgs {
     /// Threads for budgeted planners (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub learned: LearnedArgs,
 }
 
-/// `--policy`: a learned policy's model is loaded here, so that a bad model is an input error
-/// (exit 2) and plan times exclude loading.
-pub fn parse_planner(s: &str) -> Result<Planner, String> {
-    let planner: Planner = s.parse()?;
-    if let Planner::Onnx(path) = planner {
-        swarm_exec::policy::onnx::shared(path).map_err(|e| format!("{e:#}"))?;
+/// Options of the learned policy (`--policy onnx`), shared by `plan`, `bench` and flying.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LearnedArgs {
+    /// Sampled rollouts of the learned policy to try besides greedy decoding, the best kept;
+    /// stops early at --budget-ms (0: greedy decoding only).
+    #[arg(long, default_value_t = 0)]
+    pub samples: usize,
+    /// What runs the ONNX model: tract (built in, pure Rust), or onnxruntime[:PATH] (ONNX Runtime's
+    /// libonnxruntime.so, >= 1.24, e.g. from PyPI's onnxruntime wheel; PATH defaults to
+    /// $ORT_DYLIB_PATH).
+    #[arg(long, default_value = "tract")]
+    pub onnx_backend: Backend,
+}
+
+impl LearnedArgs {
+    /// Selects the backend and loads the learned policy's model (one copy per thread when
+    /// sampling), so that a bad model or library is an input error (exit 2) and plan times
+    /// exclude loading.
+    pub fn prepare(&self, planner: Planner, threads: usize) -> Result<(), CliError> {
+        let Planner::Onnx(path) = planner else { return Ok(()) };
+        onnx::use_backend(&self.onnx_backend).map_err(input)?;
+        let count = if self.samples > 0 { threads } else { 1 };
+        onnx::sessions(path, count).map_err(input)?;
+        Ok(())
     }
-    Ok(planner)
+}
+
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 impl PlannerArgs {
-    pub fn options(&self) -> swarm_exec::policy::PlanOptions {
-        swarm_exec::policy::PlanOptions {
+    pub fn options(&self) -> Result<PlanOptions, CliError> {
+        let threads = self.threads.unwrap_or_else(default_threads);
+        self.learned.prepare(self.policy, threads)?;
+        Ok(PlanOptions {
             planner: self.policy,
             mode: self.mode.into(),
             budget: std::time::Duration::from_millis(self.budget_ms),
             seed: self.seed,
-            threads: self
-                .threads
-                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-        }
+            threads,
+            samples: self.learned.samples,
+        })
     }
 }
 

@@ -50,7 +50,7 @@ pub struct GenerateArgs {
 pub fn plan(args: PlanArgs) -> CliResult {
     let mission = load_mission(&args.mission)?;
     let problem = problem(&mission, args.timeout_s)?;
-    let options = args.planner.options();
+    let options = args.planner.options()?;
     let result = plan_mission(&problem, &options);
     let info = RunInfo {
         policy: options.planner.to_string(),

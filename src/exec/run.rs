@@ -17,7 +17,7 @@
 use super::fleet::{Enu, Fleet, FlightMode, VehicleStatus};
 use super::safety::{min_separation, slot, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
-use crate::alloc::{distance, AgentId, AgentState, Mode, Problem, Seconds, Sim};
+use crate::alloc::{distance, AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
@@ -118,6 +118,9 @@ struct Loop<'m> {
     rates: Vec<(f64, u32)>,
     /// With fixed routes: the policy that follows them.
     follow: Option<FollowRoutes<'m>>,
+    /// The learned policy with sampling: the routes of the best sampled plan, followed while
+    /// their next task is still open (the policy decides otherwise).
+    sampled: Option<Vec<Vec<TaskId>>>,
     /// Bias of the latest re-plan and the mission time it was made for.
     replan: Option<(Seconds, Vec<f64>)>,
     t0: f64,
@@ -171,6 +174,10 @@ pub async fn execute(
         min_sep: None,
         sim: Sim::live(&problem, if options.routes.is_some() { Mode::Independent } else { options.planner.mode }),
         follow: options.routes.as_ref().map(|r| r.policy()),
+        sampled: match options.planner.planner {
+            Planner::Onnx(_) if options.routes.is_none() && options.planner.samples > 0 => Some(prediction.routes.clone()),
+            _ => None,
+        },
         rates: vec![(0.0, 0); problem.agents],
         replan: None,
         t0: 0.0,
@@ -332,12 +339,21 @@ impl<'m> Loop<'m> {
                     let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
                     Greedy::with_bias(bias).decide(&self.sim, agent)
                 }
-                // The learned policy decides from the live state; its model was loaded (once per
-                // process) by the prediction at the start of the run.
+                // The learned policy decides from the live state (unless the sampled plan still
+                // holds); its model was loaded (once per process) by the prediction at the start.
                 (None, Planner::Onnx(path)) => {
-                    let policy = crate::policy::onnx::shared(path).expect("loaded for the prediction");
-                    let mut policy = policy.lock().expect("no thread panicked holding the policy");
-                    policy.decide(&self.sim, agent)
+                    let planned = self.sampled.as_ref().and_then(|routes| {
+                        let next = *routes[agent.0].get(self.sim.agents()[agent.0].route.len())?;
+                        self.sim.is_open(next).then_some(Choice::Task(next))
+                    });
+                    match planned {
+                        Some(choice) => choice,
+                        None => {
+                            let policy = crate::policy::onnx::shared(path).expect("loaded for the prediction");
+                            let mut policy = policy.lock().expect("no thread panicked holding the policy");
+                            policy.decide(&self.sim, agent)
+                        }
+                    }
                 }
             };
             self.sim.apply(agent, choice)?;

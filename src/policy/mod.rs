@@ -8,9 +8,11 @@
 //! - [`search`]: randomised greedy rollouts with local search, under a time budget.
 //! - [`routes`]: follows fixed per-agent routes (`evaluate`, `--routes`).
 //! - [`onnx`]: the learned attention policy (`models/dcmrta.onnx`) through `ort`.
+//! - [`sample`]: many rollouts drawn from the learned policy, the best kept (`--samples`).
 pub mod greedy;
 pub mod onnx;
 pub mod routes;
+pub mod sample;
 pub mod search;
 
 use crate::alloc::{AgentId, Choice, Sim};
@@ -64,6 +66,9 @@ pub struct PlanOptions {
     pub budget: std::time::Duration,
     pub seed: u64,
     pub threads: usize,
+    /// Learned policy only: sampled rollouts to try besides greedy decoding (0: greedy decoding
+    /// alone), within `budget`.
+    pub samples: usize,
 }
 
 /// A finished plan and how long planning took.
@@ -81,13 +86,15 @@ pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
 }
 
 /// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
-/// own mode is used.
+/// own mode is used. The learned policy's models (one per thread when sampling) load before the
+/// clock starts.
 pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
-    // A learned policy is loaded (once per process) before the clock starts: plan time is
-    // inference only.
-    let model = match options.planner {
-        Planner::Onnx(path) => Some(onnx::shared(path).unwrap_or_else(|e| panic!("{e:#}"))),
-        _ => None,
+    let sessions = match options.planner {
+        Planner::Onnx(path) => {
+            let count = if options.samples > 0 { options.threads } else { 1 };
+            onnx::sessions(path, count).unwrap_or_else(|e| panic!("{e:#}"))
+        }
+        _ => Vec::new(),
     };
     let started = std::time::Instant::now();
     let (outcome, bias) = match options.planner {
@@ -97,9 +104,24 @@ pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
             let result = search::search(start, &config);
             (result.outcome, result.bias)
         }
+        Planner::Onnx(_) if options.samples > 0 => {
+            let config = sample::SampleConfig {
+                samples: options.samples,
+                budget: options.budget,
+                seed: options.seed,
+                batch: sample::DEFAULT_BATCH,
+            };
+            let result = sample::sample(start, &sessions, &config).unwrap_or_else(|e| panic!("{e:#}"));
+            tracing::debug!(
+                "sampling: {} rollouts, {} inferences of {} observations",
+                result.rollouts,
+                result.inferences,
+                result.decisions
+            );
+            (result.outcome, Vec::new())
+        }
         Planner::Onnx(_) => {
-            let model = model.expect("loaded above");
-            let mut policy = model.lock().expect("no thread panicked holding the policy");
+            let mut policy = sessions[0].lock().expect("no thread panicked holding the policy");
             (start.clone().run(&mut *policy).expect("the learned policy picks unmasked (open) nodes only"), Vec::new())
         }
     };

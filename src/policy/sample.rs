@@ -1,0 +1,209 @@
+//! Policy-guided sampling: the learned policy's distribution drives many rollouts of the
+//! simulator and the best complete plan is kept (`--policy onnx --samples K`).
+//!
+//! Rollouts run in lockstep batches: at each step the deciding agent of every unfinished rollout
+//! in the batch is observed, and the whole batch goes through the network in one inference.
+//! Threads each own a model session and a share of the samples, and all stop at the budget. The
+//! first rollout of thread 0 decodes greedily (argmax) and always runs to the end, so sampling is
+//! never worse than greedy decoding and always returns a plan.
+use super::onnx::{best_node, node_choice, OnnxPolicy};
+use crate::alloc::observe::Observation;
+use crate::alloc::{AgentId, Outcome, Sim};
+use anyhow::Context;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+pub struct SampleConfig {
+    /// Sampled rollouts over all threads, besides the greedy-decoded one.
+    pub samples: usize,
+    pub budget: Duration,
+    pub seed: u64,
+    /// Rollouts per inference.
+    pub batch: usize,
+}
+
+/// Rollouts per batch: enough to amortise an inference call, few enough to stop near the budget.
+pub const DEFAULT_BATCH: usize = 16;
+
+#[derive(Debug, Clone)]
+pub struct SampleResult {
+    pub outcome: Outcome,
+    /// Rollouts that ran to the end (the greedy one included).
+    pub rollouts: usize,
+    /// Inferences run and observations they held.
+    pub inferences: usize,
+    pub decisions: usize,
+}
+
+/// Samples from `start` with one thread per session; the best outcome (lowest cost) wins.
+pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &SampleConfig) -> anyhow::Result<SampleResult> {
+    let deadline = Instant::now() + config.budget;
+    let threads = sessions.len().max(1);
+    let results: Vec<anyhow::Result<ThreadResult>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = sessions
+            .iter()
+            .enumerate()
+            .map(|(i, session)| {
+                let share = config.samples / threads + usize::from(i < config.samples % threads);
+                scope.spawn(move || {
+                    let mut policy = session.lock().expect("no thread panicked holding the policy");
+                    sample_thread(start, &mut policy, config, i, share, deadline)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("sampling thread panicked")).collect()
+    });
+    let mut best: Option<Outcome> = None;
+    let (mut rollouts, mut inferences, mut decisions) = (0, 0, 0);
+    for result in results {
+        let result = result?;
+        rollouts += result.rollouts;
+        inferences += result.inferences;
+        decisions += result.decisions;
+        if let Some(outcome) = result.best {
+            if best.as_ref().is_none_or(|b| outcome.cost() < b.cost()) {
+                best = Some(outcome);
+            }
+        }
+    }
+    let outcome = best.context("sampling finished no rollout")?;
+    Ok(SampleResult { outcome, rollouts, inferences, decisions })
+}
+
+struct ThreadResult {
+    best: Option<Outcome>,
+    rollouts: usize,
+    inferences: usize,
+    decisions: usize,
+}
+
+fn sample_thread(
+    start: &Sim<'_>,
+    policy: &mut OnnxPolicy,
+    config: &SampleConfig,
+    thread: usize,
+    share: usize,
+    deadline: Instant,
+) -> anyhow::Result<ThreadResult> {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let mut result = ThreadResult { best: None, rollouts: 0, inferences: 0, decisions: 0 };
+    let mut greedy = thread == 0;
+    let mut left = share;
+    while greedy || (left > 0 && Instant::now() < deadline) {
+        let sampled = left.min(config.batch.max(1) - usize::from(greedy));
+        let batch = Batch::run(start, policy, sampled, greedy, &mut rng, deadline)?;
+        result.inferences += batch.inferences;
+        result.decisions += batch.decisions;
+        for outcome in batch.outcomes {
+            result.rollouts += 1;
+            if result.best.as_ref().is_none_or(|b| outcome.cost() < b.cost()) {
+                result.best = Some(outcome);
+            }
+        }
+        left -= sampled;
+        greedy = false;
+    }
+    Ok(result)
+}
+
+/// One lockstep batch of rollouts.
+struct Batch {
+    outcomes: Vec<Outcome>,
+    inferences: usize,
+    decisions: usize,
+}
+
+impl Batch {
+    /// Runs `sampled` sampled rollouts, plus a greedy-decoded one first when `greedy`. At the
+    /// deadline the sampled rollouts still running are dropped; the greedy one always finishes.
+    fn run(
+        start: &Sim<'_>,
+        policy: &mut OnnxPolicy,
+        sampled: usize,
+        greedy: bool,
+        rng: &mut ChaCha8Rng,
+        deadline: Instant,
+    ) -> anyhow::Result<Batch> {
+        let count = sampled + usize::from(greedy);
+        let mut sims: Vec<Sim<'_>> = vec![start.clone(); count];
+        let mut turns: Vec<Option<AgentId>> = sims.iter_mut().map(|s| s.next_decision()).collect();
+        let mut dropped = vec![false; count];
+        let mut obs = Observation::default();
+        let (mut tasks, mut agents, mut mask) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut inferences, mut decisions) = (0, 0);
+        loop {
+            if Instant::now() >= deadline {
+                for i in usize::from(greedy)..count {
+                    dropped[i] |= turns[i].take().is_some();
+                }
+            }
+            let active: Vec<usize> = (0..count).filter(|&i| turns[i].is_some()).collect();
+            if active.is_empty() {
+                break;
+            }
+            tasks.clear();
+            agents.clear();
+            mask.clear();
+            for &i in &active {
+                obs.build(&sims[i], turns[i].expect("active"));
+                tasks.extend_from_slice(&obs.tasks);
+                agents.extend_from_slice(&obs.agents);
+                mask.extend_from_slice(&obs.mask);
+            }
+            let logits = policy.logits_batch(active.len(), &tasks, &agents, &mask)?;
+            inferences += 1;
+            decisions += active.len();
+            let nodes = mask.len() / active.len();
+            for (row, &i) in active.iter().enumerate() {
+                let (l, m) = (&logits[row * nodes..(row + 1) * nodes], &mask[row * nodes..(row + 1) * nodes]);
+                let node = if greedy && i == 0 { best_node(l, m) } else { sample_node(l, m, rng) };
+                let agent = turns[i].expect("active");
+                sims[i].apply(agent, node_choice(node)).context("the learned policy picks unmasked (open) nodes only")?;
+                turns[i] = sims[i].next_decision();
+            }
+        }
+        let outcomes = sims.iter().zip(&dropped).filter(|(_, &d)| !d).map(|(s, _)| s.outcome()).collect();
+        Ok(Batch { outcomes, inferences, decisions })
+    }
+}
+
+/// A node drawn from the softmax of the unmasked logits.
+fn sample_node(logits: &[f32], mask: &[f32], rng: &mut impl Rng) -> usize {
+    let open = |i: &usize| mask[*i] < 0.5;
+    let max = (0..logits.len()).filter(open).map(|i| logits[i]).fold(f32::NEG_INFINITY, f32::max);
+    let weight = |i: usize| f64::from(logits[i] - max).exp();
+    let total: f64 = (0..logits.len()).filter(open).map(weight).sum();
+    let mut u = rng.gen::<f64>() * total;
+    let mut last = 0;
+    for i in (0..logits.len()).filter(open) {
+        u -= weight(i);
+        last = i;
+        if u <= 0.0 {
+            break;
+        }
+    }
+    last
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_follows_the_softmax_over_open_nodes() {
+        // ln 3 apart: node 2 should come up 3 times as often as node 0; node 1 is masked.
+        let logits = [0.0, 50.0, 3f32.ln()];
+        let mask = [0.0, 1.0, 0.0];
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut counts = [0usize; 3];
+        for _ in 0..40_000 {
+            counts[sample_node(&logits, &mask, &mut rng)] += 1;
+        }
+        assert_eq!(counts[1], 0);
+        let ratio = counts[2] as f64 / counts[0] as f64;
+        assert!((ratio - 3.0).abs() < 0.15, "ratio {ratio}");
+    }
+}

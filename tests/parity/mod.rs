@@ -1,0 +1,98 @@
+//! Parity of the committed ONNX model, run from Rust through `ort`, with what PyTorch recorded at
+//! export (`models/dcmrta.fixture.json`, written by `models/train/export.py`); shared by the
+//! backends' test files (`onnx_parity.rs`: tract, `onnx_parity_onnxruntime.rs`: ONNX Runtime):
+//! - logits on recorded observations agree within the fixture's tolerance, masked entries are
+//!   masked, and the greedy choice is the same;
+//! - a batch of observations gives each one's own logits;
+//! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way).
+#![allow(dead_code)] // each test binary uses its own subset
+use serde_json::Value;
+use swarm_exec::alloc::observe::Observation;
+use std::path::{Path, PathBuf};
+use swarm_exec::alloc::{Mode, Problem, Sim};
+use swarm_exec::bench::paper_table;
+use swarm_exec::policy::onnx::OnnxPolicy;
+
+pub fn models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
+}
+
+fn fixture() -> Value {
+    let text = std::fs::read_to_string(models().join("dcmrta.fixture.json")).expect("models/dcmrta.fixture.json");
+    serde_json::from_str(&text).expect("fixture is JSON")
+}
+
+fn floats(v: &Value) -> Vec<f32> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number") as f32).collect()
+}
+
+pub fn logits_match_pytorch_on_recorded_observations() {
+    let fixture = fixture();
+    let tolerance = fixture["tolerance"].as_f64().unwrap() as f32;
+    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let cases = fixture["cases"].as_array().unwrap();
+    assert!(!cases.is_empty());
+    for (c, case) in cases.iter().enumerate() {
+        let mask = floats(&case["mask"]);
+        let logits = policy.logits(&floats(&case["tasks"]), &floats(&case["agents"]), &mask).unwrap();
+        let expected = case["logits"].as_array().unwrap();
+        assert_eq!(logits.len(), expected.len(), "case {c}");
+        for (i, (got, want)) in logits.iter().zip(expected).enumerate() {
+            match want.as_f64() {
+                None => assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} node {i}: masked entry gave {got}"),
+                Some(w) => assert!((got - w as f32).abs() <= tolerance, "case {c} node {i}: {got} vs PyTorch {w}"),
+            }
+        }
+        let argmax = (0..logits.len()).fold(0, |b, i| if logits[i] > logits[b] { i } else { b });
+        assert_eq!(argmax as u64, case["argmax"].as_u64().unwrap(), "case {c}");
+    }
+}
+
+pub fn greedy_episodes_reproduce_pytorch_makespans() {
+    let fixture = fixture();
+    let generator = paper_table().generator;
+    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let episodes = fixture["episodes"].as_array().unwrap();
+    assert!(!episodes.is_empty());
+    for episode in episodes {
+        let n = episode["agents_n"].as_u64().unwrap() as usize;
+        let m = episode["tasks_m"].as_u64().unwrap() as usize;
+        let mission = generator.mission(n, m, episode["seed"].as_u64().unwrap());
+        let problem = Problem::from_mission(&mission);
+        let mode = if episode["mode"] == "lf" { Mode::LeaderFollower } else { Mode::Independent };
+        let out = Sim::new(&problem, mode).run(&mut policy).unwrap();
+        assert_eq!(out.success(), episode["success"].as_bool().unwrap(), "{episode}");
+        assert_eq!(out.decisions as u64, episode["decisions"].as_u64().unwrap(), "{episode}");
+        let want = episode["makespan"].as_f64().unwrap();
+        assert!((out.makespan - want).abs() < 1e-9, "makespan {} vs PyTorch {want} ({episode})", out.makespan);
+    }
+}
+
+pub fn a_batch_gives_each_observation_its_own_logits() {
+    let generator = paper_table().generator;
+    let problem = Problem::from_mission(&generator.mission(6, 12, 5));
+    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    // Observations of successive decisions of one run: same shapes, different states.
+    let mut sim = Sim::new(&problem, Mode::Independent);
+    let (mut tasks, mut agents, mut mask, mut singles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut obs = Observation::default();
+    for _ in 0..5 {
+        let agent = sim.next_decision().expect("a 12-task run has 5 decisions");
+        obs.build(&sim, agent);
+        singles.push(policy.logits(&obs.tasks, &obs.agents, &obs.mask).unwrap());
+        tasks.extend_from_slice(&obs.tasks);
+        agents.extend_from_slice(&obs.agents);
+        mask.extend_from_slice(&obs.mask);
+        let node = swarm_exec::policy::onnx::best_node(singles.last().unwrap(), &obs.mask);
+        sim.apply(agent, swarm_exec::policy::onnx::node_choice(node)).unwrap();
+    }
+    let batched = policy.logits_batch(singles.len(), &tasks, &agents, &mask).unwrap();
+    assert_ne!(singles[0], singles[4], "the states differ");
+    for (b, single) in singles.iter().enumerate() {
+        let row = &batched[b * single.len()..(b + 1) * single.len()];
+        for (got, want) in row.iter().zip(single) {
+            assert!((got - want).abs() <= 1e-5, "row {b}: {got} vs {want} alone");
+        }
+    }
+    assert!(policy.logits_batch(2, &tasks[..tasks.len() - 1], &agents, &mask).is_err());
+}
