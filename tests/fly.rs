@@ -156,3 +156,23 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
     assert!(report.executed.tasks[0].finish.is_some(), "solo was still done");
     all_landed_and_disarmed(&record, &[1]);
 }
+
+#[test]
+fn flies_the_best_sampled_plan_of_the_learned_policy() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mission = mission::load(&root.join("mission/small.json")).unwrap();
+    let problem = swarm_exec::alloc::Problem::from_mission(&mission);
+    let model = swarm_exec::policy::onnx::intern(&root.join("models/dcmrta.onnx"));
+    let mut opts = options(Planner::Onnx(model));
+    // The sample count, not the clock, ends planning: the executor's plan is this one.
+    opts.planner.samples = 8;
+    opts.planner.budget = Duration::from_secs(120);
+    let planned = swarm_exec::policy::plan(&problem, &opts.planner).outcome;
+    let dry = DryRun { speedup: SPEEDUP, listen_base_port: 26940, remote_base_port: 26840, faults: vec![], seed: 7 };
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
+    assert!(report.executed.success, "{:?}", report.executed.failure);
+    let ids = |r: &Vec<swarm_exec::alloc::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
+    assert_eq!(report.executed.routes, planned.routes.iter().map(ids).collect::<Vec<_>>());
+    all_landed_and_disarmed(&record, &[]);
+}

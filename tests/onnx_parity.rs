@@ -69,6 +69,25 @@ fn plan_command_uses_the_model() {
     assert_eq!(report["policy"], "onnx");
     assert!(report["decisions"].as_u64().unwrap() > 0);
     assert!(report["plan_time_ms"].as_f64().unwrap() >= 0.0);
+
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .current_dir(root)
+        .args(["plan", "--mission", "mission/small.json", "--policy", "onnx", "--samples", "8", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sampled: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(sampled["success"].as_bool().unwrap());
+    assert!(sampled["makespan"].as_f64().unwrap() <= report["makespan"].as_f64().unwrap() + 1e-9);
+
+    // A missing ONNX Runtime library is bad input that names the path.
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .current_dir(root)
+        .args(["plan", "--mission", "mission/small.json", "--policy", "onnx", "--onnx-backend", "onnxruntime:/nonexistent/libonnxruntime.so"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/libonnxruntime.so"));
 }
 
 #[test]

@@ -132,10 +132,17 @@ pub fn method_label(options: &PlanOptions) -> String {
     match options.planner {
         Planner::Greedy => format!("greedy ({mode})"),
         Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
-        Planner::Onnx(_) if options.samples > 0 => {
-            format!("{} s{} {}ms ({mode})", options.planner, options.samples, options.budget.as_millis())
+        Planner::Onnx(_) => {
+            let backend = match crate::policy::onnx::backend() {
+                crate::policy::onnx::Backend::Tract => "",
+                crate::policy::onnx::Backend::OnnxRuntime(_) => "/ort",
+            };
+            let sampling = match options.samples {
+                0 => String::new(),
+                k => format!(" s{k} {}ms", options.budget.as_millis()),
+            };
+            format!("{}{backend}{sampling} ({mode})", options.planner)
         }
-        Planner::Onnx(_) => format!("{} ({mode})", options.planner),
     }
 }
 

@@ -158,6 +158,10 @@ pub async fn execute(
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
     let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
     let fence = Geofence::around(mission, options.fence_margin_m, ceiling);
+    let sampled = match options.planner.planner {
+        Planner::Onnx(_) if options.routes.is_none() && options.planner.samples > 0 => Some(prediction.routes.clone()),
+        _ => None,
+    };
     tokio::pin!(shutdown);
     let mut run = Loop {
         mission,
@@ -172,12 +176,11 @@ pub async fn execute(
         started: vec![false; problem.tasks.len()],
         finished: vec![false; problem.tasks.len()],
         min_sep: None,
-        sim: Sim::live(&problem, if options.routes.is_some() { Mode::Independent } else { options.planner.mode }),
+        // Vehicles that follow their own routes decide independently: in leader-follower mode a
+        // leader would take its followers along its own route.
+        sim: Sim::live(&problem, if options.routes.is_some() || sampled.is_some() { Mode::Independent } else { options.planner.mode }),
         follow: options.routes.as_ref().map(|r| r.policy()),
-        sampled: match options.planner.planner {
-            Planner::Onnx(_) if options.routes.is_none() && options.planner.samples > 0 => Some(prediction.routes.clone()),
-            _ => None,
-        },
+        sampled,
         rates: vec![(0.0, 0); problem.agents],
         replan: None,
         t0: 0.0,

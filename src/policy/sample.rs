@@ -21,11 +21,11 @@ pub struct SampleConfig {
     pub samples: usize,
     pub budget: Duration,
     pub seed: u64,
-    /// Rollouts per inference.
+    /// The most rollouts per inference.
     pub batch: usize,
 }
 
-/// Rollouts per batch: enough to amortise an inference call, few enough to stop near the budget.
+/// The most rollouts per batch: enough to amortise an inference call.
 pub const DEFAULT_BATCH: usize = 16;
 
 #[derive(Debug, Clone)]
@@ -92,9 +92,17 @@ fn sample_thread(
     let mut result = ThreadResult { best: None, rollouts: 0, inferences: 0, decisions: 0 };
     let mut greedy = thread == 0;
     let mut left = share;
+    // The first batch is a single sample (with the greedy rollout on thread 0); later batches are
+    // sized from the time a rollout took so that a batch fits a quarter of the budget left, so
+    // few unfinished rollouts are dropped at the deadline.
+    let mut size = 1;
     while greedy || (left > 0 && Instant::now() < deadline) {
-        let sampled = left.min(config.batch.max(1) - usize::from(greedy));
+        let sampled = left.min(size);
+        let began = Instant::now();
         let batch = Batch::run(start, policy, sampled, greedy, &mut rng, deadline)?;
+        let per_rollout = began.elapsed().as_secs_f64() / (sampled + usize::from(greedy)).max(1) as f64;
+        let left_s = deadline.saturating_duration_since(Instant::now()).as_secs_f64();
+        size = ((left_s / 4.0 / per_rollout.max(1e-9)) as usize).clamp(1, config.batch.max(1));
         result.inferences += batch.inferences;
         result.decisions += batch.decisions;
         for outcome in batch.outcomes {
