@@ -7,7 +7,8 @@ Two phases, both on leader-follower decisions (the paper's training mode; only l
 2. REINFORCE with a greedy-rollout baseline (paper Section IV-D): for each batch the policy
    samples a schedule and a frozen copy (the baseline) decodes the same instances greedily; the
    advantage is the makespan difference, relative to the baseline's mean so that one learning
-   rate suits every instance size. Every `--test-every` iterations the policy and the baseline are
+   rate suits every instance size. `--rollouts K` samples each instance K times and measures
+   each sample against the mean of the other K − 1 instead (see `reinforce_step`). Every `--test-every` iterations the policy and the baseline are
    decoded greedily on a fresh test set and the baseline is replaced when a one-sided paired
    t-test says the policy is better (p < η = 0.05).
 
@@ -146,32 +147,51 @@ def imitation_step(net, optimizer, args, iteration):
 
 
 def reinforce_step(net, baseline, optimizer, args, iteration):
+    """One REINFORCE update. With `--rollouts 1` (the paper) each instance is sampled once and its
+    advantage is measured against the baseline network's greedy decoding; with K > 1 the batch
+    holds batch / K instances sampled K times each, and each sample is measured against the mean
+    of the instance's other K − 1 samples (a shared, leave-one-out baseline: centred, lower
+    variance). The baseline network is decoded on the instances either way, for the log."""
     seed = batch_seed(args.seed, "rl", iteration)
+    k = args.rollouts
     env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
-    env.reset(seed)
+    base_env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
+    if k == 1:
+        env.reset(seed)
+        base_env.reset(seed)
+    else:
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(args.agents[0], args.agents[1] + 1))
+        m = int(rng.integers(args.tasks[0], args.tasks[1] + 1))
+        seeds = [int(s) for s in rng.integers(0, 1 << 62, size=args.batch // k)]
+        env.reset_missions(n, m, [s for s in seeds for _ in range(k)])
+        base_env.reset_missions(n, m, seeds)
     tasks, agents, mask, actions, rows = rollout(env, net, "sample", record=True)
     costs = env.costs()
-    base_env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
-    base_env.reset(seed)
     rollout(base_env, baseline, "greedy")
     base_costs = base_env.costs()
-    # Positive advantage = worse than the baseline: its log-probabilities are pushed down.
-    advantage = torch.from_numpy(((costs - base_costs) / base_costs.mean()).astype(np.float32))
+    if k == 1:
+        reference = base_costs
+    else:
+        per_instance = costs.reshape(-1, k)
+        reference = ((per_instance.sum(axis=1, keepdims=True) - per_instance) / (k - 1)).reshape(-1)
+    # Positive advantage = worse than the reference: its log-probabilities are pushed down.
+    advantage = torch.from_numpy(((costs - reference) / reference.mean()).astype(np.float32))
     optimizer.zero_grad()
     total = 0.0
     for sl, logp in log_probs(net, tasks, agents, mask, actions, args.chunk):
-        loss = (advantage[torch.from_numpy(rows[sl])] * logp).sum() / args.batch
+        loss = (advantage[torch.from_numpy(rows[sl])] * logp).sum() / len(costs)
         loss.backward()
         total += loss.item()
     torch.nn.utils.clip_grad_norm_(net.parameters(), args.clip)
     optimizer.step()
-    greedy_makespan, _ = env.greedy_outcomes("lf")
+    greedy_makespan, _ = base_env.greedy_outcomes("lf")
     return {
         "loss": total,
         "cost_policy": float(costs.mean()),
         "cost_baseline": float(base_costs.mean()),
         "cost_greedy": float(np.mean(greedy_makespan)),
-        "episodes": args.batch,
+        "episodes": len(costs),
     }
 
 
@@ -262,6 +282,9 @@ def main():
     parser.add_argument("--il-lr", type=float, default=5e-4)
     parser.add_argument("--rl-minutes", type=float, default=25.0, help="wall-clock length of the REINFORCE phase")
     parser.add_argument("--rl-lr", type=float, default=1e-4)
+    parser.add_argument("--rollouts", type=int, default=1,
+                        help="samples per instance in REINFORCE: 1 = the paper's greedy-rollout baseline; "
+                             "K > 1 = a shared leave-one-out baseline over K samples (batch / K instances)")
     parser.add_argument("--clip", type=float, default=1.0, help="gradient norm clip")
     parser.add_argument("--test-every", type=int, default=16, help="REINFORCE iterations between t-tests (16 × 64 = the paper's 1024 episodes)")
     parser.add_argument("--test-groups", type=int, default=4, help="batches in a t-test set")
@@ -272,6 +295,8 @@ def main():
     parser.add_argument("--smoke", action="store_true", help="tiny instances and model: the pipeline in < 2 min")
     args = parser.parse_args()
     args.agents, args.tasks = TRAIN_AGENTS, TRAIN_TASKS
+    if args.rollouts < 1 or args.batch % args.rollouts:
+        parser.error("--rollouts must be ≥ 1 and divide --batch")
     if args.smoke:
         args.d, args.heads, args.hidden, args.batch = 32, 4, 64, 8
         args.agents, args.tasks = (3, 5), (5, 10)
