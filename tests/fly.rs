@@ -1,5 +1,7 @@
 //! The executor end to end: dry runs against the SITL stub over loopback UDP (real MAVLink
-//! bytes), with faults. Each test uses its own ports so they can run in parallel.
+//! bytes), with faults. Each test uses its own ports, but the flights take turns (`one_at_a_time`):
+//! at 10× time PX4's 1 s offboard-loss failsafe is 0.1 s of wall time, which several concurrent
+//! 10-vehicle flights on a 2-core machine can starve, and then every vehicle is rightly lost.
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
@@ -9,6 +11,13 @@ use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_sitl::{Fault, LandedState, SitlRecord};
 
 const SPEEDUP: f64 = 10.0;
+
+/// Held for the whole of a flight test.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A failed test poisons the lock; the next flight is still valid.
+    FLIGHTS.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 fn site_a() -> Mission {
     mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap()
@@ -54,6 +63,7 @@ fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
 
 #[test]
 fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
+    let _turn = one_at_a_time();
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Search, 24540, vec![]);
     let r = &report.executed;
@@ -76,6 +86,7 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
 
 #[test]
 fn a_vehicle_lost_mid_mission_releases_its_work() {
+    let _turn = one_at_a_time();
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Greedy, 24740, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
     assert_eq!(report.lost_vehicles, vec![3]);
@@ -90,6 +101,7 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
 
 #[test]
 fn twenty_percent_packet_loss() {
+    let _turn = one_at_a_time();
     let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let (report, record) =
         fly(&mission, Planner::Greedy, 24940, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
@@ -101,6 +113,7 @@ fn twenty_percent_packet_loss() {
 #[cfg(unix)]
 #[test]
 fn sigint_mid_flight_brings_everyone_home() {
+    let _turn = one_at_a_time();
     let dir = std::env::temp_dir().join(format!("swarm-exec-sigint-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let report_path = dir.join("report.json");
@@ -124,6 +137,7 @@ fn sigint_mid_flight_brings_everyone_home() {
 
 #[test]
 fn flies_a_fixed_plan() {
+    let _turn = one_at_a_time();
     let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
     let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).outcome;
@@ -141,6 +155,7 @@ fn flies_a_fixed_plan() {
 
 #[test]
 fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
+    let _turn = one_at_a_time();
     // Two drones; "pair" needs both. Drone 1 goes silent early, so "pair" can never start.
     let mission = mission::parse(
         r#"{"version": 1, "name": "unstaffable", "fleet": {"size": 2, "speed_mps": 5.0, "altitude_m": 10.0},
@@ -159,6 +174,7 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
 
 #[test]
 fn flies_the_best_sampled_plan_of_the_learned_policy() {
+    let _turn = one_at_a_time();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mission = mission::load(&root.join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
