@@ -12,6 +12,7 @@ paired t-test, or the imitation result if none did), which is what the held-out 
 checkpoint were measured on.
 """
 import argparse
+import csv
 import hashlib
 import json
 import os
@@ -86,6 +87,14 @@ def fixture_episodes(net):
         episodes.append({"agents_n": n, "tasks_m": m, "seed": seed, "mode": mode, "makespan": float(makespan[0]),
                          "success": bool(success[0]), "decisions": int(env.decisions()[0])})
     return episodes
+
+
+def phase_rows(run_dir, phase):
+    """Iterations of `phase` in the run's log (None without a log)."""
+    path = os.path.join(run_dir, "log.csv")
+    if not os.path.exists(path):
+        return None
+    return sum(1 for row in csv.DictReader(open(path)) if row["phase"] == phase)
 
 
 def code_sha256():
@@ -167,7 +176,8 @@ def main():
             "config": config,
             "distribution": {"agents": list(config["agents"]), "tasks": list(config["tasks"]),
                              "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)"},
-            "imitation": {"iterations": config["il_iterations"], "expert": f"search planner, {config['il_budget_ms']} ms/instance",
+            # From the log: a resumed run's config holds the last resume's flags, not what ran.
+            "imitation": {"iterations": phase_rows(run_dir, "il"), "expert": f"search planner, {config['il_budget_ms']} ms/instance",
                           "wall_s": state.get("il_wall_s")},
             "reinforce": {"iterations": state["iteration"] if state["phase"] == "rl" else 0,
                           "wall_s": state.get("rl_wall_s"), "baseline_updates": state["baseline_updates"]},
