@@ -91,15 +91,13 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     let mission = load_mission(path)?;
     let speedup = positive("speedup", args.speedup)?;
-    let threads = super::default_threads();
-    args.learned.prepare(args.policy, threads)?;
     let options = ExecOptions {
         planner: PlanOptions {
             planner: args.policy,
             mode: args.mode.into(),
             budget: Duration::from_millis(args.budget_ms),
             seed: args.seed,
-            threads,
+            threads: super::default_threads(),
             samples: args.learned.samples,
         },
         replan_budget: Duration::from_millis(args.replan_ms),
@@ -122,6 +120,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             }
         },
     };
+    args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     let ctrl_c = async {

@@ -106,14 +106,14 @@ pub struct LearnedArgs {
 }
 
 impl LearnedArgs {
-    /// Selects the backend and loads the learned policy's model (one copy per thread when
-    /// sampling), so that a bad model or library is an input error (exit 2) and plan times
-    /// exclude loading.
-    pub fn prepare(&self, planner: Planner, threads: usize) -> Result<(), CliError> {
-        let Planner::Onnx(path) = planner else { return Ok(()) };
-        onnx::use_backend(&self.onnx_backend).map_err(input)?;
-        let count = if self.samples > 0 { threads } else { 1 };
-        onnx::sessions(path, count).map_err(input)?;
+    /// Selects the backend and loads the learned policy's model for `options` (see
+    /// [`swarm_exec::policy::learned_sessions`]), so that a bad model or library is an input error
+    /// (exit 2) and plan times exclude loading.
+    pub fn prepare(&self, options: &PlanOptions) -> Result<(), CliError> {
+        if matches!(options.planner, Planner::Onnx(_)) {
+            onnx::use_backend(&self.onnx_backend).map_err(input)?;
+            swarm_exec::policy::learned_sessions(options).map_err(input)?;
+        }
         Ok(())
     }
 }
@@ -124,16 +124,16 @@ pub fn default_threads() -> usize {
 
 impl PlannerArgs {
     pub fn options(&self) -> Result<PlanOptions, CliError> {
-        let threads = self.threads.unwrap_or_else(default_threads);
-        self.learned.prepare(self.policy, threads)?;
-        Ok(PlanOptions {
+        let options = PlanOptions {
             planner: self.policy,
             mode: self.mode.into(),
             budget: std::time::Duration::from_millis(self.budget_ms),
             seed: self.seed,
-            threads,
+            threads: self.threads.unwrap_or_else(default_threads),
             samples: self.learned.samples,
-        })
+        };
+        self.learned.prepare(&options)?;
+        Ok(options)
     }
 }
 

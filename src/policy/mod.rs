@@ -80,6 +80,15 @@ pub struct Plan {
     pub bias: Vec<f64>,
 }
 
+/// The loaded sessions of the learned policy that `options` plans with: one per thread when
+/// sampling, one for greedy decoding, none for other planners. Loads them on first use.
+pub fn learned_sessions(options: &PlanOptions) -> anyhow::Result<Vec<std::sync::Arc<std::sync::Mutex<onnx::OnnxPolicy>>>> {
+    match options.planner {
+        Planner::Onnx(path) => onnx::sessions(path, if options.samples > 0 { options.threads } else { 1 }),
+        _ => Ok(Vec::new()),
+    }
+}
+
 /// Plans `problem` from t = 0 with the chosen planner.
 pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
     plan_from(&crate::alloc::Sim::new(problem, options.mode), options)
@@ -89,13 +98,7 @@ pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
 /// own mode is used. The learned policy's models (one per thread when sampling) load before the
 /// clock starts.
 pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
-    let sessions = match options.planner {
-        Planner::Onnx(path) => {
-            let count = if options.samples > 0 { options.threads } else { 1 };
-            onnx::sessions(path, count).unwrap_or_else(|e| panic!("{e:#}"))
-        }
-        _ => Vec::new(),
-    };
+    let sessions = learned_sessions(options).unwrap_or_else(|e| panic!("{e:#}"));
     let started = std::time::Instant::now();
     let (outcome, bias) = match options.planner {
         Planner::Greedy => (search::rollout(start, &mut greedy::Greedy::new()), Vec::new()),
