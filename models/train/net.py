@@ -1,10 +1,10 @@
 """The paper's attention policy (Section IV-C), in PyTorch.
 
-Inputs are exactly swarm-exec's observation (`src/alloc/observe.rs`, FEATURE_VERSION 1), already
+Inputs are exactly swarm-exec's observation (`src/alloc/observe.rs`, FEATURE_VERSION 2), already
 normalised there (lengths by the mission's extent, times by its crossing time):
   tasks  [B, M+1, 5]  depot row first: (dx, dy, c, w, c - g)
   agents [B, N, 6]    (dx, dy, b, d, e, n)
-  mask   [B, M+1]     1 = the node cannot be chosen now
+  mask   [B, M+1]     1 = the node cannot be chosen now (closed, or could deadlock: the fill guard)
 Output: logits [B, M+1], 10·tanh-clipped, masked entries exactly MASKED (-1e9).
 
 With `home_only_when_idle` (the default) the network also masks the depot while any task is

@@ -7,19 +7,22 @@
 //!   time left to reach its node (0 when there), d the time it has waited at its task so far, e the
 //!   time left on the task it works on, n = 1 if it has chosen where to go (0 while free);
 //! - `mask`: m + 1 entries, 1 where the node cannot be chosen now (the task is finished, started
-//!   or fully committed); the depot is always 0. The paper masks finished tasks only; the
-//!   simulator accepts open tasks only, so the mask says exactly that.
+//!   or fully committed) or where choosing it could deadlock ([`FillGuard`], unless that rules
+//!   out every open task); the depot is always 0. The paper masks finished tasks only; the
+//!   simulator accepts open tasks only, and the guard is what keeps the greedy heuristic free
+//!   of deadlocks, so the learned policy gets it too (layout 2; layout 1 had no guard).
 //!
 //! Positions are the node an agent is at or flying to (as the paper does), relative to the ego
 //! agent's node. Normalisation: lengths divided by the mission's extent L (the larger side of
 //! the bounding box of depot and tasks), times by the time to cross it, L / v. Counts (c, c − g)
 //! stay as they are. A paper instance (unit square, v = 0.2) and a 500 m site at 5 m/s look alike.
+use super::fill::FillGuard;
 use super::problem::{Metres, Seconds, TaskId, TaskSpec};
 use crate::mission::Point;
 use super::sim::{AgentState, Sim};
 use crate::alloc::AgentId;
 
-pub const FEATURE_VERSION: u32 = 1;
+pub const FEATURE_VERSION: u32 = 2;
 pub const TASK_FEATURES: usize = 5;
 pub const AGENT_FEATURES: usize = 6;
 
@@ -48,11 +51,12 @@ impl Scale {
 }
 
 /// One agent's observation; buffers are reused between calls.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default)]
 pub struct Observation {
     pub tasks: Vec<f32>,
     pub agents: Vec<f32>,
     pub mask: Vec<f32>,
+    guard: FillGuard,
 }
 
 impl Observation {
@@ -73,12 +77,24 @@ impl Observation {
         let (dx, dy) = rel(0);
         self.tasks.extend_from_slice(&[dx, dy, 0.0, 0.0, 0.0]);
         self.mask.push(0.0);
+        self.guard.reset(sim, ego);
+        let mut allowed = 0;
         for (k, spec) in problem.tasks.iter().enumerate() {
             let (dx, dy) = rel(k + 1);
             let g = sim.tasks()[k].committed_count();
             let c = spec.requirement as f32;
             self.tasks.extend_from_slice(&[dx, dy, c, t(spec.duration), c - g as f32]);
-            self.mask.push(if sim.is_open(TaskId(k)) { 0.0 } else { 1.0 });
+            let ok = sim.is_open(TaskId(k)) && self.guard.allows(sim, TaskId(k));
+            allowed += ok as usize;
+            self.mask.push(if ok { 0.0 } else { 1.0 });
+        }
+        if allowed == 0 {
+            // The guard rules out every open task, so it cannot help here: all open tasks stay.
+            for (k, m) in self.mask.iter_mut().enumerate().skip(1) {
+                if sim.is_open(TaskId(k - 1)) {
+                    *m = 0.0;
+                }
+            }
         }
 
         self.agents.clear();
@@ -127,5 +143,23 @@ mod tests {
         // Agent 0 is (seen from agent 1 at the depot) at its destination, 1 s = 0.5 away; agent 1 free.
         assert_eq!(obs.agents, vec![0.0, 0.5, 0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(obs.mask, vec![0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn the_mask_rules_out_deadlocking_tasks_unless_that_rules_out_all() {
+        let task = |x: f64, requirement| TaskSpec { pos: Point { x, y: 0.0 }, requirement, duration: 1.0 };
+        // 2 agents: task 0 needs 3 (committing there can only deadlock), task 1 needs 2.
+        let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(4.0, 3), task(-4.0, 2)], 2, 1.0, None);
+        let mut sim = Sim::new(&p, Mode::Independent);
+        let a = sim.next_decision().unwrap();
+        let mut obs = Observation::default();
+        obs.build(&sim, a);
+        assert_eq!(obs.mask, vec![0.0, 1.0, 0.0]);
+        // With task 0 alone the guard would rule out everything: the open task stays selectable.
+        let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(4.0, 3)], 2, 1.0, None);
+        let mut sim = Sim::new(&p, Mode::Independent);
+        let a = sim.next_decision().unwrap();
+        obs.build(&sim, a);
+        assert_eq!(obs.mask, vec![0.0, 0.0]);
     }
 }

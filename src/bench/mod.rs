@@ -176,7 +176,9 @@ pub fn run_scenario(
         let result = plan(&problem, options);
         times.push(result.plan_time.as_secs_f64());
         per_decision.push(result.plan_time.as_secs_f64() * 1e3 / result.outcome.decisions.max(1) as f64);
-        if result.outcome.success() {
+        if let Some(failure) = &result.outcome.failure {
+            tracing::warn!(scenario = %scenario.name, instance = i, "{failure}");
+        } else {
             successes += 1;
             makespans.push(result.outcome.makespan);
             awts.push(result.outcome.average_waiting_time);

@@ -11,13 +11,15 @@
 //! The score is that start time plus small terms for the agent's own travel and wait and a
 //! bonus for large tasks; the lowest score wins. Guards:
 //! - *fillable*: a task is skipped if committing would leave incomplete coalitions that the
-//!   agents certain to become free can no longer fill in some order (that would deadlock);
+//!   agents certain to become free can no longer fill in some order (that would deadlock; the
+//!   rule is [`FillGuard`]'s);
 //! - *not needed*: the agent goes home when the other agents can fill every open task at once
 //!   and would start its best task no later without it.
 //!
 //! `bias` adds a per-task offset (seconds) to the scores: the search planner perturbs it.
 use super::Policy;
-use crate::alloc::{AgentId, AgentState, Choice, Mode, Seconds, Sim, TaskId};
+use crate::alloc::fill::FillGuard;
+use crate::alloc::{AgentId, AgentState, Choice, Seconds, Sim, TaskId};
 
 /// Weights of the score terms (dimensionless, multiplying seconds) and the penalty for agents
 /// whose coalition is not complete, as a fraction of the mission's crossing time.
@@ -44,7 +46,7 @@ pub struct Greedy {
     pub bias: Vec<f64>,
     others: Vec<Other>,
     arrivals: Vec<Seconds>,
-    incomplete: Vec<(usize, usize)>,
+    guard: FillGuard,
 }
 
 /// Another agent that can still come: when and where it is next free.
@@ -65,14 +67,11 @@ impl Greedy {
         Greedy { bias, ..Greedy::default() }
     }
 
-    /// Collects the other agents that can still come, and returns how many of them are certain
-    /// to become free (their task is complete, running, or they are free now).
-    fn collect_others(&mut self, sim: &Sim<'_>, me: AgentId) -> usize {
+    /// Collects the other agents that can still come.
+    fn collect_others(&mut self, sim: &Sim<'_>, me: AgentId) {
         let problem = sim.problem();
         let penalty = self.weights.incomplete_penalty * problem.scale().time;
         self.others.clear();
-        self.incomplete.clear();
-        let mut certain = 0;
         for (j, agent) in sim.agents().iter().enumerate() {
             if j == me.0 {
                 continue;
@@ -87,26 +86,12 @@ impl Greedy {
                     let spec = &problem.tasks[k.0];
                     let complete = task.committed_count() == spec.requirement;
                     let end = task.latest_arrival + spec.duration;
-                    if complete {
-                        Other { free_at: end, node: agent.node, task: Some(k) }
-                    } else {
-                        Other { free_at: end + penalty, node: agent.node, task: Some(k) }
-                    }
+                    let free_at = if complete { end } else { end + penalty };
+                    Other { free_at, node: agent.node, task: Some(k) }
                 }
             };
-            let certain_free = other.task.is_none_or(|k| {
-                sim.tasks()[k.0].committed_count() == problem.tasks[k.0].requirement
-            });
-            certain += certain_free as usize;
             self.others.push(other);
         }
-        for (k, task) in sim.tasks().iter().enumerate() {
-            let g = task.committed_count();
-            if g > 0 && task.start.is_none() && g < problem.tasks[k].requirement {
-                self.incomplete.push((k, g));
-            }
-        }
-        certain
     }
 
     /// Arrival times at task `k` of the others that can come to it, unsorted, in `self.arrivals`.
@@ -118,39 +103,6 @@ impl Greedy {
                 self.arrivals.push(o.free_at + problem.travel(o.node, k.0 + 1));
             }
         }
-    }
-
-    /// Whether, after the deciding agent commits to `k`, every incomplete coalition can still be
-    /// filled: taking them smallest deficit first, the agents certain to become free fill one,
-    /// and its members join the pool once it is done.
-    fn fillable(&self, sim: &Sim<'_>, k: TaskId, pool: usize, followers: usize) -> bool {
-        let problem = sim.problem();
-        let requirement = problem.tasks[k.0].requirement;
-        let g = sim.tasks()[k.0].committed_count();
-        // In leader-follower mode some of the pool comes along at once.
-        let followers = followers.min(requirement - g - 1);
-        let mut deficits: Vec<(usize, usize)> = self
-            .incomplete
-            .iter()
-            .filter(|&&(j, _)| j != k.0)
-            .map(|&(j, g)| (problem.tasks[j].requirement - g, g))
-            .collect();
-        let mut pool = pool - followers;
-        let g = g + 1 + followers;
-        if g < requirement {
-            deficits.push((requirement - g, g));
-        } else {
-            // Committing completes k: its coalition will be free again once it is done.
-            pool += g;
-        }
-        deficits.sort_unstable();
-        for (deficit, g) in deficits {
-            if deficit > pool {
-                return false;
-            }
-            pool += g;
-        }
-        true
     }
 
     /// The r-th earliest arrival (1-based) among `self.arrivals`, if there are that many.
@@ -171,15 +123,9 @@ impl Policy for Greedy {
         let problem = sim.problem();
         let now = sim.now();
         let here = sim.agents()[me.0].node;
-        let certain = self.collect_others(sim, me);
-        let followers = match sim.mode() {
-            Mode::Independent => 0,
-            Mode::LeaderFollower => {
-                let mut turns = sim.turns().iter();
-                let group = turns.next().map(|t| t.group);
-                turns.take_while(|t| Some(t.group) == group).count()
-            }
-        };
+        self.collect_others(sim, me);
+        self.guard.reset(sim, me);
+        let certain = self.guard.certain();
         let w = self.weights;
         let scale = problem.scale().time;
         let mut best: Option<(f64, TaskId, Seconds)> = None;
@@ -215,7 +161,7 @@ impl Policy for Greedy {
             if fallback.is_none_or(|(s, _)| score < s) {
                 fallback = Some((score, k));
             }
-            if best.is_none_or(|(s, _, _)| score < s) && self.fillable(sim, k, certain, followers) {
+            if best.is_none_or(|(s, _, _)| score < s) && self.guard.allows(sim, k) {
                 best = Some((score, k, start));
             }
         }
