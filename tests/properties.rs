@@ -1,10 +1,13 @@
 //! Invariants of every schedule, for random missions and every planner.
 use proptest::prelude::*;
 use std::time::Duration;
-use swarm_exec::alloc::{AgentId, Mode, Outcome, Problem, Sim, TaskSpec};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use swarm_exec::alloc::observe::Observation;
+use swarm_exec::alloc::{AgentId, Choice, Mode, Outcome, Problem, Sim, TaskId, TaskSpec};
 use swarm_exec::mission::Point;
 use swarm_exec::policy::routes::Routes;
-use swarm_exec::policy::{plan, PlanOptions, Planner};
+use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
 
 fn mission() -> impl Strategy<Value = Problem> {
     (1usize..8, 0usize..12, prop::option::of(1.0f64..20.0)).prop_flat_map(|(agents, tasks, max_wait)| {
@@ -151,6 +154,39 @@ proptest! {
             prop_assert_eq!(live.success(), offline.success());
             prop_assert!((live.makespan - offline.makespan).abs() < 1e-9, "{} vs {}", live.makespan, offline.makespan);
             prop_assert_eq!(&live.routes, &offline.routes);
+        }
+    }
+}
+
+/// Picks at random among the tasks the learned policy's mask leaves selectable (never the depot
+/// while one is, as the network does): what any learned policy might do.
+struct MaskedRandom {
+    obs: Observation,
+    rng: ChaCha8Rng,
+}
+
+impl Policy for MaskedRandom {
+    fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice {
+        self.obs.build(sim, agent);
+        let selectable: Vec<usize> = (1..self.obs.mask.len()).filter(|&i| self.obs.mask[i] < 0.5).collect();
+        match selectable.len() {
+            0 => Choice::Depot,
+            len => Choice::Task(TaskId(selectable[self.rng.gen_range(0..len)] - 1)),
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The fill guard in the mask: whatever a learned policy picks among the selectable tasks,
+    /// the coalitions never wait on each other forever.
+    #[test]
+    fn choices_the_mask_allows_never_deadlock(problem in mission(), seed in any::<u64>()) {
+        for mode in [Mode::Independent, Mode::LeaderFollower] {
+            let mut policy = MaskedRandom { obs: Observation::default(), rng: ChaCha8Rng::seed_from_u64(seed) };
+            let out = Sim::new(&problem, mode).run(&mut policy).unwrap();
+            check(&problem, &out)?;
         }
     }
 }
