@@ -326,6 +326,9 @@ def main():
         else:
             optimizer = torch.optim.Adam(net.parameters(), lr=args.il_lr)
         optimizer.load_state_dict(ckpt["optimizer"])
+        # The saved state holds the learning rate it ran with; the flags given now win.
+        for group in optimizer.param_groups:
+            group["lr"] = args.rl_lr if state["phase"] == "rl" else args.il_lr
         torch.set_rng_state(ckpt["torch_rng"])
         print(f"resumed {ckpt_path}: phase {state['phase']}, iteration {state['iteration']}")
         trim_log(log_path, state["wall_s"])
