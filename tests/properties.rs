@@ -4,7 +4,7 @@ use std::time::Duration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{AgentId, Choice, Mode, Outcome, Problem, Sim, TaskId, TaskSpec};
+use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, TaskId, TaskSpec};
 use swarm_exec::mission::Point;
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
@@ -180,13 +180,18 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
     /// The fill guard in the mask: whatever a learned policy picks among the selectable tasks,
-    /// the coalitions never wait on each other forever.
+    /// the coalitions never wait on each other forever. Without abandonment every such run
+    /// succeeds; with it (τ), random choices may keep abandoning and re-committing until the
+    /// time-out, which is the policy's failure, not a deadlock.
     #[test]
     fn choices_the_mask_allows_never_deadlock(problem in mission(), seed in any::<u64>()) {
         for mode in [Mode::Independent, Mode::LeaderFollower] {
             let mut policy = MaskedRandom { obs: Observation::default(), rng: ChaCha8Rng::seed_from_u64(seed) };
             let out = Sim::new(&problem, mode).run(&mut policy).unwrap();
-            check(&problem, &out)?;
+            prop_assert!(!matches!(out.failure, Some(Failure::Deadlock { .. })), "{:?}", out.failure);
+            if problem.max_wait.is_none() {
+                check(&problem, &out)?;
+            }
         }
     }
 }
