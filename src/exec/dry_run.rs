@@ -6,9 +6,6 @@ use crate::mission::{geodesy, GeoOrigin, Mission};
 use std::net::{Ipv4Addr, SocketAddr};
 use swarm_sitl::{Fault, GeoPoint, SitlConfig, SitlRecord};
 
-/// PX4 SITL's default home, used as the origin of missions that give none.
-pub const DEFAULT_ORIGIN: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
-
 #[derive(Debug, Clone)]
 pub struct DryRun {
     pub speedup: f64,
@@ -28,7 +25,7 @@ impl Default for DryRun {
 
 /// The mission's origin, or PX4 SITL's default home.
 pub fn origin_of(mission: &Mission) -> GeoOrigin {
-    mission.origin.unwrap_or(DEFAULT_ORIGIN)
+    mission.origin.unwrap_or(GeoOrigin::PX4_SITL_HOME)
 }
 
 /// Starts the stub with the mission's fleet around its depot, flies the mission, stops the stub.

@@ -76,12 +76,7 @@ fn ecef_to_enu_rotation(origin: &GeoOrigin) -> Matrix3<f64> {
 mod tests {
     use super::*;
 
-    /// PX4 SITL's default home.
-    const HOME: GeoOrigin = GeoOrigin {
-        lat: 47.397742,
-        lon: 8.545594,
-        alt_m: 488.0,
-    };
+    const HOME: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     fn assert_close(got: Vector3<f64>, want: [f64; 3], tol_m: f64) {
         let err = (got - Vector3::from(want)).norm();

@@ -37,6 +37,11 @@ pub struct GeoOrigin {
     pub alt_m: f64,
 }
 
+impl GeoOrigin {
+    /// PX4 SITL's default home (Zürich): the dry run's origin when a mission names none.
+    pub const PX4_SITL_HOME: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
+}
+
 /// The vehicles, all alike.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fleet {
@@ -244,11 +249,7 @@ mod tests {
         assert_eq!((site.fleet.size, site.tasks.len()), (10, 20));
         assert_eq!(
             site.origin,
-            Some(GeoOrigin {
-                lat: 47.397742,
-                lon: 8.545594,
-                alt_m: 488.0
-            })
+            Some(GeoOrigin::PX4_SITL_HOME)
         );
         let small = example("small.json");
         assert_eq!((small.fleet.size, small.tasks.len()), (3, 4));

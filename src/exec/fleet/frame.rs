@@ -93,11 +93,7 @@ pub(crate) fn velocity_from_ned_cm(vx_north: i16, vy_east: i16, vz_down: i16) ->
 mod tests {
     use super::*;
 
-    const HOME: GeoOrigin = GeoOrigin {
-        lat: 47.397742,
-        lon: 8.545594,
-        alt_m: 488.0,
-    };
+    const HOME: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     #[test]
     fn global_round_trip_within_degree_e7_resolution() {

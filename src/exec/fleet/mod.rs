@@ -997,11 +997,7 @@ async fn watch_lost(shared: Arc<Shared>) {
 mod tests {
     use super::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin {
-        lat: 47.397742,
-        lon: 8.545594,
-        alt_m: 488.0,
-    };
+    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     #[test]
     fn px4_sitl_layout_and_validation() {

@@ -182,11 +182,7 @@ fn tick(shared: &Shared, vehicle: usize) {
 mod tests {
     use super::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin {
-        lat: 47.397742,
-        lon: 8.545594,
-        alt_m: 488.0,
-    };
+    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     #[test]
     fn setpoint_is_global_relative_position_only() {

@@ -254,11 +254,7 @@ mod tests {
     use super::*;
     use mavlink::dialects::common::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin {
-        lat: 47.397742,
-        lon: 8.545594,
-        alt_m: 488.0,
-    };
+    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     #[test]
     fn custom_mode_decodes_px4_modes() {
