@@ -94,8 +94,9 @@ pub struct PlannerArgs {
 /// Options of the learned policy (`--policy onnx`), shared by `plan`, `bench` and flying.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LearnedArgs {
-    /// Sampled rollouts of the learned policy to try besides greedy decoding, the best kept;
-    /// stops early at --budget-ms (0: greedy decoding only).
+    /// Sampled rollouts of the learned policy to try besides greedy decoding, the best kept (each
+    /// replays the best so far up to a random decision, then samples); stops early at
+    /// --budget-ms (0: greedy decoding only).
     #[arg(long, default_value_t = 0)]
     pub samples: usize,
     /// What runs the ONNX model: tract (built in, pure Rust), or onnxruntime[:PATH] (ONNX Runtime's

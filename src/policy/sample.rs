@@ -1,6 +1,12 @@
 //! Policy-guided sampling: the learned policy's distribution drives many rollouts of the
 //! simulator and the best complete plan is kept (`--policy onnx --samples K`).
 //!
+//! It is a local search: once a thread has a finished rollout, each new rollout replays the
+//! choices of the thread's best one up to a random decision (uniform over its decisions, none
+//! included) and samples from there on. Good beginnings are kept and the inference goes to the
+//! rest; measured 1–4 % better than sampling every rollout from the start at the same 1 s
+//! budget (models/README.md).
+//!
 //! Rollouts run in lockstep batches: at each step the deciding agent of every unfinished rollout
 //! in the batch is observed, and the whole batch goes through the network in one inference.
 //! Threads each own a model session and a share of the samples, and all stop at the budget. The
@@ -90,6 +96,7 @@ fn sample_thread(
 ) -> anyhow::Result<ThreadResult> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let mut result = ThreadResult { best: None, rollouts: 0, inferences: 0, decisions: 0 };
+    let mut best_nodes: Vec<usize> = Vec::new();
     let mut greedy = thread == 0;
     let mut left = share;
     // The first batch is a single sample (with the greedy rollout on thread 0); later batches are
@@ -98,17 +105,26 @@ fn sample_thread(
     let mut size = 1;
     while greedy || (left > 0 && Instant::now() < deadline) {
         let sampled = left.min(size);
+        let mut prefixes: Vec<Vec<usize>> = Vec::with_capacity(sampled + 1);
+        if greedy {
+            prefixes.push(Vec::new());
+        }
+        for _ in 0..sampled {
+            let keep = if best_nodes.is_empty() { 0 } else { rng.gen_range(0..best_nodes.len()) };
+            prefixes.push(best_nodes[..keep].to_vec());
+        }
         let began = Instant::now();
-        let batch = Batch::run(start, policy, sampled, greedy, &mut rng, deadline)?;
+        let batch = Batch::run(start, policy, prefixes, greedy, &mut rng, deadline)?;
         let per_rollout = began.elapsed().as_secs_f64() / (sampled + usize::from(greedy)).max(1) as f64;
         let left_s = deadline.saturating_duration_since(Instant::now()).as_secs_f64();
         size = ((left_s / 4.0 / per_rollout.max(1e-9)) as usize).clamp(1, config.batch.max(1));
         result.inferences += batch.inferences;
         result.decisions += batch.decisions;
-        for outcome in batch.outcomes {
+        for (outcome, nodes) in batch.outcomes {
             result.rollouts += 1;
             if result.best.as_ref().is_none_or(|b| outcome.cost() < b.cost()) {
                 result.best = Some(outcome);
+                best_nodes = nodes;
             }
         }
         left -= sampled;
@@ -119,7 +135,8 @@ fn sample_thread(
 
 /// One lockstep batch of rollouts.
 struct Batch {
-    outcomes: Vec<Outcome>,
+    /// Finished rollouts and the nodes they chose, decision by decision.
+    outcomes: Vec<(Outcome, Vec<usize>)>,
     inferences: usize,
     decisions: usize,
 }
@@ -130,14 +147,20 @@ impl Batch {
     fn run(
         start: &Sim<'_>,
         policy: &mut OnnxPolicy,
-        sampled: usize,
+        prefixes: Vec<Vec<usize>>,
         greedy: bool,
         rng: &mut ChaCha8Rng,
         deadline: Instant,
     ) -> anyhow::Result<Batch> {
-        let count = sampled + usize::from(greedy);
-        let mut sims: Vec<Sim<'_>> = vec![start.clone(); count];
-        let mut turns: Vec<Option<AgentId>> = sims.iter_mut().map(|s| s.next_decision()).collect();
+        let count = prefixes.len();
+        let mut sims: Vec<Sim<'_>> = Vec::with_capacity(count);
+        let mut turns: Vec<Option<AgentId>> = Vec::with_capacity(count);
+        for prefix in &prefixes {
+            let (sim, turn) = replay(start, prefix)?;
+            sims.push(sim);
+            turns.push(turn);
+        }
+        let mut records = prefixes;
         let mut dropped = vec![false; count];
         let mut obs = Observation::default();
         let (mut tasks, mut agents, mut mask) = (Vec::new(), Vec::new(), Vec::new());
@@ -170,12 +193,31 @@ impl Batch {
                 let node = if greedy && i == 0 { best_node(l, m) } else { sample_node(l, m, rng) };
                 let agent = turns[i].expect("active");
                 sims[i].apply(agent, node_choice(node)).context("the learned policy picks unmasked (open) nodes only")?;
+                records[i].push(node);
                 turns[i] = sims[i].next_decision();
             }
         }
-        let outcomes = sims.iter().zip(&dropped).filter(|(_, &d)| !d).map(|(s, _)| s.outcome()).collect();
+        let outcomes = sims
+            .iter()
+            .zip(records)
+            .zip(&dropped)
+            .filter(|(_, &d)| !d)
+            .map(|((s, nodes), _)| (s.outcome(), nodes))
+            .collect();
         Ok(Batch { outcomes, inferences, decisions })
     }
+}
+
+/// `start` with `nodes` chosen at its first decisions, and whose turn it is next.
+fn replay<'p>(start: &Sim<'p>, nodes: &[usize]) -> anyhow::Result<(Sim<'p>, Option<AgentId>)> {
+    let mut sim = start.clone();
+    let mut turn = sim.next_decision();
+    for &node in nodes {
+        let agent = turn.context("replayed past the end of the rollout")?;
+        sim.apply(agent, node_choice(node)).context("replaying a finished rollout's choices")?;
+        turn = sim.next_decision();
+    }
+    Ok((sim, turn))
 }
 
 /// A node drawn from the softmax of the unmasked logits.
@@ -199,6 +241,45 @@ fn sample_node(logits: &[f32], mask: &[f32], rng: &mut impl Rng) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::alloc::{Choice, Mode, Problem};
+    use crate::bench::paper_table;
+    use crate::policy::{greedy::Greedy, Policy};
+
+    /// Greedy, writing down its choices as nodes.
+    struct Recording(Greedy, Vec<usize>);
+
+    impl Policy for Recording {
+        fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice {
+            let choice = self.0.decide(sim, agent);
+            self.1.push(match choice {
+                Choice::Depot => 0,
+                Choice::Task(k) => k.0 + 1,
+            });
+            choice
+        }
+    }
+
+    #[test]
+    fn replaying_a_rollouts_choices_reproduces_it() {
+        let mission = paper_table().generator.mission(10, 20, 3);
+        let problem = Problem::from_mission(&mission);
+        for mode in [Mode::Independent, Mode::LeaderFollower] {
+            let start = Sim::new(&problem, mode);
+            let mut recording = Recording(Greedy::new(), Vec::new());
+            let outcome = start.clone().run(&mut recording).unwrap();
+            let nodes = recording.1;
+            assert_eq!(nodes.len(), outcome.decisions);
+            let (whole, turn) = replay(&start, &nodes).unwrap();
+            assert!(turn.is_none(), "the whole record leaves no decision");
+            assert_eq!(whole.outcome().routes, outcome.routes);
+            assert_eq!(whole.outcome().makespan, outcome.makespan);
+            // Half the record, then greedy again: the same plan.
+            let (half, turn) = replay(&start, &nodes[..nodes.len() / 2]).unwrap();
+            assert!(turn.is_some());
+            assert_eq!(half.run(&mut Greedy::new()).unwrap().makespan, outcome.makespan);
+            assert!(replay(&start, &[nodes.as_slice(), &[0]].concat()).is_err(), "past the end");
+        }
+    }
 
     #[test]
     fn sampling_follows_the_softmax_over_open_nodes() {
