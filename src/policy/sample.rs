@@ -4,7 +4,7 @@
 //! It is a local search: once a thread has a finished rollout, each new rollout replays the
 //! choices of the thread's best one up to a random decision (uniform over its decisions, none
 //! included) and samples from there on. Good beginnings are kept and the inference goes to the
-//! rest; measured 1–4 % better than sampling every rollout from the start at the same 1 s
+//! rest; measured 0.5–4 % better than sampling every rollout from the start at the same 1 s
 //! budget (models/README.md).
 //!
 //! Rollouts run in lockstep batches: at each step the deciding agent of every unfinished rollout
