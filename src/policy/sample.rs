@@ -251,10 +251,7 @@ mod tests {
     impl Policy for Recording {
         fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice {
             let choice = self.0.decide(sim, agent);
-            self.1.push(match choice {
-                Choice::Depot => 0,
-                Choice::Task(k) => k.0 + 1,
-            });
+            self.1.push(choice.node());
             choice
         }
     }
