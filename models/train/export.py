@@ -186,13 +186,14 @@ def main():
             "finished": bool(ckpt.get("final")),
             "machine": "2 CPU cores, no GPU",
             "note": args.note,
+            "starts": state.get("starts"),
         },
         "code": {"git_commit": git("rev-parse", "HEAD"),
                  "uncommitted_changes_at_export": bool(dirty) if dirty is not None else None,
                  "sha256_of_files": code_sha256(), "files": CODE_FILES},
         "heldout": {
             "what": "mean makespan (failed runs count the time-out) of greedy decoding on unseen instances "
-                    "of the paper's trained scenarios, beside swarm-exec's greedy heuristic (successful runs)",
+                    "of the paper's trained scenarios (the final result also on 40 agents / 100 tasks, outside the paper's training range), beside swarm-exec's greedy heuristic (successful runs)",
             "instances_per_scenario": config["heldout_instances"],
             "untrained": state.get("init_result"),
             "after_imitation": state.get("il_result"),

@@ -34,7 +34,7 @@ from net import Policy
 
 # The paper's training distribution and the held-out evaluation scenarios (its trained rows).
 TRAIN_AGENTS, TRAIN_TASKS = (10, 20), (20, 50)
-HELDOUT = [(10, 20), (10, 50), (20, 50)]
+HELDOUT = [(10, 20), (10, 50), (20, 50), (40, 100)]
 # Seed spaces: training batches, t-test sets and held-out instances never share a seed.
 TEST_SEED_BASE = 1 << 40
 HELDOUT_SEED_BASE = 1 << 41
@@ -43,6 +43,17 @@ LOG_FIELDS = [
     "phase", "iteration", "episodes", "wall_s", "loss", "accuracy",
     "cost_policy", "cost_baseline", "cost_greedy", "baseline_updates", "p_value",
 ]
+
+
+def size_range(text: str) -> tuple[int, int]:
+    """`LO-HI` (inclusive, LO ≥ 1) for --agents and --tasks."""
+    try:
+        lo, hi = (int(part) for part in text.split("-"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO-HI, e.g. 10-20, got {text!r}")
+    if not 1 <= lo <= hi:
+        raise argparse.ArgumentTypeError(f"expected 1 ≤ LO ≤ HI, got {text!r}")
+    return lo, hi
 
 
 def batch_seed(seed: int, phase: str, iteration: int) -> int:
@@ -292,9 +303,12 @@ def main():
     parser.add_argument("--heldout-instances", type=int, default=32)
     parser.add_argument("--checkpoint-minutes", type=float, default=5.0)
     parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--agents", type=size_range, default=TRAIN_AGENTS, metavar="LO-HI",
+                        help="fleet sizes drawn for training and t-test instances (the paper: 10-20)")
+    parser.add_argument("--tasks", type=size_range, default=TRAIN_TASKS, metavar="LO-HI",
+                        help="task counts drawn for training and t-test instances (the paper: 20-50)")
     parser.add_argument("--smoke", action="store_true", help="tiny instances and model: the pipeline in < 2 min")
     args = parser.parse_args()
-    args.agents, args.tasks = TRAIN_AGENTS, TRAIN_TASKS
     if args.rollouts < 1 or args.batch % args.rollouts:
         parser.error("--rollouts must be ≥ 1 and divide --batch")
     if args.smoke:
@@ -341,6 +355,8 @@ def main():
         log.writeheader()
 
     config = {k: v for k, v in vars(args).items() if k not in ("resume", "out")}
+    # Each start (or resume) with the flags it ran with: the model card's training history.
+    state.setdefault("starts", []).append({"phase": state["phase"], "iteration": state["iteration"], "config": config})
     started = time.time() - state["wall_s"]
     last_ckpt = time.time()
 
