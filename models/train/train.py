@@ -33,7 +33,7 @@ import simenv
 from net import Policy
 
 # The paper's training distribution and the held-out evaluation scenarios (its trained rows).
-TRAIN_AGENTS, TRAIN_TASKS = (10, 20), (20, 50)
+TRAIN_SIZES = "10-20:20-50"
 HELDOUT = [(10, 20), (10, 50), (20, 50), (40, 100)]
 # Seed spaces: training batches, t-test sets and held-out instances never share a seed.
 TEST_SEED_BASE = 1 << 40
@@ -45,15 +45,20 @@ LOG_FIELDS = [
 ]
 
 
-def size_range(text: str) -> tuple[int, int]:
-    """`LO-HI` (inclusive, LO ≥ 1) for --agents and --tasks."""
+def size_ranges(text: str) -> tuple[tuple[int, int], tuple[int, int]]:
+    """`A-A:T-T` for --sizes: inclusive ranges of fleet size and task count, each LO ≥ 1."""
     try:
-        lo, hi = (int(part) for part in text.split("-"))
+        agents, tasks = ((int(lo), int(hi)) for lo, hi in (part.split("-") for part in text.split(":")))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LO-HI, e.g. 10-20, got {text!r}")
-    if not 1 <= lo <= hi:
-        raise argparse.ArgumentTypeError(f"expected 1 ≤ LO ≤ HI, got {text!r}")
-    return lo, hi
+        raise argparse.ArgumentTypeError(f"expected AGENTS_LO-AGENTS_HI:TASKS_LO-TASKS_HI, e.g. 10-20:20-50, got {text!r}")
+    if not (1 <= agents[0] <= agents[1] and 1 <= tasks[0] <= tasks[1]):
+        raise argparse.ArgumentTypeError(f"expected 1 ≤ LO ≤ HI in both ranges, got {text!r}")
+    return agents, tasks
+
+
+def sizes(args, index: int):
+    """The (agents, tasks) ranges of batch `index`: --sizes entries in turn."""
+    return args.sizes[index % len(args.sizes)]
 
 
 def batch_seed(seed: int, phase: str, iteration: int) -> int:
@@ -126,7 +131,7 @@ def log_probs(net, tasks, agents, mask, actions, chunk: int):
 
 
 def imitation_step(net, optimizer, args, iteration):
-    env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
+    env = simenv.BatchEnv(args.batch, "lf", *sizes(args, iteration))
     env.reset(batch_seed(args.seed, "il", iteration))
     env.plan_search(args.il_budget_ms, args.seed + iteration)
     tasks, agents, mask, actions, _ = rollout(env, None, "expert", record=True)
@@ -165,15 +170,16 @@ def reinforce_step(net, baseline, optimizer, args, iteration):
     variance). The baseline network is decoded on the instances either way, for the log."""
     seed = batch_seed(args.seed, "rl", iteration)
     k = args.rollouts
-    env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
-    base_env = simenv.BatchEnv(args.batch, "lf", args.agents, args.tasks)
+    agents, tasks = sizes(args, iteration)
+    env = simenv.BatchEnv(args.batch, "lf", agents, tasks)
+    base_env = simenv.BatchEnv(args.batch, "lf", agents, tasks)
     if k == 1:
         env.reset(seed)
         base_env.reset(seed)
     else:
         rng = np.random.default_rng(seed)
-        n = int(rng.integers(args.agents[0], args.agents[1] + 1))
-        m = int(rng.integers(args.tasks[0], args.tasks[1] + 1))
+        n = int(rng.integers(agents[0], agents[1] + 1))
+        m = int(rng.integers(tasks[0], tasks[1] + 1))
         seeds = [int(s) for s in rng.integers(0, 1 << 62, size=args.batch // k)]
         env.reset_missions(n, m, [s for s in seeds for _ in range(k)])
         base_env.reset_missions(n, m, seeds)
@@ -212,8 +218,9 @@ def baseline_test(net, baseline, args, test_round):
     rng = np.random.default_rng(args.seed * 7919 + test_round)
     policy, base = [], []
     for group in range(args.test_groups):
-        n = int(rng.integers(args.agents[0], args.agents[1] + 1))
-        m = int(rng.integers(args.tasks[0], args.tasks[1] + 1))
+        agents, tasks = sizes(args, group)
+        n = int(rng.integers(agents[0], agents[1] + 1))
+        m = int(rng.integers(tasks[0], tasks[1] + 1))
         seeds = [TEST_SEED_BASE + (test_round * args.test_groups + group) * args.batch + i for i in range(args.batch)]
         policy.append(policy_costs(net, n, m, seeds, "lf")[0])
         base.append(policy_costs(baseline, n, m, seeds, "lf")[0])
@@ -303,17 +310,17 @@ def main():
     parser.add_argument("--heldout-instances", type=int, default=32)
     parser.add_argument("--checkpoint-minutes", type=float, default=5.0)
     parser.add_argument("--resume", action="store_true")
-    parser.add_argument("--agents", type=size_range, default=TRAIN_AGENTS, metavar="LO-HI",
-                        help="fleet sizes drawn for training and t-test instances (the paper: 10-20)")
-    parser.add_argument("--tasks", type=size_range, default=TRAIN_TASKS, metavar="LO-HI",
-                        help="task counts drawn for training and t-test instances (the paper: 20-50)")
+    parser.add_argument("--sizes", type=size_ranges, nargs="+", default=[size_ranges(TRAIN_SIZES)],
+                        metavar="A-A:T-T",
+                        help="instance sizes, fleet and task-count ranges (default: the paper's 10-20:20-50); with "
+                             "several, batches and t-test groups take them in turn (a curriculum beyond the paper's range)")
     parser.add_argument("--smoke", action="store_true", help="tiny instances and model: the pipeline in < 2 min")
     args = parser.parse_args()
     if args.rollouts < 1 or args.batch % args.rollouts:
         parser.error("--rollouts must be ≥ 1 and divide --batch")
     if args.smoke:
         args.d, args.heads, args.hidden, args.batch = 32, 4, 64, 8
-        args.agents, args.tasks = (3, 5), (5, 10)
+        args.sizes = [size_ranges("3-5:5-10")]
         args.il_iterations, args.il_budget_ms, args.rl_minutes = 4, 5, 0.3
         args.test_every, args.test_groups, args.heldout_instances = 3, 2, 4
         args.checkpoint_minutes = 0.2
