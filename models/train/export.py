@@ -172,9 +172,10 @@ def main():
         "network": dict(ckpt["net_config"], exported_weights=weights),
         "training": {
             "command": "python train.py " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in config.items()
-                                                     if k not in ("agents", "tasks", "smoke")),
+                                                     if k not in ("sizes", "smoke"))
+                       + " --sizes " + " ".join(f"{a[0]}-{a[1]}:{t[0]}-{t[1]}" for a, t in config["sizes"]),
             "config": config,
-            "distribution": {"agents": list(config["agents"]), "tasks": list(config["tasks"]),
+            "distribution": {"sizes": [{"agents": list(a), "tasks": list(t)} for a, t in config["sizes"]],
                              "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)"},
             # From the log: a resumed run's config holds the last resume's flags, not what ran.
             "imitation": {"iterations": phase_rows(run_dir, "il"), "expert": f"search planner, {config['il_budget_ms']} ms/instance",
