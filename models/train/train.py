@@ -32,7 +32,7 @@ from tqdm import tqdm
 import simenv
 from net import Policy
 
-# The paper's training distribution and the held-out evaluation scenarios (its trained rows).
+# The paper's training distribution; the held-out scenarios: its trained rows, and one outside them.
 TRAIN_SIZES = "10-20:20-50"
 HELDOUT = [(10, 20), (10, 50), (20, 50), (40, 100)]
 # Seed spaces: training batches, t-test sets and held-out instances never share a seed.
