@@ -25,7 +25,7 @@ import torch
 
 import simenv
 from net import MASKED, Policy
-from train import rollout
+from train import heldout, rollout
 
 MODELS = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 # Fixture cases: (agents, tasks, mission seed, mode, decisions to record).
@@ -198,7 +198,8 @@ def main():
             "instances_per_scenario": config["heldout_instances"],
             "untrained": state.get("init_result"),
             "after_imitation": state.get("il_result"),
-            "final": state.get("final_result"),
+            # A run's end measured its baseline; a mid-run snapshot (baselines/) is measured here.
+            "final": state.get("final_result") if ckpt.get("final") else heldout(net, config["heldout_instances"], config["seed"], config["smoke"]),
         },
     }
     with open(os.path.join(args.out, "dcmrta.json"), "w") as f:

@@ -15,7 +15,8 @@ Two phases, both on leader-follower decisions (the paper's training mode; only l
 Failed runs (deadlock, time-out, tasks left) cost the instance's time-out. Everything is seeded
 from `--seed`; a run resumes from its latest checkpoint with `--resume`. Outputs in `--out`:
 `log.csv` (one row per iteration), `curve.png`, `checkpoint.pt` (every `--checkpoint-minutes`
-and at the end). `--smoke` runs the whole pipeline on tiny instances in well under 2 minutes.
+and at the end), and `baselines/update-NNN.pt`, a checkpoint at each baseline replacement, so that
+any baseline the run passed can be exported and compared (`export.py --checkpoint`). `--smoke` runs the whole pipeline on tiny instances in well under 2 minutes.
 """
 import argparse
 import copy
@@ -103,11 +104,12 @@ def policy_costs(net, n, m, seeds, mode):
     return env.costs(), env
 
 
-def heldout(net, instances: int, seed: int):
-    """Greedy decoding on the held-out scenarios, in both modes, beside the Rust greedy planner:
+def heldout(net, instances: int, seed: int, smoke: bool):
+    """Greedy decoding on the held-out scenarios (`--smoke`: the two smallest, to stay fast), in
+    both modes, beside the Rust greedy planner:
     {scenario/mode: {"policy", "greedy", "policy_success", "greedy_success"}}."""
     results = {}
-    for n, m in HELDOUT:
+    for n, m in HELDOUT[:2] if smoke else HELDOUT:
         seeds = [HELDOUT_SEED_BASE + seed * 10_000 + i for i in range(instances)]
         for mode in ("lf", "ia"):
             costs, env = policy_costs(net, n, m, seeds, mode)
@@ -367,9 +369,9 @@ def main():
     started = time.time() - state["wall_s"]
     last_ckpt = time.time()
 
-    def checkpoint(final=False):
+    def checkpoint(final=False, path=ckpt_path):
         state["wall_s"] = time.time() - started
-        save(ckpt_path, {
+        save(path, {
             "net": net.state_dict(),
             "net_config": net.config,
             "baseline": baseline.state_dict() if baseline is not None else None,
@@ -382,6 +384,11 @@ def main():
         log_file.flush()
         plot_curve(log_path, os.path.join(args.out, "curve.png"))
 
+    def write_snapshot():
+        # Not final: export.py measures its held-out result (the one in `state` is from a run's end).
+        os.makedirs(os.path.join(args.out, "baselines"), exist_ok=True)
+        checkpoint(path=os.path.join(args.out, "baselines", f"update-{state['baseline_updates']:03d}.pt"))
+
     def write(row):
         state["episodes"] += row.pop("episodes")
         row.update(phase=state["phase"], iteration=state["iteration"], episodes=state["episodes"],
@@ -391,7 +398,7 @@ def main():
 
     if state["phase"] == "il" and state["iteration"] == 0:
         # What imitation starts from, to measure what it adds.
-        state["init_result"] = heldout(net, args.heldout_instances, args.seed)
+        state["init_result"] = heldout(net, args.heldout_instances, args.seed, args.smoke)
     if state["phase"] == "il":
         bar = tqdm(range(state["iteration"], args.il_iterations), desc="imitation", initial=state["iteration"], total=args.il_iterations)
         for it in bar:
@@ -402,7 +409,7 @@ def main():
             if time.time() - last_ckpt > 60 * args.checkpoint_minutes:
                 checkpoint()
                 last_ckpt = time.time()
-        state["il_result"] = heldout(net, args.heldout_instances, args.seed)
+        state["il_result"] = heldout(net, args.heldout_instances, args.seed, args.smoke)
         state["il_wall_s"] = time.time() - started
         print("held-out after imitation:", json.dumps(state["il_result"], indent=1))
         state.update(phase="rl", iteration=0)
@@ -424,6 +431,7 @@ def main():
             if replace:
                 baseline.load_state_dict(net.state_dict())
                 state["baseline_updates"] += 1
+                write_snapshot()
         bar.update(1)
         bar.set_postfix(policy=f"{row['cost_policy']:.2f}", base=f"{row['cost_baseline']:.2f}",
                         greedy=f"{row['cost_greedy']:.2f}", updates=state["baseline_updates"])
@@ -436,7 +444,7 @@ def main():
     state["rl_wall_s"] = time.time() - rl_started
     # The exported network is the baseline: the last policy that passed the t-test (or the
     # imitation result when none did), not the latest sampled-policy update.
-    state["final_result"] = heldout(baseline, args.heldout_instances, args.seed)
+    state["final_result"] = heldout(baseline, args.heldout_instances, args.seed, args.smoke)
     print("held-out, final (baseline network):", json.dumps(state["final_result"], indent=1))
     checkpoint(final=True)
 
