@@ -44,6 +44,16 @@ def git(*args):
         return None
 
 
+def load_exported(checkpoint):
+    """(checkpoint, network, which weights): the weights export writes, the baseline's when it has one."""
+    ckpt = torch.load(checkpoint, weights_only=False)
+    net = Policy(**ckpt["net_config"])
+    weights = "baseline" if ckpt.get("baseline") is not None else "net"
+    net.load_state_dict(ckpt[weights])
+    net.eval()
+    return ckpt, net, weights
+
+
 def export_onnx(net, path):
     tasks, agents, mask = torch.zeros(2, 7, 5), torch.zeros(2, 4, 6), torch.zeros(2, 7)
     torch.onnx.export(
@@ -133,11 +143,7 @@ def main():
     parser.add_argument("--note", default=None, help="how the run went, for the model card (e.g. resumes)")
     args = parser.parse_args()
 
-    ckpt = torch.load(args.checkpoint, weights_only=False)
-    net = Policy(**ckpt["net_config"])
-    weights = "baseline" if ckpt.get("baseline") is not None else "net"
-    net.load_state_dict(ckpt[weights])
-    net.eval()
+    ckpt, net, weights = load_exported(args.checkpoint)
 
     onnx_path = os.path.join(args.out, "dcmrta.onnx")
     export_onnx(net, onnx_path)
