@@ -153,6 +153,8 @@ def main():
                    "episodes": fixture_episodes(net)}, f)
 
     run_dir = os.path.dirname(os.path.abspath(args.checkpoint))
+    if os.path.basename(run_dir) == "baselines":  # a replacement's snapshot: the log is the run's
+        run_dir = os.path.dirname(run_dir)
     for src, dst in [("log.csv", "training_log.csv"), ("curve.png", "training_curve.png")]:
         if os.path.exists(os.path.join(run_dir, src)):
             shutil.copyfile(os.path.join(run_dir, src), os.path.join(args.out, dst))
