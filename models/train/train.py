@@ -15,8 +15,9 @@ Two phases, both on leader-follower decisions (the paper's training mode; only l
 Failed runs (deadlock, time-out, tasks left) cost the instance's time-out. Everything is seeded
 from `--seed`; a run resumes from its latest checkpoint with `--resume`. Outputs in `--out`:
 `log.csv` (one row per iteration), `curve.png`, `checkpoint.pt` (every `--checkpoint-minutes`
-and at the end), and `baselines/update-NNN.pt`, a checkpoint at each baseline replacement, so that
-any baseline the run passed can be exported and compared (`export.py --checkpoint`). `--smoke` runs the whole pipeline on tiny instances in well under 2 minutes.
+and at the end), and `baselines/update-NNN.pt`, a checkpoint at each baseline replacement, so
+that any baseline the run passed can be exported (`export.py --checkpoint`) and compared
+(`choose.py`). `--smoke` runs the whole pipeline on tiny instances in well under 2 minutes.
 """
 import argparse
 import copy
@@ -424,6 +425,7 @@ def main():
         it = state["iteration"]
         row = reinforce_step(net, baseline, optimizer, args, it)
         state["iteration"] = it + 1
+        replaced = False
         if state["iteration"] % args.test_every == 0:
             replace, p = baseline_test(net, baseline, args, state["test_round"])
             state["test_round"] += 1
@@ -431,12 +433,14 @@ def main():
             if replace:
                 baseline.load_state_dict(net.state_dict())
                 state["baseline_updates"] += 1
-                write_snapshot()
+                replaced = True
         bar.update(1)
         bar.set_postfix(policy=f"{row['cost_policy']:.2f}", base=f"{row['cost_baseline']:.2f}",
                         greedy=f"{row['cost_greedy']:.2f}", updates=state["baseline_updates"])
         write(row)
         state["rl_wall_s"] = time.time() - rl_started
+        if replaced:  # after write: the snapshot's counts include this iteration
+            write_snapshot()
         if time.time() - last_ckpt > 60 * args.checkpoint_minutes:
             checkpoint()
             last_ckpt = time.time()
