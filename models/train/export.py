@@ -25,7 +25,7 @@ import torch
 
 import simenv
 from net import MASKED, Policy
-from train import heldout, rollout
+from train import SNAPSHOTS, heldout, rollout
 
 MODELS = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 # Fixture cases: (agents, tasks, mission seed, mode, decisions to record).
@@ -153,7 +153,7 @@ def main():
                    "episodes": fixture_episodes(net)}, f)
 
     run_dir = os.path.dirname(os.path.abspath(args.checkpoint))
-    if os.path.basename(run_dir) == "baselines":  # a replacement's snapshot: the log is the run's
+    if os.path.basename(run_dir) == SNAPSHOTS:  # a replacement's snapshot: the log is the run's
         run_dir = os.path.dirname(run_dir)
     for src, dst in [("log.csv", "training_log.csv"), ("curve.png", "training_curve.png")]:
         if os.path.exists(os.path.join(run_dir, src)):

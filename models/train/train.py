@@ -40,6 +40,8 @@ HELDOUT = [(10, 20), (10, 50), (20, 50), (40, 100)]
 # Seed spaces: training batches, t-test sets and held-out instances never share a seed.
 TEST_SEED_BASE = 1 << 40
 HELDOUT_SEED_BASE = 1 << 41
+# The folder in --out where each baseline replacement's checkpoint goes.
+SNAPSHOTS = "baselines"
 
 LOG_FIELDS = [
     "phase", "iteration", "episodes", "wall_s", "loss", "accuracy",
@@ -387,8 +389,8 @@ def main():
 
     def write_snapshot():
         # Not final: export.py measures its held-out result (the one in `state` is from a run's end).
-        os.makedirs(os.path.join(args.out, "baselines"), exist_ok=True)
-        checkpoint(path=os.path.join(args.out, "baselines", f"update-{state['baseline_updates']:03d}.pt"))
+        os.makedirs(os.path.join(args.out, SNAPSHOTS), exist_ok=True)
+        checkpoint(path=os.path.join(args.out, SNAPSHOTS, f"update-{state['baseline_updates']:03d}.pt"))
 
     def write(row):
         state["episodes"] += row.pop("episodes")
