@@ -6,7 +6,8 @@ makespan ratio to it. The bench seed defaults to 1, so the instances are not the
 
   .venv/bin/python choose.py runs/main/baselines/update-0{37,38,39}.pt runs/main/checkpoint-session5-end.pt
 
-Needs a release build of swarm-exec and the ONNX Runtime wheel of tests/onnxruntime.sh.
+Needs a release build of swarm-exec and ONNX Runtime: the library in ORT_DYLIB_PATH, or the wheel
+that tests/onnxruntime.sh installs (as benches/learned.sh finds it).
 """
 import argparse
 import glob
@@ -23,9 +24,11 @@ ROOT = os.path.dirname(MODELS)
 
 
 def bench(*flags):
-    out = subprocess.run([os.path.join(ROOT, "target/release/swarm-exec"), "bench", "--json", *flags],
-                         capture_output=True, text=True, check=True, cwd=ROOT).stdout
-    return {row["scenario"]: row for row in json.loads(out)}
+    run = subprocess.run([os.path.join(ROOT, "target/release/swarm-exec"), "bench", "--json", *flags],
+                         capture_output=True, text=True, cwd=ROOT)
+    if run.returncode != 0:
+        raise SystemExit(f"swarm-exec bench {' '.join(flags)} failed (exit {run.returncode}):\n{run.stderr.strip()}")
+    return {row["scenario"]: row for row in json.loads(run.stdout)}
 
 
 def main():
@@ -34,9 +37,10 @@ def main():
     parser.add_argument("--instances", type=int, default=25)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
-    ort = sorted(glob.glob(os.path.join(ROOT, "tests/.venv-onnxruntime/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.*")))
+    ort = [os.environ["ORT_DYLIB_PATH"]] if os.environ.get("ORT_DYLIB_PATH") else sorted(
+        glob.glob(os.path.join(ROOT, "tests/.venv-onnxruntime/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.*")))
     if not ort:
-        raise SystemExit("ONNX Runtime not found: run tests/onnxruntime.sh once to install it")
+        raise SystemExit("ONNX Runtime not found: set ORT_DYLIB_PATH, or run tests/onnxruntime.sh once to install it")
     common = ["--mode", "ia", "--instances", str(args.instances), "--seed", str(args.seed)]
     greedy = bench("--policy", "greedy", *common)
     scenarios = list(greedy)
