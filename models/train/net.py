@@ -1,8 +1,9 @@
 """The paper's attention policy (Section IV-C), in PyTorch.
 
-Inputs are exactly swarm-exec's observation (`src/alloc/observe.rs`, FEATURE_VERSION 2), already
+Inputs are exactly swarm-exec's observation (`src/alloc/observe.rs`, FEATURE_VERSION 3), already
 normalised there (lengths by the mission's extent, times by its crossing time):
-  tasks  [B, M+1, 5]  depot row first: (dx, dy, c, w, c - g)
+  tasks  [B, M+1, 6]  depot row first: (dx, dy, c, w, c - g, s), s the estimated start if the
+                      deciding agent went there now (the greedy heuristic's estimate; not in the paper)
   agents [B, N, 6]    (dx, dy, b, d, e, n)
   mask   [B, M+1]     1 = the node cannot be chosen now (closed, or could deadlock: the fill guard)
 Output: logits [B, M+1], 10·tanh-clipped, masked entries exactly MASKED (-1e9).
@@ -25,7 +26,7 @@ import math
 import torch
 from torch import nn
 
-TASK_FEATURES = 5
+TASK_FEATURES = 6
 AGENT_FEATURES = 6
 MASKED = -1e9
 CLIP = 10.0

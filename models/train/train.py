@@ -32,7 +32,7 @@ from scipy import stats
 from tqdm import tqdm
 
 import simenv
-from net import Policy
+from net import TASK_FEATURES, Policy
 
 # The paper's training distribution; the held-out scenarios: its trained rows, and one outside them.
 TRAIN_SIZES = "10-20:20-50"
@@ -284,6 +284,23 @@ def trim_log(log_path, wall_s):
         writer.writerows(r for r in rows if float(r["wall_s"]) <= wall_s + 0.05)
 
 
+def widen(ckpt):
+    """A checkpoint of an older feature layout, with fewer task features than the network has now,
+    made to fit in place: the new input columns of the task embedding (and their Adam moments)
+    start at zero, so the network computes what it did and training can learn to use them."""
+    name = "embed_tasks.weight"
+    for weights in ("net", "baseline"):
+        w = ckpt[weights][name]
+        if w.shape[1] < TASK_FEATURES:
+            ckpt[weights][name] = torch.cat([w, w.new_zeros(w.shape[0], TASK_FEATURES - w.shape[1])], dim=1)
+    # Adam's state is keyed by the parameter's position in net.parameters().
+    index = [n for n, _ in Policy(**ckpt["net_config"]).named_parameters()].index(name)
+    for moment, value in ckpt["optimizer"]["state"].get(index, {}).items():
+        if value.dim() == 2 and value.shape[1] < TASK_FEATURES:
+            ckpt["optimizer"]["state"][index][moment] = torch.cat(
+                [value, value.new_zeros(value.shape[0], TASK_FEATURES - value.shape[1])], dim=1)
+
+
 def save(path, state):
     tmp = path + ".tmp"
     torch.save(state, tmp)
@@ -342,6 +359,7 @@ def main():
     optimizer = torch.optim.Adam(net.parameters(), lr=args.il_lr)
     if args.resume and os.path.exists(ckpt_path):
         ckpt = torch.load(ckpt_path, weights_only=False)
+        widen(ckpt)
         net = Policy(**ckpt["net_config"])
         net.load_state_dict(ckpt["net"])
         state = ckpt["state"]

@@ -2,7 +2,10 @@
 //!
 //! Layout version [`FEATURE_VERSION`]; with m tasks and n agents, relative to the ego agent a:
 //! - `tasks`: (m + 1) rows of [`TASK_FEATURES`], row-major, the depot first:
-//!   depot `(dx, dy, 0, 0, 0)`, task k `(dx, dy, c_k, w_k, c_k − g_k)`;
+//!   depot `(dx, dy, 0, 0, 0, 0)`, task k `(dx, dy, c_k, w_k, c_k − g_k, s_k)`, where s_k is the
+//!   estimated start of open task k if a went there now, minus now ([`crate::alloc::estimate`],
+//!   the greedy heuristic's estimate), capped at [`START_CAP`] and [`START_CAP`] when too few
+//!   agents can still come; 0 for a closed task;
 //! - `agents`: n rows of [`AGENT_FEATURES`], in agent order: `(dx, dy, b, d, e, n)` where b is the
 //!   time left to reach its node (0 when there), d the time it has waited at its task so far, e the
 //!   time left on the task it works on, n = 1 if it has chosen where to go (0 while free);
@@ -16,14 +19,22 @@
 //! agent's node. Normalisation: lengths divided by the mission's extent L (the larger side of
 //! the bounding box of depot and tasks), times by the time to cross it, L / v. Counts (c, c − g)
 //! stay as they are. A paper instance (unit square, v = 0.2) and a 500 m site at 5 m/s look alike.
+//!
+//! s_k is not in the paper (layout 3; layout 2 had the paper's five task features): it hands the
+//! network the quantity the greedy heuristic ranks tasks by, which attention over positions and
+//! times alone has to rebuild.
+use super::estimate::{Others, INCOMPLETE_PENALTY};
 use super::fill::FillGuard;
 use super::problem::{Metres, Seconds, TaskId, TaskSpec};
 use crate::mission::Point;
 use super::sim::{AgentState, Sim};
 use crate::alloc::AgentId;
 
-pub const FEATURE_VERSION: u32 = 2;
-pub const TASK_FEATURES: usize = 5;
+pub const FEATURE_VERSION: u32 = 3;
+pub const TASK_FEATURES: usize = 6;
+/// The largest estimated-start feature, in crossing times; also the value for a task that too few
+/// agents can reach.
+pub const START_CAP: f32 = 4.0;
 pub const AGENT_FEATURES: usize = 6;
 
 /// The length and time scales that normalise a mission.
@@ -57,6 +68,7 @@ pub struct Observation {
     pub agents: Vec<f32>,
     pub mask: Vec<f32>,
     guard: FillGuard,
+    others: Others,
 }
 
 impl Observation {
@@ -75,16 +87,23 @@ impl Observation {
         self.tasks.clear();
         self.mask.clear();
         let (dx, dy) = rel(0);
-        self.tasks.extend_from_slice(&[dx, dy, 0.0, 0.0, 0.0]);
+        self.tasks.extend_from_slice(&[dx, dy, 0.0, 0.0, 0.0, 0.0]);
         self.mask.push(0.0);
         self.guard.reset(sim, ego);
+        self.others.collect(sim, ego, INCOMPLETE_PENALTY);
         let mut allowed = 0;
         for (k, spec) in problem.tasks.iter().enumerate() {
             let (dx, dy) = rel(k + 1);
             let g = sim.tasks()[k].committed_count();
             let c = spec.requirement as f32;
-            self.tasks.extend_from_slice(&[dx, dy, c, t(spec.duration), c - g as f32]);
-            let ok = sim.is_open(TaskId(k)) && self.guard.allows(sim, TaskId(k));
+            let open = sim.is_open(TaskId(k));
+            let start = match open.then(|| self.others.start(sim, ego, TaskId(k))) {
+                None => 0.0,
+                Some(None) => START_CAP,
+                Some(Some(start)) => t(start - now).min(START_CAP),
+            };
+            self.tasks.extend_from_slice(&[dx, dy, c, t(spec.duration), c - g as f32, start]);
+            let ok = open && self.guard.allows(sim, TaskId(k));
             allowed += ok as usize;
             self.mask.push(if ok { 0.0 } else { 1.0 });
         }
@@ -133,11 +152,14 @@ mod tests {
         let b = sim.next_decision().unwrap();
         let mut obs = Observation::default();
         obs.build(&sim, b);
+        // Task 0 needs one more agent than agent 1: agent 0, free at (0, 2) at 1 s (its task
+        // takes 0 s), then √20 m = √5 s to (4, 0); estimated start (1 + √5) s. Task 1 is closed.
+        let s0 = ((1.0 + 5f64.sqrt()) / 2.0) as f32;
         #[rustfmt::skip]
         let expected_tasks = vec![
-            0.0, 0.0, 0.0, 0.0, 0.0,
-            1.0, 0.0, 2.0, 4.0, 2.0,
-            0.0, 0.5, 1.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            1.0, 0.0, 2.0, 4.0, 2.0, s0,
+            0.0, 0.5, 1.0, 0.0, 0.0, 0.0,
         ];
         assert_eq!(obs.tasks, expected_tasks);
         // Agent 0 is (seen from agent 1 at the depot) at its destination, 1 s = 0.5 away; agent 1 free.
@@ -155,6 +177,10 @@ mod tests {
         let mut obs = Observation::default();
         obs.build(&sim, a);
         assert_eq!(obs.mask, vec![0.0, 1.0, 0.0]);
+        // Too few agents can come to task 0: its estimated start is the cap; task 1 starts when
+        // both have flown its 4 s (times / 8 s: extent 8 m, speed 1).
+        assert_eq!(obs.tasks[TASK_FEATURES + 5], START_CAP);
+        assert_eq!(obs.tasks[2 * TASK_FEATURES + 5], 4.0 / 8.0);
         // With task 0 alone the guard would rule out everything: the open task stays selectable.
         let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(4.0, 3)], 2, 1.0, None);
         let mut sim = Sim::new(&p, Mode::Independent);
