@@ -24,7 +24,7 @@ import onnxruntime
 import torch
 
 import simenv
-from net import MASKED, Policy
+from net import AGENT_FEATURES, MASKED, TASK_FEATURES, Policy
 from train import SNAPSHOTS, heldout, rollout
 
 MODELS = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
@@ -55,7 +55,7 @@ def load_exported(checkpoint):
 
 
 def export_onnx(net, path):
-    tasks, agents, mask = torch.zeros(2, 7, 5), torch.zeros(2, 4, 6), torch.zeros(2, 7)
+    tasks, agents, mask = torch.zeros(2, 7, TASK_FEATURES), torch.zeros(2, 4, AGENT_FEATURES), torch.zeros(2, 7)
     torch.onnx.export(
         net, (tasks, agents, mask), path, dynamo=False, opset_version=17,
         input_names=["tasks", "agents", "mask"], output_names=["logits"],
@@ -122,8 +122,8 @@ def check_onnxruntime(net, path):
     rng = np.random.default_rng(0)
     worst = 0.0
     for b, m1, n in [(1, 21, 10), (3, 51, 20), (2, 101, 40)]:
-        tasks = rng.normal(size=(b, m1, 5)).astype(np.float32)
-        agents = rng.normal(size=(b, n, 6)).astype(np.float32)
+        tasks = rng.normal(size=(b, m1, TASK_FEATURES)).astype(np.float32)
+        agents = rng.normal(size=(b, n, AGENT_FEATURES)).astype(np.float32)
         mask = (rng.random((b, m1)) < 0.3).astype(np.float32)
         mask[:, 0] = 0.0
         (ort_logits,) = session.run(None, {"tasks": tasks, "agents": agents, "mask": mask})
@@ -166,7 +166,7 @@ def main():
         "description": "The DCMRTA paper's attention policy (Section IV-C), trained on swarm-exec's simulator.",
         "onnx": {
             "opset": 17, "exporter": "torch.onnx TorchScript (dynamo=False)",
-            "inputs": {"tasks": "[B, M+1, 5] f32", "agents": "[B, N, 6] f32", "mask": "[B, M+1] f32 (1 = not selectable)"},
+            "inputs": {"tasks": f"[B, M+1, {TASK_FEATURES}] f32", "agents": f"[B, N, {AGENT_FEATURES}] f32", "mask": "[B, M+1] f32 (1 = not selectable)"},
             "outputs": {"logits": f"[B, M+1] f32, 10·tanh-clipped; masked entries exactly {MASKED}"},
             "decoding": "argmax over unmasked entries; node 0 = depot, k + 1 = task k",
             "max_abs_diff_onnxruntime_vs_pytorch": worst,
