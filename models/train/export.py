@@ -34,7 +34,7 @@ FIXTURE_CASES = [(3, 5, 11, "ia", 2), (10, 20, 12, "lf", 2), (14, 37, 13, "ia", 
 FIXTURE_EPISODES = [(10, 20, 21, "lf"), (10, 20, 22, "ia")]
 # The code the model depends on: its hash goes into the model card.
 CODE_FILES = ["models/train/net.py", "models/train/train.py", "models/train/simenv/src/lib.rs",
-              "src/alloc/sim.rs", "src/alloc/observe.rs", "src/alloc/fill.rs", "src/alloc/problem.rs"]
+              "src/alloc/sim.rs", "src/alloc/observe.rs", "src/alloc/fill.rs", "src/alloc/estimate.rs", "src/alloc/problem.rs"]
 
 
 def git(*args):
