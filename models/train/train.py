@@ -289,16 +289,19 @@ def widen(ckpt):
     made to fit in place: the new input columns of the task embedding (and their Adam moments)
     start at zero, so the network computes what it did and training can learn to use them."""
     name = "embed_tasks.weight"
+
+    def pad(t):
+        short = TASK_FEATURES - t.shape[1] if t.dim() == 2 else 0
+        return torch.cat([t, t.new_zeros(t.shape[0], short)], dim=1) if short > 0 else t
+
     for weights in ("net", "baseline"):
-        w = ckpt[weights][name]
-        if w.shape[1] < TASK_FEATURES:
-            ckpt[weights][name] = torch.cat([w, w.new_zeros(w.shape[0], TASK_FEATURES - w.shape[1])], dim=1)
+        if ckpt[weights] is not None:  # no baseline before REINFORCE
+            ckpt[weights][name] = pad(ckpt[weights][name])
     # Adam's state is keyed by the parameter's position in net.parameters().
     index = [n for n, _ in Policy(**ckpt["net_config"]).named_parameters()].index(name)
-    for moment, value in ckpt["optimizer"]["state"].get(index, {}).items():
-        if value.dim() == 2 and value.shape[1] < TASK_FEATURES:
-            ckpt["optimizer"]["state"][index][moment] = torch.cat(
-                [value, value.new_zeros(value.shape[0], TASK_FEATURES - value.shape[1])], dim=1)
+    moments = ckpt["optimizer"]["state"].get(index, {})
+    for moment, value in moments.items():
+        moments[moment] = pad(value)
 
 
 def save(path, state):
