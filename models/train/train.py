@@ -24,6 +24,7 @@ import copy
 import csv
 import json
 import os
+import sys
 import time
 
 import numpy as np
@@ -343,6 +344,11 @@ def main():
     args = parser.parse_args()
     if args.rollouts < 1 or args.batch % args.rollouts:
         parser.error("--rollouts must be ≥ 1 and divide --batch")
+    if args.test_groups % len(args.sizes):
+        # t-test groups take the entries in turn: a remainder tests some sizes more than others,
+        # and the baselines that pass drift towards them.
+        print(f"warning: --test-groups {args.test_groups} is not a multiple of the {len(args.sizes)} --sizes "
+              "entries; the t-test weighs some sizes more than others", file=sys.stderr)
     if args.smoke:
         args.d, args.heads, args.hidden, args.batch = 32, 4, 64, 8
         args.sizes = [size_ranges("3-5:5-10")]
