@@ -344,17 +344,17 @@ def main():
     args = parser.parse_args()
     if args.rollouts < 1 or args.batch % args.rollouts:
         parser.error("--rollouts must be ≥ 1 and divide --batch")
-    if args.test_groups % len(args.sizes):
-        # t-test groups take the entries in turn: a remainder tests some sizes more than others,
-        # and the baselines that pass drift towards them.
-        print(f"warning: --test-groups {args.test_groups} is not a multiple of the {len(args.sizes)} --sizes "
-              "entries; the t-test weighs some sizes more than others", file=sys.stderr)
     if args.smoke:
         args.d, args.heads, args.hidden, args.batch = 32, 4, 64, 8
         args.sizes = [size_ranges("3-5:5-10")]
         args.il_iterations, args.il_budget_ms, args.rl_minutes = 4, 5, 0.3
         args.test_every, args.test_groups, args.heldout_instances = 3, 2, 4
         args.checkpoint_minutes = 0.2
+    if args.test_groups % len(args.sizes):
+        # t-test groups take the entries in turn: a remainder tests some sizes more than others,
+        # and the baselines that pass drift towards them.
+        print(f"warning: --test-groups {args.test_groups} is not a multiple of the {len(args.sizes)} --sizes "
+              "entries; the t-test weighs some sizes more than others", file=sys.stderr)
 
     torch.set_num_threads(os.cpu_count() or 1)
     torch.manual_seed(args.seed)
