@@ -30,11 +30,13 @@ from net import Policy
 from train import LOG_FIELDS, save
 
 
-def onnx_names(net):
-    """ONNX initializer name -> (parameter name, transposed?), from exporting `net` itself: the
-    exporter names the bias and LayerNorm initializers after the parameters, but folds each
-    Linear weight into an anonymous transposed MatMul constant. With every parameter drawn at
-    random (biases and LayerNorms start as constants), its values identify it."""
+def onnx_names(config):
+    """ONNX initializer name -> (parameter name, transposed?), from exporting a probe network of
+    this configuration: the exporter names the bias and LayerNorm initializers after the
+    parameters, but folds each Linear weight into an anonymous transposed MatMul constant. With
+    every parameter drawn at random (biases and LayerNorms start as constants), its values
+    identify it."""
+    net = Policy(**config)
     with torch.no_grad():
         for p in net.parameters():
             p.normal_()
@@ -57,8 +59,7 @@ def onnx_names(net):
 
 
 def load_onnx_weights(path, config):
-    net = Policy(**config)
-    names = onnx_names(net)
+    names = onnx_names(config)
     model = onnx.load(path)
     weights = {}
     for init in model.graph.initializer:
@@ -67,6 +68,7 @@ def load_onnx_weights(path, config):
         key, transposed = names[init.name]
         value = onnx.numpy_helper.to_array(init)
         weights[key] = torch.tensor(value.T if transposed else value)
+    net = Policy(**config)
     net.load_state_dict(weights)
     net.eval()
     return net
