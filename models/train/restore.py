@@ -6,7 +6,7 @@ from what is committed:
   - the network and the baseline: the ONNX weights (the exported baseline's);
   - the run state (phase, iteration, episodes, replacements, wall times, the flags of each
     start, the held-out results): from the model card;
-  - the log: `models/training_log.csv`, cut at the card's iteration.
+  - the log: `models/training_log.csv`, cut at the card's snapshot (`train.trim_log`).
 Adam's moments are not exported, so the optimizer starts afresh, and the t-test round counter
 restarts at the iteration number, which is above any round the run has used (one per
 `--test-every` ≥ 1 iterations), so no earlier test set is reused. The rebuilt network must give
@@ -17,6 +17,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import tempfile
 
 import numpy as np
@@ -27,7 +28,7 @@ import torch
 import simenv
 from export import MODELS, export_onnx
 from net import Policy
-from train import LOG_FIELDS, save
+from train import save, trim_log
 
 
 def onnx_names(config):
@@ -127,18 +128,17 @@ def main():
     torch.manual_seed(training["config"]["seed"] + iteration)
 
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.models, "training_log.csv")) as src, open(os.path.join(args.out, "log.csv"), "w", newline="") as dst:
-        writer = csv.DictWriter(dst, fieldnames=LOG_FIELDS)
-        writer.writeheader()
-        rows = [r for r in csv.DictReader(src) if r["phase"] == "il" or int(r["iteration"]) <= iteration]
-        writer.writerows(rows)
+    log_path = os.path.join(args.out, "log.csv")
+    shutil.copyfile(os.path.join(args.models, "training_log.csv"), log_path)
+    trim_log(log_path, state["wall_s"])  # the cut a resume makes: rows after the exported snapshot
+    rows = sum(1 for _ in csv.DictReader(open(log_path)))
     save(ckpt_path, {
         "net": net.state_dict(), "net_config": net.config, "baseline": net.state_dict(),
         "optimizer": optimizer.state_dict(), "state": state, "torch_rng": torch.get_rng_state(),
         "config": training["config"], "final": False,
     })
     print(f"wrote {ckpt_path}: iteration {iteration}, {state['baseline_updates']} replacements, "
-          f"fixture parity {worst:.2e}; {len(rows)} log rows")
+          f"fixture parity {worst:.2e}; {rows} log rows")
 
 
 if __name__ == "__main__":
