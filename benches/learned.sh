@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The README's results table: the learned policy's rows beside greedy and search, every Table II
 # scenario, 50 instances (bench seed 0); JSON per row and table.md in benches/results/. About
-# 30 minutes on 2 idle cores (SKIP_BASELINES=1 leaves out greedy and search). The /ort rows need
+# 35 minutes on 2 idle cores (SKIP_BASELINES=1 leaves out greedy and search). The /ort rows need
 # ONNX Runtime: ORT_DYLIB_PATH, or the wheel that tests/onnxruntime.sh installs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,12 +16,13 @@ bench onnx-lf                 --policy onnx --mode lf
 bench onnx-ort-lf             --policy onnx --mode lf --onnx-backend onnxruntime:$ort
 bench onnx-ort-ia             --policy onnx --mode ia --onnx-backend onnxruntime:$ort
 bench onnx-ort-lf-sampled-1000 --policy onnx --mode lf --onnx-backend onnxruntime:$ort --samples 100000 --budget-ms 1000
+bench onnx-ort-lf-sampled-search-1000 --policy onnx --mode lf --onnx-backend onnxruntime:$ort --samples 100000 --budget-ms 1000 --with-search
 [[ -n "${SKIP_BASELINES:-}" ]] || {
     bench greedy-lf           --policy greedy --mode lf
     bench greedy-ia           --policy greedy --mode ia
     bench search-lf-1000      --policy search --mode lf --budget-ms 1000
 }
-python3 benches/table.py $out/{onnx-lf,onnx-ort-lf,onnx-ort-ia,onnx-ort-lf-sampled-1000,greedy-lf,greedy-ia,search-lf-1000}.json > $out/table.md
+python3 benches/table.py $out/{onnx-lf,onnx-ort-lf,onnx-ort-ia,onnx-ort-lf-sampled-1000,onnx-ort-lf-sampled-search-1000,greedy-lf,greedy-ia,search-lf-1000}.json > $out/table.md
 
 # 300 agents / 1000 tasks, greedy decoding, on both backends.
 $bin generate --agents 300 --tasks 1000 --seed 1 > /tmp/swarm-exec-n300-m1000.json

@@ -32,6 +32,7 @@ fn options(planner: Planner) -> ExecOptions {
             seed: 0,
             threads: 1,
             samples: 0,
+            with_search: false,
         },
         replan_budget: Duration::from_millis(20),
         arrival_radius_m: 1.0,

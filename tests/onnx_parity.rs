@@ -39,6 +39,7 @@ fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
         seed: 3,
         threads: 2,
         samples,
+        with_search: false,
     };
     let mut improved = 0;
     for seed in 0..4 {
@@ -53,6 +54,31 @@ fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
         assert_eq!(sampled.routes, again.routes);
     }
     assert!(improved > 0, "40 samples never beat greedy decoding on 4 instances");
+}
+
+#[test]
+fn search_on_top_is_never_worse_than_greedy_decoding_or_the_greedy_heuristic() {
+    let model = swarm_exec::policy::onnx::intern(&models().join("dcmrta.onnx"));
+    let generator = paper_table().generator;
+    let options = |planner, samples, with_search| PlanOptions {
+        planner,
+        mode: Mode::LeaderFollower,
+        budget: Duration::from_millis(300),
+        seed: 3,
+        threads: 2,
+        samples,
+        with_search,
+    };
+    for seed in 0..2 {
+        let problem = Problem::from_mission(&generator.mission(10, 20, seed));
+        let decoded = plan(&problem, &options(Planner::Onnx(model), 0, false)).outcome;
+        let heuristic = plan(&problem, &options(Planner::Greedy, 0, false)).outcome;
+        let hybrid = plan(&problem, &options(Planner::Onnx(model), 100_000, true));
+        assert!(hybrid.outcome.success());
+        assert!(hybrid.outcome.makespan <= decoded.cost() + 1e-9, "{} vs greedy decoding {}", hybrid.outcome.makespan, decoded.cost());
+        assert!(hybrid.outcome.makespan <= heuristic.cost() + 1e-9, "{} vs greedy {}", hybrid.outcome.makespan, heuristic.cost());
+        assert!(hybrid.plan_time < Duration::from_secs(2), "the budget bounds it: {:?}", hybrid.plan_time);
+    }
 }
 
 #[test]

@@ -50,7 +50,7 @@ fn check(problem: &Problem, out: &Outcome) -> Result<(), TestCaseError> {
 }
 
 fn options(planner: Planner, mode: Mode) -> PlanOptions {
-    PlanOptions { planner, mode, budget: Duration::from_millis(5), seed: 1, threads: 2, samples: 0 }
+    PlanOptions { planner, mode, budget: Duration::from_millis(5), seed: 1, threads: 2, samples: 0, with_search: false }
 }
 
 proptest! {

@@ -137,9 +137,10 @@ pub fn method_label(options: &PlanOptions) -> String {
                 crate::policy::onnx::Backend::Tract => "",
                 crate::policy::onnx::Backend::OnnxRuntime(_) => "/ort",
             };
-            let sampling = match options.samples {
-                0 => String::new(),
-                k => format!(" s{k} {}ms", options.budget.as_millis()),
+            let sampling = match (options.samples, options.with_search) {
+                (0, _) => String::new(),
+                (k, false) => format!(" s{k} {}ms", options.budget.as_millis()),
+                (k, true) => format!(" s{k}+search {}ms", options.budget.as_millis()),
             };
             format!("{}{backend}{sampling} ({mode})", options.planner)
         }

@@ -99,6 +99,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             seed: args.seed,
             threads: super::default_threads(),
             samples: args.learned.samples,
+            with_search: args.learned.with_search,
         },
         replan_budget: Duration::from_millis(args.replan_ms),
         arrival_radius_m: positive("arrival-radius-m", args.arrival_radius_m)?,

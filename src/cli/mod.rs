@@ -99,6 +99,11 @@ pub struct LearnedArgs {
     /// --budget-ms (0: greedy decoding only).
     #[arg(long, default_value_t = 0)]
     pub samples: usize,
+    /// With --samples: search on top. One thread runs the search planner for the whole
+    /// --budget-ms; the others sample for 30 % of it, then search on from the best sampled plan
+    /// after 25, 50 and 75 % of its decisions; the best plan of all is kept.
+    #[arg(long, requires = "samples")]
+    pub with_search: bool,
     /// What runs the ONNX model: tract (built in, pure Rust), or onnxruntime[:PATH] (ONNX Runtime's
     /// libonnxruntime.so, >= 1.24, e.g. from PyPI's onnxruntime wheel; PATH defaults to
     /// $ORT_DYLIB_PATH).
@@ -132,6 +137,7 @@ impl PlannerArgs {
             seed: self.seed,
             threads: self.threads.unwrap_or_else(default_threads),
             samples: self.learned.samples,
+            with_search: self.learned.with_search,
         };
         self.learned.prepare(&options)?;
         Ok(options)

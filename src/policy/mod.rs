@@ -9,7 +9,9 @@
 //! - [`routes`]: follows fixed per-agent routes (`evaluate`, `--routes`).
 //! - [`onnx`]: the learned attention policy (`models/dcmrta.onnx`) through `ort`.
 //! - [`sample`]: many rollouts drawn from the learned policy, the best kept (`--samples`).
+//! - [`hybrid`]: sampling with search on top (`--samples K --with-search`).
 pub mod greedy;
+pub mod hybrid;
 pub mod onnx;
 pub mod routes;
 pub mod sample;
@@ -69,6 +71,8 @@ pub struct PlanOptions {
     /// Learned policy only: sampled rollouts to try besides greedy decoding (0: greedy decoding
     /// alone), within `budget`.
     pub samples: usize,
+    /// Learned policy with `samples`: search on top ([`hybrid`]).
+    pub with_search: bool,
 }
 
 /// A finished plan and how long planning took.
@@ -80,11 +84,18 @@ pub struct Plan {
     pub bias: Vec<f64>,
 }
 
-/// The loaded sessions of the learned policy that `options` plans with: one per thread when
-/// sampling, one for greedy decoding, none for other planners. Loads them on first use.
+/// The loaded sessions of the learned policy that `options` plans with: one per sampling thread
+/// when sampling, one for greedy decoding, none for other planners. Loads them on first use.
 pub fn learned_sessions(options: &PlanOptions) -> anyhow::Result<Vec<std::sync::Arc<std::sync::Mutex<onnx::OnnxPolicy>>>> {
     match options.planner {
-        Planner::Onnx(path) => onnx::sessions(path, if options.samples > 0 { options.threads } else { 1 }),
+        Planner::Onnx(path) => onnx::sessions(
+            path,
+            match (options.samples, options.with_search) {
+                (0, _) => 1,
+                (_, false) => options.threads,
+                (_, true) => hybrid::sampling_threads(options.threads),
+            },
+        ),
         _ => Ok(Vec::new()),
     }
 }
@@ -114,6 +125,10 @@ pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
                 seed: options.seed,
                 batch: sample::DEFAULT_BATCH,
             };
+            if options.with_search {
+                let outcome = hybrid::plan(start, &sessions, &config, options.threads).unwrap_or_else(|e| panic!("{e:#}"));
+                return Plan { outcome, plan_time: started.elapsed(), bias: Vec::new() };
+            }
             let result = sample::sample(start, &sessions, &config).unwrap_or_else(|e| panic!("{e:#}"));
             tracing::debug!(
                 "sampling: {} rollouts, {} inferences of {} observations",

@@ -37,6 +37,8 @@ pub const DEFAULT_BATCH: usize = 16;
 #[derive(Debug, Clone)]
 pub struct SampleResult {
     pub outcome: Outcome,
+    /// The nodes the best rollout chose, decision by decision.
+    pub nodes: Vec<usize>,
     /// Rollouts that ran to the end (the greedy one included).
     pub rollouts: usize,
     /// Inferences run and observations they held.
@@ -62,7 +64,7 @@ pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &Sam
             .collect();
         handles.into_iter().map(|h| h.join().expect("sampling thread panicked")).collect()
     });
-    let mut best: Option<Outcome> = None;
+    let mut best: Option<(Outcome, Vec<usize>)> = None;
     let (mut rollouts, mut inferences, mut decisions) = (0, 0, 0);
     for result in results {
         let result = result?;
@@ -70,17 +72,18 @@ pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &Sam
         inferences += result.inferences;
         decisions += result.decisions;
         if let Some(outcome) = result.best {
-            if best.as_ref().is_none_or(|b| outcome.cost() < b.cost()) {
-                best = Some(outcome);
+            if best.as_ref().is_none_or(|b| outcome.cost() < b.0.cost()) {
+                best = Some((outcome, result.nodes));
             }
         }
     }
-    let outcome = best.context("sampling finished no rollout")?;
-    Ok(SampleResult { outcome, rollouts, inferences, decisions })
+    let (outcome, nodes) = best.context("sampling finished no rollout")?;
+    Ok(SampleResult { outcome, nodes, rollouts, inferences, decisions })
 }
 
 struct ThreadResult {
     best: Option<Outcome>,
+    nodes: Vec<usize>,
     rollouts: usize,
     inferences: usize,
     decisions: usize,
@@ -95,7 +98,7 @@ fn sample_thread(
     deadline: Instant,
 ) -> anyhow::Result<ThreadResult> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let mut result = ThreadResult { best: None, rollouts: 0, inferences: 0, decisions: 0 };
+    let mut result = ThreadResult { best: None, nodes: Vec::new(), rollouts: 0, inferences: 0, decisions: 0 };
     let mut best_nodes: Vec<usize> = Vec::new();
     let mut greedy = thread == 0;
     let mut left = share;
@@ -130,6 +133,7 @@ fn sample_thread(
         left -= sampled;
         greedy = false;
     }
+    result.nodes = best_nodes;
     Ok(result)
 }
 
@@ -209,7 +213,7 @@ impl Batch {
 }
 
 /// `start` with `nodes` chosen at its first decisions, and whose turn it is next.
-fn replay<'p>(start: &Sim<'p>, nodes: &[usize]) -> anyhow::Result<(Sim<'p>, Option<AgentId>)> {
+pub fn replay<'p>(start: &Sim<'p>, nodes: &[usize]) -> anyhow::Result<(Sim<'p>, Option<AgentId>)> {
     let mut sim = start.clone();
     let mut turn = sim.next_decision();
     for &node in nodes {
