@@ -5,7 +5,8 @@
 //! - The others run [`sample`] for [`SAMPLE_SHARE`] of the budget, then [`search`] from states
 //!   along the best sampled plan: after each of [`CUTS`] of its decisions, an equal share of the
 //!   time left each. The sampled plan's beginning is kept and search re-plans the rest; the
-//!   sampled plan itself stays a candidate. With one thread, that thread does this.
+//!   sampled plan itself stays a candidate. With one thread, there is no plain search: that
+//!   thread samples and then searches from the cuts.
 //!
 //! Search's greedy rollouts are about 75× cheaper than the policy's, so it polishes the end of
 //! a plan the policy began well; measured better than sampling alone and than search alone on
@@ -27,8 +28,8 @@ pub fn sampling_threads(threads: usize) -> usize {
     threads.saturating_sub(1).max(1)
 }
 
-/// The best plan from `start`, using `threads` threads, within `budget`; `sessions` are the
-/// sampling threads' models ([`sampling_threads`] of them).
+/// The best plan from `start`, using `threads` threads, within `sampling.budget` (the whole
+/// planning budget); `sessions` are the sampling threads' models ([`sampling_threads`] of them).
 pub fn plan(
     start: &Sim<'_>,
     sessions: &[Arc<Mutex<OnnxPolicy>>],
