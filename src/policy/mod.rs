@@ -125,18 +125,19 @@ pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
                 seed: options.seed,
                 batch: sample::DEFAULT_BATCH,
             };
-            if options.with_search {
-                let outcome = hybrid::plan(start, &sessions, &config, options.threads).unwrap_or_else(|e| panic!("{e:#}"));
-                return Plan { outcome, plan_time: started.elapsed(), bias: Vec::new() };
-            }
-            let result = sample::sample(start, &sessions, &config).unwrap_or_else(|e| panic!("{e:#}"));
-            tracing::debug!(
-                "sampling: {} rollouts, {} inferences of {} observations",
-                result.rollouts,
-                result.inferences,
-                result.decisions
-            );
-            (result.outcome, Vec::new())
+            let outcome = if options.with_search {
+                hybrid::plan(start, &sessions, &config, options.threads).unwrap_or_else(|e| panic!("{e:#}"))
+            } else {
+                let result = sample::sample(start, &sessions, &config).unwrap_or_else(|e| panic!("{e:#}"));
+                tracing::debug!(
+                    "sampling: {} rollouts, {} inferences of {} observations",
+                    result.rollouts,
+                    result.inferences,
+                    result.decisions
+                );
+                result.outcome
+            };
+            (outcome, Vec::new())
         }
         Planner::Onnx(_) => {
             let mut policy = sessions[0].lock().expect("no thread panicked holding the policy");
