@@ -71,9 +71,9 @@ pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &Sam
         rollouts += result.rollouts;
         inferences += result.inferences;
         decisions += result.decisions;
-        if let Some(outcome) = result.best {
+        if let Some((outcome, nodes)) = result.best {
             if best.as_ref().is_none_or(|b| outcome.cost() < b.0.cost()) {
-                best = Some((outcome, result.nodes));
+                best = Some((outcome, nodes));
             }
         }
     }
@@ -82,8 +82,8 @@ pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &Sam
 }
 
 struct ThreadResult {
-    best: Option<Outcome>,
-    nodes: Vec<usize>,
+    /// The thread's best rollout and the nodes it chose.
+    best: Option<(Outcome, Vec<usize>)>,
     rollouts: usize,
     inferences: usize,
     decisions: usize,
@@ -98,8 +98,7 @@ fn sample_thread(
     deadline: Instant,
 ) -> anyhow::Result<ThreadResult> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (thread as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let mut result = ThreadResult { best: None, nodes: Vec::new(), rollouts: 0, inferences: 0, decisions: 0 };
-    let mut best_nodes: Vec<usize> = Vec::new();
+    let mut result = ThreadResult { best: None, rollouts: 0, inferences: 0, decisions: 0 };
     let mut greedy = thread == 0;
     let mut left = share;
     // The first batch is a single sample (with the greedy rollout on thread 0); later batches are
@@ -112,6 +111,7 @@ fn sample_thread(
         if greedy {
             prefixes.push(Vec::new());
         }
+        let best_nodes: &[usize] = result.best.as_ref().map_or(&[], |(_, nodes)| nodes);
         for _ in 0..sampled {
             let keep = if best_nodes.is_empty() { 0 } else { rng.gen_range(0..best_nodes.len()) };
             prefixes.push(best_nodes[..keep].to_vec());
@@ -125,15 +125,13 @@ fn sample_thread(
         result.decisions += batch.decisions;
         for (outcome, nodes) in batch.outcomes {
             result.rollouts += 1;
-            if result.best.as_ref().is_none_or(|b| outcome.cost() < b.cost()) {
-                result.best = Some(outcome);
-                best_nodes = nodes;
+            if result.best.as_ref().is_none_or(|b| outcome.cost() < b.0.cost()) {
+                result.best = Some((outcome, nodes));
             }
         }
         left -= sampled;
         greedy = false;
     }
-    result.nodes = best_nodes;
     Ok(result)
 }
 
