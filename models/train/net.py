@@ -18,8 +18,8 @@ self-attention, task→agent cross-attention; decoder = the mean encoded task em
 the encoded agents (message fusion), then to the cross-encoded tasks (state fusion); a
 single-head pointer over the cross-encoded tasks gives the logits. Each attention layer is
 multi-head attention + residual + LayerNorm, then a gated-linear-unit feed-forward + residual +
-LayerNorm. Attention is written with plain matmul/softmax so the ONNX export keeps B, M and N
-dynamic (nn.MultiheadAttention's exported graph fixes shapes).
+LayerNorm. Attention is written with plain matmul/exp so the ONNX export keeps B, M and N dynamic
+(nn.MultiheadAttention's exported graph fixes shapes).
 """
 import math
 
@@ -30,6 +30,7 @@ TASK_FEATURES = 6
 AGENT_FEATURES = 6
 MASKED = -1e9
 CLIP = 10.0
+SCORE_BOUND = 60.0  # exp(60) · 1000 keys is far below f32's maximum; exp(-60) is far above 0
 
 
 class MultiHeadAttention(nn.Module):
@@ -49,7 +50,14 @@ class MultiHeadAttention(nn.Module):
     def forward(self, q: torch.Tensor, kv: torch.Tensor) -> torch.Tensor:
         query, key, value = self.split(self.wq(q)), self.split(self.wk(kv)), self.split(self.wv(kv))
         scores = torch.matmul(query, key.transpose(-1, -2)) / math.sqrt(self.dh)
-        attended = torch.matmul(torch.softmax(scores, dim=-1), value)
+        # softmax(s) V written as (exp(s) V) / Σ exp(s): tract (the default Rust backend) runs a
+        # Softmax node row by row in three kernel passes, which on rows of 20-50 keys took 28 %
+        # of its time; exp is one element-wise pass and the division moves to the [.., dh] rows.
+        # Without softmax's max subtraction exp must stay finite: scores measured on real
+        # episodes lie in about [-17.5, 11.3] (models/README.md), so clamping at ±SCORE_BOUND never
+        # acts there and only keeps pathological inputs from overflowing.
+        weights = torch.exp(torch.clamp(scores, -SCORE_BOUND, SCORE_BOUND))
+        attended = torch.matmul(weights, value) / weights.sum(dim=-1, keepdim=True)
         return self.wo(attended.transpose(1, 2).reshape(q.shape[0], -1, self.heads * self.dh))
 
 
