@@ -18,6 +18,11 @@ fn logits_match_pytorch_on_recorded_observations() {
 }
 
 #[test]
+fn extreme_observations_give_finite_logits() {
+    parity::extreme_observations_give_finite_logits();
+}
+
+#[test]
 fn a_batch_gives_each_observation_its_own_logits() {
     parity::a_batch_gives_each_observation_its_own_logits();
 }

@@ -21,6 +21,12 @@ fn logits_match_pytorch_on_recorded_observations() {
 
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
+fn extreme_observations_give_finite_logits() {
+    parity::extreme_observations_give_finite_logits();
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn a_batch_gives_each_observation_its_own_logits() {
     onnxruntime();
     parity::a_batch_gives_each_observation_its_own_logits();

@@ -5,6 +5,7 @@
 //!   masked, and the greedy choice is the same;
 //! - a batch of observations gives each one's own logits;
 //! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way).
+//! - wild observations (features of ±10⁴) still give finite, clipped logits.
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
 use swarm_exec::alloc::observe::Observation;
@@ -95,4 +96,25 @@ pub fn a_batch_gives_each_observation_its_own_logits() {
         }
     }
     assert!(policy.logits_batch(2, &tasks[..tasks.len() - 1], &agents, &mask).is_err());
+}
+
+/// Observations far outside anything the simulator makes (features of ±10⁴): the exported
+/// attention is exp of clamped scores instead of a softmax (models/README.md, "Network"), and
+/// without the clamp these overflow to NaN on ONNX Runtime (checked with an unclamped export;
+/// tract's exp saturates instead). The logits must stay finite and inside the 10·tanh clip,
+/// so greedy decoding still picks a real node.
+pub fn extreme_observations_give_finite_logits() {
+    use swarm_exec::alloc::observe::{AGENT_FEATURES, TASK_FEATURES};
+    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let (nodes, n) = (21, 10);
+    // Deterministic values of both signs up to 10⁴.
+    let wild = |len: usize, salt: usize| (0..len).map(|i| 1e4 * ((i * 7919 + salt) as f32).sin()).collect::<Vec<f32>>();
+    let mask: Vec<f32> = (0..nodes).map(|i| if i % 3 == 2 { 1.0 } else { 0.0 }).collect();
+    let logits = policy.logits(&wild(nodes * TASK_FEATURES, 1), &wild(n * AGENT_FEATURES, 2), &mask).unwrap();
+    // The network masks the depot itself while a task is open: that entry is exactly -1e9.
+    for (i, l) in logits.iter().enumerate() {
+        assert!(*l == -1e9 || (l.is_finite() && l.abs() <= 10.0 + 1e-4), "node {i}: logit {l}");
+    }
+    let node = swarm_exec::policy::onnx::best_node(&logits, &mask);
+    assert!(mask[node] < 0.5 && logits[node].abs() <= 10.0 + 1e-4, "greedy picks node {node}, logit {}", logits[node]);
 }
