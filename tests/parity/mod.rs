@@ -4,7 +4,7 @@
 //! - logits on recorded observations agree within the fixture's tolerance, masked entries are
 //!   masked, and the greedy choice is the same;
 //! - a batch of observations gives each one's own logits;
-//! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way).
+//! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way);
 //! - wild observations (features of ±10⁴) still give finite, clipped logits.
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
