@@ -111,10 +111,11 @@ pub fn extreme_observations_give_finite_logits() {
     let wild = |len: usize, salt: usize| (0..len).map(|i| 1e4 * ((i * 7919 + salt) as f32).sin()).collect::<Vec<f32>>();
     let mask: Vec<f32> = (0..nodes).map(|i| if i % 3 == 2 { 1.0 } else { 0.0 }).collect();
     let logits = policy.logits(&wild(nodes * TASK_FEATURES, 1), &wild(n * AGENT_FEATURES, 2), &mask).unwrap();
+    let clipped = |l: f32| l.is_finite() && l.abs() <= 10.0 + 1e-4;
     // The network masks the depot itself while a task is open: that entry is exactly -1e9.
-    for (i, l) in logits.iter().enumerate() {
-        assert!(*l == -1e9 || (l.is_finite() && l.abs() <= 10.0 + 1e-4), "node {i}: logit {l}");
+    for (i, &l) in logits.iter().enumerate() {
+        assert!(l == -1e9 || clipped(l), "node {i}: logit {l}");
     }
     let node = swarm_exec::policy::onnx::best_node(&logits, &mask);
-    assert!(mask[node] < 0.5 && logits[node].abs() <= 10.0 + 1e-4, "greedy picks node {node}, logit {}", logits[node]);
+    assert!(mask[node] < 0.5 && clipped(logits[node]), "greedy picks node {node}, logit {}", logits[node]);
 }
