@@ -34,7 +34,8 @@ def bench(*flags):
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("checkpoints", nargs="+")
-    parser.add_argument("--instances", type=int, default=25)
+    # 25 instances could not tell update-057 from 059 (0.1 % apart, the other way round at 100).
+    parser.add_argument("--instances", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     ort = [os.environ["ORT_DYLIB_PATH"]] if os.environ.get("ORT_DYLIB_PATH") else sorted(
