@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's results table: the learned policy's rows beside greedy and search, every Table II
-# scenario, 50 instances (bench seed 0); JSON per row and table.md in benches/results/. About
+# scenario, 50 instances (bench seed 0); JSON per row, table.md and paired.md in benches/results/. About
 # 35 minutes on 2 idle cores (SKIP_BASELINES=1 leaves out greedy and search). The /ort rows need
 # ONNX Runtime: ORT_DYLIB_PATH, or the wheel that tests/onnxruntime.sh installs.
 set -euo pipefail
@@ -23,6 +23,9 @@ bench onnx-ort-lf-sampled-search-1000 --policy onnx --mode lf --onnx-backend onn
     bench search-lf-1000      --policy search --mode lf --budget-ms 1000
 }
 python3 benches/table.py $out/{onnx-lf,onnx-ort-lf,onnx-ort-ia,onnx-ort-lf-sampled-1000,onnx-ort-lf-sampled-search-1000,greedy-lf,greedy-ia,search-lf-1000}.json > $out/table.md
+# The targets' comparisons instance by instance (same seed, same instances).
+[[ -n "${SKIP_BASELINES:-}" ]] || { python3 benches/paired.py $out/onnx-ort-ia.json $out/greedy-ia.json; echo
+  python3 benches/paired.py $out/onnx-ort-lf-sampled-search-1000.json $out/search-lf-1000.json; } > $out/paired.md
 
 # 300 agents / 1000 tasks, greedy decoding, on both backends.
 $bin generate --agents 300 --tasks 1000 --seed 1 > /tmp/swarm-exec-n300-m1000.json

@@ -113,6 +113,10 @@ fn bench_prints_our_rows_beside_the_papers() {
     assert_eq!(rows[0]["scenario"], "n10-m20");
     assert_eq!(rows[0]["instances"], 3);
     assert_eq!(rows[0]["success"], 1.0);
+    let makespans: Vec<f64> = rows[0]["makespans"].as_array().unwrap().iter().map(|m| m.as_f64().unwrap()).collect();
+    assert_eq!(makespans.len(), 3);
+    let mean = makespans.iter().sum::<f64>() / 3.0;
+    assert!((mean - rows[0]["makespan"].as_f64().unwrap()).abs() < 1e-9, "{makespans:?}");
     let out = swarm(&["bench", "--scenario", "n10-m20", "--instances", "3"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("paper CTAS-D 300s") && text.contains("greedy (ia)"), "{text}");

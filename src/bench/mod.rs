@@ -121,6 +121,10 @@ pub struct Row {
     pub decision_ms_median: f64,
     /// Makespan relative to the paper's best row on the same scenario (negative = better).
     pub vs_paper_best: Option<f64>,
+    /// Each instance's makespan in instance order, `None` where it failed: rows on the same
+    /// scenario and seed hold the same instances, so they compare pair by pair
+    /// (`benches/paired.py`).
+    pub makespans: Vec<Option<f64>>,
 }
 
 /// Our method label, e.g. `search 1000ms (lf)`.
@@ -167,6 +171,7 @@ pub fn run_scenario(
     mut tick: impl FnMut(),
 ) -> Row {
     let mut makespans = Vec::new();
+    let mut per_instance = Vec::with_capacity(instances);
     let mut awts = Vec::new();
     let mut times = Vec::new();
     let mut per_decision = Vec::new();
@@ -177,6 +182,7 @@ pub fn run_scenario(
         let result = plan(&problem, options);
         times.push(result.plan_time.as_secs_f64());
         per_decision.push(result.plan_time.as_secs_f64() * 1e3 / result.outcome.decisions.max(1) as f64);
+        per_instance.push(result.outcome.success().then_some(result.outcome.makespan));
         if let Some(failure) = &result.outcome.failure {
             tracing::warn!(scenario = %scenario.name, instance = i, "{failure}");
         } else {
@@ -201,5 +207,6 @@ pub fn run_scenario(
         time_s_median: median(&times),
         decision_ms_median: median(&per_decision),
         vs_paper_best: paper_best(scenario).map(|(_, best)| makespan / best - 1.0),
+        makespans: per_instance,
     }
 }
