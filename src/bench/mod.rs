@@ -170,12 +170,10 @@ pub fn run_scenario(
     options: &PlanOptions,
     mut tick: impl FnMut(),
 ) -> Row {
-    let mut makespans = Vec::new();
     let mut per_instance = Vec::with_capacity(instances);
     let mut awts = Vec::new();
     let mut times = Vec::new();
     let mut per_decision = Vec::new();
-    let mut successes = 0;
     for i in 0..instances {
         let mission = table.generator.mission(scenario.agents, scenario.tasks, instance_seed(seed, scenario, i));
         let problem = Problem::from_mission(&mission);
@@ -186,19 +184,18 @@ pub fn run_scenario(
         if let Some(failure) = &result.outcome.failure {
             tracing::warn!(scenario = %scenario.name, instance = i, "{failure}");
         } else {
-            successes += 1;
-            makespans.push(result.outcome.makespan);
             awts.push(result.outcome.average_waiting_time);
         }
         tick();
     }
+    let makespans: Vec<f64> = per_instance.iter().flatten().copied().collect();
     let (makespan, std) = mean_std(&makespans);
     let (awt, awt_std) = mean_std(&awts);
     Row {
         scenario: scenario.name.clone(),
         method: method_label(options),
         instances,
-        success: successes as f64 / instances.max(1) as f64,
+        success: makespans.len() as f64 / instances.max(1) as f64,
         makespan,
         std,
         awt,
