@@ -22,6 +22,7 @@ fn logits_match_pytorch_on_recorded_observations() {
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn extreme_observations_give_finite_logits() {
+    onnxruntime();
     parity::extreme_observations_give_finite_logits();
 }
 
