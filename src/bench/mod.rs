@@ -180,10 +180,11 @@ pub fn run_scenario(
         let result = plan(&problem, options);
         times.push(result.plan_time.as_secs_f64());
         per_decision.push(result.plan_time.as_secs_f64() * 1e3 / result.outcome.decisions.max(1) as f64);
-        per_instance.push(result.outcome.success().then_some(result.outcome.makespan));
         if let Some(failure) = &result.outcome.failure {
             tracing::warn!(scenario = %scenario.name, instance = i, "{failure}");
+            per_instance.push(None);
         } else {
+            per_instance.push(Some(result.outcome.makespan));
             awts.push(result.outcome.average_waiting_time);
         }
         tick();
