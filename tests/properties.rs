@@ -195,3 +195,96 @@ proptest! {
         }
     }
 }
+
+/// Any JSON value, up to a few levels deep, with the mission's own keys among the random ones
+/// so that the parser gets past the first field.
+fn json_value() -> impl Strategy<Value = serde_json::Value> {
+    use serde_json::{json, Value};
+    let key = prop_oneof![
+        Just("version".to_string()),
+        Just("fleet".to_string()),
+        Just("size".to_string()),
+        Just("speed_mps".to_string()),
+        Just("depot".to_string()),
+        Just("tasks".to_string()),
+        Just("x".to_string()),
+        Just("y".to_string()),
+        Just("lat".to_string()),
+        Just("lon".to_string()),
+        Just("requirement".to_string()),
+        Just("duration_s".to_string()),
+        Just("origin".to_string()),
+        "\\PC{0,8}",
+    ];
+    let leaf = prop_oneof![
+        Just(Value::Null),
+        any::<bool>().prop_map(Value::Bool),
+        any::<i64>().prop_map(|n| json!(n)),
+        any::<u64>().prop_map(|n| json!(n)),
+        any::<f64>().prop_map(|f| json!(f)),
+        "\\PC{0,12}".prop_map(Value::String),
+        any::<String>().prop_map(Value::String),
+    ];
+    leaf.prop_recursive(4, 64, 8, move |inner| {
+        prop_oneof![
+            prop::collection::vec(inner.clone(), 0..8).prop_map(Value::Array),
+            prop::collection::btree_map(key.clone(), inner, 0..8).prop_map(|m| Value::Object(m.into_iter().collect())),
+        ]
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// The mission parser never panics, whatever it is fed, and its messages never carry
+    /// control characters to the terminal.
+    #[test]
+    fn the_mission_parser_never_panics_on_bytes(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+        let text = String::from_utf8_lossy(&bytes);
+        if let Err(e) = swarm_exec::mission::parse(&text) {
+            prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
+        }
+    }
+
+    #[test]
+    fn the_mission_parser_never_panics_on_json(value in json_value()) {
+        if let Err(e) = swarm_exec::mission::parse(&value.to_string()) {
+            prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
+        }
+    }
+
+    /// A valid mission with one field set to an arbitrary value: each value reaches the checks.
+    #[test]
+    fn one_arbitrary_field_never_panics(field in 0usize..12, value in json_value()) {
+        let mut m = serde_json::json!({
+            "version": 1,
+            "origin": {"lat": 47.4, "lon": 8.5, "alt_m": 488.0},
+            "fleet": {"size": 3, "speed_mps": 5.0, "altitude_m": 15.0},
+            "depot": {"x": 0.0, "y": 0.0},
+            "max_wait_s": 60.0,
+            "tasks": [{"id": "a", "x": 1.0, "y": 2.0, "requirement": 2, "duration_s": 3.0},
+                      {"id": "b", "lat": 47.401, "lon": 8.5, "requirement": 1, "duration_s": 0.0}]
+        });
+        let slot = match field {
+            0 => &mut m["version"],
+            1 => &mut m["origin"]["alt_m"],
+            2 => &mut m["fleet"]["size"],
+            3 => &mut m["fleet"]["speed_mps"],
+            4 => &mut m["fleet"]["altitude_m"],
+            5 => &mut m["depot"]["x"],
+            6 => &mut m["max_wait_s"],
+            7 => &mut m["tasks"][0]["id"],
+            8 => &mut m["tasks"][0]["requirement"],
+            9 => &mut m["tasks"][0]["duration_s"],
+            10 => &mut m["tasks"][1]["lat"],
+            _ => &mut m["tasks"],
+        };
+        *slot = value;
+        if let Ok(mission) = swarm_exec::mission::parse(&m.to_string()) {
+            // Whatever is accepted is within the bounds.
+            prop_assert!(mission.fleet.speed_mps > 0.0 && mission.fleet.speed_mps <= 100.0);
+            prop_assert!((1..=254 * 16).contains(&mission.fleet.size));
+            prop_assert!(mission.tasks.iter().all(|t| t.duration_s.is_finite() && (0.0..=86_400.0).contains(&t.duration_s)));
+        }
+    }
+}

@@ -116,8 +116,41 @@ pub struct SimArgs {
     pub duration_s: Option<f64>,
 }
 
+/// The flag that sets a [`SitlConfig`] field (as [`SitlError::Config`] names it), if one does.
+fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "vehicles" => "--vehicles",
+        "speedup" => "--speedup",
+        "listen_base_port" => "--listen-base-port",
+        "remote_base_port" => "--remote-base-port",
+        "shared_port" => "--shared-port",
+        "origin" => "--origin",
+        "spawn_spacing_m" => "--spawn-spacing-m",
+        "vehicle.max_h_speed_mps" => "--max-h-speed",
+        "vehicle.battery_endurance_s" => "--battery-endurance-s",
+        "telemetry" => "--rate",
+        "fault.packet_loss" => "--loss",
+        "fault.latency" => "--latency-ms",
+        "fault.silent" => "--silent",
+        "fault.battery_failure" => "--battery-fail",
+        _ => return None,
+    })
+}
+
 impl SimArgs {
+    /// The configuration these flags describe; a value out of range is a
+    /// [`SitlError::Flag`] naming its flag.
     pub fn to_config(&self) -> Result<SitlConfig, SitlError> {
+        self.config().map_err(|e| match e {
+            SitlError::Config { field, msg } => match flag_of(&field) {
+                Some(flag) => SitlError::Flag { flag, msg },
+                None => SitlError::Config { field, msg },
+            },
+            other => other,
+        })
+    }
+
+    fn config(&self) -> Result<SitlConfig, SitlError> {
         let mut config = SitlConfig {
             vehicles: self.vehicles,
             speedup: self.speedup,
@@ -138,13 +171,14 @@ impl SimArgs {
         for (name, hz) in &self.rate {
             config.telemetry.set_by_name(name, *hz)?;
         }
-        if self.loss > 0.0 {
+        // Any value but 0 goes in, so that a negative or NaN one is refused, not ignored.
+        if self.loss != 0.0 {
             config.faults.push(Fault::PacketLoss {
                 vehicle: None,
                 probability: self.loss,
             });
         }
-        if self.latency_ms > 0.0 {
+        if self.latency_ms != 0.0 {
             config.faults.push(Fault::Latency {
                 vehicle: None,
                 seconds: self.latency_ms / 1000.0,
@@ -164,9 +198,10 @@ impl SimArgs {
             }));
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
-                return Err(SitlError::Config(format!(
-                    "duration must be positive, got {d}"
-                )));
+                return Err(SitlError::Flag {
+                    flag: "--duration-s",
+                    msg: format!("must be positive, got {d}"),
+                });
             }
         }
         config.validate()?;
@@ -285,5 +320,37 @@ mod tests {
         assert!(cli.sim.to_config().is_err(), "vehicle 5 does not exist");
         let cli = Cli::try_parse_from(["sim", "--rate", "nope=1"]).unwrap();
         assert!(cli.sim.to_config().is_err());
+    }
+
+    #[test]
+    fn config_errors_name_the_flag() {
+        for (args, flag) in [
+            (&["--vehicles", "0"][..], "--vehicles"),
+            (&["--vehicles", "300"], "--vehicles"),
+            (&["--speedup", "0"], "--speedup"),
+            (&["--speedup", "inf"], "--speedup"),
+            (&["--vehicles", "3", "--listen-base-port", "65534"], "--listen-base-port"),
+            (&["--remote-base-port", "0"], "--remote-base-port"),
+            (&["--shared-port", "0"], "--shared-port"),
+            (&["--origin", "95,0,0"], "--origin"),
+            (&["--spawn-spacing-m", "-1"], "--spawn-spacing-m"),
+            (&["--max-h-speed", "0"], "--max-h-speed"),
+            (&["--battery-endurance-s", "nan"], "--battery-endurance-s"),
+            (&["--loss", "2"], "--loss"),
+            (&["--latency-ms", "-5"], "--latency-ms"),
+            (&["--silent", "4@1"], "--silent"),
+            (&["--battery-fail", "0@-1"], "--battery-fail"),
+            (&["--rate", "nope=1"], "--rate"),
+            (&["--rate", "attitude=-1"], "--rate"),
+            (&["--duration-s", "0"], "--duration-s"),
+        ] {
+            let cli = Cli::try_parse_from(std::iter::once("sim").chain(args.iter().copied())).unwrap();
+            let err = cli.sim.to_config().unwrap_err();
+            assert!(
+                matches!(&err, SitlError::Flag { flag: f, .. } if *f == flag),
+                "{args:?}: {err}"
+            );
+            assert!(err.to_string().starts_with(flag), "{err}");
+        }
     }
 }

@@ -70,51 +70,59 @@ impl SitlConfig {
     /// Checks ranges that would otherwise make the stub misbehave (port overflow, sysid > 255,
     /// non-positive rates, probabilities outside [0, 1], faults naming missing vehicles).
     pub fn validate(&self) -> Result<(), SitlError> {
-        let bad = |msg: String| Err(SitlError::Config(msg));
+        let bad = |field: &str, msg: String| Err(config_error(field, msg));
         if self.vehicles == 0 || self.vehicles > 255 {
-            return bad(format!(
-                "vehicles must be 1..=255 (MAVLink system ids), got {}",
-                self.vehicles
-            ));
+            return bad(
+                "vehicles",
+                format!(
+                    "must be 1..=255 (MAVLink system ids), got {}",
+                    self.vehicles
+                ),
+            );
         }
         if !(self.speedup.is_finite() && self.speedup > 0.0) {
-            return bad(format!(
-                "speedup must be a positive number, got {}",
-                self.speedup
-            ));
+            return bad(
+                "speedup",
+                format!("must be a positive number, got {}", self.speedup),
+            );
         }
         if self.shared_port.is_none() {
             for (name, base) in [
-                ("listen", self.listen_base_port),
-                ("remote", self.remote_base_port),
+                ("listen_base_port", self.listen_base_port),
+                ("remote_base_port", self.remote_base_port),
             ] {
                 if usize::from(base) + self.vehicles - 1 > usize::from(u16::MAX) || base == 0 {
-                    return bad(format!(
-                        "{name} base port {base} + {} vehicles is not a valid port range",
-                        self.vehicles
-                    ));
+                    return bad(
+                        name,
+                        format!(
+                            "base port {base} + {} vehicles is not a valid port range",
+                            self.vehicles
+                        ),
+                    );
                 }
             }
-        } else if self.shared_port == Some(0) || self.remote_base_port == 0 {
-            return bad("shared and remote ports must be non-zero".into());
+        } else if self.shared_port == Some(0) {
+            return bad("shared_port", "must be non-zero".into());
+        } else if self.remote_base_port == 0 {
+            return bad("remote_base_port", "must be non-zero".into());
         }
         if !(self.spawn_spacing_m.is_finite() && self.spawn_spacing_m > 0.0) {
-            return bad(format!(
-                "spawn spacing must be positive, got {}",
-                self.spawn_spacing_m
-            ));
+            return bad(
+                "spawn_spacing_m",
+                format!("must be positive, got {}", self.spawn_spacing_m),
+            );
         }
         for (name, hz) in [
-            ("physics", self.physics_rate_hz),
-            ("track", self.track_rate_hz),
+            ("physics_rate_hz", self.physics_rate_hz),
+            ("track_rate_hz", self.track_rate_hz),
         ] {
             if !(hz.is_finite() && hz > 0.0) {
-                return bad(format!("{name} rate must be positive, got {hz}"));
+                return bad(name, format!("must be positive, got {hz}"));
             }
         }
         let o = self.origin;
         if !(o.lat_deg.abs() < 90.0 && o.lon_deg.abs() <= 180.0 && o.alt_m.is_finite()) {
-            return bad(format!("origin {o:?} is not a valid position"));
+            return bad("origin", format!("{o:?} is not a valid position"));
         }
         self.vehicle.validate()?;
         self.telemetry.validate()?;
@@ -122,6 +130,13 @@ impl SitlConfig {
             fault.validate(self.vehicles)?;
         }
         Ok(())
+    }
+}
+
+fn config_error(field: &str, msg: String) -> SitlError {
+    SitlError::Config {
+        field: field.to_owned(),
+        msg,
     }
 }
 
@@ -216,14 +231,18 @@ impl VehicleParams {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(SitlError::Config(format!(
-                    "{name} must be positive, got {v}"
-                )));
+                return Err(config_error(
+                    &format!("vehicle.{name}"),
+                    format!("must be positive, got {v}"),
+                ));
             }
         }
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(SitlError::Config(format!("{name} must be >= 0, got {v}")));
+                return Err(config_error(
+                    &format!("vehicle.{name}"),
+                    format!("must be >= 0, got {v}"),
+                ));
             }
         }
         Ok(())
@@ -273,9 +292,10 @@ impl TelemetryRates {
             self.battery_status_hz,
         ] {
             if !(hz.is_finite() && hz >= 0.0) {
-                return Err(SitlError::Config(format!(
-                    "telemetry rates must be >= 0, got {hz}"
-                )));
+                return Err(config_error(
+                    "telemetry",
+                    format!("rates must be >= 0, got {hz}"),
+                ));
             }
         }
         Ok(())
@@ -294,9 +314,10 @@ impl TelemetryRates {
             "attitude" => &mut self.attitude_hz,
             "battery_status" => &mut self.battery_status_hz,
             other => {
-                return Err(SitlError::Config(format!(
-                    "unknown telemetry stream {other:?}"
-                )))
+                return Err(config_error(
+                    "telemetry",
+                    format!("unknown stream {other:?}"),
+                ))
             }
         };
         *slot = hz;
@@ -328,23 +349,35 @@ pub enum Fault {
 }
 
 impl Fault {
+    /// The fault's kind, as [`SitlError::Config`] names it: `fault.packet_loss`, …
+    pub fn field(&self) -> &'static str {
+        match self {
+            Fault::PacketLoss { .. } => "fault.packet_loss",
+            Fault::Latency { .. } => "fault.latency",
+            Fault::Silent { .. } => "fault.silent",
+            Fault::BatteryFailure { .. } => "fault.battery_failure",
+        }
+    }
+
     fn validate(&self, vehicles: usize) -> Result<(), SitlError> {
         let check_vehicle = |v: usize| {
             if v < vehicles {
                 Ok(())
             } else {
-                Err(SitlError::Config(format!(
-                    "fault {self:?} names vehicle {v}, but there are only {vehicles}"
-                )))
+                Err(config_error(
+                    self.field(),
+                    format!("{self:?} names vehicle {v}, but there are only {vehicles}"),
+                ))
             }
         };
         let check_time = |t: f64, what: &str| {
             if t.is_finite() && t >= 0.0 {
                 Ok(())
             } else {
-                Err(SitlError::Config(format!(
-                    "fault {self:?}: {what} must be >= 0"
-                )))
+                Err(config_error(
+                    self.field(),
+                    format!("{self:?}: {what} must be >= 0"),
+                ))
             }
         };
         match *self {
@@ -356,9 +389,10 @@ impl Fault {
                     check_vehicle(v)?;
                 }
                 if !(0.0..=1.0).contains(&probability) {
-                    return Err(SitlError::Config(format!(
-                        "packet loss probability {probability} is not in [0, 1]"
-                    )));
+                    return Err(config_error(
+                        self.field(),
+                        format!("probability {probability} is not in [0, 1]"),
+                    ));
                 }
                 Ok(())
             }

@@ -49,6 +49,10 @@ pub struct TaskSpec {
 /// `TIMEOUT_FACTOR × serial_bound` (see [`Problem::serial_bound`]).
 pub const TIMEOUT_FACTOR: f64 = 2.0;
 
+/// Events a run may handle per event that a run without abandonments needs (see
+/// [`Problem::max_events`]).
+pub const EVENTS_FACTOR: usize = 100;
+
 #[derive(Debug, Clone)]
 pub struct Problem {
     pub depot: Point,
@@ -60,6 +64,12 @@ pub struct Problem {
     pub max_wait: Option<Seconds>,
     /// Mission time after which an unfinished run is a failure.
     pub timeout: Seconds,
+    /// Events after which an unfinished run is a failure (a time-out): without abandonments a
+    /// run handles at most one arrival per task visit (Σ c_k) and per agent going home, and one
+    /// finish per task; [`EVENTS_FACTOR`] times that (plus a margin for tiny missions) leaves
+    /// room for abandon-and-retry, while a τ far below the travel times (or a crawling speed)
+    /// cannot loop for long.
+    pub max_events: usize,
     /// Travel times between nodes, `(m + 1)²`, row-major.
     travel: Vec<Seconds>,
     scale: Scale,
@@ -73,7 +83,9 @@ impl Problem {
             .flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed))
             .collect();
         let scale = Scale::of(depot, &tasks, speed);
-        let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, travel, scale };
+        let visits = tasks.iter().fold(0usize, |n, t| n.saturating_add(t.requirement));
+        let max_events = EVENTS_FACTOR.saturating_mul(visits.saturating_add(agents).saturating_add(tasks.len())).saturating_add(10_000);
+        let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, max_events, travel, scale };
         problem.timeout = TIMEOUT_FACTOR * problem.serial_bound();
         problem
     }

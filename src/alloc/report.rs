@@ -8,7 +8,9 @@ pub struct TaskReport {
     pub id: String,
     pub start: Option<Seconds>,
     pub finish: Option<Seconds>,
-    /// The coalition, as agent indices (0-based), in arrival order.
+    /// The coalition, as agent indices (0-based), in arrival order: the one that finished the
+    /// task (or is working on it); empty while it has not started. A vehicle lost while
+    /// working is never listed: its loss interrupted the work.
     pub members: Vec<usize>,
 }
 
@@ -31,6 +33,9 @@ pub struct Report {
     pub seed: u64,
     pub decisions: usize,
     pub abandonments: usize,
+    /// Times a lost vehicle interrupted a task's work (which then restarted from zero).
+    #[serde(default)]
+    pub interruptions: usize,
 }
 
 /// How a report was produced.
@@ -68,6 +73,7 @@ impl Report {
             seed: info.seed,
             decisions: outcome.decisions,
             abandonments: outcome.abandonments,
+            interruptions: outcome.interruptions,
         }
     }
 }

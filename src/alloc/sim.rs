@@ -8,8 +8,12 @@
 //!    is done). With no open task an agent goes home without being asked. Committing raises g_k
 //!    at once.
 //! 4. A task starts when its c_k-th committed agent arrives and runs w_k; then its members are free.
+//!    It needs all c_k for the whole w_k: a member lost while working interrupts it (live mode):
+//!    the work so far is void, the task is open again, the others wait from that instant (rule 5
+//!    applies to them afresh), and the work restarts from zero once the coalition is full again.
 //! 5. With τ (`max_wait`), an agent that waited τ at a task that has not started leaves it and is
-//!    free. A state where nobody can become free again is a deadlock; a run past the time-out fails.
+//!    free. A state where nobody can become free again is a deadlock; a run past the time-out
+//!    (or past [`Problem::max_events`] events, so that no input can make it loop) fails.
 //! 6. The mission ends when every task has finished and every agent is home.
 //!
 //! In [`Mode::LeaderFollower`] a decision also sends up to c_k − g_k − 1 of the agents freed
@@ -23,6 +27,11 @@
 //! with the mission clock ([`Sim::advance`], which fires task ends and abandonments), vehicles can
 //! be lost ([`Sim::lose`]). [`Sim::predict`] turns a live state into an ordinary simulation from
 //! that instant, so planners and predictions start from any live mission state.
+//!
+//! **Events.** A live simulation records what happens as [`SimEvent`]s, in order; the live
+//! methods return those produced since the last call (see [`Sim::take_events`]), so the
+//! executor, its timeline and its journal consume events instead of diffing states. Offline runs
+//! record nothing (the planners' hot path).
 use super::problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId};
 use crate::policy::Policy;
 use std::cmp::Ordering;
@@ -66,6 +75,29 @@ pub struct Agent {
     pub travelled: Metres,
 }
 
+/// Something that happened in a live simulation; `t` is mission time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimEvent {
+    /// `agent` set off for `to`: its decision, a follower sent along, or home with nothing open.
+    Dispatched { agent: AgentId, to: Choice, t: Seconds },
+    /// `agent` reached `task` and waits for the rest of the coalition.
+    Waiting { agent: AgentId, task: TaskId, t: Seconds },
+    /// The coalition is full: the work runs from `t` with `members` (in arrival order).
+    Started { task: TaskId, t: Seconds, members: Vec<AgentId> },
+    /// The work is done, by the members of the last `Started` of `task`; they are free.
+    Finished { task: TaskId, t: Seconds },
+    /// `lost` was lost while working on `task`: the work so far is void, the others wait again.
+    Interrupted { task: TaskId, t: Seconds, lost: AgentId },
+    /// `agent` waited τ at `task` and left it; it is free.
+    Abandoned { agent: AgentId, task: TaskId, t: Seconds },
+    /// `task` was fully committed and can take a commitment again (abandonment or loss).
+    Reopened { task: TaskId, t: Seconds },
+    /// `agent` reached the depot; it is done.
+    Home { agent: AgentId, t: Seconds },
+    /// `agent` is out of the mission.
+    Lost { agent: AgentId, t: Seconds },
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct TaskState {
     /// Agents committed to the task, in commitment order (g_k = `committed.len()`).
@@ -76,6 +108,8 @@ pub struct TaskState {
     pub latest_arrival: Seconds,
     pub start: Option<Seconds>,
     pub finish: Option<Seconds>,
+    /// How often a lost member interrupted the work; also voids the interrupted run's finish.
+    pub interruptions: u32,
 }
 
 impl TaskState {
@@ -89,8 +123,9 @@ impl TaskState {
 pub enum Failure {
     /// Agents wait at tasks that can never start and nobody can become free.
     Deadlock { waiting_tasks: Vec<TaskId> },
-    /// Mission time passed the time-out.
-    Timeout { at: Seconds },
+    /// Mission time passed the time-out, or the run handled more than
+    /// [`Problem::max_events`] events (`events`).
+    Timeout { at: Seconds, events: usize },
     /// Every agent went home, these tasks were never finished.
     Unfinished { tasks: Vec<TaskId> },
 }
@@ -102,7 +137,9 @@ impl std::fmt::Display for Failure {
             Failure::Deadlock { waiting_tasks } => {
                 write!(f, "deadlock: agents wait forever at task indices [{}]", ids(waiting_tasks))
             }
-            Failure::Timeout { at } => write!(f, "time-out: mission still running at t = {at:.3} s"),
+            Failure::Timeout { at, events } => {
+                write!(f, "time-out: mission still running at t = {at:.3} s after {events} events")
+            }
             Failure::Unfinished { tasks } => {
                 write!(f, "every agent went home leaving task indices [{}] unfinished", ids(tasks))
             }
@@ -136,13 +173,16 @@ pub struct Outcome {
     pub failure: Option<Failure>,
     /// Last arrival home (on failure: the time the run stopped).
     pub makespan: Seconds,
-    /// Mean over agent visits of start − arrival; an abandoned visit counts τ.
+    /// Mean over agent visits of start − arrival; an abandoned visit counts τ. An interrupted
+    /// task's members begin a new visit at the interruption.
     pub average_waiting_time: Seconds,
     pub total_travel_distance: Metres,
     pub routes: Vec<Vec<TaskId>>,
     pub tasks: Vec<TaskRecord>,
     pub decisions: usize,
     pub abandonments: usize,
+    /// Tasks whose work a lost member interrupted (each time counts).
+    pub interruptions: usize,
 }
 
 impl Outcome {
@@ -163,7 +203,8 @@ impl Outcome {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum EventKind {
     Arrive(AgentId),
-    Finish(TaskId),
+    /// Task ends; valid only if its work was not interrupted since (`TaskState::interruptions`).
+    Finish(TaskId, u32),
     /// Agent gives up waiting; valid only if it still waits since `since`.
     Abandon(AgentId, Seconds),
 }
@@ -174,7 +215,7 @@ impl EventKind {
     fn rank(&self) -> u8 {
         match self {
             EventKind::Arrive(_) => 0,
-            EventKind::Finish(_) => 1,
+            EventKind::Finish(..) => 1,
             EventKind::Abandon(..) => 2,
         }
     }
@@ -238,9 +279,14 @@ pub struct Sim<'p> {
     visits: usize,
     decisions: usize,
     abandonments: usize,
+    interruptions: usize,
+    /// Events handled offline, bounded by [`Problem::max_events`].
+    handled: usize,
     failure: Option<Failure>,
     /// Arrivals come from outside (see the module doc).
     live: bool,
+    /// Events not yet returned; recorded in live mode only.
+    log: Vec<SimEvent>,
 }
 
 impl<'p> Sim<'p> {
@@ -268,8 +314,11 @@ impl<'p> Sim<'p> {
             visits: 0,
             decisions: 0,
             abandonments: 0,
+            interruptions: 0,
+            handled: 0,
             failure: None,
             live: false,
+            log: Vec::new(),
         }
     }
 
@@ -295,10 +344,28 @@ impl<'p> Sim<'p> {
     /// Live mode: moves the clock towards `to`, firing the task ends and abandonments due by
     /// then one at a time. As offline, it stops at the first event that frees an agent, so that
     /// those agents decide before anything later happens: decide their turns, then call it again.
-    pub fn advance(&mut self, to: Seconds) {
+    /// Returns the events since the last call that returned events.
+    pub fn advance(&mut self, to: Seconds) -> Vec<SimEvent> {
         self.fire(to, true);
         if self.failure.is_none() && self.turns.is_empty() {
             self.failure = self.stuck();
+        }
+        self.take_events()
+    }
+
+    /// The events recorded since the last call that returned events, in order (live mode; an
+    /// offline simulation records none). [`Sim::next_turn`] may send agents home on the way:
+    /// their `Dispatched` events come with the next call.
+    pub fn take_events(&mut self) -> Vec<SimEvent> {
+        std::mem::take(&mut self.log)
+    }
+
+    /// Records an event in live mode; `event` is not even built offline.
+    #[inline]
+    fn emit(&mut self, event: impl FnOnce(&Self) -> SimEvent) {
+        if self.live {
+            let event = event(self);
+            self.log.push(event);
         }
     }
 
@@ -326,12 +393,13 @@ impl<'p> Sim<'p> {
 
     /// Live mode: `agent` reached its node at `at` (≥ the current time). As offline, the
     /// arrival comes before the task ends and abandonments due at the same instant; those fire
-    /// with the next [`Sim::advance`].
-    pub fn arrived(&mut self, agent: AgentId, at: Seconds) {
+    /// with the next [`Sim::advance`]. Returns the events since the last call that returned events.
+    pub fn arrived(&mut self, agent: AgentId, at: Seconds) -> Vec<SimEvent> {
         if matches!(self.agents[agent.0].state, AgentState::Travelling { .. }) {
             self.fire(at, false);
             self.arrive(agent);
         }
+        self.take_events()
     }
 
     /// Live mode: a better estimate of when a travelling agent arrives.
@@ -344,16 +412,23 @@ impl<'p> Sim<'p> {
         }
     }
 
-    /// Takes `agent` out of the mission: a commitment to a task that has not started is released
-    /// (the task may reopen); a running task goes on with the others.
-    pub fn lose(&mut self, agent: AgentId) {
+    /// Takes `agent` out of the mission: its commitment is released (the task may reopen), and
+    /// a task it was working on is interrupted (rule 4): the task leaves its route. Returns the
+    /// events since the last call that returned events.
+    pub fn lose(&mut self, agent: AgentId) -> Vec<SimEvent> {
         let state = self.agents[agent.0].state;
         if matches!(state, AgentState::Home | AgentState::Lost) {
-            return;
+            return self.take_events();
         }
+        let now = self.now;
+        self.emit(|_| SimEvent::Lost { agent, t: now });
         self.turns.retain(|t| t.agent != agent);
-        if let (AgentState::Travelling { .. } | AgentState::Waiting { .. }, Some(k)) = (state, self.agents[agent.0].task) {
-            self.release(agent, k);
+        if let Some(k) = self.agents[agent.0].task {
+            if let AgentState::Working { .. } = state {
+                self.interrupt(k, agent);
+            } else {
+                self.release(agent, k);
+            }
             self.agents[agent.0].route.pop();
         }
         let a = &mut self.agents[agent.0];
@@ -363,12 +438,37 @@ impl<'p> Sim<'p> {
         if self.turns.is_empty() {
             self.failure = self.failure.take().or_else(|| self.stuck());
         }
+        self.take_events()
+    }
+
+    /// `lost` dropped out of running task `k`: the work so far is void (its finish goes stale),
+    /// the task reopens, and the other members wait again from now, each a new visit with a
+    /// fresh abandonment timer. The restart begins when the coalition is full again.
+    fn interrupt(&mut self, k: TaskId, lost: AgentId) {
+        let now = self.now;
+        let task = &mut self.tasks[k.0];
+        task.start = None;
+        task.interruptions += 1;
+        self.interruptions += 1;
+        self.emit(|_| SimEvent::Interrupted { task: k, t: now, lost });
+        for i in 0..self.tasks[k.0].arrived.len() {
+            let (member, arrived) = &mut self.tasks[k.0].arrived[i];
+            *arrived = now;
+            let member = *member;
+            if member != lost {
+                self.agents[member.0].state = AgentState::Waiting { since: now };
+                if let Some(tau) = self.problem.max_wait {
+                    self.push(now + tau, EventKind::Abandon(member, now));
+                }
+            }
+        }
+        self.release(lost, k);
     }
 
     /// An ordinary (predicting) simulation from this live state: travelling agents arrive at
     /// their estimated times (never before now).
     pub fn predict(&self) -> Sim<'p> {
-        let mut sim = Sim { live: false, ..self.clone() };
+        let mut sim = Sim { live: false, log: Vec::new(), ..self.clone() };
         for a in 0..sim.agents.len() {
             if let AgentState::Travelling { arrive } = sim.agents[a].state {
                 sim.push(arrive.max(sim.now), EventKind::Arrive(AgentId(a)));
@@ -434,8 +534,9 @@ impl<'p> Sim<'p> {
             if self.is_stale(&event.kind) {
                 continue;
             }
-            if event.time > self.problem.timeout {
-                self.failure = Some(Failure::Timeout { at: event.time });
+            self.handled += 1;
+            if event.time > self.problem.timeout || self.handled > self.problem.max_events {
+                self.failure = Some(Failure::Timeout { at: event.time, events: self.handled - 1 });
                 return None;
             }
             self.now = event.time;
@@ -443,22 +544,35 @@ impl<'p> Sim<'p> {
         }
     }
 
-    /// An abandonment is void once its agent no longer waits there (the task started).
+    /// An abandonment is void once its agent no longer waits there (the task started); a
+    /// finish once a lost member interrupted that run of the work.
     fn is_stale(&self, kind: &EventKind) -> bool {
-        matches!(*kind, EventKind::Abandon(a, since) if self.agents[a.0].state != (AgentState::Waiting { since }))
+        match *kind {
+            EventKind::Arrive(_) => false,
+            EventKind::Finish(k, run) => self.tasks[k.0].interruptions != run,
+            EventKind::Abandon(a, since) => self.agents[a.0].state != (AgentState::Waiting { since }),
+        }
+    }
+
+    /// Events still due that are not void.
+    fn pending(&self) -> bool {
+        self.events.iter().any(|e| !self.is_stale(&e.kind))
     }
 
     fn handle(&mut self, kind: EventKind) {
+        if self.is_stale(&kind) {
+            return;
+        }
         match kind {
             EventKind::Arrive(a) => self.arrive(a),
-            EventKind::Finish(k) => self.finish(k),
+            EventKind::Finish(k, _) => self.finish(k),
             EventKind::Abandon(a, since) => self.abandon(a, since),
         }
     }
 
     /// Records the choice of the agent whose turn it is (and, in leader-follower mode, sends its
-    /// followers along).
-    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<(), SimError> {
+    /// followers along). Returns the events since the last call that returned events (live mode).
+    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<Vec<SimEvent>, SimError> {
         let Some(&turn) = self.turns.front() else { return Err(SimError::NotItsTurn(agent.0)) };
         if turn.agent != agent {
             return Err(SimError::NotItsTurn(agent.0));
@@ -486,7 +600,7 @@ impl<'p> Sim<'p> {
                 }
             }
         }
-        Ok(())
+        Ok(self.take_events())
     }
 
     /// Runs to the end with `policy` deciding every turn.
@@ -498,9 +612,10 @@ impl<'p> Sim<'p> {
         Ok(self.outcome())
     }
 
-    /// Nothing more will happen: failed, or every agent home (or lost) with nothing pending.
+    /// Nothing more will happen: failed, or every agent home (or lost) with nothing pending
+    /// (void abandonments and finishes do not count).
     pub fn is_over(&self) -> bool {
-        self.failure.is_some() || (self.turns.is_empty() && self.events.is_empty() && self.home == self.agents.len())
+        self.failure.is_some() || (self.turns.is_empty() && self.home == self.agents.len() && !self.pending())
     }
 
     /// The result so far; final once [`Sim::next_decision`] has returned `None`.
@@ -524,6 +639,7 @@ impl<'p> Sim<'p> {
                 .collect(),
             decisions: self.decisions,
             abandonments: self.abandonments,
+            interruptions: self.interruptions,
         }
     }
 
@@ -540,6 +656,9 @@ impl<'p> Sim<'p> {
         agent.travelled += self.problem.travel(from, to) * self.problem.speed;
         agent.node = to;
         agent.state = AgentState::Travelling { arrive };
+        let now = self.now;
+        self.emit(|_| SimEvent::Dispatched { agent: a, to: choice, t: now });
+        let agent = &mut self.agents[a.0];
         if let Choice::Task(k) = choice {
             agent.task = Some(k);
             agent.route.push(k);
@@ -561,6 +680,7 @@ impl<'p> Sim<'p> {
             self.agents[a.0].state = AgentState::Home;
             self.home += 1;
             self.makespan = self.makespan.max(now);
+            self.emit(|_| SimEvent::Home { agent: a, t: now });
             return;
         };
         let task = &mut self.tasks[k.0];
@@ -573,6 +693,7 @@ impl<'p> Sim<'p> {
             if let Some(tau) = self.problem.max_wait {
                 self.push(now + tau, EventKind::Abandon(a, now));
             }
+            self.emit(|_| SimEvent::Waiting { agent: a, task: k, t: now });
             return;
         }
         task.start = Some(now);
@@ -582,7 +703,9 @@ impl<'p> Sim<'p> {
             self.visits += 1;
             self.agents[member.0].state = AgentState::Working { until };
         }
-        self.push(until, EventKind::Finish(k));
+        let run = task.interruptions;
+        self.push(until, EventKind::Finish(k, run));
+        self.emit(|s| SimEvent::Started { task: k, t: now, members: s.tasks[k.0].arrived.iter().map(|&(m, _)| m).collect() });
     }
 
     fn finish(&mut self, k: TaskId) {
@@ -591,11 +714,11 @@ impl<'p> Sim<'p> {
         let task = &mut self.tasks[k.0];
         task.finish = Some(self.now);
         self.finished += 1;
-        for &(member, _) in &task.arrived {
+        let now = self.now;
+        self.emit(|_| SimEvent::Finished { task: k, t: now });
+        // A lost member interrupts the work (`Sim::lose`), so every member is here.
+        for &(member, _) in &self.tasks[k.0].arrived {
             let agent = &mut self.agents[member.0];
-            if agent.state == AgentState::Lost {
-                continue;
-            }
             agent.state = AgentState::Free;
             agent.task = None;
             self.turns.push_back(Turn { agent: member, group });
@@ -603,10 +726,9 @@ impl<'p> Sim<'p> {
     }
 
     fn abandon(&mut self, a: AgentId, since: Seconds) {
-        if self.is_stale(&EventKind::Abandon(a, since)) {
-            return;
-        }
         let k = self.agents[a.0].task.take().expect("a waiting agent has a task");
+        let now = self.now;
+        self.emit(|_| SimEvent::Abandoned { agent: a, task: k, t: now });
         self.release(a, k);
         let agent = &mut self.agents[a.0];
         agent.route.pop();
@@ -619,13 +741,16 @@ impl<'p> Sim<'p> {
         self.turns.push_back(Turn { agent: a, group });
     }
 
-    /// Withdraws `a`'s commitment to `k`, which has not started.
+    /// Withdraws `a`'s commitment to `k`, which has not started (or was just interrupted).
     fn release(&mut self, a: AgentId, k: TaskId) {
         let requirement = self.problem.tasks[k.0].requirement;
         let task = &mut self.tasks[k.0];
         if task.committed.len() == requirement {
             self.open += 1;
+            let now = self.now;
+            self.emit(|_| SimEvent::Reopened { task: k, t: now });
         }
+        let task = &mut self.tasks[k.0];
         task.committed.retain(|&m| m != a);
         task.arrived.retain(|&(m, _)| m != a);
         self.refresh_latest_arrival(k);
@@ -645,7 +770,7 @@ impl<'p> Sim<'p> {
     /// Once nothing more can happen: the failure, if the run did not end cleanly.
     fn stuck(&self) -> Option<Failure> {
         let travelling = || self.agents.iter().any(|a| matches!(a.state, AgentState::Travelling { .. }));
-        if !(self.turns.is_empty() && self.events.is_empty()) || (self.live && travelling()) {
+        if !self.turns.is_empty() || self.pending() || (self.live && travelling()) {
             return None;
         }
         if self.home < self.agents.len() {
@@ -788,7 +913,7 @@ mod tests {
             }
         }
         let out = Sim::new(&p, Mode::Independent).run(&mut Stubborn).unwrap();
-        assert!(matches!(out.failure, Some(Failure::Timeout { at }) if at > 50.0));
+        assert!(matches!(out.failure, Some(Failure::Timeout { at, .. }) if at > 50.0));
     }
 
     #[test]
@@ -905,6 +1030,148 @@ mod tests {
         assert!(out.success(), "{:?}", out.failure);
         assert_eq!(out.makespan, 13.0);
         assert_eq!(out.routes[1], vec![]);
+    }
+
+    use SimEvent::*;
+
+    #[test]
+    fn a_member_lost_while_working_interrupts_the_task_and_a_replacement_restarts_it() {
+        // A needs 2 at (4, 0) for 10 s; B at (0, 3) needs 1 for 5 s. Agents 0 and 1 start A at 4;
+        // agent 1 is lost at 6: the work so far is void, agent 0 waits again from 6. Agent 2,
+        // free after B at 8, flies 5 s to A: the work restarts at 13 and ends at 23, not 14.
+        let p = problem(3, vec![task(4.0, 0.0, 2, 10.0), task(0.0, 3.0, 1, 5.0)], None);
+        let mut sim = Sim::live(&p, Mode::Independent);
+        for (agent, choice) in [(0, A), (1, A), (2, B)] {
+            sim.apply(AgentId(agent), choice).unwrap();
+        }
+        assert_eq!(sim.arrived(AgentId(2), 3.0), vec![Started { task: TaskId(1), t: 3.0, members: vec![AgentId(2)] }]);
+        assert_eq!(sim.arrived(AgentId(0), 4.0), vec![Waiting { agent: AgentId(0), task: TaskId(0), t: 4.0 }]);
+        let started = sim.arrived(AgentId(1), 4.0);
+        assert_eq!(started, vec![Started { task: TaskId(0), t: 4.0, members: vec![AgentId(0), AgentId(1)] }]);
+        assert_eq!(sim.advance(6.0), vec![]);
+        let lost = sim.lose(AgentId(1));
+        assert_eq!(
+            lost,
+            vec![Lost { agent: AgentId(1), t: 6.0 }, Interrupted { task: TaskId(0), t: 6.0, lost: AgentId(1) }, Reopened { task: TaskId(0), t: 6.0 }]
+        );
+        let a = &sim.tasks()[0];
+        assert_eq!((a.start, a.committed.clone(), a.arrived.clone()), (None, vec![AgentId(0)], vec![(AgentId(0), 6.0)]));
+        assert!(sim.is_open(TaskId(0)));
+        assert_eq!(sim.open_count(), 1);
+        assert_eq!(sim.agents()[0].state, AgentState::Waiting { since: 6.0 });
+        assert_eq!(sim.agents()[1].route, vec![], "the interrupted task leaves the lost agent's route");
+        // What is predicted from here is what then happens.
+        let predicted = sim.predict().run(&mut Script::new(vec![(2, A)])).unwrap();
+        assert_eq!(sim.advance(8.0), vec![Finished { task: TaskId(1), t: 8.0 }]);
+        assert_eq!(sim.next_turn(), Some(AgentId(2)));
+        assert_eq!(sim.apply(AgentId(2), A).unwrap(), vec![Dispatched { agent: AgentId(2), to: A, t: 8.0 }]);
+        assert_eq!(sim.arrived(AgentId(2), 13.0), vec![Started { task: TaskId(0), t: 13.0, members: vec![AgentId(0), AgentId(2)] }]);
+        // The interrupted run's end (4 + 10) is void.
+        assert_eq!(sim.advance(14.0), vec![]);
+        assert_eq!(sim.tasks()[0].finish, None);
+        assert_eq!(sim.advance(23.0), vec![Finished { task: TaskId(0), t: 23.0 }]);
+        // Nothing is open: both go home (4 s) and land.
+        assert_eq!(sim.next_turn(), None);
+        assert_eq!(
+            sim.take_events(),
+            vec![Dispatched { agent: AgentId(0), to: Choice::Depot, t: 23.0 }, Dispatched { agent: AgentId(2), to: Choice::Depot, t: 23.0 }]
+        );
+        sim.arrived(AgentId(0), 27.0);
+        assert_eq!(sim.arrived(AgentId(2), 27.0), vec![Home { agent: AgentId(0), t: 27.0 }, Home { agent: AgentId(2), t: 27.0 }]);
+        assert!(sim.is_over());
+        let out = sim.outcome();
+        assert!(out.success(), "{:?}", out.failure);
+        assert_eq!((out.makespan, out.interruptions), (27.0, 1));
+        assert_eq!((out.tasks[0].start, out.tasks[0].finish), (Some(13.0), Some(23.0)));
+        assert_eq!(out.tasks[0].members, vec![AgentId(0), AgentId(2)]);
+        assert_eq!(out.routes, vec![vec![TaskId(0)], vec![], vec![TaskId(1), TaskId(0)]]);
+        // Visits: B (0), A's first run (0, 0), A again: agent 0 waits 6 → 13, agent 2 none.
+        close(out.average_waiting_time, 7.0 / 5.0);
+        assert_eq!((predicted.makespan, predicted.tasks.clone()), (out.makespan, out.tasks.clone()));
+        let report = super::super::report::Report::new(&out, &["a".into(), "b".into()], super::super::report::RunInfo {
+            policy: "script".into(),
+            mode: "ia".into(),
+            seed: 0,
+            plan_time_ms: 0.0,
+        });
+        assert_eq!((report.tasks[0].members.clone(), report.interruptions), (vec![0, 2], 1));
+    }
+
+    #[test]
+    fn losing_the_last_member_at_work_leaves_nobody_waiting() {
+        // A (2, 0) needs 1 for 10 s, B (0, 1) 1 for 0 s. Agent 1 does B and goes home (nothing is
+        // open: A is staffed); agent 0 starts A at 2 and is lost at 5. A is open with nobody
+        // committed, everyone is home or lost: the task is unfinished, and the void end at 12
+        // keeps nothing pending.
+        let p = problem(2, vec![task(2.0, 0.0, 1, 10.0), task(0.0, 1.0, 1, 0.0)], None);
+        let mut sim = Sim::live(&p, Mode::Independent);
+        sim.apply(AgentId(0), A).unwrap();
+        sim.apply(AgentId(1), B).unwrap();
+        sim.arrived(AgentId(1), 1.0);
+        assert_eq!(sim.advance(1.0), vec![Finished { task: TaskId(1), t: 1.0 }]);
+        assert_eq!(sim.next_turn(), None);
+        sim.arrived(AgentId(0), 2.0);
+        sim.arrived(AgentId(1), 2.0);
+        sim.advance(5.0);
+        let lost = sim.lose(AgentId(0));
+        assert_eq!(lost[1..], [Interrupted { task: TaskId(0), t: 5.0, lost: AgentId(0) }, Reopened { task: TaskId(0), t: 5.0 }]);
+        let a = &sim.tasks()[0];
+        assert!(a.committed.is_empty() && a.arrived.is_empty() && a.start.is_none());
+        assert!(sim.agents().iter().all(|a| !matches!(a.state, AgentState::Waiting { .. })));
+        assert!(sim.is_over(), "only a void finish is left");
+        let out = sim.outcome();
+        assert_eq!(out.failure, Some(Failure::Unfinished { tasks: vec![TaskId(0)] }));
+        assert_eq!((out.tasks[0].start, out.tasks[0].members.clone(), out.interruptions), (None, vec![], 1));
+        assert_eq!(out.routes[0], vec![]);
+    }
+
+    #[test]
+    fn the_others_abandon_an_interrupted_task_after_max_wait() {
+        // A (4, 0) needs 2 for 10 s, τ = 3. Both start it at 4; agent 1 is lost at 6. Agent 0 waits
+        // again from 6 with a fresh timer (its first one, due at 7, is void) and leaves at 9.
+        let p = problem(2, vec![task(4.0, 0.0, 2, 10.0)], Some(3.0));
+        let mut sim = Sim::live(&p, Mode::Independent);
+        sim.apply(AgentId(0), A).unwrap();
+        sim.apply(AgentId(1), A).unwrap();
+        sim.arrived(AgentId(0), 4.0);
+        sim.arrived(AgentId(1), 4.0);
+        sim.advance(6.0);
+        sim.lose(AgentId(1));
+        assert_eq!(sim.advance(7.0), vec![], "the timer of the first wait is void");
+        assert_eq!(sim.agents()[0].state, AgentState::Waiting { since: 6.0 });
+        assert_eq!(sim.advance(9.0), vec![Abandoned { agent: AgentId(0), task: TaskId(0), t: 9.0 }]);
+        assert_eq!(sim.next_turn(), Some(AgentId(0)));
+        sim.apply(AgentId(0), Choice::Depot).unwrap();
+        sim.arrived(AgentId(0), 13.0);
+        sim.advance(13.0);
+        assert!(sim.is_over());
+        let out = sim.outcome();
+        assert_eq!(out.failure, Some(Failure::Unfinished { tasks: vec![TaskId(0)] }));
+        assert_eq!((out.abandonments, out.interruptions), (1, 1));
+        // Visits: the first run (0, 0), the abandoned wait (τ).
+        close(out.average_waiting_time, 1.0);
+        assert_eq!(out.routes, vec![vec![], vec![]]);
+    }
+
+    #[test]
+    fn the_event_bound_ends_runs_that_would_loop() {
+        // τ far below every travel time, or a crawling speed under a τ: the agents abandon and
+        // retry without end, and the time-out alone (far away) would take ages.
+        struct Stubborn;
+        impl Policy for Stubborn {
+            fn decide(&mut self, _: &Sim<'_>, agent: AgentId) -> Choice {
+                Choice::Task(TaskId(agent.0))
+            }
+        }
+        let tasks = || vec![task(1.0, 0.0, 2, 1.0), task(0.0, 1.0, 2, 1.0)];
+        let tiny_tau = problem(2, tasks(), Some(1e-9)).with_timeout(1e12);
+        let crawl = Problem::new(Point { x: 0.0, y: 0.0 }, tasks(), 2, 1e-300, Some(0.1));
+        for p in [tiny_tau, crawl] {
+            let started = std::time::Instant::now();
+            let out = Sim::new(&p, Mode::Independent).run(&mut Stubborn).unwrap();
+            assert!(matches!(out.failure, Some(Failure::Timeout { events, .. }) if events == p.max_events), "{:?}", out.failure);
+            assert!(started.elapsed() < std::time::Duration::from_secs(5), "{:?}", started.elapsed());
+        }
     }
 
     #[test]

@@ -184,6 +184,8 @@ fn summary(r: &ExecReport) -> String {
 }
 
 pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
+    // A flag out of range is bad input (exit 2), its message naming the flag.
+    args.to_config().map_err(input)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;
     Ok(ExitCode::SUCCESS)

@@ -10,6 +10,31 @@ use std::collections::HashMap;
 /// The only file format version this build reads and writes.
 pub const VERSION: u64 = 1;
 
+// Bounds on what can be flown (and planned in bounded time). Each is checked in `validate`.
+
+/// Farthest a task may be from the depot, and the depot from the frame's origin, m.
+pub const MAX_RANGE_M: f64 = 50_000.0;
+/// Fastest cruise speed, m/s.
+pub const MAX_SPEED_MPS: f64 = 100.0;
+/// Highest flight altitude above the origin, m: the usual 120 m ceiling for drones (EU open
+/// category, US Part 107 ~400 ft).
+pub const MAX_ALTITUDE_M: f64 = 120.0;
+/// Longest task duration and `max_wait_s`: 24 h.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Shortest `max_wait_s` other than 0 (no limit): shorter waits only make vehicles leave and
+/// come back in a loop.
+pub const MIN_MAX_WAIT_S: f64 = 0.1;
+/// Most tasks in one mission.
+pub const MAX_TASKS: usize = 10_000;
+/// Most vehicles: 254 usable MAVLink system ids per network (1..=254; 255 is conventionally
+/// the ground station's), on at most 16 networks.
+pub const MAX_FLEET: usize = 254 * 16;
+/// Longest task id and mission name, in characters.
+pub const MAX_NAME_CHARS: usize = 128;
+/// Lowest and highest origin altitude above the ellipsoid, m (the Dead Sea shore and Everest,
+/// with a margin).
+pub const ORIGIN_ALT_RANGE_M: (f64, f64) = (-1_000.0, 10_000.0);
+
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawMission {
@@ -116,11 +141,33 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
     if raw.version != VERSION {
         return Err(MissionError::UnsupportedVersion { found: raw.version });
     }
+    if let Some(name) = &raw.name {
+        text("name", name)?;
+    }
     let origin = raw.origin.map(|o| validate_origin(&o)).transpose()?;
     let fleet = validate_fleet(&raw.fleet)?;
     let depot = resolve_point("depot", &raw.depot, origin.as_ref())?;
-    if let Some(w) = raw.max_wait_s {
-        positive("max_wait_s", w)?;
+    within_range("depot", depot, Point { x: 0.0, y: 0.0 }, "the local frame's origin")?;
+    let max_wait_s = match raw.max_wait_s {
+        Some(w) if w == 0.0 => None,
+        Some(w) => {
+            positive("max_wait_s", w)?;
+            at_most("max_wait_s", w, MAX_DURATION_S, "s (24 h)")?;
+            if w < MIN_MAX_WAIT_S {
+                return Err(invalid(
+                    "max_wait_s",
+                    format!("{} is below {MIN_MAX_WAIT_S} s; give 0 or leave it out for no limit", num(w)),
+                ));
+            }
+            Some(w)
+        }
+        None => None,
+    };
+    if raw.tasks.len() > MAX_TASKS {
+        return Err(invalid(
+            "tasks",
+            format!("{} tasks; at most {MAX_TASKS}", raw.tasks.len()),
+        ));
     }
 
     let mut first_index: HashMap<&str, usize> = HashMap::new();
@@ -130,6 +177,7 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
         if t.id.trim().is_empty() {
             return Err(invalid(format!("{path}.id"), "task id is empty"));
         }
+        text(&format!("{path}.id"), &t.id)?;
         if let Some(&first) = first_index.get(t.id.as_str()) {
             return Err(MissionError::DuplicateTaskId {
                 id: t.id.clone(),
@@ -148,15 +196,18 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
             ));
         }
         non_negative(&format!("{path}.duration_s"), t.duration_s)?;
+        at_most(&format!("{path}.duration_s"), t.duration_s, MAX_DURATION_S, "s (24 h)")?;
         let point = RawPoint {
             x: t.x,
             y: t.y,
             lat: t.lat,
             lon: t.lon,
         };
+        let pos = resolve_point(&path, &point, origin.as_ref())?;
+        within_range(&path, pos, depot, "the depot")?;
         tasks.push(Task {
             id: t.id.clone(),
-            pos: resolve_point(&path, &point, origin.as_ref())?,
+            pos,
             requirement: t.requirement,
             duration_s: t.duration_s,
         });
@@ -167,7 +218,7 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
         origin,
         fleet,
         depot,
-        max_wait_s: raw.max_wait_s,
+        max_wait_s,
         tasks,
     })
 }
@@ -214,6 +265,13 @@ fn validate_origin(o: &RawOrigin) -> Result<GeoOrigin, MissionError> {
     latitude("origin.lat", o.lat)?;
     longitude("origin.lon", o.lon)?;
     finite("origin.alt_m", o.alt_m)?;
+    let (low, high) = ORIGIN_ALT_RANGE_M;
+    if !(low..=high).contains(&o.alt_m) {
+        return Err(invalid(
+            "origin.alt_m",
+            format!("{} m is outside [{low}, {high}] m", num(o.alt_m)),
+        ));
+    }
     Ok(GeoOrigin {
         lat: o.lat,
         lon: o.lon,
@@ -225,9 +283,20 @@ fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
     if f.size == 0 {
         return Err(invalid("fleet.size", "the fleet needs at least 1 vehicle"));
     }
+    if f.size > MAX_FLEET {
+        return Err(invalid(
+            "fleet.size",
+            format!(
+                "{} vehicles; at most {MAX_FLEET} (254 MAVLink system ids on each of 16 networks)",
+                f.size
+            ),
+        ));
+    }
     positive("fleet.speed_mps", f.speed_mps)?;
+    at_most("fleet.speed_mps", f.speed_mps, MAX_SPEED_MPS, "m/s")?;
     if let Some(alt) = f.altitude_m {
         positive("fleet.altitude_m", alt)?;
+        at_most("fleet.altitude_m", alt, MAX_ALTITUDE_M, "m (the ceiling)")?;
     }
     Ok(Fleet {
         size: f.size,
@@ -296,7 +365,7 @@ fn finite(path: &str, v: f64) -> Result<(), MissionError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(invalid(path, format!("{v} is not a finite number")))
+        Err(invalid(path, format!("{} is not a finite number", num(v))))
     }
 }
 
@@ -305,7 +374,7 @@ fn positive(path: &str, v: f64) -> Result<(), MissionError> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(invalid(path, format!("{v} must be greater than 0")))
+        Err(invalid(path, format!("{} must be greater than 0", num(v))))
     }
 }
 
@@ -314,8 +383,57 @@ fn non_negative(path: &str, v: f64) -> Result<(), MissionError> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(path, format!("{v} must not be negative")))
+        Err(invalid(path, format!("{} must not be negative", num(v))))
     }
+}
+
+/// A number for a message: plain, or in exponent form when plain would be very long (1e308).
+fn num(v: f64) -> String {
+    if v == 0.0 || (1e-6..1e15).contains(&v.abs()) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
+fn at_most(path: &str, v: f64, max: f64, unit: &str) -> Result<(), MissionError> {
+    if v <= max {
+        Ok(())
+    } else {
+        Err(invalid(path, format!("{} is above {max} {unit}", num(v))))
+    }
+}
+
+/// `p` (at `path`) lies within [`MAX_RANGE_M`] of `from`.
+fn within_range(path: &str, p: Point, from: Point, what: &str) -> Result<(), MissionError> {
+    let d = (p.x - from.x).hypot(p.y - from.y);
+    if d <= MAX_RANGE_M {
+        Ok(())
+    } else {
+        Err(invalid(
+            path,
+            format!("{} m from {what}; at most {MAX_RANGE_M} m", num(d.round())),
+        ))
+    }
+}
+
+/// A name that is printed to terminals and logs: bounded, and no control characters (which
+/// include ANSI escapes). The message shows the text escaped, never raw.
+fn text(path: &str, s: &str) -> Result<(), MissionError> {
+    let chars = s.chars().count();
+    if chars > MAX_NAME_CHARS {
+        return Err(invalid(
+            path,
+            format!("{chars} characters; at most {MAX_NAME_CHARS}"),
+        ));
+    }
+    if s.chars().any(char::is_control) {
+        return Err(invalid(
+            path,
+            format!("{s:?} contains control characters"),
+        ));
+    }
+    Ok(())
 }
 
 fn latitude(path: &str, v: f64) -> Result<(), MissionError> {
@@ -324,7 +442,7 @@ fn latitude(path: &str, v: f64) -> Result<(), MissionError> {
     } else {
         Err(invalid(
             path,
-            format!("latitude {v} is outside [-90, 90] degrees"),
+            format!("latitude {} is outside [-90, 90] degrees", num(v)),
         ))
     }
 }
@@ -335,7 +453,7 @@ fn longitude(path: &str, v: f64) -> Result<(), MissionError> {
     } else {
         Err(invalid(
             path,
-            format!("longitude {v} is outside [-180, 180] degrees"),
+            format!("longitude {} is outside [-180, 180] degrees", num(v)),
         ))
     }
 }

@@ -71,32 +71,37 @@ pub struct Mission {
 }
 
 /// Why a mission could not be read. Every message names the field it is about (as a path
-/// like `tasks[3].requirement`) or, for malformed JSON, the line and column.
+/// like `tasks[3].requirement`) or, for malformed JSON, the line and column. Text taken from
+/// the file is shown with control characters escaped and long runs cut (see [`for_terminal`]).
 #[derive(Debug, thiserror::Error)]
 pub enum MissionError {
     /// The file could not be read: missing, unreadable, or not UTF-8.
-    #[error("cannot read mission file {}: {err}", path.display())]
+    #[error("cannot read mission file {}: {err}", for_terminal(&path.display().to_string()))]
     Read { path: PathBuf, err: std::io::Error },
+    /// The file is larger than any mission within the bounds needs.
+    #[error("mission file {} has {bytes} bytes; at most {MAX_FILE_BYTES}", for_terminal(&path.display().to_string()))]
+    TooLarge { path: PathBuf, bytes: u64 },
     /// The text is empty or only whitespace.
     #[error("the mission file is empty; expected a JSON object")]
     Empty,
     /// Not well-formed JSON, including numbers beyond f64's range. serde_json's message ends
     /// with the line and column; `path` is where in the mission the parser was, when known.
-    #[error("JSON syntax error{}: {err}", in_field(path))]
+    #[error("JSON syntax error{}: {}", in_field(path), for_terminal(&err.to_string()))]
     Syntax {
         path: Option<String>,
         err: serde_json::Error,
     },
     /// Well-formed JSON that does not fit the format: a wrong type, a missing, unknown or
     /// repeated field. `path` is `None` for the top-level object.
-    #[error("{}{err}", field_prefix(path))]
+    #[error("{}{}", field_prefix(path), for_terminal(&err.to_string()))]
     Format {
         path: Option<String>,
         err: serde_json::Error,
     },
     /// `version` is not one this build reads.
     #[error(
-        "version: unsupported mission file version {found}; this build reads version {}",
+        "version: unsupported mission file version {}; this build reads version {}",
+        for_terminal(&found.to_string()),
         file::VERSION
     )]
     UnsupportedVersion { found: serde_json::Value },
@@ -114,20 +119,66 @@ pub enum MissionError {
 
 fn in_field(path: &Option<String>) -> String {
     path.as_ref()
-        .map(|p| format!(" in {p}"))
+        .map(|p| format!(" in {}", for_terminal(p)))
         .unwrap_or_default()
 }
 
 fn field_prefix(path: &Option<String>) -> String {
-    path.as_ref().map(|p| format!("{p}: ")).unwrap_or_default()
+    path.as_ref()
+        .map(|p| format!("{}: ", for_terminal(p)))
+        .unwrap_or_default()
 }
+
+/// Characters of file-derived text an error message shows; longer text keeps its head and
+/// tail (where serde_json puts the line and column).
+const MAX_MESSAGE_CHARS: usize = 240;
+
+/// `s` safe to print: control characters (ANSI escapes included) escaped as `\u{1b}`, and
+/// cut in the middle when longer than [`MAX_MESSAGE_CHARS`] (serde repeats a huge string
+/// value whole).
+fn for_terminal(s: &str) -> String {
+    let mut escaped = Vec::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_control() {
+            escaped.extend(c.escape_default());
+        } else {
+            escaped.push(c);
+        }
+    }
+    if escaped.len() <= MAX_MESSAGE_CHARS {
+        return escaped.into_iter().collect();
+    }
+    let (head, tail) = (MAX_MESSAGE_CHARS - 60, 60);
+    let cut = escaped.len() - head - tail;
+    let mut out: String = escaped[..head].iter().collect();
+    out += &format!(" …({cut} characters)… ");
+    out.extend(&escaped[escaped.len() - tail..]);
+    out
+}
+
+/// Largest mission file read: a mission of [`file::MAX_TASKS`] tasks takes a few MB.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
 
 /// Reads, parses and validates the mission file at `path`.
 pub fn load(path: &Path) -> Result<Mission, MissionError> {
-    let text = std::fs::read_to_string(path).map_err(|err| MissionError::Read {
+    use std::io::Read;
+    let read_err = |err| MissionError::Read {
         path: path.to_path_buf(),
         err,
-    })?;
+    };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let mut text = String::new();
+    // One byte more than allowed tells a file at the limit from one beyond it.
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(read_err)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        let bytes = std::fs::metadata(path).map_or(text.len() as u64, |m| m.len());
+        return Err(MissionError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+        });
+    }
     parse(&text)
 }
 
@@ -399,10 +450,6 @@ mod tests {
             |m| m["tasks"][0]["duration_s"] = json!(-1.0),
             &["tasks[0].duration_s: -1 must not be negative"],
         );
-        assert_error(
-            |m| m["max_wait_s"] = json!(0.0),
-            &["max_wait_s: 0 must be greater than 0"],
-        );
         assert_error(|m| m["max_wait_s"] = json!(-5), &["max_wait_s"]);
         assert_error(
             |m| m["fleet"]["speed_mps"] = json!(0),
@@ -430,6 +477,79 @@ mod tests {
         );
         assert_error(|m| m["tasks"][2]["lat"] = json!(-90.1), &["tasks[2].lat"]);
         assert_error(|m| m["tasks"][2]["lon"] = json!(181), &["tasks[2].lon"]);
+    }
+
+    #[test]
+    fn values_beyond_what_can_be_flown_are_rejected() {
+        let far = 50_001.0;
+        assert_error(|m| m["tasks"][0]["x"] = json!(far), &["tasks[0]: 50001 m from the depot"]);
+        // 1000 km north of the origin.
+        assert_error(|m| m["tasks"][2]["lat"] = json!(56.4), &["tasks[2]:", "from the depot"]);
+        assert_error(
+            |m| m["depot"] = json!({"x": 500_000.0, "y": 500_000.0}),
+            &["depot: 707107 m from the local frame's origin"],
+        );
+        assert_error(|m| m["fleet"]["speed_mps"] = json!(100.5), &["fleet.speed_mps: 100.5 is above 100"]);
+        assert_error(|m| m["fleet"]["speed_mps"] = json!(1e308), &["fleet.speed_mps: 1e308 is above 100"]);
+        assert_error(|m| m["fleet"]["altitude_m"] = json!(120.1), &["fleet.altitude_m: 120.1 is above 120"]);
+        assert_error(|m| m["fleet"]["altitude_m"] = json!(1e6), &["fleet.altitude_m"]);
+        assert_error(|m| m["tasks"][0]["duration_s"] = json!(86_401), &["tasks[0].duration_s: 86401 is above 86400"]);
+        assert_error(|m| m["max_wait_s"] = json!(1e-9), &["max_wait_s: 1e-9 is below 0.1 s"]);
+        assert_error(|m| m["max_wait_s"] = json!(90_000), &["max_wait_s: 90000 is above 86400"]);
+        assert_error(|m| m["fleet"]["size"] = json!(254 * 16 + 1), &["fleet.size: 4065 vehicles; at most 4064"]);
+        assert_error(|m| m["fleet"]["size"] = json!(1_000_000_000u64), &["fleet.size"]);
+        assert_error(|m| m["origin"]["alt_m"] = json!(1e308), &["origin.alt_m"]);
+        let tasks: Vec<Value> = (0..=file::MAX_TASKS)
+            .map(|i| json!({"id": format!("t{i}"), "x": 1.0, "y": 1.0, "requirement": 1, "duration_s": 1.0}))
+            .collect();
+        assert_error(|m| m["tasks"] = json!(tasks), &["tasks: 10001 tasks; at most 10000"]);
+        // At the bounds, all is well; 0 means no limit on waiting.
+        let mut m = valid();
+        m["fleet"]["speed_mps"] = json!(100);
+        m["fleet"]["altitude_m"] = json!(120);
+        m["tasks"][0]["x"] = json!(50_000.0);
+        m["tasks"][0]["y"] = json!(0.0);
+        m["tasks"][0]["duration_s"] = json!(86_400);
+        m["max_wait_s"] = json!(0);
+        assert_eq!(parse(&m.to_string()).unwrap().max_wait_s, None);
+        m["max_wait_s"] = json!(0.1);
+        assert_eq!(parse(&m.to_string()).unwrap().max_wait_s, Some(0.1));
+    }
+
+    #[test]
+    fn control_characters_are_rejected_and_never_echoed_raw() {
+        for id in ["\u{1b}[31mred", "two\nlines", "nul\u{0}"] {
+            let msg = error(&{
+                let mut m = valid();
+                m["tasks"][1]["id"] = json!(id);
+                m
+            });
+            assert!(msg.starts_with("tasks[1].id: ") && msg.contains("control characters"), "{msg}");
+            assert!(!msg.chars().any(char::is_control), "{msg:?}");
+        }
+        assert_error(|m| m["name"] = json!("\u{7}bell"), &["name: ", "control characters"]);
+        assert_error(|m| m["tasks"][0]["id"] = json!("x".repeat(129)), &["tasks[0].id: 129 characters; at most 128"]);
+        // serde's own messages quote the input: an unknown field or a wrong-typed string.
+        for change in [
+            Box::new(|m: &mut Value| m["\u{1b}[2J"] = json!(1)) as Box<dyn Fn(&mut Value)>,
+            Box::new(|m: &mut Value| m["fleet"]["speed_mps"] = json!(format!("\u{1b}[2J{}", "x".repeat(100_000)))),
+            Box::new(|m: &mut Value| m["version"] = json!(format!("\u{1b}{}", "9".repeat(100_000)))),
+        ] {
+            let mut m = valid();
+            change(&mut m);
+            let msg = error(&m);
+            assert!(!msg.chars().any(char::is_control), "{msg:?}");
+            assert!(msg.len() < 400, "{} characters", msg.len());
+        }
+    }
+
+    #[test]
+    fn oversized_files_are_refused_before_parsing() {
+        let path = std::env::temp_dir().join(format!("swarm-exec-huge-{}.json", std::process::id()));
+        std::fs::write(&path, " ".repeat(MAX_FILE_BYTES as usize + 1)).unwrap();
+        let result = load(&path);
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(result, Err(MissionError::TooLarge { .. })), "{result:?}");
     }
 
     #[test]
