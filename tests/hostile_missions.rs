@@ -77,7 +77,8 @@ fn cases() -> Vec<(&'static str, Vec<u8>, &'static str)> {
         ("requirement-above-fleet", changed(|m| m["tasks"][0]["requirement"] = json!(4)), "tasks[0].requirement"),
         ("huge-id", changed(|m| m["tasks"][0]["id"] = json!("x".repeat(1 << 20))), "tasks[0].id: 1048576 characters"),
         ("huge-string-in-number", changed(|m| m["fleet"]["speed_mps"] = json!("9".repeat(1 << 20))), "fleet.speed_mps"),
-        ("deep-nesting", format!("{{\"version\": 1, \"name\": {}{}}}", "[".repeat(100_000), "]".repeat(100_000)).into_bytes(), "recursion limit"),
+        // `version` is read as any JSON value, so the parser descends into it.
+        ("deep-nesting", format!("{{\"version\": {}{}}}", "[".repeat(100_000), "]".repeat(100_000)).into_bytes(), "recursion limit"),
         ("wrong-type", changed(|m| m["fleet"]["speed_mps"] = json!("fast")), "fleet.speed_mps: invalid type"),
         ("tasks-not-array", changed(|m| m["tasks"] = json!({"id": "a"})), "tasks: invalid type"),
         ("top-level-array", b"[1, 2, 3]".to_vec(), "invalid type"),

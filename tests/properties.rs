@@ -4,7 +4,7 @@ use std::time::Duration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, TaskId, TaskSpec};
+use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
 use swarm_exec::mission::Point;
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
@@ -108,19 +108,22 @@ fn greedy_succeeds_on_paper_instances() {
 }
 
 /// Drives a live simulation with the arrival times the simulator itself predicts: it must
-/// reproduce the offline run exactly, so the executor's loop and the planner share one set of rules.
-fn drive_live(problem: &Problem, mode: Mode) -> swarm_exec::alloc::Outcome {
+/// reproduce the offline run exactly, so the executor's loop and the planner share one set of
+/// rules. Also returns every event the live calls returned, in order.
+fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
     use swarm_exec::alloc::AgentState;
     use swarm_exec::policy::{greedy::Greedy, Policy};
     let mut sim = Sim::live(problem, mode);
     let mut greedy = Greedy::new();
+    let mut events = Vec::new();
     loop {
         while let Some(agent) = sim.next_turn() {
             let choice = greedy.decide(&sim, agent);
-            sim.apply(agent, choice).unwrap();
+            events.extend(sim.apply(agent, choice).unwrap());
         }
+        events.extend(sim.take_events());
         if sim.is_over() {
-            return sim.outcome();
+            return (sim.outcome(), events);
         }
         let arrival = sim
             .agents()
@@ -132,15 +135,68 @@ fn drive_live(problem: &Problem, mode: Mode) -> swarm_exec::alloc::Outcome {
             })
             .min_by(|x, y| x.0.total_cmp(&y.0));
         match (arrival, sim.next_event_time()) {
-            (Some((t, a)), None) => sim.arrived(AgentId(a), t),
-            (Some((t, a)), Some(e)) if t <= e => sim.arrived(AgentId(a), t),
-            (_, Some(e)) => sim.advance(e),
+            (Some((t, a)), None) => events.extend(sim.arrived(AgentId(a), t)),
+            (Some((t, a)), Some(e)) if t <= e => events.extend(sim.arrived(AgentId(a), t)),
+            (_, Some(e)) => events.extend(sim.advance(e)),
             (None, None) => {
-                sim.advance(sim.now());
-                return sim.outcome();
+                events.extend(sim.advance(sim.now()));
+                return (sim.outcome(), events);
             }
         }
     }
+}
+
+/// The events tell the outcome's story: each task starts and finishes once, at its times, with
+/// its members; each agent gets home once, the last at the makespan; every dispatch to a task
+/// is one visit of the agent's route or one abandonment.
+fn check_events(problem: &Problem, out: &Outcome, events: &[SimEvent]) -> Result<(), TestCaseError> {
+    let mut started = vec![0; problem.tasks.len()];
+    let mut finished = vec![0; problem.tasks.len()];
+    let mut home = vec![0; problem.agents];
+    let mut to_tasks = 0;
+    let mut abandoned = 0;
+    let mut last_t = 0.0;
+    for e in events {
+        let t = match e {
+            SimEvent::Dispatched { to, t, .. } => {
+                to_tasks += usize::from(*to != Choice::Depot);
+                *t
+            }
+            SimEvent::Started { task, t, members } => {
+                started[task.0] += 1;
+                prop_assert_eq!(Some(*t), out.tasks[task.0].start);
+                prop_assert_eq!(members, &out.tasks[task.0].members);
+                *t
+            }
+            SimEvent::Finished { task, t } => {
+                finished[task.0] += 1;
+                prop_assert_eq!(Some(*t), out.tasks[task.0].finish);
+                *t
+            }
+            SimEvent::Home { agent, t } => {
+                home[agent.0] += 1;
+                *t
+            }
+            SimEvent::Abandoned { t, .. } => {
+                abandoned += 1;
+                *t
+            }
+            SimEvent::Waiting { t, .. } | SimEvent::Reopened { t, .. } => *t,
+            SimEvent::Interrupted { .. } | SimEvent::Lost { .. } => {
+                return Err(TestCaseError::fail(format!("{e:?} without a loss")));
+            }
+        };
+        prop_assert!(t >= last_t, "{:?} after t = {}", e, last_t);
+        last_t = t;
+    }
+    if out.success() {
+        prop_assert!(started.iter().chain(&finished).all(|&n| n == 1), "{:?} {:?}", started, finished);
+        prop_assert!(home.iter().all(|&n| n == 1), "{:?}", home);
+        prop_assert_eq!(last_t, out.makespan);
+    }
+    prop_assert_eq!(abandoned, out.abandonments);
+    prop_assert_eq!(to_tasks, out.routes.iter().map(Vec::len).sum::<usize>() + out.abandonments);
+    Ok(())
 }
 
 proptest! {
@@ -150,10 +206,11 @@ proptest! {
     fn live_mode_with_predicted_arrivals_reproduces_the_simulation(problem in mission()) {
         for mode in [Mode::Independent, Mode::LeaderFollower] {
             let offline = plan(&problem, &options(Planner::Greedy, mode)).outcome;
-            let live = drive_live(&problem, mode);
+            let (live, events) = drive_live(&problem, mode);
             prop_assert_eq!(live.success(), offline.success());
             prop_assert!((live.makespan - offline.makespan).abs() < 1e-9, "{} vs {}", live.makespan, offline.makespan);
             prop_assert_eq!(&live.routes, &offline.routes);
+            check_events(&problem, &live, &events)?;
         }
     }
 }

@@ -137,6 +137,10 @@ impl std::fmt::Display for Failure {
             Failure::Deadlock { waiting_tasks } => {
                 write!(f, "deadlock: agents wait forever at task indices [{}]", ids(waiting_tasks))
             }
+            // Exponent form for the absurd times a crawling speed gives.
+            Failure::Timeout { at, events } if at.abs() >= 1e15 => {
+                write!(f, "time-out: mission still running at t = {at:.3e} s after {events} events")
+            }
             Failure::Timeout { at, events } => {
                 write!(f, "time-out: mission still running at t = {at:.3} s after {events} events")
             }
@@ -1076,8 +1080,8 @@ mod tests {
             sim.take_events(),
             vec![Dispatched { agent: AgentId(0), to: Choice::Depot, t: 23.0 }, Dispatched { agent: AgentId(2), to: Choice::Depot, t: 23.0 }]
         );
-        sim.arrived(AgentId(0), 27.0);
-        assert_eq!(sim.arrived(AgentId(2), 27.0), vec![Home { agent: AgentId(0), t: 27.0 }, Home { agent: AgentId(2), t: 27.0 }]);
+        assert_eq!(sim.arrived(AgentId(0), 27.0), vec![Home { agent: AgentId(0), t: 27.0 }]);
+        assert_eq!(sim.arrived(AgentId(2), 27.0), vec![Home { agent: AgentId(2), t: 27.0 }]);
         assert!(sim.is_over());
         let out = sim.outcome();
         assert!(out.success(), "{:?}", out.failure);
