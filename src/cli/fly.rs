@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
 use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::policy::routes::Routes;
@@ -124,12 +125,14 @@ pub fn fly(args: FlyArgs) -> CliResult {
     args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
+    // From here on SIGINT, SIGTERM and SIGHUP abort the flight instead of killing the process.
+    let interrupts = {
+        let _inside = runtime.enter();
+        Interrupts::unix_signals().map_err(|e| CliError::Failed(anyhow::anyhow!("cannot handle signals: {e}")))?
     };
     let report = if args.dry_run {
         let dry = DryRun { speedup, ..DryRun::default() };
-        runtime.block_on(dry_run(&mission, &options, &dry, ctrl_c)).map(|(r, _)| r)
+        runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r)
     } else {
         if mission.origin.is_none() {
             return Err(input(anyhow::anyhow!(
@@ -145,7 +148,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
         config.lost_after_s = lost_after_s;
         runtime.block_on(async {
             let fleet = Fleet::connect(config).await?;
-            execute(&mission, &fleet, &options, ctrl_c).await
+            execute(&mission, &fleet, &options, interrupts).await
         })
     }
     .map_err(|e| CliError::Failed(e.into()))?;
@@ -177,6 +180,7 @@ fn summary(r: &ExecReport) -> String {
         r.lost_vehicles,
         r.unstaffed_tasks
     );
+    s += &format!("largest setpoint gap {:.0} ms\n", r.max_setpoint_gap_ms);
     if let Some(f) = &e.failure {
         s += &format!("failure: {f}\n");
     }

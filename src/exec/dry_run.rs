@@ -1,6 +1,7 @@
 //! `--dry-run`: the built-in SITL stub on loopback UDP, flown by the same executor over real
 //! MAVLink bytes.
 use super::fleet::{Endpoint, Fleet, FleetConfig};
+use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use crate::mission::{geodesy, GeoOrigin, Mission};
 use std::net::{Ipv4Addr, SocketAddr};
@@ -34,7 +35,7 @@ pub async fn dry_run(
     mission: &Mission,
     options: &ExecOptions,
     dry: &DryRun,
-    shutdown: impl std::future::Future<Output = ()>,
+    shutdown: impl Into<Interrupts>,
 ) -> Result<(ExecReport, SitlRecord), ExecError> {
     let origin = origin_of(mission);
     let (lat, lon, alt_m) =

@@ -1,10 +1,19 @@
 //! The executor: flies a mission with a PX4 fleet over MAVLink.
 //!
-//! - [`fleet`]: the MAVLink side — links, telemetry per vehicle, setpoint streams, commands.
-//! - [`run`]: the allocation loop in flight, on a live simulator.
+//! - [`fleet`]: the MAVLink side — links, telemetry per vehicle, setpoint streams, commands,
+//!   the take-off, landing and return procedures.
+//! - [`run`]: the allocation loop in flight, on a live simulator, and the flight around it.
+//! - [`planner`]: the planner thread (the plan before take-off, every re-plan).
+//! - [`landing`]: the whole fleet down without a descent through an occupied layer.
+//! - [`monitor`]: separation and landings from telemetry, for the whole flight.
+//! - [`interrupt`]: SIGINT, SIGTERM and SIGHUP as abort requests.
 //! - [`safety`]: altitude layers, coalition slots, geofence, separation.
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
 pub mod dry_run;
 pub mod fleet;
+pub mod interrupt;
+pub mod landing;
+pub mod monitor;
+pub mod planner;
 pub mod run;
 pub mod safety;

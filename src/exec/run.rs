@@ -1,27 +1,40 @@
-//! The allocation loop in flight.
+//! The allocation loop in flight, and the flight around it: take-off, the loop, the landing,
+//! the report, whatever ends the mission.
 //!
-//! The mission's state lives in a live [`Sim`]: the same rules as planning, driven by the
-//! world. Every tick (mission time) the loop
+//! The mission's state lives in a live [`Sim`] (through [`LiveSim`], which the planner
+//! thread replicates): the same rules as planning, driven by the world. Every tick (mission
+//! time) the loop
 //! 1. reads telemetry: a travelling vehicle within the arrival radius of its slot and slower
 //!    than the threshold has *arrived* ([`Sim::arrived`]); a silent one is *lost* ([`Sim::lose`]);
 //! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
 //! 3. lets every free vehicle decide, in the simulator's order, with the chosen policy on the
-//!    live state (a budgeted planner first re-plans from that state, [`Sim::predict`]);
+//!    live state (a budgeted planner first re-plans from that state on the planner thread);
 //! 4. flies each travelling vehicle's setpoint along the straight leg at the fleet speed (a
 //!    carrot moving at v, so PX4's own speed limits do not change the schedule), at its own
 //!    altitude layer, checked against the geofence; a vehicle sent home flies to its home and
-//!    hovers there until every vehicle is home, then all land together.
+//!    hovers there.
+//!
+//! The loop ends when every vehicle is home or lost (or the simulator says nothing more can
+//! happen; timers of tasks nobody waits for do not keep it alive), on a fatal error, or on
+//! an interrupt. In every case the fleet then comes down the same way ([`Landing`]): home at
+//! its own layers, centred, then the descents. The report is written in every case; a
+//! second interrupt hurries the landing, a third sends every vehicle RTL
+//! ([`Fleet::return_all`]) and a fourth stops waiting for that.
 //!
 //! Mission time 0 is the moment every vehicle hovers at its layer above its spawn point. The
 //! makespan is, as in the problem, the last arrival over home; landing is reported separately.
 use super::fleet::{Enu, Fleet, FlightMode, VehicleStatus};
-use super::safety::{min_separation, slot, Geofence, Layers, OutsideFence, Target};
+use super::interrupt::Interrupts;
+use super::landing::Landing;
+use super::monitor::Monitor;
+use super::planner::{LiveSim, PlannerStopped, PlannerThread};
+use super::safety::{slot, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{distance, AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
-use crate::policy::{plan, plan_from, PlanOptions, Planner, Policy};
+use crate::policy::{PlanOptions, Planner, Policy};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -62,18 +75,24 @@ pub struct ExecReport {
     /// Makespan the simulator gives for the executed routes (the same decisions).
     pub replayed_makespan: Option<Seconds>,
     pub timeline: Vec<TimelineEvent>,
-    /// Closest approach of two airborne vehicles seen in telemetry.
+    /// Closest approach of two airborne vehicles seen in telemetry, over the whole flight
+    /// (take-off to the last landing); in a dry run the stub's own record.
     pub min_separation_m: Option<f64>,
     pub lost_vehicles: Vec<usize>,
     /// Tasks left undone because too few vehicles remained.
     pub unstaffed_tasks: Vec<String>,
-    /// Mission time at which the last vehicle had landed.
+    /// Mission time at which the last vehicle came down (on the ground and disarmed in
+    /// telemetry); null unless every vehicle that was not lost did.
     pub all_landed_s: Option<Seconds>,
     /// Vehicles on the ground and disarmed at the end (lost ones included if they say so).
     pub vehicles_landed: usize,
     /// Achieved setpoint rate per vehicle (mission Hz), the mean of samples taken every 2 s
     /// while its stream was running.
     pub setpoint_rate_hz: Vec<Option<f64>>,
+    /// Largest interval between two setpoints sent to one vehicle (mission ms), any vehicle:
+    /// what PX4's 1 s offboard-loss time-out sees of the executor's scheduling.
+    pub max_setpoint_gap_ms: f64,
+    /// An interrupt (SIGINT, SIGTERM, SIGHUP) ended the mission.
     pub interrupted: bool,
 }
 
@@ -87,6 +106,20 @@ pub enum ExecError {
     Rules(#[from] crate::alloc::SimError),
     #[error("SITL stub: {0}")]
     Sitl(String),
+    #[error(transparent)]
+    Planner(#[from] PlannerStopped),
+}
+
+/// Why the flight loop stopped before the mission's end.
+enum Stop {
+    Interrupt(&'static str),
+    Fatal(ExecError),
+}
+
+impl<E: Into<ExecError>> From<E> for Stop {
+    fn from(e: E) -> Stop {
+        Stop::Fatal(e.into())
+    }
 }
 
 /// A leg: where a vehicle flies now, from where and since when.
@@ -107,13 +140,13 @@ struct Loop<'m> {
     fence: Geofence,
     legs: Vec<Option<Leg>>,
     lost: Vec<bool>,
-    landing: Vec<bool>,
     timeline: Vec<TimelineEvent>,
     started: Vec<bool>,
     finished: Vec<bool>,
-    min_sep: Option<f64>,
     /// The mission's state, in mission time.
-    sim: Sim<'m>,
+    sim: LiveSim<'m>,
+    /// Where budgeted planners re-plan.
+    planner: &'m PlannerThread,
     /// Per vehicle: sum and count of setpoint-rate samples.
     rates: Vec<(f64, u32)>,
     /// With fixed routes: the policy that follows them.
@@ -127,25 +160,36 @@ struct Loop<'m> {
 }
 
 /// Flies `mission` with `fleet` (connected, not yet airborne) until every vehicle is home and
-/// landed, or `shutdown` resolves (then every vehicle returns and lands).
+/// landed. Interrupts and fatal errors in flight end the mission early, after which every
+/// vehicle still returns and lands (see the module docs); the report says why
+/// (`interrupted`, or `failure`). `Err` only for what stops the flight before take-off.
 pub async fn execute(
     mission: &Mission,
     fleet: &Fleet,
     options: &ExecOptions,
-    shutdown: impl std::future::Future<Output = ()>,
+    interrupts: impl Into<Interrupts>,
 ) -> Result<ExecReport, ExecError> {
+    let mut interrupts = interrupts.into();
+    // Separation and landings are watched from before the take-off to after the last landing.
+    let monitor = Monitor::start(fleet);
     let base = Problem::from_mission(mission);
+    let sampled_flight = matches!(options.planner.planner, Planner::Onnx(_)) && options.planner.samples > 0;
+    // Vehicles that follow their own routes decide independently: in leader-follower mode a
+    // leader would take its followers along its own route.
+    let mode = if options.routes.is_some() || sampled_flight { Mode::Independent } else { options.planner.mode };
     let started = Instant::now();
-    let (problem, prediction) = match &options.routes {
+    let (problem, prediction, planner) = match &options.routes {
         // Fixed routes: each task waits for every vehicle whose route holds it.
         Some(routes) => {
             let fixed = routes.problem(&base);
             let outcome = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy())?;
-            (fixed, outcome)
+            let planner = PlannerThread::start(&fixed, mode)?;
+            (fixed, outcome, planner)
         }
         None => {
-            let outcome = plan(&base, &options.planner).outcome;
-            (base, outcome)
+            let planner = PlannerThread::start(&base, mode)?;
+            let outcome = planner.plan(&options.planner).await?;
+            (base, outcome, planner)
         }
     };
     let plan_time_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -158,11 +202,7 @@ pub async fn execute(
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
     let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
     let fence = Geofence::around(mission, options.fence_margin_m, ceiling);
-    let sampled = match options.planner.planner {
-        Planner::Onnx(_) if options.routes.is_none() && options.planner.samples > 0 => Some(prediction.routes.clone()),
-        _ => None,
-    };
-    tokio::pin!(shutdown);
+    let sampled = (sampled_flight && options.routes.is_none()).then(|| prediction.routes.clone());
     let mut run = Loop {
         mission,
         problem: &problem,
@@ -171,41 +211,75 @@ pub async fn execute(
         fence,
         legs: vec![None; problem.agents],
         lost: vec![false; problem.agents],
-        landing: vec![false; problem.agents],
         timeline: Vec::new(),
         started: vec![false; problem.tasks.len()],
         finished: vec![false; problem.tasks.len()],
-        min_sep: None,
-        // Vehicles that follow their own routes decide independently: in leader-follower mode a
-        // leader would take its followers along its own route.
-        sim: Sim::live(&problem, if options.routes.is_some() || sampled.is_some() { Mode::Independent } else { options.planner.mode }),
+        sim: LiveSim::new(&problem, mode),
+        planner: &planner,
         follow: options.routes.as_ref().map(|r| r.policy()),
         sampled,
         rates: vec![(0.0, 0); problem.agents],
         replan: None,
-        t0: 0.0,
+        t0: fleet.clock().now_s(),
     };
     let flown = tokio::select! {
         r = run.fly(&altitudes) => r,
-        _ = &mut shutdown => Err(None),
+        name = interrupts.next() => Err(Stop::Interrupt(name)),
     };
-    let interrupted = match flown {
-        Ok(()) => false,
-        Err(cause) => {
-            if let Some(e) = &cause {
-                tracing::error!("fatal: {e}; every vehicle returns and lands");
-            } else {
-                tracing::warn!("interrupted: every vehicle returns and lands");
-            }
-            bring_home(fleet).await;
-            match cause {
-                Some(e) => return Err(e),
-                None => true,
+    let (mut interrupts_seen, mut failure) = (0, None);
+    match flown {
+        Ok(()) => {}
+        Err(Stop::Interrupt(name)) => {
+            tracing::warn!("{name}: mission aborted; every vehicle returns and lands");
+            interrupts_seen = 1;
+        }
+        Err(Stop::Fatal(e)) => {
+            tracing::error!("fatal: {e}; every vehicle returns and lands");
+            failure = Some(e.to_string());
+        }
+    }
+    interrupts_seen = bring_down(fleet, &mut interrupts, interrupts_seen).await;
+    let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
+    Ok(run.report(&prediction, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor))
+}
+
+/// The landing of the whole fleet ([`Landing`]) under further interrupts (`seen` so far):
+/// the first only marks the mission interrupted, the second hurries the landing, the third
+/// sends every vehicle RTL, the fourth stops waiting for them. Returns the interrupts seen.
+async fn bring_down(fleet: &Fleet, interrupts: &mut Interrupts, mut seen: usize) -> usize {
+    let landing = Landing::new(fleet.vehicles());
+    {
+        // Dropped before the RTL below: that aborts the landing's own tasks.
+        let down = landing.run(fleet);
+        tokio::pin!(down);
+        loop {
+            tokio::select! {
+                failed = &mut down => {
+                    for (v, e) in failed {
+                        tracing::warn!(vehicle = v, "not landed at home: {e}");
+                    }
+                    return seen;
+                }
+                name = interrupts.next() => {
+                    seen += 1;
+                    match seen {
+                        1 => tracing::warn!("{name}: mission aborted; the landing goes on"),
+                        2 => {
+                            tracing::warn!("{name} again: landing hurried (every vehicle descends once nobody is below it; a third interrupt sends all RTL)");
+                            landing.hurry();
+                        }
+                        _ => break,
+                    }
+                }
             }
         }
-    };
-    let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
-    Ok(run.report(&prediction, plan_time_ms, interrupted, landed))
+    }
+    tracing::warn!("third interrupt: RTL for every vehicle (a fourth stops waiting for them)");
+    tokio::select! {
+        _ = fleet.return_all() => {}
+        name = interrupts.next() => tracing::warn!("{name}: not waiting for the RTL; exiting"),
+    }
+    seen
 }
 
 impl<'m> Loop<'m> {
@@ -219,21 +293,20 @@ impl<'m> Loop<'m> {
         self.timeline.push(TimelineEvent { t, vehicle, event: event.into(), task });
     }
 
-    /// Take-off, then the loop until every vehicle is home and landed (`Err(Some(e))` on a
-    /// fatal error).
-    async fn fly(&mut self, altitudes: &[f64]) -> Result<(), Option<ExecError>> {
-        self.fleet.take_off(altitudes).await.map_err(|e| Some(e.into()))?;
+    /// Take-off, then the loop until every vehicle is home or lost (or nothing more can
+    /// happen); the landing follows.
+    async fn fly(&mut self, altitudes: &[f64]) -> Result<(), Stop> {
+        self.fleet.take_off(altitudes).await?;
         self.t0 = self.fleet.clock().now_s();
         let tick = 1.0 / self.options.tick_hz;
         let mut last_progress = Instant::now();
         loop {
             let now = self.now();
             let status = self.fleet.status();
-            self.track_separation(&status);
-            // Out of the mission: silent, or no longer in OFFBOARD without being sent to land
-            // (a PX4 failsafe such as a low battery, or a pilot taking over).
+            // Out of the mission: silent, or no longer in OFFBOARD (a PX4 failsafe such as a
+            // low battery, or a pilot taking over).
             for (v, s) in status.iter().enumerate() {
-                let left_offboard = s.mode != FlightMode::Offboard && !self.landing[v];
+                let left_offboard = s.mode != FlightMode::Offboard;
                 if !self.lost[v] && (s.lost || left_offboard) {
                     self.lost[v] = true;
                     self.sim.lose(AgentId(v));
@@ -249,10 +322,10 @@ impl<'m> Loop<'m> {
                 if self.sim.turns().is_empty() {
                     break;
                 }
-                self.decide(now).map_err(Some)?;
+                self.decide(now).await?;
             }
             self.dispatch_new_legs(now);
-            self.steer(now).map_err(|e| Some(e.into()))?;
+            self.steer(now)?;
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
                 progress(&self.sim, now);
@@ -264,28 +337,14 @@ impl<'m> Loop<'m> {
                     }
                 }
             }
-            let landed_all = (0..self.problem.agents).all(|v| self.lost[v] || self.landed(&status[v]));
-            if self.sim.is_over() && landed_all {
+            // Pending timers of tasks that nobody waits for cannot change anything once every
+            // vehicle is home or lost.
+            let all_back = self.sim.agents().iter().all(|a| matches!(a.state, AgentState::Home | AgentState::Lost));
+            if self.sim.is_over() || all_back {
                 return Ok(());
             }
             let wake = self.sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
             self.fleet.clock().sleep_until(self.t0 + wake).await;
-        }
-    }
-
-    fn landed(&self, s: &VehicleStatus) -> bool {
-        s.landed && !s.armed
-    }
-
-    fn track_separation(&mut self, status: &[VehicleStatus]) {
-        let airborne: Vec<Target> = status
-            .iter()
-            .zip(&self.lost)
-            .filter(|(s, lost)| !**lost && !s.landed)
-            .map(|(s, _)| Target { x: s.position.x, y: s.position.y, up: s.position.up })
-            .collect();
-        if let Some(d) = min_separation(&airborne) {
-            self.min_sep = Some(self.min_sep.map_or(d, |m: f64| m.min(d)));
         }
     }
 
@@ -328,7 +387,7 @@ impl<'m> Loop<'m> {
     }
 
     /// Lets every free vehicle decide.
-    fn decide(&mut self, now: Seconds) -> Result<(), ExecError> {
+    async fn decide(&mut self, now: Seconds) -> Result<(), Stop> {
         while let Some(agent) = self.sim.next_turn() {
             let choice = match (&mut self.follow, self.options.planner.planner) {
                 (Some(follow), _) => follow.decide(&self.sim, agent),
@@ -336,7 +395,7 @@ impl<'m> Loop<'m> {
                 (None, Planner::Search) => {
                     if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
                         let options = PlanOptions { budget: self.options.replan_budget, ..self.options.planner.clone() };
-                        let replanned = plan_from(&self.sim.predict(), &options);
+                        let replanned = self.planner.replan(&mut self.sim, &options).await?;
                         self.replan = Some((now, replanned.bias));
                     }
                     let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
@@ -395,26 +454,12 @@ impl<'m> Loop<'m> {
     }
 
     /// Moves every travelling vehicle's carrot along its leg; sends home legs that arrived to land.
+    /// Moves every travelling vehicle's carrot along its leg (a vehicle home hovers there).
     fn steer(&mut self, now: Seconds) -> Result<(), OutsideFence> {
         let speed = self.problem.speed;
-        // Vehicles hover over their homes until all are back, then land together: each descends
-        // vertically over its own spawn point, never through the layer of a vehicle in transit.
-        let all_home = (0..self.problem.agents).all(|v| self.lost[v] || self.legs[v].is_some_and(|l| l.home && l.arrived));
         for v in 0..self.problem.agents {
             let Some(leg) = self.legs[v] else { continue };
             if self.lost[v] {
-                continue;
-            }
-            if leg.home && leg.arrived && all_home {
-                if !self.landing[v] {
-                    self.landing[v] = true;
-                    let fleet = self.fleet.clone();
-                    tokio::spawn(async move {
-                        if let Err(e) = fleet.land_at_home(v).await {
-                            tracing::warn!(vehicle = v, "landing: {e}");
-                        }
-                    });
-                }
                 continue;
             }
             let length = distance(leg.from, leg.to);
@@ -431,12 +476,15 @@ impl<'m> Loop<'m> {
         Ok(())
     }
 
+    /// The report once the fleet is down; `failure`: the fatal error that ended the flight.
     fn report(
         &self,
         prediction: &crate::alloc::Outcome,
         plan_time_ms: f64,
         interrupted: bool,
+        failure: Option<String>,
         vehicles_landed: usize,
+        monitor: &Monitor,
     ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
@@ -450,50 +498,41 @@ impl<'m> Loop<'m> {
         };
         let outcome = self.sim.outcome();
         let executed = Report::new(&outcome, &ids, info);
-        let replayed_makespan = (!interrupted).then_some(&outcome).and_then(|o| {
+        let ended_early = interrupted || failure.is_some();
+        let replayed_makespan = (!ended_early).then_some(&outcome).and_then(|o| {
             let routes = Routes(o.routes.clone());
             let fixed = routes.problem(self.problem);
             let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).ok()?;
             replay.success().then_some(replay.makespan)
         });
         let unstaffed_tasks = (0..self.problem.tasks.len())
-            .filter(|&k| !interrupted && self.sim.tasks()[k].finish.is_none())
+            .filter(|&k| !ended_early && self.sim.tasks()[k].finish.is_none())
             .map(|k| ids[k].clone())
             .collect();
-        let landed: Vec<&TimelineEvent> = self.timeline.iter().filter(|e| e.event == "home").collect();
+        let lost_vehicles: Vec<usize> = (0..self.problem.agents).filter(|&v| self.lost[v]).collect();
+        let failure = failure.or(executed.failure.clone()).map(|f| match lost_vehicles.is_empty() {
+            true => f,
+            false => format!("{f} (lost vehicles: {lost_vehicles:?})"),
+        });
+        let watch = monitor.watch();
+        // Every vehicle that was not lost came down; then the last of them did so at...
+        let down: Option<Vec<Seconds>> = (0..self.problem.agents).filter(|&v| !self.lost[v]).map(|v| watch.down_at_s(v)).collect();
+        let all_landed_s = down.and_then(|d| d.into_iter().reduce(f64::max)).map(|t| t - self.t0);
+        let max_gap_s = self.fleet.stats().vehicles.iter().map(|l| l.max_setpoint_gap_s).fold(0.0, f64::max);
         ExecReport {
-            executed: Report { success: executed.success && !interrupted, ..executed },
+            executed: Report { success: executed.success && !ended_early, failure, ..executed },
             predicted_makespan: prediction.success().then_some(prediction.makespan),
             replayed_makespan,
             timeline: self.timeline.clone(),
-            min_separation_m: self.min_sep,
-            lost_vehicles: (0..self.problem.agents).filter(|&v| self.lost[v]).collect(),
+            min_separation_m: watch.min_separation_m(),
+            lost_vehicles,
             unstaffed_tasks,
-            all_landed_s: (!interrupted && !landed.is_empty()).then(|| self.now()),
+            all_landed_s,
             vehicles_landed,
             setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
+            max_setpoint_gap_ms: max_gap_s * 1e3,
             interrupted,
         }
-    }
-}
-
-/// Failsafe: every vehicle flies home at its own layer and lands (PX4's RTL would take all of
-/// them to the same return altitude); a vehicle that cannot is sent RTL as a last resort.
-async fn bring_home(fleet: &Fleet) {
-    let mut all = tokio::task::JoinSet::new();
-    for v in 0..fleet.vehicles() {
-        let fleet = fleet.clone();
-        all.spawn(async move { fleet.land_at_home(v).await.map_err(|e| (v, e)) });
-    }
-    let mut failed = false;
-    while let Some(joined) = all.join_next().await {
-        if let Ok(Err((v, e))) = joined {
-            tracing::warn!(vehicle = v, "going home failed ({e}); RTL");
-            failed = true;
-        }
-    }
-    if failed {
-        fleet.return_all().await;
     }
 }
 

@@ -2,7 +2,8 @@
 //! - every vehicle flies at its own transit altitude layer, so two vehicles in transit are
 //!   always at least one layer spacing apart vertically;
 //! - a coalition's members hover at distinct slots on a circle around the task point;
-//! - a geofence, the mission's extent plus a margin, refuses setpoints outside it.
+//! - a geofence, the mission's extent plus a margin, refuses setpoints outside it;
+//! - the distances between vehicles, and the one below which a pair is a warning.
 use crate::alloc::Metres;
 use crate::mission::{Mission, Point};
 
@@ -88,16 +89,16 @@ impl Geofence {
     }
 }
 
-/// The smallest distance between any two of `positions` (None with fewer than two).
-pub fn min_separation(positions: &[Target]) -> Option<Metres> {
-    let mut best: Option<Metres> = None;
-    for (i, a) in positions.iter().enumerate() {
-        for b in &positions[i + 1..] {
-            let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.up - b.up).powi(2)).sqrt();
-            best = Some(best.map_or(d, |m| m.min(d)));
-        }
-    }
-    best
+/// Vehicles closer than this are reported as a separation warning.
+pub const SEPARATION_WARNING_M: Metres = 2.0;
+
+/// Every pair of `positions` (vehicle, position) with the distance between them.
+pub fn separations(positions: &[(usize, Target)]) -> impl Iterator<Item = (usize, usize, Metres)> + '_ {
+    positions.iter().enumerate().flat_map(move |(i, (a, p))| {
+        positions[i + 1..].iter().map(move |(b, q)| {
+            (*a, *b, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt())
+        })
+    })
 }
 
 #[cfg(test)]
@@ -138,9 +139,10 @@ mod tests {
     }
 
     #[test]
-    fn separation_is_the_closest_pair() {
+    fn separations_are_every_pair_once() {
         let p = |x, y, up| Target { x, y, up };
-        assert_eq!(min_separation(&[p(0.0, 0.0, 0.0)]), None);
-        assert_eq!(min_separation(&[p(0.0, 0.0, 0.0), p(3.0, 4.0, 0.0), p(3.0, 4.0, 2.0)]), Some(2.0));
+        assert_eq!(separations(&[(4, p(0.0, 0.0, 0.0))]).count(), 0);
+        let pairs: Vec<_> = separations(&[(0, p(0.0, 0.0, 0.0)), (3, p(3.0, 4.0, 0.0)), (7, p(3.0, 4.0, 2.0))]).collect();
+        assert_eq!(pairs, vec![(0, 3, 5.0), (0, 7, 29f64.sqrt()), (3, 7, 2.0)]);
     }
 }

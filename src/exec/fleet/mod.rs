@@ -12,6 +12,7 @@
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
 //! - `stream`: the per-vehicle setpoint stream task;
 //! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
+//! - `procedure`: take-off, the flight home, landing and RTL;
 //! - `clock`, `error`.
 //!
 //! Tasks (aborted when the last clone of the [`Fleet`] is dropped): one receiver per socket,
@@ -29,7 +30,8 @@
 //!   on the ground stays far below COM_DISARM_PRFLT (if PX4 disarms anyway, take-off re-arms).
 //! - **Commands are confirmed by telemetry**: arming by the HEARTBEAT's armed flag, a mode by
 //!   its `custom_mode`, not by COMMAND_ACK alone (see `command`).
-//! - **Landing** flies to home (x, y at the transit altitude) in OFFBOARD, then sends NAV_LAND.
+//! - **Landing** flies to home (x, y at the transit altitude) in OFFBOARD, hovers centred within
+//!   0.3 m (PX4 lands where it is), then sends NAV_LAND.
 //!   The stream goes on until the HEARTBEAT shows AUTO.LAND (stopping earlier would trip the
 //!   offboard-loss failsafe); done when EXTENDED_SYS_STATE says ON_GROUND and the vehicle is
 //!   disarmed (PX4 disarms by itself, COM_DISARM_LAND). A vehicle found outside OFFBOARD is
@@ -44,12 +46,14 @@ mod command;
 mod error;
 mod frame;
 mod link;
+mod procedure;
 mod stream;
 mod vehicle;
 
 pub use clock::Clock;
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
+pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 
 use crate::mission::GeoOrigin;
@@ -62,29 +66,10 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use stream::StreamState;
 use tokio::sync::{broadcast, Notify};
 use tokio::task::{JoinHandle, JoinSet};
-use vehicle::{main_mode, system_id, Telemetry};
+use vehicle::{system_id, Telemetry};
 
-/// How long setpoints stream before the switch to OFFBOARD (PX4 wants them flowing first;
-/// the stub insists on 1 s).
-const STREAM_BEFORE_OFFBOARD_S: f64 = 1.2;
-/// Deadline of one command including its retries.
-const COMMAND_TIMEOUT_S: f64 = 20.0;
 /// Deadline of the requests for missing telemetry at connect.
 const TELEMETRY_REQUEST_TIMEOUT_S: f64 = 5.0;
-/// Arm-and-switch attempts when PX4 disarms on the ground before OFFBOARD engaged.
-const TAKEOFF_ATTEMPTS: usize = 3;
-/// Lowest take-off altitude: below it PX4's land detector may never report the vehicle airborne.
-const MIN_TAKEOFF_ALTITUDE_M: f64 = 1.0;
-/// Take-off is done within this of the altitude.
-const ALTITUDE_TOLERANCE_M: f64 = 0.5;
-/// Over home: within this radius and slower than this, NAV_LAND may start.
-const HOME_RADIUS_M: f64 = 1.0;
-const HOME_SPEED_MPS: f64 = 0.5;
-/// Timeouts of the flight phases: the distance at these (deliberately slow) rates, plus slack.
-const MIN_CLIMB_RATE_MPS: f64 = 0.5;
-const MIN_CRUISE_SPEED_MPS: f64 = 1.0;
-const MIN_DESCENT_RATE_MPS: f64 = 0.3;
-const PHASE_SLACK_S: f64 = 30.0;
 const HEARTBEAT_PERIOD_S: f64 = 1.0;
 /// PX4 SITL instance `i` sends to UDP port 14540 + i.
 const PX4_SITL_BASE_PORT: u16 = 14540;
@@ -183,6 +168,8 @@ pub struct LinkStats {
     pub received: u64,
     /// Setpoints per mission second over the last second (0 when not streaming).
     pub setpoint_rate_hz: f64,
+    /// Largest interval between two consecutive setpoints so far, mission seconds.
+    pub max_setpoint_gap_s: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -235,38 +222,6 @@ pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn arm_command(arm: bool) -> Command {
-    Command {
-        what: if arm { "arming" } else { "disarming" },
-        id: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        params: [if arm { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    }
-}
-
-const OFFBOARD: Command = Command {
-    what: "switch to OFFBOARD",
-    id: MavCmd::MAV_CMD_DO_SET_MODE,
-    params: [
-        MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32,
-        main_mode::OFFBOARD as f32,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ],
-};
-/// NaN: keep the heading, land where the vehicle is.
-const LAND: Command = Command {
-    what: "NAV_LAND",
-    id: MavCmd::MAV_CMD_NAV_LAND,
-    params: [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
-};
-const RTL: Command = Command {
-    what: "RTL",
-    id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    params: [0.0; 7],
-};
 /// EXTENDED_SYS_STATE every 0.2 s: landing is confirmed by its landed state.
 const LANDED_STATE_STREAM: Command = Command {
     what: "EXTENDED_SYS_STATE stream request",
@@ -335,34 +290,6 @@ impl Fleet {
         self.shared.vehicles.len()
     }
 
-    /// Takes every vehicle off in parallel to its altitude (metres above its home; one per
-    /// vehicle), each holding its x, y; see the module docs for the sequence. Returns when all
-    /// hover there, or the first error once every vehicle's attempt has ended (the others
-    /// then hover at their altitude: the caller decides, e.g. [`Fleet::return_all`]).
-    pub async fn take_off(&self, altitudes_m: &[f64]) -> Result<(), FleetError> {
-        let n = self.vehicles();
-        if altitudes_m.len() != n {
-            return Err(FleetError::Config(format!(
-                "{} take-off altitudes for {n} vehicles",
-                altitudes_m.len()
-            )));
-        }
-        if let Some(bad) = altitudes_m
-            .iter()
-            .find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M))
-        {
-            return Err(FleetError::Config(format!(
-                "take-off altitude {bad} m: must be at least {MIN_TAKEOFF_ALTITUDE_M} m"
-            )));
-        }
-        let mut all = JoinSet::new();
-        for (v, &altitude) in altitudes_m.iter().enumerate() {
-            let shared = self.shared.clone();
-            all.spawn(async move { shared.take_off_one(v, altitude).await });
-        }
-        first_error(all).await
-    }
-
     /// From the next setpoint on, `vehicle` flies to `target`. Non-blocking. Ignored (and
     /// logged) for an unknown vehicle, a non-finite target, or a vehicle not flying (take-off
     /// starts the stream; a landed vehicle stays down).
@@ -423,52 +350,23 @@ impl Fleet {
             .collect()
     }
 
-    /// The mission's "go home": fly to home at the transit altitude, NAV_LAND, wait until down
-    /// and disarmed (see the module docs). Already landed and disarmed: done at once.
-    pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
-        self.shared.check_index(vehicle)?;
-        self.shared.land_at_home(vehicle).await
-    }
-
-    /// Failsafe for Ctrl-C and fatal errors: every vehicle not landed returns (RTL, or LAND
-    /// if RTL is refused) and lands; waits until all are down and disarmed or
-    /// `return_timeout_s` passed. Failures are logged, since there is nobody left to tell.
-    pub async fn return_all(&self) {
-        let mut all = JoinSet::new();
-        for v in 0..self.vehicles() {
-            if lock(&self.shared.vehicles[v].telemetry).landed_and_disarmed() {
-                lock(&self.shared.vehicles[v].stream).stop();
-                continue;
-            }
-            let shared = self.shared.clone();
-            all.spawn(async move { (v, shared.return_one(v).await) });
-        }
-        while let Some(joined) = all.join_next().await {
-            match joined {
-                Ok((v, Ok(()))) => tracing::info!(
-                    vehicle = v,
-                    system_id = system_id(v),
-                    "returned: landed and disarmed"
-                ),
-                Ok((_, Err(e))) => tracing::warn!("return failed: {e}"),
-                Err(e) => tracing::error!("return task failed: {e}"),
-            }
-        }
-    }
-
     pub fn stats(&self) -> FleetStats {
         let s = &self.shared;
         let now = s.clock.now_s();
         let vehicles = (0..s.vehicles.len())
             .map(|v| {
                 let (sent, received) = s.link.counts(v);
-                let setpoint_rate_hz = lock(&s.vehicles[v].stream).rate_hz(now);
+                let (setpoint_rate_hz, max_setpoint_gap_s) = {
+                    let stream = lock(&s.vehicles[v].stream);
+                    (stream.rate_hz(now), stream.max_gap_s())
+                };
                 LinkStats {
                     vehicle: v,
                     system_id: system_id(v),
                     sent,
                     received,
                     setpoint_rate_hz,
+                    max_setpoint_gap_s,
                 }
             })
             .collect();
@@ -479,25 +377,6 @@ impl Fleet {
     }
 }
 
-/// Waits for every task; the first error, if any (the others are logged).
-async fn first_error(mut all: JoinSet<Result<(), FleetError>>) -> Result<(), FleetError> {
-    let mut first = None;
-    while let Some(joined) = all.join_next().await {
-        let result = joined.unwrap_or_else(|e| {
-            Err(FleetError::Internal(format!(
-                "a vehicle's task failed: {e}"
-            )))
-        });
-        if let Err(e) = result {
-            if first.is_none() {
-                first = Some(e);
-            } else {
-                tracing::warn!("{e}");
-            }
-        }
-    }
-    first.map_or(Ok(()), Err)
-}
 
 impl Shared {
     fn telemetry(&self, vehicle: usize) -> Telemetry {
@@ -693,240 +572,6 @@ impl Shared {
             tracing::warn!("{e}");
         }
     }
-
-    async fn take_off_one(&self, vehicle: usize, altitude: f64) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
-        let t = self.telemetry(vehicle);
-        if self.is_lost(&t) {
-            return Err(self.lost_error(vehicle));
-        }
-        let p = t.position.unwrap_or_default(); // known since connect
-        let slot = &self.vehicles[vehicle];
-        let target = Enu::new(p.x, p.y, altitude);
-        for attempt in 1..=TAKEOFF_ATTEMPTS {
-            lock(&slot.stream).set_target(target);
-            let streamed = || {
-                lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S
-            };
-            if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
-                return Err(if self.is_lost(&self.telemetry(vehicle)) {
-                    self.lost_error(vehicle)
-                } else {
-                    FleetError::Timeout {
-                        vehicle,
-                        system_id: sysid,
-                        what: "setpoint stream before OFFBOARD",
-                        timeout_s: COMMAND_TIMEOUT_S,
-                    }
-                });
-            }
-            command::run(
-                self,
-                vehicle,
-                arm_command(true),
-                |t| t.armed,
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
-            command::run(
-                self,
-                vehicle,
-                OFFBOARD,
-                |t| t.mode() == Some(FlightMode::Offboard),
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
-            if self.telemetry(vehicle).armed {
-                break;
-            }
-            if attempt == TAKEOFF_ATTEMPTS {
-                return Err(FleetError::Aborted {
-                    vehicle,
-                    system_id: sysid,
-                    what: "take-off",
-                    reason: format!(
-                        "disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"
-                    ),
-                });
-            }
-            tracing::warn!(
-                vehicle,
-                system_id = sysid,
-                "disarmed before climbing; arming again"
-            );
-        }
-        tracing::info!(
-            vehicle,
-            system_id = sysid,
-            "OFFBOARD: climbing to {altitude} m"
-        );
-        let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
-        let reached = |t: &Telemetry| {
-            t.position
-                .is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M)
-        };
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
-            reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
-        })
-        .await;
-        let t = self.telemetry(vehicle);
-        let aborted = |reason: String| FleetError::Aborted {
-            vehicle,
-            system_id: sysid,
-            what: "take-off",
-            reason,
-        };
-        if reached(&t) {
-            Ok(())
-        } else if self.is_lost(&t) {
-            Err(self.lost_error(vehicle))
-        } else if !t.armed {
-            Err(aborted("disarmed during the climb".into()))
-        } else if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            Err(aborted(format!("PX4 switched to {mode} during the climb")))
-        } else {
-            Err(FleetError::Timeout {
-                vehicle,
-                system_id: sysid,
-                what: "climb to take-off altitude",
-                timeout_s,
-            })
-        }
-    }
-
-    async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
-        let slot = &self.vehicles[vehicle];
-        let t = self.telemetry(vehicle);
-        if t.landed_and_disarmed() {
-            lock(&slot.stream).stop();
-            return Ok(());
-        }
-        if self.is_lost(&t) {
-            return Err(self.lost_error(vehicle));
-        }
-        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(
-                vehicle,
-                system_id = sysid,
-                "not in OFFBOARD ({mode}): returning with RTL instead"
-            );
-            return self.return_one(vehicle).await;
-        }
-        let home = match t.home {
-            Some(home) => home,
-            None => {
-                command::run(
-                    self,
-                    vehicle,
-                    REQUEST_HOME,
-                    |t| t.home.is_some(),
-                    COMMAND_TIMEOUT_S,
-                )
-                .await?;
-                self.telemetry(vehicle).home.unwrap_or_default()
-            }
-        };
-        let position = t.position.unwrap_or_default();
-        let transit_up = lock(&slot.stream)
-            .target()
-            .map_or(position.up, |target| target.up);
-        lock(&slot.stream).set_target(Enu::new(home.x, home.y, transit_up));
-        let over_home = |t: &Telemetry| {
-            t.position
-                .is_some_and(|p| p.horizontal_distance(home) <= HOME_RADIUS_M)
-                && t.velocity.norm() <= HOME_SPEED_MPS
-        };
-        let timeout_s = position.horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
-            over_home(t) || lost || t.mode() != Some(FlightMode::Offboard)
-        })
-        .await;
-        let t = self.telemetry(vehicle);
-        if self.is_lost(&t) {
-            return Err(self.lost_error(vehicle));
-        }
-        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(
-                vehicle,
-                system_id = sysid,
-                "left OFFBOARD on the way home ({mode}): returning with RTL instead"
-            );
-            return self.return_one(vehicle).await;
-        }
-        if !over_home(&t) {
-            return Err(FleetError::Timeout {
-                vehicle,
-                system_id: sysid,
-                what: "flight home",
-                timeout_s,
-            });
-        }
-        let landing =
-            |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
-        command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
-        lock(&slot.stream).stop();
-        let descent_s = transit_up.max(0.0) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
-        self.wait_down(vehicle, descent_s, "landing at home").await
-    }
-
-    /// Brings `vehicle` down: disarm if it is still on the ground, else RTL (LAND where it is
-    /// if RTL is refused); then waits until it is down and disarmed.
-    async fn return_one(&self, vehicle: usize) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
-        let t = self.telemetry(vehicle);
-        if t.landed_state == LandedState::OnGround && t.armed {
-            command::run(
-                self,
-                vehicle,
-                arm_command(false),
-                |t| !t.armed,
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
-        } else {
-            let returning = |t: &Telemetry| {
-                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand))
-                    || t.landed_and_disarmed()
-            };
-            if let Err(e) = command::run(self, vehicle, RTL, returning, COMMAND_TIMEOUT_S).await {
-                tracing::warn!(vehicle, system_id = sysid, "{e}; landing where it is");
-                let landing = |t: &Telemetry| {
-                    t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed()
-                };
-                command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
-            }
-        }
-        lock(&self.vehicles[vehicle].stream).stop();
-        self.wait_down(vehicle, self.config.return_timeout_s, "return")
-            .await
-    }
-
-    /// Waits until `vehicle` is on the ground and disarmed.
-    async fn wait_down(
-        &self,
-        vehicle: usize,
-        timeout_s: f64,
-        what: &'static str,
-    ) -> Result<(), FleetError> {
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
-            t.landed_and_disarmed() || lost
-        })
-        .await;
-        let t = self.telemetry(vehicle);
-        if t.landed_and_disarmed() {
-            Ok(())
-        } else if self.is_lost(&t) {
-            Err(self.lost_error(vehicle))
-        } else {
-            Err(FleetError::Timeout {
-                vehicle,
-                system_id: system_id(vehicle),
-                what,
-                timeout_s,
-            })
-        }
-    }
 }
 
 /// Receiver task of one socket.
@@ -1044,7 +689,7 @@ mod tests {
 
     #[test]
     fn offboard_command_is_px4_custom_mode_6() {
-        assert_eq!(OFFBOARD.params[..3], [1.0, 6.0, 0.0]);
+        assert_eq!(procedure::OFFBOARD.params[..3], [1.0, 6.0, 0.0]);
         assert_eq!(REQUEST_HOME.params[0], 242.0);
     }
 }

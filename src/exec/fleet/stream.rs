@@ -2,7 +2,8 @@
 //! SET_POSITION_TARGET_GLOBAL_INT at the configured rate.
 //!
 //! Owns [`StreamState`] (the target, since when it has been streaming without a gap, the
-//! achieved rate), the task [`run`] and the message builder [`setpoint`].
+//! achieved rate, the largest interval between two setpoints), the task [`run`] and the
+//! message builder [`setpoint`].
 //!
 //! Why a stream: PX4 enters OFFBOARD only while setpoints are arriving, and leaves it (its
 //! offboard-loss failsafe, COM_OF_LOSS_T) when they stop, so the current target is resent at a
@@ -34,6 +35,11 @@ pub(crate) struct StreamState {
     /// The vehicle was seen armed during this stream (so on-ground-and-disarmed means landed).
     armed_seen: bool,
     meter: RateMeter,
+    /// Mission time of the last setpoint sent while streaming (None while paused or stopped).
+    last_sent_s: Option<f64>,
+    /// The largest interval between two consecutive setpoints of one run, mission seconds:
+    /// what PX4's offboard-loss time-out (COM_OF_LOSS_T) sees of the executor's scheduling.
+    max_gap_s: f64,
 }
 
 impl StreamState {
@@ -49,6 +55,7 @@ impl StreamState {
     pub fn stop(&mut self) {
         self.target = None;
         self.streaming_since_s = None;
+        self.last_sent_s = None;
     }
 
     pub fn target(&self) -> Option<Enu> {
@@ -62,6 +69,19 @@ impl StreamState {
 
     pub fn rate_hz(&self, now_s: f64) -> f64 {
         self.meter.rate_hz(now_s)
+    }
+
+    pub fn max_gap_s(&self) -> f64 {
+        self.max_gap_s
+    }
+
+    fn record_sent(&mut self, now_s: f64) {
+        if let Some(last) = self.last_sent_s {
+            self.max_gap_s = self.max_gap_s.max(now_s - last);
+        }
+        self.last_sent_s = Some(now_s);
+        self.streaming_since_s.get_or_insert(now_s);
+        self.meter.record(now_s);
     }
 }
 
@@ -160,7 +180,9 @@ fn tick(shared: &Shared, vehicle: usize) {
         return;
     }
     if lost {
+        // A deliberate pause (PX4's failsafe takes over), not a gap of the executor's.
         stream.streaming_since_s = None;
+        stream.last_sent_s = None;
         return;
     }
     let Some(msg) = setpoint(vehicle, &shared.config.origin, target, (now * 1e3) as u32) else {
@@ -173,8 +195,7 @@ fn tick(shared: &Shared, vehicle: usize) {
         return;
     };
     if shared.link.send(vehicle, &msg) {
-        stream.streaming_since_s.get_or_insert(now);
-        stream.meter.record(now);
+        stream.record_sent(now);
     }
 }
 
@@ -216,11 +237,16 @@ mod tests {
             "a new target does not restart a running stream"
         );
         for i in 0..=40 {
-            s.meter.record(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s
+            s.record_sent(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s, then one late setpoint
         }
+        s.record_sent(6.3);
+        assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "{}", s.max_gap_s());
         assert!((s.rate_hz(6.0) - 20.0).abs() < 0.5, "{}", s.rate_hz(6.0));
         assert_eq!(s.rate_hz(9.0), 0.0, "stalled");
         s.stop();
         assert_eq!((s.target(), s.streamed_for_s(10.0)), (None, 0.0));
+        s.set_target(Enu::new(1.0, 2.0, 3.0));
+        s.record_sent(20.0);
+        assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "a stopped stream's pause is no gap");
     }
 }

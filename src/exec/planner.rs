@@ -1,0 +1,198 @@
+//! The planner thread: the plan before take-off and every re-plan from the live state run
+//! on one dedicated OS thread, never on the async runtime, whose tasks stream setpoints and
+//! read telemetry (a 100 ms search on a runtime thread would stall them).
+//!
+//! A re-plan needs the live state, which borrows the flight's [`Problem`]. Instead of sharing
+//! it, the thread keeps its own copy of the problem and a replica of the live simulator, fed
+//! the same changes: the flight loop changes its simulator only through [`LiveSim`], which
+//! logs every change ([`Change`]), and each re-plan request carries the changes since the
+//! last one. The simulator is deterministic, so the replica is the same state.
+use crate::alloc::{AgentId, Choice, Mode, Outcome, Problem, Seconds, Sim, SimError};
+use crate::policy::{plan, plan_from, Plan, PlanOptions};
+use std::sync::mpsc;
+use tokio::sync::oneshot;
+
+/// One change of the live simulator, as made by the flight loop.
+#[derive(Debug, Clone, Copy)]
+pub enum Change {
+    Advance(Seconds),
+    Arrived(AgentId, Seconds),
+    Lose(AgentId),
+    NextTurn,
+    Apply(AgentId, Choice),
+}
+
+fn change(sim: &mut Sim<'_>, c: Change) -> Result<(), SimError> {
+    match c {
+        Change::Advance(t) => sim.advance(t),
+        Change::Arrived(a, t) => sim.arrived(a, t),
+        Change::Lose(a) => sim.lose(a),
+        Change::NextTurn => {
+            sim.next_turn();
+        }
+        Change::Apply(a, choice) => sim.apply(a, choice)?,
+    }
+    Ok(())
+}
+
+/// The flight loop's live simulator, every change logged for the planner's replica.
+pub struct LiveSim<'p> {
+    sim: Sim<'p>,
+    log: Vec<Change>,
+}
+
+impl<'p> LiveSim<'p> {
+    pub fn new(problem: &'p Problem, mode: Mode) -> LiveSim<'p> {
+        LiveSim { sim: Sim::live(problem, mode), log: Vec::new() }
+    }
+
+    fn change(&mut self, c: Change) -> Result<(), SimError> {
+        self.log.push(c);
+        change(&mut self.sim, c)
+    }
+
+    pub fn advance(&mut self, to: Seconds) {
+        let _ = self.change(Change::Advance(to)); // cannot fail
+    }
+
+    pub fn arrived(&mut self, agent: AgentId, at: Seconds) {
+        let _ = self.change(Change::Arrived(agent, at));
+    }
+
+    pub fn lose(&mut self, agent: AgentId) {
+        let _ = self.change(Change::Lose(agent));
+    }
+
+    pub fn next_turn(&mut self) -> Option<AgentId> {
+        self.log.push(Change::NextTurn);
+        self.sim.next_turn()
+    }
+
+    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<(), SimError> {
+        self.change(Change::Apply(agent, choice))
+    }
+
+    /// The changes since the last call.
+    fn take_log(&mut self) -> Vec<Change> {
+        std::mem::take(&mut self.log)
+    }
+}
+
+/// Reading is free; changes go through the methods above.
+impl<'p> std::ops::Deref for LiveSim<'p> {
+    type Target = Sim<'p>;
+    fn deref(&self) -> &Sim<'p> {
+        &self.sim
+    }
+}
+
+enum Request {
+    /// The plan before take-off, from every agent at the depot.
+    Plan { options: PlanOptions, reply: oneshot::Sender<Outcome> },
+    /// A plan from the live state after `changes`.
+    Replan { changes: Vec<Change>, options: PlanOptions, reply: oneshot::Sender<Plan> },
+}
+
+/// Handle of the planner thread; the thread ends when the handle is dropped (after the
+/// request it is working on, whose answer nobody waits for any more).
+pub struct PlannerThread {
+    requests: mpsc::Sender<Request>,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("the planner thread stopped: {0}")]
+pub struct PlannerStopped(String);
+
+impl PlannerThread {
+    /// Starts the thread with its own copy of `problem` and a live replica in `mode`.
+    pub fn start(problem: &Problem, mode: Mode) -> Result<PlannerThread, PlannerStopped> {
+        let (requests, rx) = mpsc::channel::<Request>();
+        let problem = problem.clone();
+        std::thread::Builder::new()
+            .name("planner".into())
+            .spawn(move || {
+                let mut replica = Sim::live(&problem, mode);
+                for request in rx {
+                    match request {
+                        Request::Plan { options, reply } => {
+                            let _ = reply.send(plan(&problem, &options).outcome);
+                        }
+                        Request::Replan { changes, options, reply } => {
+                            // A change the flight loop could make, the replica can make too.
+                            if let Some(e) = changes.into_iter().find_map(|c| change(&mut replica, c).err()) {
+                                tracing::error!("planner replica: {e}");
+                                return;
+                            }
+                            let _ = reply.send(plan_from(&replica.predict(), &options));
+                        }
+                    }
+                }
+            })
+            .map_err(|e| PlannerStopped(e.to_string()))?;
+        Ok(PlannerThread { requests })
+    }
+
+    fn ask<T>(&self, request: impl FnOnce(oneshot::Sender<T>) -> Request) -> Result<oneshot::Receiver<T>, PlannerStopped> {
+        let (reply, answer) = oneshot::channel();
+        self.requests.send(request(reply)).map_err(|_| PlannerStopped("it does not take requests".into()))?;
+        Ok(answer)
+    }
+
+    /// The plan before take-off.
+    pub async fn plan(&self, options: &PlanOptions) -> Result<Outcome, PlannerStopped> {
+        let options = options.clone();
+        let answer = self.ask(|reply| Request::Plan { options, reply })?;
+        answer.await.map_err(|_| PlannerStopped("no plan came back".into()))
+    }
+
+    /// A plan from `live`'s current state.
+    pub async fn replan(&self, live: &mut LiveSim<'_>, options: &PlanOptions) -> Result<Plan, PlannerStopped> {
+        let (changes, options) = (live.take_log(), options.clone());
+        let answer = self.ask(|reply| Request::Replan { changes, options, reply })?;
+        answer.await.map_err(|_| PlannerStopped("no re-plan came back".into()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::Planner;
+
+    #[tokio::test]
+    async fn the_replica_plans_from_the_same_state() {
+        let mission = crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap();
+        let problem = Problem::from_mission(&mission);
+        let options = PlanOptions {
+            planner: Planner::Greedy,
+            mode: Mode::LeaderFollower,
+            budget: std::time::Duration::from_millis(10),
+            seed: 0,
+            threads: 1,
+            samples: 0,
+            with_search: false,
+        };
+        let thread = PlannerThread::start(&problem, Mode::LeaderFollower).unwrap();
+        let before = thread.plan(&options).await.unwrap();
+        assert_eq!(format!("{before:?}"), format!("{:?}", plan(&problem, &options).outcome));
+        // Two rounds of decisions with arrivals, a loss and time in between, as in flight.
+        let mut live = LiveSim::new(&problem, Mode::LeaderFollower);
+        let mut greedy = crate::policy::greedy::Greedy::new();
+        for (round, t) in [(0, 0.0), (1, 40.0)] {
+            live.advance(t);
+            while let Some(agent) = live.next_turn() {
+                let choice = crate::policy::Policy::decide(&mut greedy, &live, agent);
+                live.apply(agent, choice).unwrap();
+            }
+            if round == 0 {
+                for a in 0..6 {
+                    live.arrived(AgentId(a), 20.0);
+                }
+                live.lose(AgentId(7));
+            }
+        }
+        let local = plan_from(&live.predict(), &options);
+        let remote = thread.replan(&mut live, &options).await.unwrap();
+        assert!(local.outcome.tasks.iter().any(|t| t.finish.is_some()));
+        assert_eq!(format!("{:?}", remote.outcome), format!("{:?}", local.outcome));
+    }
+}
