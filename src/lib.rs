@@ -3,8 +3,10 @@
 //! - [`mission`]: the mission file (format, validation, geodesy).
 //! - [`alloc`]: the rules of the allocation problem: the event-driven simulator, observations, metrics.
 //! - [`policy`]: who picks the next task: greedy heuristic, search.
+//! - [`view`]: the self-contained HTML report of a plan or a flight.
 pub mod alloc;
 pub mod bench;
 pub mod exec;
 pub mod mission;
 pub mod policy;
+pub mod view;

@@ -45,6 +45,9 @@ pub struct FlyArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the flight as a self-contained HTML page (map, planned and executed Gantt charts).
+    #[arg(long)]
+    pub html: Option<PathBuf>,
     /// Fly these fixed routes (the `evaluate` format, e.g. a `plan --json` report) instead of
     /// deciding in flight.
     #[arg(long)]
@@ -153,6 +156,9 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let json = serde_json::to_string_pretty(&report).expect("reports serialise");
         std::fs::write(file, json)
             .map_err(|e| CliError::Failed(anyhow::anyhow!("cannot write report {}: {e}", file.display())))?;
+    }
+    if let Some(file) = &args.html {
+        super::report::write_html(&mission, &report, file)?;
     }
     print!("{}", summary(&report));
     Ok(if report.executed.success { ExitCode::SUCCESS } else { ExitCode::from(1) })

@@ -2,6 +2,7 @@
 mod bench;
 mod fly;
 mod plan;
+mod report;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -51,6 +52,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run the kinematic PX4 SITL stub alone, for other MAVLink tools.
     Sim(swarm_sitl::SimArgs),
+    /// Write the HTML page (map, Gantt chart, summary) of an existing report.
+    Report(report::ReportArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -156,5 +159,6 @@ pub fn run(args: Args) -> CliResult {
         Some(Command::Generate(a)) => plan::generate(a),
         Some(Command::Bench(a)) => bench::bench(a),
         Some(Command::Sim(a)) => fly::sim(a),
+        Some(Command::Report(a)) => report::report(a),
     }
 }

@@ -21,6 +21,9 @@ pub struct PlanArgs {
     /// Print the JSON report instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Also write the plan as a self-contained HTML page (map, Gantt chart) here.
+    #[arg(long)]
+    pub html: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -60,6 +63,9 @@ pub fn plan(args: PlanArgs) -> CliResult {
     };
     let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
     let report = Report::new(&result.outcome, &ids, info);
+    if let Some(path) = &args.html {
+        super::report::write_html(&mission, &report, path)?;
+    }
     emit(&report, mission.name.as_deref(), problem.agents, args.json)
 }
 

@@ -1,0 +1,134 @@
+//! The map: the mission frame in metres, north up, with a scale bar; the depot, each task as a
+//! circle sized by its requirement and labelled with its id (coalition and times on hover), and
+//! each vehicle's route in its own colour.
+use super::input::ReportView;
+use super::{nice_step, seconds, task_colour, vehicle_colour};
+use crate::mission::{Mission, Point};
+use svg::node::element::{Circle, Element, Group, Line, Polyline, Rectangle, Text, Title};
+use svg::Node;
+
+/// Drawing width and height of the map, px.
+const SIZE: f64 = 640.0;
+const MARGIN: f64 = 30.0;
+/// Room on the right for the labels of the easternmost tasks, px.
+const LABELS: f64 = 80.0;
+
+/// Mission frame to drawing: x east to the right, y north up.
+struct Frame {
+    min: Point,
+    max_y: f64,
+    px_per_m: f64,
+}
+
+impl Frame {
+    fn around(points: &[Point]) -> Frame {
+        let fold = |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| points.iter().map(c).fold(init, f);
+        let min = Point { x: fold(f64::min, f64::INFINITY, |p| p.x), y: fold(f64::min, f64::INFINITY, |p| p.y) };
+        let max = Point { x: fold(f64::max, f64::NEG_INFINITY, |p| p.x), y: fold(f64::max, f64::NEG_INFINITY, |p| p.y) };
+        let extent = (max.x - min.x).max(max.y - min.y);
+        let px_per_m = if extent > 0.0 { (SIZE - MARGIN - LABELS) / extent } else { 1.0 };
+        Frame { min, max_y: max.y, px_per_m }
+    }
+
+    fn px(&self, p: Point) -> (f64, f64) {
+        (MARGIN + (p.x - self.min.x) * self.px_per_m, MARGIN + (self.max_y - p.y) * self.px_per_m)
+    }
+}
+
+/// The radius of a task needing `requirement` vehicles: the area grows with it.
+fn radius(requirement: usize) -> f64 {
+    4.0 + 3.0 * (requirement as f64).sqrt()
+}
+
+pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> String {
+    let points: Vec<Point> = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos)).collect();
+    let frame = Frame::around(&points);
+    let n = mission.fleet.size;
+    let mut svg = Element::new("svg");
+    svg.assign("viewBox", format!("0 0 {SIZE} {SIZE}"));
+    svg.assign("width", SIZE);
+    svg.assign("height", SIZE);
+    svg.assign("class", "map");
+    svg.assign("role", "img");
+    svg.append(Rectangle::new().set("width", SIZE).set("height", SIZE).set("class", "map-bg"));
+
+    let mut lines = Group::new().set("class", "routes");
+    for (v, route) in routes.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
+        let stops = std::iter::once(mission.depot).chain(route.iter().map(|&k| mission.tasks[k].pos)).chain([mission.depot]);
+        let pts: Vec<String> = stops.map(|p| frame.px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let ids: Vec<&str> = route.iter().map(|&k| mission.tasks[k].id.as_str()).collect();
+        lines.append(
+            Polyline::new()
+                .set("points", pts.join(" "))
+                .set("id", format!("route-{v}"))
+                .set("class", "route")
+                .set("stroke", vehicle_colour(v, n))
+                .add(Title::new(format!("vehicle {v}: depot → {} → depot", ids.join(" → ")))),
+        );
+    }
+    svg.append(lines);
+
+    let (dx, dy) = frame.px(mission.depot);
+    svg.append(
+        Group::new()
+            .set("id", "depot")
+            .set("class", "depot")
+            .add(Rectangle::new().set("x", dx - 7.0).set("y", dy - 7.0).set("width", 14).set("height", 14))
+            .add(Text::new("depot").set("x", dx + 10.0).set("y", dy + 4.0))
+            .add(Title::new(format!("depot at ({:.1}, {:.1}) m", mission.depot.x, mission.depot.y))),
+    );
+
+    let mut tasks = Group::new().set("class", "tasks");
+    for (k, (task, row)) in mission.tasks.iter().zip(&report.tasks).enumerate() {
+        let (x, y) = frame.px(task.pos);
+        let r = radius(task.requirement);
+        let coalition: Vec<String> = row.members.iter().map(|m| m.to_string()).collect();
+        let hover = format!(
+            "{}: needs {} for {:.1} s at ({:.1}, {:.1}) m; coalition [{}]; start {}, finish {}",
+            task.id,
+            task.requirement,
+            task.duration_s,
+            task.pos.x,
+            task.pos.y,
+            coalition.join(", "),
+            seconds(row.start),
+            seconds(row.finish)
+        );
+        tasks.append(
+            Group::new()
+                .set("id", format!("task-{k}"))
+                .set("class", if row.finish.is_some() { "task done" } else { "task undone" })
+                .add(Circle::new().set("cx", x).set("cy", y).set("r", r).set("fill", task_colour(k)))
+                .add(Text::new(task.id.clone()).set("x", x + r + 2.0).set("y", y + 4.0))
+                .add(Title::new(hover)),
+        );
+    }
+    svg.append(tasks);
+    svg.append(scale_bar(&frame));
+    svg.append(
+        Group::new()
+            .set("class", "north")
+            .add(Line::new().set("x1", SIZE - 20.0).set("y1", 40).set("x2", SIZE - 20.0).set("y2", 14))
+            .add(Text::new("N").set("x", SIZE - 24.0).set("y", 54)),
+    );
+    svg.to_string()
+}
+
+/// A bar of a round length near a fifth of the drawing, bottom left.
+fn scale_bar(frame: &Frame) -> Group {
+    let metres = nice_step((SIZE - MARGIN - LABELS) / frame.px_per_m / 5.0);
+    let length = metres * frame.px_per_m;
+    let (x, y) = (MARGIN, SIZE - 14.0);
+    Group::new()
+        .set("class", "scale-bar")
+        .add(Line::new().set("x1", x).set("y1", y).set("x2", x + length).set("y2", y))
+        .add(Line::new().set("x1", x).set("y1", y - 5.0).set("x2", x).set("y2", y))
+        .add(Line::new().set("x1", x + length).set("y1", y - 5.0).set("x2", x + length).set("y2", y))
+        .add(Text::new(format!("{} m", trim(metres))).set("x", x + length + 6.0).set("y", y + 4.0))
+}
+
+/// A round number without trailing zeros (0.2, 50, 1000).
+fn trim(v: f64) -> String {
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
