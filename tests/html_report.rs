@@ -1,5 +1,6 @@
 //! The HTML report (`--html`, `swarm-exec report`): what the file holds, that it needs nothing
 //! from the network, and that a real browser (headless chromium, when installed) renders it.
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -19,7 +20,8 @@ fn scratch(test: &str) -> PathBuf {
 }
 
 fn ok(out: &Output) {
-    assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    assert_eq!(out.status.code(), Some(0), "stdout: {}\nstderr: {}", text(&out.stdout), text(&out.stderr));
 }
 
 /// Plans site-a with `--html` and `--json`; the page and the report.
@@ -186,13 +188,14 @@ fn flight_report_shows_executed_above_simulated_with_faults_and_timeline() {
 }
 
 /// A real flight of small.json on the stub, with `--html`. The stub binds PX4 SITL's ports:
-/// run inside a private network namespace (see HELPERS.md / .ci/run).
+/// run inside a private network namespace where tests run in parallel. The browser test may
+/// run beside it on two cores: a long `--lost-after-s` keeps a starved stub from being lost.
 #[test]
 fn dry_run_writes_the_html_after_the_report() {
     let dir = scratch("dry-run");
     let (report, html) = (dir.join("report.json"), dir.join("flight.html"));
     let out = swarm(&[
-        "--mission", &example("small.json"), "--dry-run", "--speedup", "10", "--policy", "greedy",
+        "--mission", &example("small.json"), "--dry-run", "--speedup", "5", "--lost-after-s", "30", "--policy", "greedy",
         "--report", report.to_str().unwrap(), "--html", html.to_str().unwrap(),
     ]);
     ok(&out);
@@ -213,8 +216,12 @@ fn chromium() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// Runs the browser headless on `page`, killed after two minutes (coreutils' `timeout`) so a
+/// browser that hangs fails the test instead of stalling CI.
 fn headless(browser: &Path, profile: &Path, args: &[&str], page: &Path) -> Output {
-    Command::new(browser)
+    Command::new("timeout")
+        .arg("120")
+        .arg(browser)
         .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1400,1000"])
         .arg(format!("--user-data-dir={}", profile.display()))
         .args(args)
@@ -226,7 +233,11 @@ fn headless(browser: &Path, profile: &Path, args: &[&str], page: &Path) -> Outpu
 #[test]
 fn chromium_renders_the_page() {
     let Some(browser) = chromium() else {
-        eprintln!("SKIPPED chromium_renders_the_page: no chromium or chromium-browser on PATH (.ci/run installs Debian's chromium)");
+        // Straight to stderr, past the test harness's capture, so the skip shows in the log.
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED chromium_renders_the_page: no chromium or chromium-browser on PATH (.ci/run installs Debian's chromium)"
+        );
         return;
     };
     let dir = scratch("browser");

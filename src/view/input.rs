@@ -68,25 +68,25 @@ impl ReportView {
         let fleet = mission.fleet.size;
         for (k, (row, task)) in report.tasks.iter().zip(&mission.tasks).enumerate() {
             if row.id != task.id {
-                return Err(ViewError::Field { field: format!("tasks[{k}].id"), why: format!("{:?}, but the mission's task {k} is {:?}", row.id, task.id) });
+                return Err(field(format!("tasks[{k}].id"), format!("{:?}, but the mission's task {k} is {:?}", row.id, task.id)));
             }
             if let Some(i) = row.members.iter().position(|&v| v >= fleet) {
-                return Err(ViewError::Field { field: format!("tasks[{k}].members[{i}]"), why: format!("vehicle {} is not in the fleet of {fleet}", row.members[i]) });
+                return Err(not_in_fleet(format!("tasks[{k}].members[{i}]"), row.members[i], fleet));
             }
         }
         if let Some(i) = report.flight.lost_vehicles.iter().position(|&v| v >= fleet) {
-            return Err(ViewError::Field { field: format!("lost_vehicles[{i}]"), why: format!("vehicle {} is not in the fleet of {fleet}", report.flight.lost_vehicles[i]) });
+            return Err(not_in_fleet(format!("lost_vehicles[{i}]"), report.flight.lost_vehicles[i], fleet));
         }
         for (i, e) in report.flight.timeline.iter().flatten().enumerate() {
             if let Some(v) = e.vehicle.filter(|&v| v >= fleet) {
-                return Err(ViewError::Field { field: format!("timeline[{i}].vehicle"), why: format!("vehicle {v} is not in the fleet of {fleet}") });
+                return Err(not_in_fleet(format!("timeline[{i}].vehicle"), v, fleet));
             }
             if let Some(id) = e.task.as_ref().filter(|id| report.task_index(id).is_none()) {
-                return Err(ViewError::Field { field: format!("timeline[{i}].task"), why: format!("{id:?} is not a task of the mission") });
+                return Err(field(format!("timeline[{i}].task"), format!("{id:?} is not a task of the mission")));
             }
         }
         if let Some((i, id)) = report.flight.unstaffed_tasks.iter().enumerate().find(|(_, id)| report.task_index(id).is_none()) {
-            return Err(ViewError::Field { field: format!("unstaffed_tasks[{i}]"), why: format!("{id:?} is not a task of the mission") });
+            return Err(field(format!("unstaffed_tasks[{i}]"), format!("{id:?} is not a task of the mission")));
         }
         Ok(report)
     }
@@ -98,4 +98,12 @@ impl ReportView {
     pub fn task_index(&self, id: &str) -> Option<usize> {
         self.tasks.iter().position(|t| t.id == id)
     }
+}
+
+fn field(field: String, why: String) -> ViewError {
+    ViewError::Field { field, why }
+}
+
+fn not_in_fleet(name: String, vehicle: usize, fleet: usize) -> ViewError {
+    field(name, format!("vehicle {vehicle} is not in the fleet of {fleet}"))
 }
