@@ -111,12 +111,24 @@ fn greedy_succeeds_on_paper_instances() {
 /// reproduce the offline run exactly, so the executor's loop and the planner share one set of
 /// rules. Also returns every event the live calls returned, in order.
 fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
+    drive_live_losing(problem, mode, None)
+}
+
+/// [`drive_live`], losing `loss.1` before the `loss.0`-th step of the clock.
+fn drive_live_losing(problem: &Problem, mode: Mode, loss: Option<(usize, usize)>) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
     use swarm_exec::alloc::AgentState;
     use swarm_exec::policy::{greedy::Greedy, Policy};
     let mut sim = Sim::live(problem, mode);
     let mut greedy = Greedy::new();
     let mut events = Vec::new();
-    loop {
+    for step in 0.. {
+        if let Some((at, agent)) = loss {
+            if at == step {
+                events.extend(sim.lose(AgentId(agent)));
+            }
+        }
+        let open = (0..problem.tasks.len()).filter(|&k| sim.is_open(TaskId(k))).count();
+        assert_eq!(sim.open_count(), open, "open count at step {step}");
         while let Some(agent) = sim.next_turn() {
             let choice = greedy.decide(&sim, agent);
             events.extend(sim.apply(agent, choice).unwrap());
@@ -144,6 +156,7 @@ fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec
             }
         }
     }
+    unreachable!("the loop above only ends by returning")
 }
 
 /// The events tell the outcome's story: each task starts and finishes once, at its times, with
@@ -200,7 +213,31 @@ fn check_events(problem: &Problem, out: &Outcome, events: &[SimEvent]) -> Result
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(100))]
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// One agent lost at any moment of a live run: nothing it did not finish is credited to it,
+    /// every finished task had its full coalition, and the open count stays true.
+    #[test]
+    fn a_loss_at_any_moment_keeps_the_accounting_honest(problem in mission(), step in 0usize..60, who in 0usize..8) {
+        let agent = who % problem.agents;
+        for mode in [Mode::Independent, Mode::LeaderFollower] {
+            let (out, events) = drive_live_losing(&problem, mode, Some((step, agent)));
+            let lost = events.iter().any(|e| *e == SimEvent::Lost { agent: AgentId(agent), t: match e { SimEvent::Lost { t, .. } => *t, _ => 0.0 } });
+            for (k, t) in out.tasks.iter().enumerate() {
+                if lost {
+                    prop_assert!(!t.members.contains(&AgentId(agent)) || t.finish.is_some(), "task {} credits the lost agent", k);
+                }
+                if t.finish.is_some() {
+                    prop_assert_eq!(t.members.len(), problem.tasks[k].requirement);
+                }
+            }
+            // Agents already home are done, so a loss may leave a task that nobody can fill
+            // (a deadlock or an unfinished task), but never one that still counts the lost agent.
+            if let Some(Failure::Timeout { .. }) = out.failure {
+                prop_assert!(problem.max_wait.is_some(), "a time-out without τ");
+            }
+        }
+    }
 
     #[test]
     fn live_mode_with_predicted_arrivals_reproduces_the_simulation(problem in mission()) {
