@@ -222,7 +222,7 @@ proptest! {
         let agent = who % problem.agents;
         for mode in [Mode::Independent, Mode::LeaderFollower] {
             let (out, events) = drive_live_losing(&problem, mode, Some((step, agent)));
-            let lost = events.iter().any(|e| *e == SimEvent::Lost { agent: AgentId(agent), t: match e { SimEvent::Lost { t, .. } => *t, _ => 0.0 } });
+            let lost = events.iter().any(|e| matches!(e, SimEvent::Lost { agent: a, .. } if a.0 == agent));
             for (k, t) in out.tasks.iter().enumerate() {
                 if lost {
                     prop_assert!(!t.members.contains(&AgentId(agent)) || t.finish.is_some(), "task {} credits the lost agent", k);
