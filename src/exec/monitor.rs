@@ -98,9 +98,11 @@ impl Monitor {
         Monitor { watch, task }
     }
 
-    /// The state so far.
-    pub fn watch(&self) -> Watch {
-        self.watch.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    /// The state now, with a last sample of `fleet` (a landing confirmed a moment ago is in).
+    pub fn watch(&self, fleet: &Fleet) -> Watch {
+        let mut watch = self.watch.lock().unwrap_or_else(|e| e.into_inner());
+        watch.observe(fleet.clock().now_s(), &fleet.status());
+        watch.clone()
     }
 }
 

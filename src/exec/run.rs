@@ -510,17 +510,26 @@ impl<'m> Loop<'m> {
             .map(|k| ids[k].clone())
             .collect();
         let lost_vehicles: Vec<usize> = (0..self.problem.agents).filter(|&v| self.lost[v]).collect();
-        let failure = failure.or(executed.failure.clone()).map(|f| match lost_vehicles.is_empty() {
+        // The loop also ends with every vehicle home or lost while the simulator still runs
+        // a task (its whole coalition lost): not done, so not a success.
+        let undone: Vec<&str> = (0..ids.len()).filter(|&k| self.sim.tasks()[k].finish.is_none()).map(|k| ids[k].as_str()).collect();
+        let unfinished = (!ended_early && !undone.is_empty()).then(|| format!("tasks not done: {}", undone.join(", ")));
+        let failure = failure.or(executed.failure.clone()).or(unfinished).map(|f| match lost_vehicles.is_empty() {
             true => f,
             false => format!("{f} (lost vehicles: {lost_vehicles:?})"),
         });
-        let watch = monitor.watch();
+        let watch = monitor.watch(self.fleet);
         // Every vehicle that was not lost came down; then the last of them did so at...
         let down: Option<Vec<Seconds>> = (0..self.problem.agents).filter(|&v| !self.lost[v]).map(|v| watch.down_at_s(v)).collect();
         let all_landed_s = down.and_then(|d| d.into_iter().reduce(f64::max)).map(|t| t - self.t0);
         let max_gap_s = self.fleet.stats().vehicles.iter().map(|l| l.max_setpoint_gap_s).fold(0.0, f64::max);
         ExecReport {
-            executed: Report { success: executed.success && !ended_early, failure, ..executed },
+            executed: Report {
+                success: executed.success && !ended_early && undone.is_empty(),
+                makespan: executed.makespan.filter(|_| !ended_early && undone.is_empty()),
+                failure,
+                ..executed
+            },
             predicted_makespan: prediction.success().then_some(prediction.makespan),
             replayed_makespan,
             timeline: self.timeline.clone(),
