@@ -4,7 +4,7 @@ use std::time::Duration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, TaskId, TaskSpec};
+use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
 use swarm_exec::mission::Point;
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
@@ -108,19 +108,22 @@ fn greedy_succeeds_on_paper_instances() {
 }
 
 /// Drives a live simulation with the arrival times the simulator itself predicts: it must
-/// reproduce the offline run exactly, so the executor's loop and the planner share one set of rules.
-fn drive_live(problem: &Problem, mode: Mode) -> swarm_exec::alloc::Outcome {
+/// reproduce the offline run exactly, so the executor's loop and the planner share one set of
+/// rules. Also returns every event the live calls returned, in order.
+fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
     use swarm_exec::alloc::AgentState;
     use swarm_exec::policy::{greedy::Greedy, Policy};
     let mut sim = Sim::live(problem, mode);
     let mut greedy = Greedy::new();
+    let mut events = Vec::new();
     loop {
         while let Some(agent) = sim.next_turn() {
             let choice = greedy.decide(&sim, agent);
-            sim.apply(agent, choice).unwrap();
+            events.extend(sim.apply(agent, choice).unwrap());
         }
+        events.extend(sim.take_events());
         if sim.is_over() {
-            return sim.outcome();
+            return (sim.outcome(), events);
         }
         let arrival = sim
             .agents()
@@ -132,15 +135,68 @@ fn drive_live(problem: &Problem, mode: Mode) -> swarm_exec::alloc::Outcome {
             })
             .min_by(|x, y| x.0.total_cmp(&y.0));
         match (arrival, sim.next_event_time()) {
-            (Some((t, a)), None) => sim.arrived(AgentId(a), t),
-            (Some((t, a)), Some(e)) if t <= e => sim.arrived(AgentId(a), t),
-            (_, Some(e)) => sim.advance(e),
+            (Some((t, a)), None) => events.extend(sim.arrived(AgentId(a), t)),
+            (Some((t, a)), Some(e)) if t <= e => events.extend(sim.arrived(AgentId(a), t)),
+            (_, Some(e)) => events.extend(sim.advance(e)),
             (None, None) => {
-                sim.advance(sim.now());
-                return sim.outcome();
+                events.extend(sim.advance(sim.now()));
+                return (sim.outcome(), events);
             }
         }
     }
+}
+
+/// The events tell the outcome's story: each task starts and finishes once, at its times, with
+/// its members; each agent gets home once, the last at the makespan; every dispatch to a task
+/// is one visit of the agent's route or one abandonment.
+fn check_events(problem: &Problem, out: &Outcome, events: &[SimEvent]) -> Result<(), TestCaseError> {
+    let mut started = vec![0; problem.tasks.len()];
+    let mut finished = vec![0; problem.tasks.len()];
+    let mut home = vec![0; problem.agents];
+    let mut to_tasks = 0;
+    let mut abandoned = 0;
+    let mut last_t = 0.0;
+    for e in events {
+        let t = match e {
+            SimEvent::Dispatched { to, t, .. } => {
+                to_tasks += usize::from(*to != Choice::Depot);
+                *t
+            }
+            SimEvent::Started { task, t, members } => {
+                started[task.0] += 1;
+                prop_assert_eq!(Some(*t), out.tasks[task.0].start);
+                prop_assert_eq!(members, &out.tasks[task.0].members);
+                *t
+            }
+            SimEvent::Finished { task, t } => {
+                finished[task.0] += 1;
+                prop_assert_eq!(Some(*t), out.tasks[task.0].finish);
+                *t
+            }
+            SimEvent::Home { agent, t } => {
+                home[agent.0] += 1;
+                *t
+            }
+            SimEvent::Abandoned { t, .. } => {
+                abandoned += 1;
+                *t
+            }
+            SimEvent::Waiting { t, .. } | SimEvent::Reopened { t, .. } => *t,
+            SimEvent::Interrupted { .. } | SimEvent::Lost { .. } => {
+                return Err(TestCaseError::fail(format!("{e:?} without a loss")));
+            }
+        };
+        prop_assert!(t >= last_t, "{:?} after t = {}", e, last_t);
+        last_t = t;
+    }
+    if out.success() {
+        prop_assert!(started.iter().chain(&finished).all(|&n| n == 1), "{:?} {:?}", started, finished);
+        prop_assert!(home.iter().all(|&n| n == 1), "{:?}", home);
+        prop_assert_eq!(last_t, out.makespan);
+    }
+    prop_assert_eq!(abandoned, out.abandonments);
+    prop_assert_eq!(to_tasks, out.routes.iter().map(Vec::len).sum::<usize>() + out.abandonments);
+    Ok(())
 }
 
 proptest! {
@@ -150,10 +206,11 @@ proptest! {
     fn live_mode_with_predicted_arrivals_reproduces_the_simulation(problem in mission()) {
         for mode in [Mode::Independent, Mode::LeaderFollower] {
             let offline = plan(&problem, &options(Planner::Greedy, mode)).outcome;
-            let live = drive_live(&problem, mode);
+            let (live, events) = drive_live(&problem, mode);
             prop_assert_eq!(live.success(), offline.success());
             prop_assert!((live.makespan - offline.makespan).abs() < 1e-9, "{} vs {}", live.makespan, offline.makespan);
             prop_assert_eq!(&live.routes, &offline.routes);
+            check_events(&problem, &live, &events)?;
         }
     }
 }
@@ -192,6 +249,99 @@ proptest! {
             if problem.max_wait.is_none() {
                 check(&problem, &out)?;
             }
+        }
+    }
+}
+
+/// Any JSON value, up to a few levels deep, with the mission's own keys among the random ones
+/// so that the parser gets past the first field.
+fn json_value() -> impl Strategy<Value = serde_json::Value> {
+    use serde_json::{json, Value};
+    let key = prop_oneof![
+        Just("version".to_string()),
+        Just("fleet".to_string()),
+        Just("size".to_string()),
+        Just("speed_mps".to_string()),
+        Just("depot".to_string()),
+        Just("tasks".to_string()),
+        Just("x".to_string()),
+        Just("y".to_string()),
+        Just("lat".to_string()),
+        Just("lon".to_string()),
+        Just("requirement".to_string()),
+        Just("duration_s".to_string()),
+        Just("origin".to_string()),
+        "\\PC{0,8}",
+    ];
+    let leaf = prop_oneof![
+        Just(Value::Null),
+        any::<bool>().prop_map(Value::Bool),
+        any::<i64>().prop_map(|n| json!(n)),
+        any::<u64>().prop_map(|n| json!(n)),
+        any::<f64>().prop_map(|f| json!(f)),
+        "\\PC{0,12}".prop_map(Value::String),
+        any::<String>().prop_map(Value::String),
+    ];
+    leaf.prop_recursive(4, 64, 8, move |inner| {
+        prop_oneof![
+            prop::collection::vec(inner.clone(), 0..8).prop_map(Value::Array),
+            prop::collection::btree_map(key.clone(), inner, 0..8).prop_map(|m| Value::Object(m.into_iter().collect())),
+        ]
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// The mission parser never panics, whatever it is fed, and its messages never carry
+    /// control characters to the terminal.
+    #[test]
+    fn the_mission_parser_never_panics_on_bytes(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+        let text = String::from_utf8_lossy(&bytes);
+        if let Err(e) = swarm_exec::mission::parse(&text) {
+            prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
+        }
+    }
+
+    #[test]
+    fn the_mission_parser_never_panics_on_json(value in json_value()) {
+        if let Err(e) = swarm_exec::mission::parse(&value.to_string()) {
+            prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
+        }
+    }
+
+    /// A valid mission with one field set to an arbitrary value: each value reaches the checks.
+    #[test]
+    fn one_arbitrary_field_never_panics(field in 0usize..12, value in json_value()) {
+        let mut m = serde_json::json!({
+            "version": 1,
+            "origin": {"lat": 47.4, "lon": 8.5, "alt_m": 488.0},
+            "fleet": {"size": 3, "speed_mps": 5.0, "altitude_m": 15.0},
+            "depot": {"x": 0.0, "y": 0.0},
+            "max_wait_s": 60.0,
+            "tasks": [{"id": "a", "x": 1.0, "y": 2.0, "requirement": 2, "duration_s": 3.0},
+                      {"id": "b", "lat": 47.401, "lon": 8.5, "requirement": 1, "duration_s": 0.0}]
+        });
+        let slot = match field {
+            0 => &mut m["version"],
+            1 => &mut m["origin"]["alt_m"],
+            2 => &mut m["fleet"]["size"],
+            3 => &mut m["fleet"]["speed_mps"],
+            4 => &mut m["fleet"]["altitude_m"],
+            5 => &mut m["depot"]["x"],
+            6 => &mut m["max_wait_s"],
+            7 => &mut m["tasks"][0]["id"],
+            8 => &mut m["tasks"][0]["requirement"],
+            9 => &mut m["tasks"][0]["duration_s"],
+            10 => &mut m["tasks"][1]["lat"],
+            _ => &mut m["tasks"],
+        };
+        *slot = value;
+        if let Ok(mission) = swarm_exec::mission::parse(&m.to_string()) {
+            // Whatever is accepted is within the bounds.
+            prop_assert!(mission.fleet.speed_mps > 0.0 && mission.fleet.speed_mps <= 100.0);
+            prop_assert!((1..=254 * 16).contains(&mission.fleet.size));
+            prop_assert!(mission.tasks.iter().all(|t| t.duration_s.is_finite() && (0.0..=86_400.0).contains(&t.duration_s)));
         }
     }
 }

@@ -8,10 +8,12 @@
 //! - [`monitor`]: separation and landings from telemetry, for the whole flight.
 //! - [`interrupt`]: SIGINT, SIGTERM and SIGHUP as abort requests.
 //! - [`safety`]: altitude layers, coalition slots, geofence, separation.
+//! - [`journal`]: the append-only flight record that `--resume` rebuilds a mission from.
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
 pub mod dry_run;
 pub mod fleet;
 pub mod interrupt;
+pub mod journal;
 pub mod landing;
 pub mod monitor;
 pub mod planner;
