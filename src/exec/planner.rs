@@ -7,7 +7,7 @@
 //! the same changes: the flight loop changes its simulator only through [`LiveSim`], which
 //! logs every change ([`Change`]), and each re-plan request carries the changes since the
 //! last one. The simulator is deterministic, so the replica is the same state.
-use crate::alloc::{AgentId, Choice, Mode, Outcome, Problem, Seconds, Sim, SimError};
+use crate::alloc::{AgentId, Choice, Mode, Outcome, Problem, Seconds, Sim, SimError, SimEvent};
 use crate::policy::{plan, plan_from, Plan, PlanOptions};
 use std::sync::mpsc;
 use tokio::sync::oneshot;
@@ -22,17 +22,18 @@ pub enum Change {
     Apply(AgentId, Choice),
 }
 
-fn change(sim: &mut Sim<'_>, c: Change) -> Result<(), SimError> {
-    match c {
+/// Makes change `c` on `sim`; the events it produced.
+fn change(sim: &mut Sim<'_>, c: Change) -> Result<Vec<SimEvent>, SimError> {
+    Ok(match c {
         Change::Advance(t) => sim.advance(t),
         Change::Arrived(a, t) => sim.arrived(a, t),
         Change::Lose(a) => sim.lose(a),
         Change::NextTurn => {
             sim.next_turn();
+            Vec::new() // its events come with the next change
         }
         Change::Apply(a, choice) => sim.apply(a, choice)?,
-    }
-    Ok(())
+    })
 }
 
 /// The flight loop's live simulator, every change logged for the planner's replica.
@@ -46,21 +47,21 @@ impl<'p> LiveSim<'p> {
         LiveSim { sim: Sim::live(problem, mode), log: Vec::new() }
     }
 
-    fn change(&mut self, c: Change) -> Result<(), SimError> {
+    fn change(&mut self, c: Change) -> Result<Vec<SimEvent>, SimError> {
         self.log.push(c);
         change(&mut self.sim, c)
     }
 
-    pub fn advance(&mut self, to: Seconds) {
-        let _ = self.change(Change::Advance(to)); // cannot fail
+    pub fn advance(&mut self, to: Seconds) -> Vec<SimEvent> {
+        self.change(Change::Advance(to)).unwrap_or_default() // only `apply` can fail
     }
 
-    pub fn arrived(&mut self, agent: AgentId, at: Seconds) {
-        let _ = self.change(Change::Arrived(agent, at));
+    pub fn arrived(&mut self, agent: AgentId, at: Seconds) -> Vec<SimEvent> {
+        self.change(Change::Arrived(agent, at)).unwrap_or_default()
     }
 
-    pub fn lose(&mut self, agent: AgentId) {
-        let _ = self.change(Change::Lose(agent));
+    pub fn lose(&mut self, agent: AgentId) -> Vec<SimEvent> {
+        self.change(Change::Lose(agent)).unwrap_or_default()
     }
 
     pub fn next_turn(&mut self) -> Option<AgentId> {
@@ -68,7 +69,7 @@ impl<'p> LiveSim<'p> {
         self.sim.next_turn()
     }
 
-    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<(), SimError> {
+    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<Vec<SimEvent>, SimError> {
         self.change(Change::Apply(agent, choice))
     }
 
@@ -111,6 +112,7 @@ impl PlannerThread {
         std::thread::Builder::new()
             .name("planner".into())
             .spawn(move || {
+                lower_priority();
                 let mut replica = Sim::live(&problem, mode);
                 for request in rx {
                     match request {
@@ -150,6 +152,21 @@ impl PlannerThread {
         let (changes, options) = (live.take_log(), options.clone());
         let answer = self.ask(|reply| Request::Replan { changes, options, reply })?;
         answer.await.map_err(|_| PlannerStopped("no re-plan came back".into()))
+    }
+}
+
+/// Niceness of the planner thread: on a loaded machine the setpoint streams (and PX4's 1 s
+/// offboard-loss time-out) come before a better plan.
+const PLANNER_NICE: i32 = 10;
+
+/// Lowers the calling thread's scheduling priority (Linux: niceness is per thread, and the
+/// search's worker threads, spawned from here, inherit it). Best effort: a refusal only logs.
+fn lower_priority() {
+    // SAFETY: nice() has no memory effects; it changes the calling thread's niceness. -1 is
+    // also a valid new niceness, but not from the default 0 plus 10.
+    let refused = unsafe { libc::nice(PLANNER_NICE) } == -1;
+    if refused {
+        tracing::warn!("planner thread: nice({PLANNER_NICE}) refused: {}", std::io::Error::last_os_error());
     }
 }
 

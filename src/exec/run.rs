@@ -394,7 +394,9 @@ impl<'m> Loop<'m> {
                 (None, Planner::Greedy) => Greedy::new().decide(&self.sim, agent),
                 (None, Planner::Search) => {
                     if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
-                        let options = PlanOptions { budget: self.options.replan_budget, ..self.options.planner.clone() };
+                        // In flight, re-plans leave one core to the setpoint streams.
+                        let threads = self.options.planner.threads.saturating_sub(1).max(1);
+                        let options = PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
                         let replanned = self.planner.replan(&mut self.sim, &options).await?;
                         self.replan = Some((now, replanned.bias));
                     }

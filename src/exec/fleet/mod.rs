@@ -2,7 +2,8 @@
 //!
 //! [`Fleet`] is the whole interface: [`Fleet::connect`], [`Fleet::take_off`],
 //! [`Fleet::set_target`], telemetry ([`Fleet::status`], [`Fleet::changed`], [`Fleet::lost`]),
-//! [`Fleet::land_at_home`], the failsafe [`Fleet::return_all`] and [`Fleet::stats`]. Positions
+//! [`Fleet::fly_home`] and [`Fleet::land`] (or both, [`Fleet::land_at_home`]), the failsafes
+//! [`Fleet::return_one`] and [`Fleet::return_all`], and [`Fleet::stats`]. Positions
 //! are in the mission frame ([`Enu`]); every time, timeout and rate is in mission seconds
 //! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
 //!
