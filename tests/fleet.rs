@@ -1,29 +1,14 @@
 //! The fleet against the SITL stub over real loopback UDP: take-off, goto, landing, a silent
 //! vehicle, the return failsafe, a missing vehicle, packet loss, and one socket for all.
-//! Each test takes its own free ports and runs at 10× speed.
+//! The stub binds ephemeral ports and the fleet speaks first to them (`Endpoint::UdpOut`), so
+//! no test binds a fixed port; each runs at 10× speed.
 
-use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::Duration;
 use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
 use swarm_exec::mission::GeoOrigin;
-use swarm_sitl::{start, Fault, LandedState, SitlConfig, SitlHandle};
+use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
 
 const K: f64 = 10.0;
-
-static NEXT_BLOCK: AtomicU16 = AtomicU16::new(0);
-
-/// A base port `b` with `b .. b + n` free right now (n ≤ 16); blocks differ per test and per
-/// process and are probed, so parallel tests do not collide.
-fn free_port_block(n: u16) -> u16 {
-    let pid_offset = (std::process::id() % 500) as u16 * 64;
-    loop {
-        let block = NEXT_BLOCK.fetch_add(1, Ordering::Relaxed);
-        let base = 21_000 + (pid_offset + block * 16) % 40_000;
-        if (base..base + n).all(|p| std::net::UdpSocket::bind(("127.0.0.1", p)).is_ok()) {
-            return base;
-        }
-    }
-}
 
 fn trace() {
     let _ = tracing_subscriber::fmt()
@@ -32,11 +17,21 @@ fn trace() {
         .try_init();
 }
 
-fn localhost(port: u16) -> Endpoint {
-    Endpoint::Udp {
-        listen: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
-    }
+/// One fleet endpoint per distinct stub socket.
+fn endpoints_of(sitl: &SitlHandle) -> Vec<Endpoint> {
+    let mut sockets: Vec<_> = sitl.endpoints().iter().map(|e| e.local).collect();
+    sockets.dedup();
+    sockets
+        .into_iter()
+        .map(|remote| Endpoint::UdpOut { remote })
+        .collect()
 }
+
+/// PX4's per-vehicle layout on ephemeral ports, silent until the fleet speaks.
+const PER_VEHICLE: Ports = Ports::PerVehicle {
+    listen_base: 0,
+    remote_base: None,
+};
 
 fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) -> FleetConfig {
     let o = stub.origin;
@@ -59,19 +54,16 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
 /// `n` stub vehicles, each on its own port pair (PX4's layout), and a fleet connected to them.
 async fn fly(n: usize, faults: Vec<Fault>) -> (SitlHandle, Fleet) {
     trace();
-    let base = free_port_block(2 * n as u16);
     let stub = SitlConfig {
         vehicles: n,
         speedup: K,
-        listen_base_port: base,
-        remote_base_port: base + n as u16,
+        ports: PER_VEHICLE,
         faults,
         seed: 7,
         ..SitlConfig::default()
     };
-    let endpoints = (0..n).map(|i| localhost(base + (n + i) as u16)).collect();
-    let config = fleet_config(&stub, endpoints, n);
-    let sitl = start(stub).await.unwrap();
+    let sitl = start(stub.clone()).await.unwrap();
+    let config = fleet_config(&stub, endpoints_of(&sitl), n);
     let fleet = Fleet::connect(config).await.unwrap();
     (sitl, fleet)
 }
@@ -304,19 +296,17 @@ async fn return_all_mid_flight_lands_everyone_at_home() {
 async fn connect_names_the_missing_vehicle() {
     within(30, async {
         trace();
-        let base = free_port_block(6);
         let stub = SitlConfig {
             vehicles: 2,
             speedup: K,
-            listen_base_port: base,
-            remote_base_port: base + 3,
+            ports: PER_VEHICLE,
             ..SitlConfig::default()
         };
+        let sitl = start(stub.clone()).await.unwrap();
         let config = FleetConfig {
             connect_timeout_s: 3.0,
-            ..fleet_config(&stub, (0..3).map(|i| localhost(base + 3 + i)).collect(), 3)
+            ..fleet_config(&stub, endpoints_of(&sitl), 3)
         };
-        let sitl = start(stub).await.unwrap();
         let err = Fleet::connect(config)
             .await
             .err()
@@ -373,17 +363,16 @@ async fn twenty_percent_packet_loss_is_retried_through() {
 async fn one_socket_carries_every_vehicle() {
     within(60, async {
         trace();
-        let base = free_port_block(2);
-        // As behind mavlink-router: one stub socket for all, sending to one fleet port.
+        // As behind mavlink-router: one stub socket for all, one fleet socket.
         let stub = SitlConfig {
             vehicles: 3,
             speedup: K,
-            shared_port: Some(base),
-            remote_base_port: base + 1,
+            ports: Ports::EPHEMERAL,
             ..SitlConfig::default()
         };
-        let config = fleet_config(&stub, vec![localhost(base + 1)], 3);
-        let sitl = start(stub).await.unwrap();
+        let sitl = start(stub.clone()).await.unwrap();
+        let config = fleet_config(&stub, endpoints_of(&sitl), 3);
+        assert_eq!(config.endpoints.len(), 1);
         let fleet = Fleet::connect(config).await.unwrap();
         let altitudes = [5.0, 7.0, 9.0];
         fleet.take_off(&altitudes).await.unwrap();
@@ -399,6 +388,29 @@ async fn one_socket_carries_every_vehicle() {
             .snapshot()
             .iter()
             .all(|s| !s.armed && s.landed_state == LandedState::OnGround));
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn more_than_forty_vehicles_connect_on_one_ephemeral_socket() {
+    within(60, async {
+        trace();
+        // 41: PX4's per-vehicle ports would collide here (14540 + 40 = 14580).
+        let stub = SitlConfig {
+            vehicles: 41,
+            speedup: K,
+            ports: Ports::EPHEMERAL,
+            ..SitlConfig::default()
+        };
+        let sitl = start(stub.clone()).await.unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 41))
+            .await
+            .unwrap();
+        let status = fleet.status();
+        assert_eq!(status.len(), 41);
+        assert!(fleet.lost().is_empty(), "every vehicle heard: {:?}", fleet.lost());
         sitl.shutdown().await;
     })
     .await;

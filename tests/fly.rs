@@ -1,5 +1,6 @@
 //! The executor end to end: dry runs against the SITL stub over loopback UDP (real MAVLink
-//! bytes), with faults. Each test uses its own ports, but the flights take turns (`one_at_a_time`):
+//! bytes), with faults. The stub binds ephemeral ports (no test binds a fixed one), but the
+//! flights take turns (`one_at_a_time`):
 //! at 10× time PX4's 1 s offboard-loss failsafe is 0.1 s of wall time, which several concurrent
 //! 10-vehicle flights on a 2-core machine can starve, and then every vehicle is rightly lost.
 use std::time::Duration;
@@ -45,8 +46,8 @@ fn options(planner: Planner) -> ExecOptions {
     }
 }
 
-fn fly(mission: &Mission, planner: Planner, port: u16, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
-    let dry = DryRun { speedup: SPEEDUP, listen_base_port: port + 100, remote_base_port: port, faults, seed: 7 };
+fn fly(mission: &Mission, planner: Planner, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
+    let dry = DryRun { speedup: SPEEDUP, faults, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime
         .block_on(dry_run(mission, &options(planner), &dry, std::future::pending()))
@@ -66,7 +67,7 @@ fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
 fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
     let _turn = one_at_a_time();
     let mission = site_a();
-    let (report, record) = fly(&mission, Planner::Search, 24540, vec![]);
+    let (report, record) = fly(&mission, Planner::Search, vec![]);
     let r = &report.executed;
     assert!(r.success, "{:?}", r.failure);
     for (t, spec) in r.tasks.iter().zip(&mission.tasks) {
@@ -89,7 +90,7 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
 fn a_vehicle_lost_mid_mission_releases_its_work() {
     let _turn = one_at_a_time();
     let mission = site_a();
-    let (report, record) = fly(&mission, Planner::Greedy, 24740, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
+    let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
     assert_eq!(report.lost_vehicles, vec![3]);
     assert!(report.timeline.iter().any(|e| e.event.starts_with("lost") && e.vehicle == Some(3)));
     // Nine vehicles remain and every task needs at most five: everything still gets done.
@@ -105,7 +106,7 @@ fn twenty_percent_packet_loss() {
     let _turn = one_at_a_time();
     let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let (report, record) =
-        fly(&mission, Planner::Greedy, 24940, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
+        fly(&mission, Planner::Greedy, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert!(report.lost_vehicles.is_empty());
     all_landed_and_disarmed(&record, &[]);
@@ -143,7 +144,7 @@ fn flies_a_fixed_plan() {
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
     let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).outcome;
     let routes = swarm_exec::policy::routes::Routes(planned.routes.clone());
-    let dry = DryRun { speedup: SPEEDUP, listen_base_port: 25240, remote_base_port: 25140, faults: vec![], seed: 7 };
+    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
@@ -165,7 +166,7 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
                       {"id": "pair", "x": 0, "y": 150, "requirement": 2, "duration_s": 10}]}"#,
     )
     .unwrap();
-    let (report, record) = fly(&mission, Planner::Greedy, 25440, vec![Fault::Silent { vehicle: 1, at_s: 25.0 }]);
+    let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::Silent { vehicle: 1, at_s: 25.0 }]);
     assert_eq!(report.lost_vehicles, vec![1]);
     assert!(!report.executed.success);
     assert_eq!(report.unstaffed_tasks, vec!["pair".to_string()]);
@@ -185,7 +186,7 @@ fn flies_the_best_sampled_plan_of_the_learned_policy() {
     opts.planner.samples = 8;
     opts.planner.budget = Duration::from_secs(120);
     let planned = swarm_exec::policy::plan(&problem, &opts.planner).outcome;
-    let dry = DryRun { speedup: SPEEDUP, listen_base_port: 26940, remote_base_port: 26840, faults: vec![], seed: 7 };
+    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
     assert!(report.executed.success, "{:?}", report.executed.failure);

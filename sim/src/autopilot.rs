@@ -36,6 +36,8 @@ pub(crate) struct Autopilot {
     system_id: u8,
     plane: LocalTangentPlane,
     streams: StreamScheduler,
+    /// The stub's time acceleration, reported as SIM_SPEEDUP.
+    speedup: f64,
 }
 
 impl Autopilot {
@@ -44,12 +46,21 @@ impl Autopilot {
         vehicle: Vehicle,
         plane: LocalTangentPlane,
         streams: StreamScheduler,
+        speedup: f64,
     ) -> Self {
         Self {
             vehicle,
             system_id,
             plane,
             streams,
+            speedup,
+        }
+    }
+
+    fn param_values(&self) -> params::Values<'_> {
+        params::Values {
+            vehicle: self.vehicle.params(),
+            speedup: self.speedup,
         }
     }
 
@@ -123,9 +134,9 @@ impl Autopilot {
                 self.global_setpoint(sp);
                 Vec::new()
             }
-            MavMessage::PARAM_REQUEST_LIST(_) => params::list(self.vehicle.params()),
+            MavMessage::PARAM_REQUEST_LIST(_) => params::list(self.param_values()),
             MavMessage::PARAM_REQUEST_READ(r) => params::read(
-                self.vehicle.params(),
+                self.param_values(),
                 r.param_id.to_str().unwrap_or(""),
                 r.param_index,
             )
@@ -133,6 +144,7 @@ impl Autopilot {
             .collect(),
             MavMessage::PARAM_SET(s) => params::set(
                 self.vehicle.params_mut(),
+                self.speedup,
                 s.param_id.to_str().unwrap_or(""),
                 s.param_value,
             )
@@ -410,6 +422,7 @@ mod tests {
             vehicle,
             plane,
             StreamScheduler::new(&TelemetryRates::default(), 0.0),
+            1.0,
         )
     }
 

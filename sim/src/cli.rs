@@ -4,7 +4,7 @@
 //! Vehicles are named by 0-based index in fault flags (system id = index + 1); all times are
 //! sim seconds (see the crate docs).
 
-use crate::config::{Fault, SitlConfig, VehicleParams};
+use crate::config::{Fault, OffboardLossAction, Ports, SitlConfig, VehicleParams};
 use crate::error::SitlError;
 use crate::geo::GeoPoint;
 use std::net::IpAddr;
@@ -67,15 +67,32 @@ pub struct SimArgs {
     /// Address to bind and send to.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
-    /// Vehicle i binds this + i (PX4: 14580 + instance).
-    #[arg(long, default_value_t = 14580)]
-    pub listen_base_port: u16,
-    /// Vehicle i sends to this + i (PX4: 14540 + instance); with --shared-port, the one remote port.
-    #[arg(long, default_value_t = 14540)]
-    pub remote_base_port: u16,
-    /// One socket on this port for all vehicles, dispatching by target system.
+    /// One socket on this port for all vehicles, dispatching by target system (the default
+    /// layout; 0 = an ephemeral port, printed when ready).
+    #[arg(long, default_value_t = 0, conflicts_with = "listen_base_port")]
+    pub shared_port: u16,
+    /// With the shared port: send to this port on --host until a client is heard
+    /// (default: send nothing until then; the client speaks first, e.g. `udpout://`).
+    #[arg(long, conflicts_with = "listen_base_port")]
+    pub remote_port: Option<u16>,
+    /// PX4 SITL's per-vehicle layout instead: vehicle i binds this + i (PX4: 14580; 0 = an
+    /// ephemeral port each, printed when ready).
     #[arg(long)]
-    pub shared_port: Option<u16>,
+    pub listen_base_port: Option<u16>,
+    /// With --listen-base-port: vehicle i sends to this + i (PX4: 14540) until a client is
+    /// heard (default: send nothing until then).
+    #[arg(long, requires = "listen_base_port")]
+    pub remote_base_port: Option<u16>,
+    /// OFFBOARD needs setpoints streaming for this long (sim s; > 2 Hz) instead of PX4's
+    /// rule (one setpoint within COM_OF_LOSS_T).
+    #[arg(long, default_value_t = 0.0)]
+    pub offboard_stream_min_s: f64,
+    /// The offboard-loss failsafe action (PX4's default without RC: return).
+    #[arg(long, value_enum, default_value = "return")]
+    pub offboard_loss_action: LossAction,
+    /// Hold this long (sim s) before the offboard-loss action (PX4: none for offboard loss).
+    #[arg(long, default_value_t = 0.0)]
+    pub failsafe_hold_s: f64,
     /// Depot position LAT,LON,ALT_AMSL (degrees, degrees, metres).
     #[arg(long, value_parser = parse_geo, default_value = "47.397742,8.545594,488")]
     pub origin: GeoPoint,
@@ -122,14 +139,24 @@ impl SimArgs {
             vehicles: self.vehicles,
             speedup: self.speedup,
             host: self.host,
-            listen_base_port: self.listen_base_port,
-            remote_base_port: self.remote_base_port,
-            shared_port: self.shared_port,
+            ports: match self.listen_base_port {
+                Some(listen_base) => Ports::PerVehicle {
+                    listen_base,
+                    remote_base: self.remote_base_port,
+                },
+                None => Ports::Shared {
+                    port: self.shared_port,
+                    remote: self.remote_port,
+                },
+            },
             origin: self.origin,
             spawn_spacing_m: self.spawn_spacing_m,
             vehicle: VehicleParams {
                 max_h_speed_mps: self.max_h_speed,
                 battery_endurance_s: self.battery_endurance_s,
+                offboard_stream_min_s: self.offboard_stream_min_s,
+                offboard_loss_action: self.offboard_loss_action.into(),
+                failsafe_hold_s: self.failsafe_hold_s,
                 ..VehicleParams::default()
             },
             seed: self.seed,
@@ -165,7 +192,7 @@ impl SimArgs {
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
                 return Err(SitlError::Config(format!(
-                    "duration must be positive, got {d}"
+                    "--duration-s must be positive, got {d}"
                 )));
             }
         }
@@ -174,15 +201,38 @@ impl SimArgs {
     }
 }
 
-/// Runs the stub until Ctrl-C or `--duration-s`; prints one line per vehicle with its ports
-/// when ready, and a summary (and the `--record` file) at the end.
+/// The offboard-loss failsafe action, as a flag value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LossAction {
+    Return,
+    Land,
+    Hold,
+}
+
+impl From<LossAction> for OffboardLossAction {
+    fn from(a: LossAction) -> Self {
+        match a {
+            LossAction::Return => OffboardLossAction::Return,
+            LossAction::Land => OffboardLossAction::Land,
+            LossAction::Hold => OffboardLossAction::Hold,
+        }
+    }
+}
+
+/// Runs the stub until Ctrl-C or `--duration-s`; prints one line per vehicle with the address
+/// it bound (`vehicle I sysid S: listening HOST:PORT sending to …`, ephemeral ports resolved)
+/// when ready, and a summary (and the `--record` file) at the end. A bad flag is a
+/// [`SitlError::Config`] naming it, before anything is bound.
 pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
     let config = args.to_config()?;
     let handle = crate::start(config).await?;
     for e in handle.endpoints() {
+        let remote = e
+            .remote
+            .map_or("the first client heard".to_string(), |r| r.to_string());
         println!(
-            "vehicle {} sysid {}: listening {} sending to {}",
-            e.index, e.system_id, e.local, e.remote
+            "vehicle {} sysid {}: listening {} sending to {remote}",
+            e.index, e.system_id, e.local
         );
     }
     println!(
@@ -275,6 +325,20 @@ mod tests {
                 },
             ]
         );
+    }
+
+    #[test]
+    fn ports_default_to_one_ephemeral_socket_and_px4_layout_is_opt_in() {
+        let c = Cli::try_parse_from(["sim"]).unwrap().sim.to_config().unwrap();
+        assert_eq!(c.ports, Ports::EPHEMERAL);
+        let c = Cli::try_parse_from(["sim", "--listen-base-port", "14580", "--remote-base-port", "14540"])
+            .unwrap()
+            .sim
+            .to_config()
+            .unwrap();
+        assert_eq!(c.ports, Ports::PX4_SITL);
+        assert!(Cli::try_parse_from(["sim", "--remote-base-port", "14540"]).is_err());
+        assert!(Cli::try_parse_from(["sim", "--shared-port", "1", "--listen-base-port", "2"]).is_err());
     }
 
     #[test]

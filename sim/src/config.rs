@@ -6,10 +6,11 @@
 
 use crate::error::SitlError;
 use crate::geo::GeoPoint;
+use crate::mode::FlightMode;
 use std::net::{IpAddr, Ipv4Addr};
 
-/// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on PX4's
-/// default ports at PX4 SITL's default home, in real time.
+/// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on one ephemeral
+/// port that waits for a client ([`Ports::EPHEMERAL`]), at PX4 SITL's default home, in real time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SitlConfig {
     /// Number of vehicles; vehicle `i` has MAVLink system id `i + 1`.
@@ -18,14 +19,8 @@ pub struct SitlConfig {
     pub speedup: f64,
     /// Address the stub binds and, initially, sends to.
     pub host: IpAddr,
-    /// Vehicle `i` binds `host:listen_base_port + i` (PX4: 14580 + instance).
-    pub listen_base_port: u16,
-    /// Vehicle `i` sends to `host:remote_base_port + i` (PX4: 14540 + instance) until it
-    /// hears from someone; then it replies to the last sender, as PX4 does.
-    pub remote_base_port: u16,
-    /// When set, all vehicles share one socket bound to this port (as behind mavlink-router)
-    /// and send to `host:remote_base_port`; inbound messages are dispatched by target system.
-    pub shared_port: Option<u16>,
+    /// The sockets' layout and ports.
+    pub ports: Ports,
     /// Depot: the geodetic anchor of the common ENU frame; vehicles spawn around it on the ground.
     pub origin: GeoPoint,
     /// Grid spacing of the spawn points (metres); no two vehicles start closer than this.
@@ -51,9 +46,7 @@ impl Default for SitlConfig {
             vehicles: 1,
             speedup: 1.0,
             host: IpAddr::V4(Ipv4Addr::LOCALHOST),
-            listen_base_port: 14580,
-            remote_base_port: 14540,
-            shared_port: None,
+            ports: Ports::EPHEMERAL,
             origin: GeoPoint::PX4_SITL_DEFAULT,
             spawn_spacing_m: 3.0,
             vehicle: VehicleParams::default(),
@@ -73,34 +66,20 @@ impl SitlConfig {
         let bad = |msg: String| Err(SitlError::Config(msg));
         if self.vehicles == 0 || self.vehicles > 255 {
             return bad(format!(
-                "vehicles must be 1..=255 (MAVLink system ids), got {}",
+                "--vehicles must be 1..=255 (MAVLink system ids), got {}",
                 self.vehicles
             ));
         }
         if !(self.speedup.is_finite() && self.speedup > 0.0) {
             return bad(format!(
-                "speedup must be a positive number, got {}",
+                "--speedup must be a positive number, got {}",
                 self.speedup
             ));
         }
-        if self.shared_port.is_none() {
-            for (name, base) in [
-                ("listen", self.listen_base_port),
-                ("remote", self.remote_base_port),
-            ] {
-                if usize::from(base) + self.vehicles - 1 > usize::from(u16::MAX) || base == 0 {
-                    return bad(format!(
-                        "{name} base port {base} + {} vehicles is not a valid port range",
-                        self.vehicles
-                    ));
-                }
-            }
-        } else if self.shared_port == Some(0) || self.remote_base_port == 0 {
-            return bad("shared and remote ports must be non-zero".into());
-        }
+        self.ports.validate(self.vehicles)?;
         if !(self.spawn_spacing_m.is_finite() && self.spawn_spacing_m > 0.0) {
             return bad(format!(
-                "spawn spacing must be positive, got {}",
+                "--spawn-spacing-m must be positive, got {}",
                 self.spawn_spacing_m
             ));
         }
@@ -114,7 +93,7 @@ impl SitlConfig {
         }
         let o = self.origin;
         if !(o.lat_deg.abs() < 90.0 && o.lon_deg.abs() <= 180.0 && o.alt_m.is_finite()) {
-            return bad(format!("origin {o:?} is not a valid position"));
+            return bad(format!("--origin {o:?} is not a valid position"));
         }
         self.vehicle.validate()?;
         self.telemetry.validate()?;
@@ -122,6 +101,71 @@ impl SitlConfig {
             fault.validate(self.vehicles)?;
         }
         Ok(())
+    }
+}
+
+/// Where the vehicles' sockets are. A socket first sends to its remote (if it has one); once it
+/// hears a valid frame it replies to that frame's sender instead, as PX4 does. Without a remote
+/// it stays silent until a client speaks first (a MAVSDK/pymavlink `udpout://` connection, or
+/// the executor's `--connect udpout://…`), so nothing is ever sent to a port nobody chose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ports {
+    /// PX4 SITL's multi-instance layout: vehicle `i` binds `listen_base + i` and sends to
+    /// `remote_base + i` (PX4: 14580 + i and 14540 + i). `listen_base` 0: every vehicle binds
+    /// an ephemeral port of its own.
+    PerVehicle {
+        listen_base: u16,
+        remote_base: Option<u16>,
+    },
+    /// One socket for all vehicles (as behind mavlink-router), bound to `port` (0: an
+    /// ephemeral port), sending to `remote`; inbound messages are dispatched by target system.
+    Shared { port: u16, remote: Option<u16> },
+}
+
+impl Ports {
+    /// PX4 SITL's own ports: 14580 + i, sending to 14540 + i (at most 40 vehicles before the
+    /// ranges overlap).
+    pub const PX4_SITL: Ports = Ports::PerVehicle {
+        listen_base: 14580,
+        remote_base: Some(14540),
+    };
+    /// One ephemeral port for any fleet size, silent until a client speaks: never collides.
+    pub const EPHEMERAL: Ports = Ports::Shared {
+        port: 0,
+        remote: None,
+    };
+
+    fn validate(&self, vehicles: usize) -> Result<(), SitlError> {
+        let range = |flag: &str, base: u16| {
+            if usize::from(base) + vehicles - 1 > usize::from(u16::MAX) {
+                Err(SitlError::Config(format!(
+                    "{flag} {base} + {vehicles} vehicles is not a valid port range"
+                )))
+            } else {
+                Ok(())
+            }
+        };
+        match *self {
+            Ports::PerVehicle {
+                listen_base,
+                remote_base,
+            } => {
+                if listen_base != 0 {
+                    range("--listen-base-port", listen_base)?;
+                }
+                match remote_base {
+                    Some(0) => Err(SitlError::Config(
+                        "--remote-base-port must be non-zero".into(),
+                    )),
+                    Some(base) => range("--remote-base-port", base),
+                    None => Ok(()),
+                }
+            }
+            Ports::Shared { remote, .. } => match remote {
+                Some(0) => Err(SitlError::Config("--remote-port must be non-zero".into())),
+                _ => Ok(()),
+            },
+        }
     }
 }
 
@@ -147,14 +191,20 @@ pub struct VehicleParams {
     /// RTL_RETURN_ALT (above home; PX4 default 60 m). RTL climbs to this or stays at the
     /// current altitude if that is higher.
     pub rtl_return_alt_m: f64,
-    /// COM_OF_LOSS_T: offboard setpoints older than this in OFFBOARD trigger the failsafe.
+    /// COM_OF_LOSS_T (PX4 default 1 s): OFFBOARD is available while the last setpoint is younger
+    /// than this; in OFFBOARD, an older one triggers the offboard-loss failsafe.
     pub offboard_loss_timeout_s: f64,
-    /// After the offboard failsafe switched to AUTO.LOITER, land after holding this long
-    /// (PX4's COM_FAIL_ACT_T hold-then-act). `None` keeps holding.
-    pub offboard_loss_land_after_s: Option<f64>,
-    /// Switching to OFFBOARD needs setpoints streaming (every gap < 0.5 s, i.e. > 2 Hz) for at
-    /// least this long. Stricter than PX4, which only needs one recent setpoint; this matches
-    /// PX4's documented requirement and catches executors that switch before streaming.
+    /// What the offboard-loss failsafe does (see [`OffboardLossAction`] for PX4's default).
+    pub offboard_loss_action: OffboardLossAction,
+    /// Hold (AUTO.LOITER) this long before the failsafe action, as PX4's COM_FAIL_ACT_T delays
+    /// other failsafes. 0 (default): PX4 does not delay the offboard-loss fallback (it is a mode
+    /// fallback with `UserTakeoverAllowed::Always`, which never starts the COM_FAIL_ACT_T hold:
+    /// `checkModeFallback` in src/modules/commander/failsafe/failsafe.cpp, `checkFailsafe` in
+    /// framework.cpp).
+    pub failsafe_hold_s: f64,
+    /// 0 (default): PX4's rule, OFFBOARD is accepted once one setpoint arrived within
+    /// COM_OF_LOSS_T. Above 0: the stricter rule of PX4's docs, setpoints streaming (every gap
+    /// < 0.5 s, i.e. > 2 Hz) for at least this long (`swarm-exec sim --offboard-stream-min-s`).
     pub offboard_stream_min_s: f64,
     /// COM_DISARM_PRFLT: armed on the ground without taking off this long → disarm.
     pub disarm_preflight_s: f64,
@@ -179,8 +229,9 @@ impl Default for VehicleParams {
             takeoff_alt_m: 2.5,
             rtl_return_alt_m: 30.0,
             offboard_loss_timeout_s: 1.0,
-            offboard_loss_land_after_s: Some(5.0),
-            offboard_stream_min_s: 1.0,
+            offboard_loss_action: OffboardLossAction::Return,
+            failsafe_hold_s: 0.0,
+            offboard_stream_min_s: 0.0,
             disarm_preflight_s: 10.0,
             disarm_land_s: 2.0,
             battery_endurance_s: 1200.0,
@@ -209,24 +260,57 @@ impl VehicleParams {
             ("disarm_preflight_s", self.disarm_preflight_s),
             ("disarm_land_s", self.disarm_land_s),
             ("battery_emergency_pct", self.battery_emergency_pct),
-            (
-                "offboard_loss_land_after_s",
-                self.offboard_loss_land_after_s.unwrap_or(0.0),
-            ),
+            ("failsafe_hold_s", self.failsafe_hold_s),
         ];
+        // The fields `swarm-exec sim` sets from a flag are named by that flag.
+        let named = |name: &str| match name {
+            "max_h_speed_mps" => "--max-h-speed".to_string(),
+            "battery_endurance_s" => "--battery-endurance-s".to_string(),
+            "offboard_stream_min_s" => "--offboard-stream-min-s".to_string(),
+            other => other.to_string(),
+        };
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SitlError::Config(format!(
-                    "{name} must be positive, got {v}"
+                    "{} must be positive, got {v}",
+                    named(name)
                 )));
             }
         }
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(SitlError::Config(format!("{name} must be >= 0, got {v}")));
+                return Err(SitlError::Config(format!(
+                    "{} must be >= 0, got {v}",
+                    named(name)
+                )));
             }
         }
         Ok(())
+    }
+}
+
+/// The offboard-loss failsafe action. PX4's default chain, from its source: COM_OBL_RC_ACT = 0
+/// (Position mode, `fromOffboardLossActParam`); Position mode needs manual control, which a
+/// vehicle flown over MAVLink without RC does not have, so `checkModeFallback` replaces the
+/// action with NAV_RCL_ACT's (`manualControlLossFallbackAction`, failsafe.h), default 2: Return
+/// (src/modules/commander/commander_params.yaml; src/modules/commander/failsafe/failsafe.cpp).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OffboardLossAction {
+    /// AUTO.RTL (PX4's default without RC).
+    Return,
+    /// AUTO.LAND where the vehicle is (COM_OBL_RC_ACT = 4).
+    Land,
+    /// AUTO.LOITER until a client picks another mode (COM_OBL_RC_ACT = 5).
+    Hold,
+}
+
+impl OffboardLossAction {
+    pub(crate) fn mode(self) -> FlightMode {
+        match self {
+            OffboardLossAction::Return => FlightMode::AutoRtl,
+            OffboardLossAction::Land => FlightMode::AutoLand,
+            OffboardLossAction::Hold => FlightMode::AutoLoiter,
+        }
     }
 }
 
@@ -274,7 +358,7 @@ impl TelemetryRates {
         ] {
             if !(hz.is_finite() && hz >= 0.0) {
                 return Err(SitlError::Config(format!(
-                    "telemetry rates must be >= 0, got {hz}"
+                    "--rate: telemetry rates must be >= 0, got {hz}"
                 )));
             }
         }
@@ -295,7 +379,7 @@ impl TelemetryRates {
             "battery_status" => &mut self.battery_status_hz,
             other => {
                 return Err(SitlError::Config(format!(
-                    "unknown telemetry stream {other:?}"
+                    "--rate: unknown telemetry stream {other:?}"
                 )))
             }
         };
@@ -328,13 +412,24 @@ pub enum Fault {
 }
 
 impl Fault {
+    /// The `swarm-exec sim` flag that injects this fault.
+    fn flag(&self) -> &'static str {
+        match self {
+            Fault::PacketLoss { .. } => "--loss",
+            Fault::Latency { .. } => "--latency-ms",
+            Fault::Silent { .. } => "--silent",
+            Fault::BatteryFailure { .. } => "--battery-fail",
+        }
+    }
+
     fn validate(&self, vehicles: usize) -> Result<(), SitlError> {
+        let flag = self.flag();
         let check_vehicle = |v: usize| {
             if v < vehicles {
                 Ok(())
             } else {
                 Err(SitlError::Config(format!(
-                    "fault {self:?} names vehicle {v}, but there are only {vehicles}"
+                    "{flag}: fault {self:?} names vehicle {v}, but there are only {vehicles}"
                 )))
             }
         };
@@ -343,7 +438,7 @@ impl Fault {
                 Ok(())
             } else {
                 Err(SitlError::Config(format!(
-                    "fault {self:?}: {what} must be >= 0"
+                    "{flag}: fault {self:?}: {what} must be >= 0"
                 )))
             }
         };
@@ -357,7 +452,7 @@ impl Fault {
                 }
                 if !(0.0..=1.0).contains(&probability) {
                     return Err(SitlError::Config(format!(
-                        "packet loss probability {probability} is not in [0, 1]"
+                        "{flag}: packet loss probability {probability} is not in [0, 1]"
                     )));
                 }
                 Ok(())
@@ -389,10 +484,18 @@ mod tests {
     fn rejects_port_overflow_and_bad_faults() {
         let c = SitlConfig {
             vehicles: 10,
-            listen_base_port: 65530,
             ..Default::default()
         };
-        assert!(c.validate().is_err());
+        assert!(c.validate().is_ok(), "an ephemeral shared port needs no range");
+        let c = SitlConfig {
+            vehicles: 10,
+            ports: Ports::PerVehicle {
+                listen_base: 65530,
+                remote_base: None,
+            },
+            ..Default::default()
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("--listen-base-port"));
         let c = SitlConfig {
             faults: vec![Fault::Silent {
                 vehicle: 3,
@@ -414,5 +517,36 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn errors_name_the_flag() {
+        let message = |c: SitlConfig| c.validate().unwrap_err().to_string();
+        let c = SitlConfig {
+            vehicles: 0,
+            ..Default::default()
+        };
+        assert!(message(c).contains("--vehicles"));
+        let c = SitlConfig {
+            speedup: -1.0,
+            ..Default::default()
+        };
+        assert!(message(c).contains("--speedup"));
+        let c = SitlConfig {
+            faults: vec![Fault::PacketLoss {
+                vehicle: None,
+                probability: 2.0,
+            }],
+            ..Default::default()
+        };
+        assert!(message(c).contains("--loss"));
+        let c = SitlConfig {
+            faults: vec![Fault::BatteryFailure {
+                vehicle: 0,
+                at_s: -1.0,
+            }],
+            ..Default::default()
+        };
+        assert!(message(c).contains("--battery-fail"));
     }
 }

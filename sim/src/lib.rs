@@ -5,23 +5,25 @@
 //! failsafes, and flies as a point mass with PX4's speed and acceleration limits. It is
 //! meant for the executor's `--dry-run`, for tests, and as `swarm-exec sim`.
 //!
-//! ## Network (PX4's multi-vehicle convention)
-//! Vehicle `i` (0-based) has system id `i + 1`, component 1 (MAV_COMP_ID_AUTOPILOT1), binds
-//! `host:listen_base_port + i` (14580 + i) and sends to `host:remote_base_port + i`
-//! (14540 + i), so a client listens with `udpin://0.0.0.0:14540+i`. After it hears a valid
-//! frame a socket replies to its source instead, as PX4 does. With
-//! [`SitlConfig::shared_port`] all vehicles share one socket (as behind mavlink-router), send
-//! to `host:remote_base_port`, and received messages are dispatched by `target_system`
-//! (0 / none: every vehicle).
+//! ## Network
+//! Vehicle `i` (0-based) has system id `i + 1`, component 1 (MAV_COMP_ID_AUTOPILOT1). The
+//! sockets follow [`SitlConfig::ports`]: by default ([`Ports::EPHEMERAL`]) all vehicles share
+//! one socket on an ephemeral port (as behind mavlink-router; received messages are
+//! dispatched by `target_system`, 0 / none: every vehicle), silent until a client speaks to it,
+//! so any fleet size fits and stubs never collide; [`Ports::PX4_SITL`] is PX4's multi-instance
+//! convention (vehicle `i` binds 14580 + i and sends to 14540 + i, where a client listens with
+//! `udpin://0.0.0.0:14540+i`). After it hears a valid frame a socket replies to its source,
+//! as PX4 does. [`SitlHandle::endpoints`] gives the bound addresses.
 //!
 //! ## Time
 //! The stub runs a sim clock: `sim_time = wall time since start() × speedup` (see
 //! [`SimClock`]). **Every** time in the stub is sim time: physics (fixed 50 Hz steps by
-//! default), telemetry rates, the heartbeat, COM_OF_LOSS_T and the offboard-stream check,
+//! default), telemetry rates, the heartbeat, COM_OF_LOSS_T and the OFFBOARD entry check,
 //! auto-disarm timers, injected latency and fault times. Telemetry rates are per sim second,
 //! so at speedup 10 a 10 Hz stream is 100 messages per wall second; a client streaming
 //! setpoints must stream at > 2 Hz of *sim* time, i.e. > 2·K Hz of wall time. MAVLink
-//! timestamps (`time_boot_ms`, `time_usec`, TIMESYNC) are sim time since start.
+//! timestamps (`time_boot_ms`, `time_usec`, TIMESYNC) are sim time since start. Every vehicle
+//! reports the speedup as the read-only parameter `SIM_SPEEDUP` ([`params`]).
 //!
 //! ## Frames
 //! Internally everything is ENU metres in one frame centred on the depot ([`SitlConfig::origin`],
@@ -46,7 +48,7 @@
 //! })
 //! .await?;
 //! for e in handle.endpoints() {
-//!     println!("sysid {} on {} -> {}", e.system_id, e.local, e.remote);
+//!     println!("sysid {} on {} -> {:?}", e.system_id, e.local, e.remote);
 //! }
 //! handle.clock().sleep(60.0).await; // one sim minute = 12 s of wall time
 //! let states = handle.snapshot();
@@ -71,7 +73,7 @@ pub mod vehicle;
 pub mod world;
 
 pub use cli::{run_cli, SimArgs};
-pub use config::{Fault, SitlConfig, TelemetryRates, VehicleParams};
+pub use config::{Fault, OffboardLossAction, Ports, SitlConfig, TelemetryRates, VehicleParams};
 pub use error::SitlError;
 pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;

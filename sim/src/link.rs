@@ -16,7 +16,7 @@
 //! packet order.
 
 use crate::autopilot::AUTOPILOT_COMPONENT_ID;
-use crate::config::{Fault, SitlConfig};
+use crate::config::{Fault, Ports, SitlConfig};
 use crate::error::SitlError;
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
@@ -38,8 +38,8 @@ pub struct VehicleEndpoint {
     pub system_id: u8,
     /// The stub's socket for this vehicle (shared by all vehicles in shared-port mode).
     pub local: SocketAddr,
-    /// Where it sends until it hears from a client.
-    pub remote: SocketAddr,
+    /// Where it sends until it hears from a client; `None`: nowhere, it waits for one.
+    pub remote: Option<SocketAddr>,
 }
 
 /// A decoded message for one vehicle.
@@ -80,22 +80,26 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
     q
 }
 
-/// One socket and the address it currently sends to.
+/// One socket and the address it currently sends to (`None` until a client is heard, when it
+/// has no configured remote).
 struct Socket {
     socket: UdpSocket,
-    peer: Mutex<SocketAddr>,
+    peer: Mutex<Option<SocketAddr>>,
 }
 
 impl Socket {
-    fn peer(&self) -> SocketAddr {
+    fn peer(&self) -> Option<SocketAddr> {
         *self.peer.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     fn send(&self, bytes: &[u8]) {
+        let Some(peer) = self.peer() else {
+            return; // nobody to talk to yet
+        };
         // Non-blocking: the world loop must not wait on the network. A full socket buffer
         // drops the datagram, as a congested UDP link would.
-        if let Err(e) = self.socket.try_send_to(bytes, self.peer()) {
-            tracing::debug!(peer = %self.peer(), "UDP send failed, datagram dropped: {e}");
+        if let Err(e) = self.socket.try_send_to(bytes, peer) {
+            tracing::debug!(%peer, "UDP send failed, datagram dropped: {e}");
         }
     }
 }
@@ -198,18 +202,23 @@ impl Network {
     pub async fn bind(config: &SitlConfig) -> Result<Network, SitlError> {
         let n = config.vehicles;
         let addr = |port: u16| SocketAddr::new(config.host, port);
-        // (listen, remote) per socket.
-        let layout: Vec<(SocketAddr, SocketAddr)> = match config.shared_port {
-            Some(port) => vec![(addr(port), addr(config.remote_base_port))],
-            None => (0..n)
+        // (listen, remote) per socket; port 0 binds an ephemeral port.
+        let offset = |base: u16, i: usize| if base == 0 { 0 } else { base + i as u16 };
+        let layout: Vec<(SocketAddr, Option<SocketAddr>)> = match config.ports {
+            Ports::Shared { port, remote } => vec![(addr(port), remote.map(addr))],
+            Ports::PerVehicle {
+                listen_base,
+                remote_base,
+            } => (0..n)
                 .map(|i| {
                     (
-                        addr(config.listen_base_port + i as u16),
-                        addr(config.remote_base_port + i as u16),
+                        addr(offset(listen_base, i)),
+                        remote_base.map(|base| addr(base + i as u16)),
                     )
                 })
                 .collect(),
         };
+        let shared = matches!(config.ports, Ports::Shared { .. });
         let mut sockets = Vec::with_capacity(layout.len());
         for &(listen, remote) in &layout {
             let socket = UdpSocket::bind(listen)
@@ -222,14 +231,14 @@ impl Network {
                 addr: listen,
                 source,
             })?;
-            tracing::debug!(%local, %remote, "bound");
+            tracing::debug!(%local, ?remote, "bound");
             sockets.push(Arc::new(Socket {
                 socket,
                 peer: Mutex::new(remote),
             }));
         }
         let socket_of: Vec<usize> = (0..n)
-            .map(|i| if config.shared_port.is_some() { 0 } else { i })
+            .map(|i| if shared { 0 } else { i })
             .collect();
         let endpoints = (0..n)
             .map(|i| {
@@ -279,7 +288,7 @@ impl Network {
                 .collect();
             let receiver = Receiver {
                 socket: socket.clone(),
-                shared: config.shared_port.is_some(),
+                shared: matches!(config.ports, Ports::Shared { .. }),
                 paths,
                 to_world: to_world.clone(),
             };
@@ -363,7 +372,7 @@ impl Receiver {
         if frames.is_empty() {
             return;
         }
-        *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = from;
+        *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = Some(from);
         for (header, msg) in frames {
             // Shared socket: dispatch by target system (broadcasts and untargeted messages
             // go to every vehicle); own socket: everything goes to its vehicle, which ignores

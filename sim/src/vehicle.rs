@@ -11,15 +11,19 @@
 //!   Disarming in the air needs force; a force-disarmed vehicle falls.
 //! - Armed on the ground without taking off for COM_DISARM_PRFLT → disarm; landed after a
 //!   flight for COM_DISARM_LAND → disarm.
-//! - OFFBOARD needs a setpoint stream (see [`VehicleParams::offboard_stream_min_s`]); in
-//!   OFFBOARD, no setpoint for COM_OF_LOSS_T → AUTO.LOITER, then AUTO.LAND after
-//!   [`VehicleParams::offboard_loss_land_after_s`] unless the client picks another mode.
+//! - OFFBOARD is accepted once one setpoint arrived within COM_OF_LOSS_T, as in current PX4
+//!   (`offboard_available` in src/modules/commander/HealthAndArmingChecks/checks/offboardCheck.cpp;
+//!   its local-position condition always holds here); [`VehicleParams::offboard_stream_min_s`]
+//!   selects the stricter stream rule of PX4's docs instead. In OFFBOARD, no setpoint for
+//!   COM_OF_LOSS_T → [`VehicleParams::offboard_loss_action`] (PX4's default: Return), after an
+//!   optional hold of [`VehicleParams::failsafe_hold_s`] in AUTO.LOITER; any mode the client
+//!   picks ends the failsafe.
 //! - MANUAL and POSCTL are refused: the stub has no RC, and PX4 refuses them without manual
 //!   control input. AUTO.MISSION is refused: the stub has no mission.
 //! - Battery at BAT_EMERGEN_THR or failed while flying → AUTO.LAND, and only LAND is accepted
 //!   after that until touchdown.
 
-use crate::config::VehicleParams;
+use crate::config::{OffboardLossAction, VehicleParams};
 use crate::geo::Enu;
 use crate::kinematics::{stopping_point, Horizontal, MotionTarget, PointMass, Vertical};
 use crate::mode::{FlightMode, LandedState};
@@ -99,7 +103,13 @@ impl OffboardStream {
         self.last_at_s.map_or(f64::INFINITY, |t| now - t)
     }
 
-    fn established(&self, now: f64, min_duration_s: f64) -> bool {
+    /// Whether OFFBOARD may engage: PX4's rule (`min_duration_s` 0) needs one setpoint younger
+    /// than COM_OF_LOSS_T (`data_is_recent` in offboardCheck.cpp); the strict rule a stream
+    /// with gaps < 0.5 s for `min_duration_s`.
+    fn available(&self, now: f64, loss_timeout_s: f64, min_duration_s: f64) -> bool {
+        if min_duration_s <= 0.0 {
+            return self.age(now) < loss_timeout_s;
+        }
         // A small tolerance so a 20 Hz stream that started exactly `min_duration_s` ago counts.
         self.age(now) <= MAX_STREAM_GAP_S && now - self.streaming_since_s >= min_duration_s - 1e-6
     }
@@ -289,9 +299,11 @@ impl Vehicle {
                 return CommandResult::Denied("Mode change denied: no valid mission")
             }
             FlightMode::Offboard
-                if !self
-                    .offboard
-                    .established(self.now_s, self.params.offboard_stream_min_s) =>
+                if !self.offboard.available(
+                    self.now_s,
+                    self.params.offboard_loss_timeout_s,
+                    self.params.offboard_stream_min_s,
+                ) =>
             {
                 return CommandResult::TemporarilyRejected(
                     "Mode change denied: no offboard setpoint stream",
@@ -419,17 +431,20 @@ impl Vehicle {
         if self.mode == FlightMode::Offboard
             && self.offboard.age(now) > self.params.offboard_loss_timeout_s
         {
-            tracing::warn!("offboard setpoints lost: failsafe to AUTO.LOITER");
+            tracing::warn!("offboard setpoints lost: failsafe");
             self.enter(FlightMode::AutoLoiter);
             self.offboard_failsafe_since_s = Some(now);
         }
-        if let (Some(since), Some(after)) = (
-            self.offboard_failsafe_since_s,
-            self.params.offboard_loss_land_after_s,
-        ) {
-            if self.mode == FlightMode::AutoLoiter && now - since >= after {
-                tracing::warn!("offboard loss failsafe: landing");
-                self.enter(FlightMode::AutoLand);
+        // The hold (if any) ends in the action (Hold: it goes on holding); a client's mode
+        // change clears the failsafe.
+        let action = self.params.offboard_loss_action;
+        if let Some(since) = self.offboard_failsafe_since_s {
+            if action != OffboardLossAction::Hold
+                && self.mode == FlightMode::AutoLoiter
+                && now - since >= self.params.failsafe_hold_s
+            {
+                tracing::warn!("offboard loss failsafe: {action:?}");
+                self.enter(action.mode());
                 self.offboard_failsafe_since_s = None;
             }
         }
@@ -541,7 +556,11 @@ mod tests {
     const DT: f64 = 0.02;
 
     fn vehicle() -> Vehicle {
-        Vehicle::new(VehicleParams::default(), Enu::new(3.0, -3.0, 0.0))
+        with_params(VehicleParams::default())
+    }
+
+    fn with_params(params: VehicleParams) -> Vehicle {
+        Vehicle::new(params, Enu::new(3.0, -3.0, 0.0))
     }
 
     fn run(v: &mut Vehicle, seconds: f64) {
@@ -562,7 +581,11 @@ mod tests {
     }
 
     fn airborne(alt: f64) -> Vehicle {
-        let mut v = vehicle();
+        airborne_with(VehicleParams::default(), alt)
+    }
+
+    fn airborne_with(params: VehicleParams, alt: f64) -> Vehicle {
+        let mut v = with_params(params);
         assert_eq!(v.arm(false), CommandResult::Accepted);
         assert_eq!(v.takeoff(Some(alt)), CommandResult::Accepted);
         run(&mut v, 20.0);
@@ -654,9 +677,43 @@ mod tests {
         );
     }
 
+    /// The strict rule: a 1 s stream before OFFBOARD.
+    fn strict() -> VehicleParams {
+        VehicleParams {
+            offboard_stream_min_s: 1.0,
+            ..VehicleParams::default()
+        }
+    }
+
+    #[test]
+    fn offboard_accepted_after_one_recent_setpoint_as_in_px4() {
+        let mut v = airborne(10.0);
+        let at = Enu::new(10.0, 10.0, 10.0);
+        assert!(
+            matches!(
+                v.set_mode(FlightMode::Offboard),
+                CommandResult::TemporarilyRejected(_)
+            ),
+            "no setpoint yet"
+        );
+        v.offboard_setpoint(Setpoint::Position(at), None);
+        run(&mut v, 1.02);
+        assert!(
+            matches!(
+                v.set_mode(FlightMode::Offboard),
+                CommandResult::TemporarilyRejected(_)
+            ),
+            "the setpoint is older than COM_OF_LOSS_T"
+        );
+        v.offboard_setpoint(Setpoint::Position(at), None);
+        run(&mut v, 0.5);
+        assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
+        assert_eq!(v.mode(), FlightMode::Offboard);
+    }
+
     #[test]
     fn offboard_refused_without_stream_and_too_short_or_slow_stream() {
-        let mut v = airborne(10.0);
+        let mut v = airborne_with(strict(), 10.0);
         let at = Enu::new(10.0, 10.0, 10.0);
         assert!(matches!(
             v.set_mode(FlightMode::Offboard),
@@ -667,7 +724,7 @@ mod tests {
             v.set_mode(FlightMode::Offboard),
             CommandResult::TemporarilyRejected(_)
         ));
-        let mut slow = airborne(10.0);
+        let mut slow = airborne_with(strict(), 10.0);
         stream(&mut slow, at, 1.0, 3.0);
         assert!(
             matches!(
@@ -680,7 +737,7 @@ mod tests {
 
     #[test]
     fn offboard_accepted_after_1_s_of_stream_and_reaches_setpoint() {
-        let mut v = airborne(10.0);
+        let mut v = airborne_with(strict(), 10.0);
         let at = Enu::new(20.0, -15.0, 12.0);
         stream(&mut v, at, 4.0, 1.0);
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
@@ -690,8 +747,35 @@ mod tests {
     }
 
     #[test]
-    fn offboard_loss_holds_then_lands_then_disarms() {
+    fn offboard_loss_returns_after_com_of_loss_t_as_px4_does_without_rc() {
         let mut v = airborne(10.0);
+        let at = Enu::new(10.0, 0.0, 10.0);
+        stream(&mut v, at, 20.0, 1.5);
+        assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
+        stream(&mut v, at, 20.0, 5.0);
+        run(&mut v, 0.9);
+        assert_eq!(v.mode(), FlightMode::Offboard, "within COM_OF_LOSS_T");
+        run(&mut v, 0.2);
+        assert_eq!(v.mode(), FlightMode::AutoRtl, "no COM_FAIL_ACT_T hold");
+        let mut waited = 0.0;
+        while v.armed() {
+            v.step(DT);
+            waited += DT;
+            assert!(waited < 120.0, "RTL never landed and disarmed");
+        }
+        assert!((v.position() - v.home()).horizontal_norm() < 0.6, "{:?}", v.position());
+    }
+
+    #[test]
+    fn offboard_loss_holds_then_lands_then_disarms() {
+        let mut v = airborne_with(
+            VehicleParams {
+                offboard_loss_action: OffboardLossAction::Land,
+                failsafe_hold_s: 5.0,
+                ..VehicleParams::default()
+            },
+            10.0,
+        );
         let at = Enu::new(10.0, 0.0, 10.0);
         stream(&mut v, at, 20.0, 1.5);
         v.set_mode(FlightMode::Offboard);
@@ -724,7 +808,14 @@ mod tests {
 
     #[test]
     fn mode_change_during_failsafe_hold_cancels_landing() {
-        let mut v = airborne(10.0);
+        let mut v = airborne_with(
+            VehicleParams {
+                offboard_loss_action: OffboardLossAction::Land,
+                failsafe_hold_s: 5.0,
+                ..VehicleParams::default()
+            },
+            10.0,
+        );
         let here = v.position();
         stream(&mut v, here, 20.0, 1.5);
         v.set_mode(FlightMode::Offboard);

@@ -76,6 +76,7 @@ impl World {
                     Vehicle::new(config.vehicle.clone(), home),
                     plane,
                     StreamScheduler::new(&config.telemetry, phase(i)),
+                    config.speedup,
                 )
             })
             .collect();

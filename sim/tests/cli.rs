@@ -1,14 +1,19 @@
 //! The standalone binary: flags, the per-vehicle port lines, `--duration-s` and `--record`.
 
-mod common;
-
 use std::process::Command;
 use swarm_sitl::SitlRecord;
 
+/// The bound address of each `vehicle I sysid S: listening ADDR sending to …` line.
+fn listening(stdout: &str) -> Vec<std::net::SocketAddr> {
+    stdout
+        .lines()
+        .filter_map(|l| l.split("listening ").nth(1)?.split(' ').next()?.parse().ok())
+        .collect()
+}
+
 #[test]
 fn binary_runs_for_a_duration_and_writes_the_record() {
-    let base = common::free_port_block(2);
-    let record = std::env::temp_dir().join(format!("swarm-sitl-cli-{base}.json"));
+    let record = std::env::temp_dir().join(format!("swarm-sitl-cli-{}.json", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl"))
         .args([
             "--vehicles",
@@ -20,12 +25,6 @@ fn binary_runs_for_a_duration_and_writes_the_record() {
             "--battery-fail",
             "1@5",
         ])
-        .args([
-            "--listen-base-port",
-            &base.to_string(),
-            "--remote-base-port",
-            &(base + 2).to_string(),
-        ])
         .arg("--record")
         .arg(&record)
         .output()
@@ -36,12 +35,15 @@ fn binary_runs_for_a_duration_and_writes_the_record() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for i in 0..2u16 {
+    // By default one shared ephemeral port, silent until a client speaks.
+    let ports = listening(&stdout);
+    assert_eq!(ports.len(), 2, "{stdout}");
+    assert!(ports[0].port() != 0 && ports[0] == ports[1], "{stdout}");
+    for i in 0..2 {
         let line = format!(
-            "vehicle {i} sysid {}: listening 127.0.0.1:{} sending to 127.0.0.1:{}",
+            "vehicle {i} sysid {}: listening {} sending to the first client heard",
             i + 1,
-            base + i,
-            base + 2 + i
+            ports[0]
         );
         assert!(stdout.contains(&line), "missing {line:?} in:\n{stdout}");
     }
@@ -59,15 +61,35 @@ fn binary_runs_for_a_duration_and_writes_the_record() {
 }
 
 #[test]
-fn binary_rejects_bad_flags() {
+fn per_vehicle_ephemeral_ports_are_printed() {
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl"))
-        .args(["--vehicles", "2", "--silent", "7@1"])
+        .args(["--vehicles", "3", "--speedup", "20", "--duration-s", "1"])
+        .args(["--listen-base-port", "0"])
         .output()
         .unwrap();
-    assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("vehicle 7"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let mut ports: Vec<u16> = listening(&stdout).iter().map(|a| a.port()).collect();
+    ports.sort();
+    ports.dedup();
+    assert_eq!(ports.len(), 3, "three distinct ports: {stdout}");
+    assert!(!ports.contains(&0));
+}
+
+#[test]
+fn binary_rejects_bad_flags_with_exit_2_naming_the_flag() {
+    for (args, flag) in [
+        (&["--vehicles", "2", "--silent", "7@1"][..], "--silent"),
+        (&["--vehicles", "0"][..], "--vehicles"),
+        (&["--speedup=-1"][..], "--speedup"),
+        (&["--loss", "2"][..], "--loss"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl"))
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(flag), "{args:?}: {stderr}");
+    }
 }

@@ -9,17 +9,26 @@ use mavlink::MessageData;
 use std::collections::BTreeSet;
 use std::time::Duration;
 use swarm_sitl::{
-    start, Enu, Fault, FlightMode, LandedState, LocalTangentPlane, SitlConfig, SitlRecord,
+    start, Enu, Fault, FlightMode, LandedState, LocalTangentPlane, Ports, SitlConfig, SitlHandle,
+    SitlRecord,
 };
 
-fn config(vehicles: usize, base: u16, speedup: f64) -> SitlConfig {
+/// PX4's per-vehicle layout on ephemeral ports, silent until a ground station speaks.
+fn config(vehicles: usize, speedup: f64) -> SitlConfig {
     SitlConfig {
         vehicles,
         speedup,
-        listen_base_port: base,
-        remote_base_port: base + vehicles as u16,
+        ports: Ports::PerVehicle {
+            listen_base: 0,
+            remote_base: None,
+        },
         ..SitlConfig::default()
     }
+}
+
+/// A ground station talking to vehicle `i`'s socket.
+async fn gcs(handle: &SitlHandle, i: usize) -> Gcs {
+    Gcs::connect(handle.endpoints()[i].local).await
 }
 
 /// Wall time for `sim_s` at `speedup`, plus slack for a loaded 2-core machine.
@@ -36,15 +45,12 @@ fn heartbeat(m: &MavMessage) -> Option<HEARTBEAT_DATA> {
 
 #[tokio::test]
 async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
-    let base = free_port_block(3);
-    let handle = start(config(3, base, 5.0)).await.unwrap();
+    let handle = start(config(3, 5.0)).await.unwrap();
     for i in 0..3u16 {
         let e = handle.endpoints()[usize::from(i)];
-        assert_eq!(
-            (e.system_id, e.local, e.remote),
-            (i as u8 + 1, addr(base + i), addr(base + 3 + i))
-        );
-        let mut gcs = Gcs::bind(base + 3 + i, base + i).await;
+        assert_eq!((e.system_id, e.remote), (i as u8 + 1, None));
+        assert_ne!(e.local.port(), 0, "the bound ephemeral port is reported");
+        let mut gcs = gcs(&handle, usize::from(i)).await;
         let (h, hb) = gcs
             .wait_for(wall(2.0, 5.0), "heartbeat", |h, m| {
                 heartbeat(m).map(|hb| (*h, hb))
@@ -70,9 +76,8 @@ async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
 #[tokio::test]
 async fn arm_takeoff_offboard_setpoint_land_disarm() {
     const K: f64 = 8.0;
-    let base = free_port_block(1);
-    let handle = start(config(1, base, K)).await.unwrap();
-    let mut gcs = Gcs::bind(base + 1, base).await;
+    let handle = start(config(1, K)).await.unwrap();
+    let mut gcs = gcs(&handle, 0).await;
     let t = |sim_s| wall(sim_s, K);
     gcs.wait_for(t(2.0), "heartbeat", |_, m| heartbeat(m)).await;
 
@@ -220,21 +225,21 @@ async fn arm_takeoff_offboard_setpoint_land_disarm() {
 #[tokio::test]
 async fn shared_port_dispatches_by_target_system() {
     const K: f64 = 5.0;
-    let base = free_port_block(1);
     let handle = start(SitlConfig {
         vehicles: 3,
         speedup: K,
-        shared_port: Some(base),
-        remote_base_port: base + 1,
+        ports: Ports::EPHEMERAL,
         ..Default::default()
     })
     .await
     .unwrap();
+    let shared = handle.endpoints()[0].local;
+    assert_ne!(shared.port(), 0);
     assert!(handle
         .endpoints()
         .iter()
-        .all(|e| e.local == addr(base) && e.remote == addr(base + 1)));
-    let mut gcs = Gcs::bind(base + 1, base).await;
+        .all(|e| e.local == shared && e.remote.is_none()));
+    let mut gcs = gcs(&handle, 0).await;
     let mut seen = BTreeSet::new();
     gcs.wait_for(wall(3.0, K), "heartbeats of all three", |h, m| {
         if heartbeat(m).is_some() {
@@ -307,19 +312,18 @@ async fn count_positions(gcs: &mut Gcs, window: Duration) -> (usize, usize) {
 #[tokio::test]
 async fn packet_loss_is_per_vehicle_and_both_directions() {
     const K: f64 = 10.0;
-    let base = free_port_block(2);
     let handle = start(SitlConfig {
         faults: vec![Fault::PacketLoss {
             vehicle: Some(1),
             probability: 0.5,
         }],
         seed: 7,
-        ..config(2, base, K)
+        ..config(2, K)
     })
     .await
     .unwrap();
-    let mut clean = Gcs::bind(base + 2, base).await;
-    let mut lossy = Gcs::bind(base + 3, base + 1).await;
+    let mut clean = gcs(&handle, 0).await;
+    let mut lossy = gcs(&handle, 1).await;
 
     // 10 sim seconds of GLOBAL_POSITION_INT at 10 Hz: ~100 messages each.
     let window = Duration::from_secs_f64(10.0 / K);
@@ -368,17 +372,16 @@ async fn packet_loss_is_per_vehicle_and_both_directions() {
 #[tokio::test]
 async fn latency_delays_both_directions() {
     const K: f64 = 2.0;
-    let base = free_port_block(1);
     let handle = start(SitlConfig {
         faults: vec![Fault::Latency {
             vehicle: None,
             seconds: 0.3,
         }],
-        ..config(1, base, K)
+        ..config(1, K)
     })
     .await
     .unwrap();
-    let mut gcs = Gcs::bind(base + 1, base).await;
+    let mut gcs = gcs(&handle, 0).await;
     gcs.wait_for(wall(2.0, K), "heartbeat", |_, m| heartbeat(m))
         .await;
     let sent = tokio::time::Instant::now();
@@ -401,19 +404,18 @@ async fn latency_delays_both_directions() {
 #[tokio::test]
 async fn silent_vehicle_stops_sending_and_receiving() {
     const K: f64 = 5.0;
-    let base = free_port_block(2);
     let handle = start(SitlConfig {
         faults: vec![Fault::Silent {
             vehicle: 1,
-            at_s: 1.0,
+            at_s: 3.0,
         }],
-        ..config(2, base, K)
+        ..config(2, K)
     })
     .await
     .unwrap();
-    let mut talking = Gcs::bind(base + 2, base).await;
-    let mut silent = Gcs::bind(base + 3, base + 1).await;
-    handle.clock().sleep_until(1.5).await;
+    let mut talking = gcs(&handle, 0).await;
+    let mut silent = gcs(&handle, 1).await;
+    handle.clock().sleep_until(3.5).await;
     while silent.recv(Duration::ZERO).await.is_some() {} // what it said before going silent
     silent
         .send(&command_long(
@@ -427,7 +429,7 @@ async fn silent_vehicle_stops_sending_and_receiving() {
             .recv(wall(2.0, K) - Duration::from_secs(1))
             .await
             .is_none(),
-        "nothing after t = 1 s"
+        "nothing after t = 3 s"
     );
     assert!(!handle.snapshot()[1].armed, "and nothing got in");
     assert!(handle.snapshot()[1].link_silent);
@@ -440,9 +442,8 @@ async fn silent_vehicle_stops_sending_and_receiving() {
 #[tokio::test]
 async fn malformed_input_is_dropped_and_the_link_survives() {
     const K: f64 = 5.0;
-    let base = free_port_block(1);
-    let handle = start(config(1, base, K)).await.unwrap();
-    let mut gcs = Gcs::bind(base + 1, base).await;
+    let handle = start(config(1, K)).await.unwrap();
+    let mut gcs = gcs(&handle, 0).await;
     gcs.wait_for(wall(2.0, K), "heartbeat", |_, m| heartbeat(m))
         .await;
 
@@ -496,17 +497,16 @@ async fn malformed_input_is_dropped_and_the_link_survives() {
 #[tokio::test]
 async fn battery_failure_makes_the_vehicle_land() {
     const K: f64 = 10.0;
-    let base = free_port_block(1);
     let handle = start(SitlConfig {
         faults: vec![Fault::BatteryFailure {
             vehicle: 0,
             at_s: 6.0,
         }],
-        ..config(1, base, K)
+        ..config(1, K)
     })
     .await
     .unwrap();
-    let mut gcs = Gcs::bind(base + 1, base).await;
+    let mut gcs = gcs(&handle, 0).await;
     assert_eq!(
         gcs.command(
             1,
@@ -568,11 +568,10 @@ async fn battery_failure_makes_the_vehicle_land() {
 #[tokio::test]
 async fn records_tracks_and_minimum_separation() {
     const K: f64 = 10.0;
-    let base = free_port_block(2);
-    let handle = start(config(2, base, K)).await.unwrap();
+    let handle = start(config(2, K)).await.unwrap();
     let mut gcs = [
-        Gcs::bind(base + 2, base).await,
-        Gcs::bind(base + 3, base + 1).await,
+        gcs(&handle, 0).await,
+        gcs(&handle, 1).await,
     ];
     for (i, g) in gcs.iter_mut().enumerate() {
         let id = i as u8 + 1;
@@ -607,11 +606,102 @@ async fn records_tracks_and_minimum_separation() {
         record.tracks.iter().all(|t| t.samples.len() >= 20),
         "5 Hz for > 5 sim s"
     );
-    let path = std::env::temp_dir().join(format!("swarm-sitl-record-{base}.json"));
+    let path = std::env::temp_dir().join(format!("swarm-sitl-record-{}.json", std::process::id()));
     record.write_json(&path).unwrap();
     let back: SitlRecord = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     std::fs::remove_file(&path).unwrap();
     assert_eq!(back.closest_approach, record.closest_approach);
     assert_eq!(back.tracks.len(), 2);
     assert_eq!(back.final_states[1].mode, FlightMode::AutoLoiter);
+}
+
+/// Takes vehicle 1 off to MIS_TAKEOFF_ALT and waits for the hold.
+async fn take_off(gcs: &mut Gcs, k: f64) {
+    assert_eq!(
+        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, k))
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        gcs.command(1, MavCmd::MAV_CMD_NAV_TAKEOFF, TAKEOFF_DEFAULTS, wall(1.0, k))
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    gcs.wait_for(wall(20.0, k), "the hold after take-off", |_, m| {
+        heartbeat(m).filter(|hb| hb.custom_mode == FlightMode::AutoLoiter.custom_mode())
+    })
+    .await;
+}
+
+#[tokio::test]
+async fn one_setpoint_then_offboard_as_mavsdk_does_and_loss_returns_home() {
+    const K: f64 = 2.0;
+    let handle = start(config(1, K)).await.unwrap();
+    let mut gcs = gcs(&handle, 0).await;
+    take_off(&mut gcs, K).await;
+    // MAVSDK's example: one setpoint, then offboard.start(). PX4 (offboardCheck.cpp) accepts.
+    gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
+    assert_eq!(
+        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), wall(1.0, K))
+            .await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // Keep streaming for 2 sim s, then go quiet.
+    let clock = handle.clock();
+    let until = clock.now_s() + 2.0;
+    while clock.now_s() < until {
+        gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
+        clock.sleep(0.05).await;
+    }
+    gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
+    let stopped = clock.now_s();
+    assert_eq!(handle.snapshot()[0].mode, FlightMode::Offboard);
+    clock.sleep_until(stopped + 0.7).await;
+    assert_eq!(handle.snapshot()[0].mode, FlightMode::Offboard, "within COM_OF_LOSS_T");
+    // PX4's default without RC: Return, right after COM_OF_LOSS_T (1 s).
+    clock.sleep_until(stopped + 2.0).await;
+    assert_eq!(handle.snapshot()[0].mode, FlightMode::AutoRtl);
+    handle.shutdown().await;
+}
+
+#[tokio::test]
+async fn the_strict_stream_rule_is_an_option() {
+    const K: f64 = 2.0;
+    let mut c = config(1, K);
+    c.vehicle.offboard_stream_min_s = 1.0;
+    let handle = start(c).await.unwrap();
+    let mut gcs = gcs(&handle, 0).await;
+    take_off(&mut gcs, K).await;
+    gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
+    assert_eq!(
+        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), wall(1.0, K))
+            .await,
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        "one setpoint is not a 1 s stream"
+    );
+    handle.shutdown().await;
+}
+
+#[tokio::test]
+async fn sim_speedup_is_readable_over_the_parameter_protocol() {
+    const K: f64 = 7.0;
+    let handle = start(config(1, K)).await.unwrap();
+    let mut gcs = gcs(&handle, 0).await;
+    gcs.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SIM_SPEEDUP".into(),
+    }))
+    .await;
+    let value = gcs
+        .wait_for(wall(2.0, K), "PARAM_VALUE", |h, m| match m {
+            MavMessage::PARAM_VALUE(v) if h.system_id == 1 => {
+                Some((v.param_id.to_str().unwrap().to_string(), v.param_value))
+            }
+            _ => None,
+        })
+        .await;
+    assert_eq!(value, ("SIM_SPEEDUP".to_string(), 7.0));
+    handle.shutdown().await;
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::policy::routes::Routes;
@@ -17,8 +17,9 @@ pub struct FlyArgs {
     /// The mission file to fly.
     #[arg(long)]
     pub mission: Option<PathBuf>,
-    /// UDP address to listen on for vehicles, repeatable (`0.0.0.0:14540` or `udpin://…`);
-    /// default: PX4 SITL's 0.0.0.0:14540+i for each vehicle i.
+    /// UDP endpoint for vehicles, repeatable: `HOST:PORT` / `udpin://HOST:PORT` to listen on,
+    /// `udpout://HOST:PORT` to speak first to a vehicle's (or router's) socket; default:
+    /// PX4 SITL's 0.0.0.0:14540+i for each vehicle i (at most 40 vehicles).
     #[arg(long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
     /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
@@ -78,6 +79,12 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
 }
 
 fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
+    if let Some(remote) = s.strip_prefix("udpout://") {
+        let remote = remote
+            .parse()
+            .map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected udpout://HOST:PORT to send to ({e})")))?;
+        return Ok(Endpoint::UdpOut { remote });
+    }
     let addr = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udp://")).unwrap_or(s);
     let listen: SocketAddr = addr
         .parse()
@@ -140,13 +147,17 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let mut config = FleetConfig::px4_sitl(mission.fleet.size, origin_of(&mission));
         if !args.connect.is_empty() {
             config.endpoints = args.connect.iter().map(|s| parse_endpoint(s)).collect::<Result<_, _>>()?;
+        } else if mission.fleet.size > PX4_SITL_MAX_VEHICLES {
+            return Err(input(anyhow::anyhow!(
+                "fleet.size {} does not fit PX4 SITL's per-vehicle ports (14540+i reaches instance 0's 14580 above {PX4_SITL_MAX_VEHICLES} vehicles): use one shared port, e.g. --connect 0.0.0.0:14550 behind mavlink-router or with every PX4 instance sending to that GCS port",
+                mission.fleet.size
+            )));
         }
         config.speedup = speedup;
         config.lost_after_s = lost_after_s;
-        runtime.block_on(async {
-            let fleet = Fleet::connect(config).await?;
-            execute(&mission, &fleet, &options, ctrl_c).await
-        })
+        let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
+        runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
+        runtime.block_on(execute(&mission, &fleet, &options, ctrl_c))
     }
     .map_err(|e| CliError::Failed(e.into()))?;
     if let Some(file) = &args.report {
@@ -184,6 +195,8 @@ fn summary(r: &ExecReport) -> String {
 }
 
 pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
+    // A bad flag is bad input (exit 2); the error names it.
+    args.to_config().map_err(|e| input(anyhow::Error::new(e)))?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;
     Ok(ExitCode::SUCCESS)

@@ -1,25 +1,31 @@
 //! `--dry-run`: the built-in SITL stub on loopback UDP, flown by the same executor over real
 //! MAVLink bytes.
+//!
+//! Ports: nothing fixed. The stub binds ephemeral loopback ports ([`DryRun::ports`]; by default
+//! one socket for the whole fleet) and stays silent until the executor speaks; the executor
+//! talks to each bound address from an ephemeral port of its own ([`Endpoint::UdpOut`]). So any
+//! fleet size fits, and dry runs and tests run side by side with each other and with a real
+//! flight on PX4's ports.
 use super::fleet::{Endpoint, Fleet, FleetConfig};
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use crate::mission::{geodesy, GeoOrigin, Mission};
-use std::net::{Ipv4Addr, SocketAddr};
-use swarm_sitl::{Fault, GeoPoint, SitlConfig, SitlRecord};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_sitl::{Fault, GeoPoint, Ports, SitlConfig, SitlRecord};
 
 #[derive(Debug, Clone)]
 pub struct DryRun {
     pub speedup: f64,
-    /// The stub listens on `listen_base_port + i` and sends to `remote_base_port + i`, where the
-    /// executor listens.
-    pub listen_base_port: u16,
-    pub remote_base_port: u16,
+    /// The stub's socket layout on loopback: [`Ports::EPHEMERAL`] (one socket, the default) or
+    /// PX4's per-vehicle layout on ephemeral ports (`PerVehicle { listen_base: 0, remote_base:
+    /// None }`). Fixed ports work too, but then two dry runs collide.
+    pub ports: Ports,
     pub faults: Vec<Fault>,
     pub seed: u64,
 }
 
 impl Default for DryRun {
     fn default() -> Self {
-        DryRun { speedup: 1.0, listen_base_port: 14580, remote_base_port: 14540, faults: Vec::new(), seed: 0 }
+        DryRun { speedup: 1.0, ports: Ports::EPHEMERAL, faults: Vec::new(), seed: 0 }
     }
 }
 
@@ -42,8 +48,8 @@ pub async fn dry_run(
     let sitl = swarm_sitl::start(SitlConfig {
         vehicles: mission.fleet.size,
         speedup: dry.speedup,
-        listen_base_port: dry.listen_base_port,
-        remote_base_port: dry.remote_base_port,
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+        ports: dry.ports,
         origin: GeoPoint { lat_deg: lat, lon_deg: lon, alt_m },
         faults: dry.faults.clone(),
         seed: dry.seed,
@@ -51,11 +57,10 @@ pub async fn dry_run(
     })
     .await
     .map_err(|e| ExecError::Sitl(e.to_string()))?;
-    let endpoints = sitl
-        .endpoints()
-        .iter()
-        .map(|e| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::LOCALHOST, e.remote.port())) })
-        .collect();
+    // One executor socket per stub socket (vehicles on a shared socket share one).
+    let mut stub_sockets: Vec<SocketAddr> = sitl.endpoints().iter().map(|e| e.local).collect();
+    stub_sockets.dedup();
+    let endpoints = stub_sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect();
     let config = FleetConfig { endpoints, speedup: dry.speedup, ..FleetConfig::px4_sitl(mission.fleet.size, origin) };
     let result = async {
         let fleet = Fleet::connect(config).await?;

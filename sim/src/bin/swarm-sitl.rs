@@ -25,5 +25,11 @@ async fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    swarm_sitl::run_cli(Cli::parse().sim).await
+    let args = Cli::parse().sim;
+    // Bad flags are bad input: exit 2 (as clap does), naming the flag.
+    if let Err(e) = args.to_config() {
+        eprintln!("error: {e}");
+        std::process::exit(2);
+    }
+    swarm_sitl::run_cli(args).await
 }

@@ -7,7 +7,6 @@ use mavlink::dialects::common::*;
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU16, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::UdpSocket;
@@ -15,24 +14,6 @@ use tokio::time::Instant;
 
 pub const GCS_SYSTEM_ID: u8 = 245;
 pub const GCS_COMPONENT_ID: u8 = 190;
-
-static NEXT_BLOCK: AtomicU16 = AtomicU16::new(0);
-
-/// A base port `b` such that `b .. b + 2 * n` are all free right now: the stub listens on
-/// `b..b+n`, the test's ground stations on `b+n..b+2n`. Blocks differ per test (counter) and
-/// per test binary (process id), and are probed, so parallel tests do not collide.
-pub fn free_port_block(n: u16) -> u16 {
-    let pid_offset = (std::process::id() % 500) as u16 * 64;
-    loop {
-        let block = NEXT_BLOCK.fetch_add(1, Ordering::Relaxed);
-        let base = 20_000 + (pid_offset + block * 16) % 40_000;
-        let all_free =
-            (base..base + 2 * n).all(|p| std::net::UdpSocket::bind(("127.0.0.1", p)).is_ok());
-        if all_free {
-            return base;
-        }
-    }
-}
 
 pub fn addr(port: u16) -> SocketAddr {
     SocketAddr::from(([127, 0, 0, 1], port))
@@ -58,13 +39,25 @@ pub struct Gcs {
 }
 
 impl Gcs {
-    pub async fn bind(local: u16, stub: u16) -> Gcs {
-        let socket = UdpSocket::bind(addr(local)).await.unwrap();
-        Gcs {
+    /// A ground station on an ephemeral port that speaks first, as a `udpout://` client does:
+    /// it sends HEARTBEATs to the stub's socket `stub` until the first frame comes back (the
+    /// stub, bound without a remote, replies to whoever it hears from). Kept in `pending`.
+    pub async fn connect(stub: SocketAddr) -> Gcs {
+        let socket = UdpSocket::bind(addr(0)).await.unwrap();
+        let mut gcs = Gcs {
             socket: Arc::new(socket),
-            stub: addr(stub),
+            stub,
             seq: 0,
             pending: Default::default(),
+        };
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            gcs.send(&gcs_heartbeat()).await;
+            if let Some(frame) = gcs.recv(Duration::from_millis(200)).await {
+                gcs.pending.push_front(frame);
+                return gcs;
+            }
+            assert!(Instant::now() < deadline, "the stub at {stub} never answered");
         }
     }
 
@@ -137,6 +130,16 @@ impl Gcs {
         })
         .await
     }
+}
+
+/// The HEARTBEAT of a ground station.
+pub fn gcs_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        mavlink_version: 3,
+        ..Default::default()
+    })
 }
 
 pub fn command_long(target: u8, command: MavCmd, p: [f32; 7]) -> MavMessage {

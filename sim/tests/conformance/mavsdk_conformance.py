@@ -12,16 +12,23 @@ Written for the `mavsdk` package >= 4 (the native binding; its asyncio API mirro
 gRPC-based MAVSDK-Python). Exits non-zero on the first failure; MAVSDK's own warnings and
 errors are printed as they happen.
 
-Usage: mavsdk_conformance.py --stub PATH/TO/swarm-sitl [--speedup 1] [--remote-base-port 14540]
+Offboard starts as in MAVSDK's own example: one PositionNedYaw setpoint, then offboard.start()
+at once (PX4 accepts OFFBOARD as soon as one setpoint arrived within COM_OF_LOSS_T).
+
+The stub binds ephemeral ports (see stub_process.py) and each MAVSDK instance connects with
+`udpout://` to its vehicle's port: no fixed port anywhere.
+
+Usage: mavsdk_conformance.py --stub PATH/TO/swarm-sitl [--speedup 1]
 """
 
 import argparse
 import asyncio
 import math
 import signal
-import subprocess
 import sys
 import time
+
+import stub_process
 
 from mavsdk import LogLevel, log_subscribe
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
@@ -60,20 +67,25 @@ async def first(generator, predicate, timeout_s, what):
         await generator.aclose()
 
 
-async def fly(vehicle, port, target_ned, speedup):
+async def fly(vehicle, address, target_ned, speedup):
     sysid = vehicle + 1
     # Timeouts in wall seconds for a duration in sim seconds.
     def wall(sim_s):
         return sim_s / speedup + 10.0
 
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    # The stub waits for its client to speak first, so MAVSDK must send heartbeats before it
+    # has discovered anyone.
+    if hasattr(config, "set_always_send_heartbeats"):
+        config.set_always_send_heartbeats(True)
+    url = f"udpout://{address[0]}:{address[1]}"
     async with Mavsdk(config) as mavsdk:
-        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
+        await mavsdk.add_any_connection(url)
         system = await mavsdk.first_autopilot(timeout_s=10.0)
-        assert system is not None, f"no autopilot discovered on udpin://0.0.0.0:{port}"
+        assert system is not None, f"no autopilot discovered on {url}"
         got = await system.get_system_id()
         assert got == sysid, f"expected system id {sysid}, got {got}"
-        log(vehicle, f"discovered system {got} on port {port}")
+        log(vehicle, f"discovered system {got} on {url}")
 
         telemetry = TelemetryAsync(system)
         action = ActionAsync(system)
@@ -103,10 +115,9 @@ async def fly(vehicle, port, target_ned, speedup):
         landed = await first(telemetry.subscribe_landed_state(), lambda s: True, wall(2), "landed state")
         assert landed == LandedState.IN_AIR, f"{landed!r}"
 
-        # MAVSDK requires a setpoint before start(); it then streams it at 20 Hz. The stub,
-        # like PX4's documentation asks, wants about a second of stream before OFFBOARD.
+        # MAVSDK's example sequence: one setpoint (MAVSDK then streams it at 20 Hz), and
+        # start() right away. Current PX4 accepts that (offboardCheck.cpp), and so must the stub.
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -2.5, 0.0))
-        await asyncio.sleep(1.5 / speedup)
         await offboard.start()
         await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, wall(3), "OFFBOARD")
         log(vehicle, "offboard started")
@@ -134,28 +145,14 @@ async def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stub", required=True, help="path of the swarm-sitl binary")
     parser.add_argument("--speedup", type=float, default=1.0)
-    parser.add_argument("--listen-base-port", type=int, default=14580)
-    parser.add_argument("--remote-base-port", type=int, default=14540)
     args = parser.parse_args()
 
     log_subscribe(on_mavsdk_log)
-    stub = subprocess.Popen(
-        [
-            args.stub,
-            "--vehicles", str(VEHICLES),
-            "--speedup", str(args.speedup),
-            "--listen-base-port", str(args.listen_base_port),
-            "--remote-base-port", str(args.remote_base_port),
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    stub, addresses = stub_process.start(args.stub, VEHICLES, args.speedup)
     try:
-        for _ in range(VEHICLES + 1):
-            print(f"[stub] {stub.stdout.readline().rstrip()}", flush=True)
         targets = [(8.0, 4.0, -6.0), (-6.0, 7.0, -5.0)]
         results = await asyncio.gather(
-            *(fly(i, args.remote_base_port + i, targets[i], args.speedup) for i in range(VEHICLES)),
+            *(fly(i, addresses[i], targets[i], args.speedup) for i in range(VEHICLES)),
             return_exceptions=True,
         )
     finally:

@@ -7,16 +7,20 @@ GLOBAL_POSITION_INT / HOME_POSITION / LOCAL_POSITION_NED scaling against positio
 here independently, EXTENDED_SYS_STATE, SYS_STATUS, AUTOPILOT_VERSION, COMMAND_ACK results,
 the parameter protocol, and an offboard flight driven by SET_POSITION_TARGET_GLOBAL_INT.
 
-Usage: pymavlink_check.py --stub PATH/TO/swarm-sitl [--speedup 2] [--remote-base-port 14540]
+The stub binds ephemeral ports (see stub_process.py); pymavlink connects with `udpout:` and
+speaks first.
+
+Usage: pymavlink_check.py --stub PATH/TO/swarm-sitl [--speedup 2]
 """
 
 import argparse
 import math
 import os
 import signal
-import subprocess
 import sys
 import time
+
+import stub_process
 
 os.environ["MAVLINK20"] = "1"  # pymavlink speaks MAVLink 1 unless told otherwise
 from pymavlink import mavutil  # noqa: E402
@@ -97,6 +101,9 @@ def ground_checks(conn, sysid, east_m, speedup):
     check(f"sysid {sysid}: AUTOPILOT_VERSION says MAVLink 2", av is not None and av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2, av)
     check(f"sysid {sysid}: unknown command UNSUPPORTED", command(conn, mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_UNSUPPORTED)
 
+    conn.mav.param_request_read_send(sysid, 1, b"SIM_SPEEDUP", -1)
+    pv = recv(conn, "PARAM_VALUE", 3)
+    check(f"sysid {sysid}: PARAM_VALUE SIM_SPEEDUP = the stub's speedup", pv is not None and pv.param_id == "SIM_SPEEDUP" and abs(pv.param_value - speedup) < 1e-6, pv)
     conn.mav.param_request_read_send(sysid, 1, b"MIS_TAKEOFF_ALT", -1)
     pv = recv(conn, "PARAM_VALUE", 3)
     check(f"sysid {sysid}: PARAM_VALUE MIS_TAKEOFF_ALT = 2.5", pv is not None and pv.param_id == "MIS_TAKEOFF_ALT" and abs(pv.param_value - 2.5) < 1e-6, pv)
@@ -131,14 +138,11 @@ def global_setpoint_flight(conn, sysid, east_m, speedup):
             0, sysid, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mask, int(round(lat * 1e7)), int(round(lon * 1e7)), 8.0, 0, 0, 0, 0, 0, 0, 0, 0
         )
 
-    # > 2 Hz of sim time for at least a second of sim time before switching.
+    # PX4's rule: one setpoint within COM_OF_LOSS_T is enough to switch; then keep streaming.
     period = 0.1 / speedup
-    end = time.monotonic() + 1.3 / speedup
-    while time.monotonic() < end:
-        send_setpoint()
-        time.sleep(period)
+    send_setpoint()
     result = command(conn, mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
-    check(f"sysid {sysid}: OFFBOARD after streaming accepted", result == mav.MAV_RESULT_ACCEPTED, result)
+    check(f"sysid {sysid}: OFFBOARD after one setpoint accepted", result == mav.MAV_RESULT_ACCEPTED, result)
     reached = None
     deadline = time.monotonic() + 20 / speedup + 3
     while time.monotonic() < deadline and reached is None:
@@ -164,21 +168,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stub", required=True)
     parser.add_argument("--speedup", type=float, default=2.0)
-    parser.add_argument("--listen-base-port", type=int, default=14580)
-    parser.add_argument("--remote-base-port", type=int, default=14540)
     args = parser.parse_args()
 
-    stub = subprocess.Popen(
-        [args.stub, "--vehicles", "2", "--speedup", str(args.speedup),
-         "--listen-base-port", str(args.listen_base_port), "--remote-base-port", str(args.remote_base_port)],
-        stdout=subprocess.PIPE, text=True,
-    )
+    stub, addresses = stub_process.start(args.stub, 2, args.speedup)
     try:
-        for _ in range(3):
-            print(f"[stub] {stub.stdout.readline().rstrip()}", flush=True)
         conns = []
-        for i in range(2):
-            c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{args.remote_base_port + i}", source_system=245, source_component=190)
+        for i, (host, port) in enumerate(addresses):
+            c = mavutil.mavlink_connection(f"udpout:{host}:{port}", source_system=245, source_component=190)
+            # The stub replies to whoever speaks first.
+            c.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
             c.target_system = i + 1
             conns.append(c)
         east = [-SPACING / 2, SPACING / 2]

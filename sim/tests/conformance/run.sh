@@ -6,16 +6,14 @@
 # Environment (all optional):
 #   SITL_VENV              venv directory (default: sim/tests/conformance/.venv)
 #   CARGO_TARGET_DIR       cargo target directory (default: cargo's)
-#   SITL_LISTEN_BASE_PORT  stub ports, PX4 convention by default (14580 / 14540)
-#   SITL_REMOTE_BASE_PORT
 #   SITL_MAVSDK_SPEEDUPS   speedups for the MAVSDK run (default "1 4": real time, then 4x)
+# The stub binds ephemeral ports and the clients speak first (udpout), so this runs beside any
+# other flight or test on the machine.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/../../.." && pwd)"
 venv="${SITL_VENV:-$here/.venv}"
-listen="${SITL_LISTEN_BASE_PORT:-14580}"
-remote="${SITL_REMOTE_BASE_PORT:-14540}"
 
 if [[ ! -x "$venv/bin/python" ]]; then
     python3 -m venv "$venv"
@@ -30,12 +28,10 @@ stub="$target_dir/release/swarm-sitl"
 status=0
 for k in ${SITL_MAVSDK_SPEEDUPS:-1 4}; do
     echo "== MAVSDK $("$venv/bin/python" -c 'import mavsdk; print(mavsdk.__version__)'), speedup $k"
-    "$venv/bin/python" "$here/mavsdk_conformance.py" --stub "$stub" --speedup "$k" \
-        --listen-base-port "$listen" --remote-base-port "$remote" || status=1
+    "$venv/bin/python" "$here/mavsdk_conformance.py" --stub "$stub" --speedup "$k" || status=1
 done
 echo "== pymavlink $("$venv/bin/python" -c 'from importlib.metadata import version; print(version("pymavlink"))')"
-"$venv/bin/python" "$here/pymavlink_check.py" --stub "$stub" \
-    --listen-base-port "$listen" --remote-base-port "$remote" || status=1
+"$venv/bin/python" "$here/pymavlink_check.py" --stub "$stub" || status=1
 
 if [[ $status -eq 0 ]]; then echo "conformance: all passed"; else echo "conformance: FAILED"; fi
 exit $status

@@ -35,6 +35,8 @@ struct Route {
 
 pub(crate) struct Link {
     sockets: Vec<UdpSocket>,
+    /// The `UdpOut` endpoints' remotes: the HEARTBEAT goes there before anyone is heard.
+    remotes: Vec<Route>,
     /// Per vehicle index; `None` until its autopilot has been heard.
     routes: Mutex<Vec<Option<Route>>>,
     /// One sequence for everything this system sends (MAVLink counts per sender).
@@ -48,8 +50,19 @@ pub(crate) struct Link {
 impl Link {
     pub async fn bind(endpoints: &[Endpoint], vehicles: usize) -> Result<Link, FleetError> {
         let mut sockets = Vec::with_capacity(endpoints.len());
+        let mut remotes = Vec::new();
         for endpoint in endpoints {
-            let Endpoint::Udp { listen } = *endpoint;
+            let listen = match *endpoint {
+                Endpoint::Udp { listen } => listen,
+                Endpoint::UdpOut { remote } => {
+                    let unspecified: std::net::IpAddr = match remote {
+                        SocketAddr::V4(_) => std::net::Ipv4Addr::UNSPECIFIED.into(),
+                        SocketAddr::V6(_) => std::net::Ipv6Addr::UNSPECIFIED.into(),
+                    };
+                    remotes.push(Route { socket: sockets.len(), addr: remote });
+                    SocketAddr::new(unspecified, 0)
+                }
+            };
             let socket = UdpSocket::bind(listen)
                 .await
                 .map_err(|source| FleetError::Bind {
@@ -61,6 +74,7 @@ impl Link {
         }
         Ok(Link {
             sockets,
+            remotes,
             routes: Mutex::new(vec![None; vehicles]),
             sequence: AtomicU8::new(0),
             sent: (0..vehicles).map(|_| AtomicU64::new(0)).collect(),
@@ -100,9 +114,11 @@ impl Link {
         ok
     }
 
-    /// Sends `msg` once to every distinct known address (vehicles behind one router share one).
+    /// Sends `msg` once to every distinct known address (vehicles behind one router share one)
+    /// and to every `UdpOut` remote.
     pub fn send_to_all(&self, msg: &MavMessage) {
         let mut routes: Vec<Route> = self.routes().iter().flatten().copied().collect();
+        routes.extend(&self.remotes);
         routes.sort_by_key(|r| (r.socket, r.addr));
         routes.dedup();
         for route in routes {

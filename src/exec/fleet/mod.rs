@@ -44,12 +44,14 @@ mod command;
 mod error;
 mod frame;
 mod link;
+mod param;
 mod stream;
 mod vehicle;
 
 pub use clock::Clock;
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
+pub use param::{SpeedupError, SpeedupMismatch, SIM_SPEEDUP};
 pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 
 use crate::mission::GeoOrigin;
@@ -88,12 +90,17 @@ const PHASE_SLACK_S: f64 = 30.0;
 const HEARTBEAT_PERIOD_S: f64 = 1.0;
 /// PX4 SITL instance `i` sends to UDP port 14540 + i.
 const PX4_SITL_BASE_PORT: u16 = 14540;
+/// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
+pub const PX4_SITL_MAX_VEHICLES: usize = 40;
 
 /// Where the fleet listens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Endpoint {
     /// A UDP socket bound to `listen`; any number of vehicles may talk to it.
     Udp { listen: SocketAddr },
+    /// A UDP socket on an ephemeral port that speaks first, sending the executor's HEARTBEAT to
+    /// `remote` (MAVSDK's `udpout://`): PX4 and the stub reply to whoever they hear from.
+    UdpOut { remote: SocketAddr },
 }
 
 #[derive(Debug, Clone)]
@@ -220,6 +227,7 @@ pub(crate) struct Shared {
     pub notify: Notify,
     /// Every COMMAND_ACK addressed to the executor, with its vehicle index.
     pub acks: broadcast::Sender<(usize, COMMAND_ACK_DATA)>,
+    pub params: param::ParamValues,
 }
 
 #[derive(Default)]
@@ -303,6 +311,7 @@ impl Fleet {
             link,
             notify: Notify::new(),
             acks,
+            params: broadcast::channel(64).0,
         });
         let mut tasks: Vec<JoinHandle<()>> = (0..shared.link.sockets())
             .map(|socket| tokio::spawn(receive(shared.clone(), socket)))
@@ -572,6 +581,9 @@ impl Shared {
             {
                 // No receiver (no command waiting) is fine.
                 let _ = self.acks.send((vehicle, ack.clone()));
+            }
+            MavMessage::PARAM_VALUE(p) => {
+                let _ = self.params.send((vehicle, p.clone()));
             }
             MavMessage::STATUSTEXT(s) => {
                 let text = s.text.to_str().unwrap_or("(not UTF-8)");
