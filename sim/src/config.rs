@@ -153,6 +153,16 @@ impl Ports {
                 if listen_base != 0 {
                     range("--listen-base-port", listen_base)?;
                 }
+                // Vehicle i would send to vehicle j's own socket (PX4's 14580/14540: above 40).
+                let n = vehicles as u32;
+                if let Some(r) = remote_base.filter(|_| listen_base != 0) {
+                    let (l, r) = (u32::from(listen_base), u32::from(r));
+                    if l < r + n && r < l + n {
+                        return Err(SitlError::Config(format!(
+                            "--listen-base-port {l} and --remote-base-port {r} overlap for {vehicles} vehicles: use one shared port (--shared-port)"
+                        )));
+                    }
+                }
                 match remote_base {
                     Some(0) => Err(SitlError::Config(
                         "--remote-base-port must be non-zero".into(),
@@ -496,6 +506,13 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().unwrap_err().to_string().contains("--listen-base-port"));
+        let px4 = |vehicles| SitlConfig {
+            vehicles,
+            ports: Ports::PX4_SITL,
+            ..Default::default()
+        };
+        assert!(px4(40).validate().is_ok());
+        assert!(px4(41).validate().unwrap_err().to_string().contains("--shared-port"));
         let c = SitlConfig {
             faults: vec![Fault::Silent {
                 vehicle: 3,

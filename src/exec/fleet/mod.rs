@@ -66,8 +66,8 @@ use tokio::sync::{broadcast, Notify};
 use tokio::task::{JoinHandle, JoinSet};
 use vehicle::{main_mode, system_id, Telemetry};
 
-/// How long setpoints stream before the switch to OFFBOARD (PX4 wants them flowing first;
-/// the stub insists on 1 s).
+/// How long setpoints stream before the switch to OFFBOARD (PX4 needs one recent setpoint; a
+/// stream first also satisfies the stricter rule of PX4's docs, the stub's option).
 const STREAM_BEFORE_OFFBOARD_S: f64 = 1.2;
 /// Deadline of one command including its retries.
 const COMMAND_TIMEOUT_S: f64 = 20.0;
