@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
@@ -18,8 +18,9 @@ pub struct FlyArgs {
     /// The mission file to fly.
     #[arg(long)]
     pub mission: Option<PathBuf>,
-    /// UDP address to listen on for vehicles, repeatable (`0.0.0.0:14540` or `udpin://…`);
-    /// default: PX4 SITL's 0.0.0.0:14540+i for each vehicle i.
+    /// UDP endpoint for vehicles, repeatable: `HOST:PORT` / `udpin://HOST:PORT` to listen on,
+    /// `udpout://HOST:PORT` to speak first to a vehicle's (or router's) socket; default:
+    /// PX4 SITL's 0.0.0.0:14540+i for each vehicle i (at most 40 vehicles).
     #[arg(long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
     /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
@@ -82,6 +83,12 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
 }
 
 fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
+    if let Some(remote) = s.strip_prefix("udpout://") {
+        let remote = remote
+            .parse()
+            .map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected udpout://HOST:PORT to send to ({e})")))?;
+        return Ok(Endpoint::UdpOut { remote });
+    }
     let addr = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udp://")).unwrap_or(s);
     let listen: SocketAddr = addr
         .parse()
@@ -146,13 +153,18 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let mut config = FleetConfig::px4_sitl(mission.fleet.size, origin_of(&mission));
         if !args.connect.is_empty() {
             config.endpoints = args.connect.iter().map(|s| parse_endpoint(s)).collect::<Result<_, _>>()?;
+        } else if mission.fleet.size > PX4_SITL_MAX_VEHICLES {
+            return Err(input(anyhow::anyhow!(
+                "fleet.size {} does not fit PX4 SITL's per-vehicle ports (14540+i reaches instance 0's 14580 above {PX4_SITL_MAX_VEHICLES} vehicles): use one shared port, e.g. --connect 0.0.0.0:14550 behind mavlink-router or with every PX4 instance sending to that GCS port",
+                mission.fleet.size
+            )));
         }
         config.speedup = speedup;
         config.lost_after_s = lost_after_s;
-        runtime.block_on(async {
-            let fleet = Fleet::connect(config).await?;
-            execute(&mission, &fleet, &options, interrupts).await
-        })
+        let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
+        // Before arming: mission time runs at --speedup only on vehicles simulated that fast.
+        runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
+        runtime.block_on(execute(&mission, &fleet, &options, interrupts))
     }
     .map_err(|e| CliError::Failed(e.into()))?;
     if let Some(file) = &args.report {
