@@ -53,6 +53,7 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
         lost_after_s: 2.0,
         connect_timeout_s: 10.0,
         return_timeout_s: 300.0,
+        security: Default::default(),
     }
 }
 

@@ -114,6 +114,10 @@ pub struct SimArgs {
     /// Stop after this many sim seconds (default: run until Ctrl-C).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// MAVLink 2 signing with the key in FILE (64 hex characters or 32 raw bytes, mode 0600):
+    /// sign everything, act only on validly signed frames and unsigned HEARTBEAT/RADIO_STATUS.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
 }
 
 impl SimArgs {
@@ -133,6 +137,13 @@ impl SimArgs {
                 ..VehicleParams::default()
             },
             seed: self.seed,
+            signing_key: match &self.signing_key {
+                Some(path) => Some(
+                    crate::signing::SigningKey::from_file(path)
+                        .map_err(|e| SitlError::Config(e.to_string()))?,
+                ),
+                None => None,
+            },
             ..SitlConfig::default()
         };
         for (name, hz) in &self.rate {
@@ -285,5 +296,8 @@ mod tests {
         assert!(cli.sim.to_config().is_err(), "vehicle 5 does not exist");
         let cli = Cli::try_parse_from(["sim", "--rate", "nope=1"]).unwrap();
         assert!(cli.sim.to_config().is_err());
+        let cli = Cli::try_parse_from(["sim", "--signing-key", "/nonexistent/key"]).unwrap();
+        let e = cli.sim.to_config().unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/key"), "{e}");
     }
 }

@@ -43,6 +43,9 @@ pub struct SitlConfig {
     pub faults: Vec<Fault>,
     /// Seed of the packet-loss random number generators.
     pub seed: u64,
+    /// MAVLink 2 signing (see [`crate::link`]): sign everything sent, act only on validly
+    /// signed frames (and unsigned HEARTBEAT / RADIO_STATUS), as PX4 with a key does.
+    pub signing_key: Option<crate::signing::SigningKey>,
 }
 
 impl Default for SitlConfig {
@@ -62,6 +65,7 @@ impl Default for SitlConfig {
             track_rate_hz: 5.0,
             faults: Vec::new(),
             seed: 0,
+            signing_key: None,
         }
     }
 }

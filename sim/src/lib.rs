@@ -66,6 +66,7 @@ pub mod link;
 pub mod mode;
 pub mod params;
 pub mod record;
+pub mod signing;
 pub mod telemetry;
 pub mod vehicle;
 pub mod world;
@@ -76,6 +77,7 @@ pub use error::SitlError;
 pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;
 pub use mode::{FlightMode, LandedState};
+pub use signing::{KeyError, SigningKey};
 pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
 pub use world::VehicleState;
 

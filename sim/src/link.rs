@@ -10,6 +10,12 @@
 //! MAVLink frame it replies to that frame's source address instead (PX4 does the same), so a
 //! client may listen on the remote port or send from anywhere.
 //!
+//! Signing ([`SitlConfig::signing_key`]): every frame sent is signed (each socket is one PX4
+//! link with its own link id); of what arrives, only validly signed frames, and unsigned
+//! HEARTBEAT and RADIO_STATUS ([`signing::accepted_unsigned`]), reach the vehicles; and only a
+//! validly signed frame moves the reply address, so a spoofer cannot pull the telemetry to
+//! itself.
+//!
 //! Loss is decided per MAVLink message by a ChaCha8 RNG seeded with the config seed, one
 //! stream per vehicle and direction, so a run is reproducible for a given seed and traffic.
 //! Latency is in sim seconds, turned into wall time with the speedup; a constant delay keeps
@@ -18,9 +24,9 @@
 use crate::autopilot::AUTOPILOT_COMPONENT_ID;
 use crate::config::{Fault, SitlConfig};
 use crate::error::SitlError;
+use crate::signing::{self, Signature};
 use mavlink::dialects::common::MavMessage;
-use mavlink::error::MessageReadError;
-use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, Message};
+use mavlink::{MavHeader, Message, SigningData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::net::SocketAddr;
@@ -80,10 +86,11 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
     q
 }
 
-/// One socket and the address it currently sends to.
+/// One socket, the address it currently sends to, and its signing state.
 struct Socket {
     socket: UdpSocket,
     peer: Mutex<SocketAddr>,
+    signer: Option<SigningData>,
 }
 
 impl Socket {
@@ -148,41 +155,29 @@ fn wall_delay(latency_s: f64, speedup: f64) -> Option<Duration> {
     (latency_s > 0.0).then(|| Duration::from_secs_f64(latency_s / speedup))
 }
 
-/// Encodes one message as a MAVLink 2 frame from `system_id`/autopilot.
-pub(crate) fn encode(system_id: u8, sequence: u8, msg: &MavMessage) -> Option<Vec<u8>> {
+/// Encodes one message as a MAVLink 2 frame from `system_id`/autopilot, signed with `signer`.
+pub(crate) fn encode(
+    system_id: u8,
+    sequence: u8,
+    msg: &MavMessage,
+    signer: Option<&SigningData>,
+) -> Option<Vec<u8>> {
     let header = MavHeader {
         system_id: system_id.into(),
         component_id: AUTOPILOT_COMPONENT_ID,
         sequence,
     };
-    let mut buf = Vec::with_capacity(mavlink::consts::MAX_FRAME_SIZE);
-    match mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, msg) {
-        Ok(_) => Some(buf),
-        Err(e) => {
-            tracing::error!(message = msg.message_name(), "cannot encode: {e}");
-            None
-        }
-    }
+    signing::encode(header, msg, signer)
 }
 
-/// Decodes every valid MAVLink 1/2 frame in a datagram; the rest is dropped and logged.
-pub(crate) fn decode(datagram: &[u8], from: SocketAddr) -> Vec<(MavHeader, MavMessage)> {
-    let mut reader = MavlinkReader::new(datagram);
-    let mut out = Vec::new();
-    loop {
-        match reader.read_any_message::<MavMessage>() {
-            Ok(frame) => out.push(frame),
-            Err(MessageReadError::Parse(e)) => {
-                tracing::warn!(%from, "malformed MAVLink frame dropped: {e}")
-            }
-            // End of the datagram (a truncated trailing frame ends here too).
-            Err(MessageReadError::Io(_)) => break,
-        }
+/// What of a received frame reaches the vehicles, and whether it may move the reply address.
+fn admitted(frame: &signing::Frame, signed_link: bool) -> (bool, bool) {
+    match (signed_link, frame.signature) {
+        (false, _) => (true, true),
+        (true, Signature::Valid) => (true, true),
+        (true, Signature::Unsigned) => (signing::accepted_unsigned(&frame.msg), false),
+        (true, Signature::Invalid | Signature::Unchecked) => (false, false),
     }
-    if out.is_empty() {
-        tracing::warn!(%from, len = datagram.len(), "datagram without a valid MAVLink frame dropped");
-    }
-    out
 }
 
 /// The bound sockets, before the tasks start.
@@ -223,9 +218,12 @@ impl Network {
                 source,
             })?;
             tracing::debug!(%local, %remote, "bound");
+            // Link ids as PX4's: one per MAVLink instance, here one per socket.
+            let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
             sockets.push(Arc::new(Socket {
                 socket,
                 peer: Mutex::new(remote),
+                signer: config.signing_key.as_ref().map(|k| k.signer(link_id)),
             }));
         }
         let socket_of: Vec<usize> = (0..n)
@@ -325,12 +323,13 @@ impl Outbound {
         if path.lost() {
             return;
         }
-        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg) else {
+        let socket = &self.sockets[self.socket_of[vehicle]];
+        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg, socket.signer.as_ref()) else {
             return;
         };
         match &path.delay {
             Some(line) => line.push(bytes),
-            None => self.sockets[self.socket_of[vehicle]].send(&bytes),
+            None => socket.send(&bytes),
         }
     }
 }
@@ -359,12 +358,21 @@ impl Receiver {
     }
 
     fn datagram(&mut self, datagram: &[u8], from: SocketAddr) {
-        let frames = decode(datagram, from);
-        if frames.is_empty() {
-            return;
+        let (frames, malformed) = signing::decode(datagram, self.socket.signer.as_ref());
+        if malformed > 0 {
+            tracing::warn!(%from, len = datagram.len(), malformed, "malformed MAVLink data dropped");
         }
-        *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = from;
-        for (header, msg) in frames {
+        let signed_link = self.socket.signer.is_some();
+        for frame in frames {
+            let (deliver, moves_peer) = admitted(&frame, signed_link);
+            if !deliver {
+                tracing::debug!(%from, system_id = frame.header.system_id, message = frame.msg.message_name(), signature = ?frame.signature, "frame refused: not validly signed");
+                continue;
+            }
+            if moves_peer {
+                *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = from;
+            }
+            let signing::Frame { header, msg, .. } = frame;
             // Shared socket: dispatch by target system (broadcasts and untargeted messages
             // go to every vehicle); own socket: everything goes to its vehicle, which ignores
             // what is addressed to others.
@@ -401,16 +409,32 @@ mod tests {
     fn encode_decode_round_trip_and_garbage_is_dropped() {
         let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
         let mut datagram = b"garbage".to_vec();
-        datagram.extend(encode(7, 42, &msg).unwrap());
-        datagram.extend(encode(7, 43, &msg).unwrap());
+        datagram.extend(encode(7, 42, &msg, None).unwrap());
+        datagram.extend(encode(7, 43, &msg, None).unwrap());
         datagram.extend([0xFD, 9, 0, 0]); // truncated frame at the end
-        let from: SocketAddr = "127.0.0.1:1".parse().unwrap();
-        let frames = decode(&datagram, from);
+        let (frames, _) = signing::decode(&datagram, None);
         assert_eq!(frames.len(), 2);
-        assert_eq!(frames[0].0.system_id, 7);
-        assert_eq!(frames[0].0.component_id, AUTOPILOT_COMPONENT_ID);
-        assert_eq!(frames[1].0.sequence, 43);
-        assert!(decode(&[0xFD; 40], from).is_empty());
+        assert_eq!(frames[0].header.system_id, 7);
+        assert_eq!(frames[0].header.component_id, AUTOPILOT_COMPONENT_ID);
+        assert_eq!(frames[1].header.sequence, 43);
+        assert!(signing::decode(&[0xFD; 40], None).0.is_empty());
+    }
+
+    #[test]
+    fn a_signed_link_admits_signed_frames_and_unsigned_heartbeats_only() {
+        use mavlink::dialects::common::COMMAND_LONG_DATA;
+        let frame = |msg: MavMessage, signature| signing::Frame {
+            header: MavHeader::default(),
+            msg,
+            signature,
+        };
+        let hb = || MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        let cmd = || MavMessage::COMMAND_LONG(COMMAND_LONG_DATA::default());
+        assert_eq!(admitted(&frame(cmd(), Signature::Valid), true), (true, true));
+        assert_eq!(admitted(&frame(hb(), Signature::Unsigned), true), (true, false));
+        assert_eq!(admitted(&frame(cmd(), Signature::Unsigned), true), (false, false));
+        assert_eq!(admitted(&frame(cmd(), Signature::Invalid), true), (false, false));
+        assert_eq!(admitted(&frame(cmd(), Signature::Unchecked), false), (true, true));
     }
 
     #[test]

@@ -6,11 +6,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_sitl::SigningKey;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct FlyArgs {
@@ -67,6 +68,17 @@ pub struct FlyArgs {
     /// A vehicle silent this long (mission seconds) is lost.
     #[arg(long, default_value_t = 2.0)]
     pub lost_after_s: f64,
+    /// Our MAVLink system id (1..=254, not a vehicle's); the component is 190.
+    #[arg(long, default_value_t = swarm_exec::exec::fleet::DEFAULT_SYSTEM_ID)]
+    pub system_id: u8,
+    /// MAVLink 2 signing with the key in FILE (64 hex characters or 32 raw bytes, mode 0600;
+    /// `swarm-exec keygen FILE` makes one).
+    #[arg(long, value_name = "FILE", conflicts_with = "dry_run")]
+    pub signing_key: Option<PathBuf>,
+    /// SYSID=HOST:PORT: vehicle SYSID is at this address only (repeatable); others are learned
+    /// from their first HEARTBEAT.
+    #[arg(long, value_name = "SYSID=HOST:PORT")]
+    pub vehicle_address: Vec<String>,
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, CliError> {
@@ -75,6 +87,16 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
     } else {
         Err(input(anyhow::anyhow!("--{name} must be a positive number, got {v}")))
     }
+}
+
+fn parse_vehicle_address(s: &str, vehicles: usize) -> Result<(usize, SocketAddr), CliError> {
+    let bad = |why: String| input(anyhow::anyhow!("--vehicle-address {s:?}: {why}"));
+    let (id, addr) = s.split_once('=').ok_or_else(|| bad("expected SYSID=HOST:PORT".into()))?;
+    let id: usize = id.trim().parse().map_err(|e| bad(format!("system id: {e}")))?;
+    if !(1..=vehicles).contains(&id) {
+        return Err(bad(format!("the fleet's system ids are 1..={vehicles}")));
+    }
+    Ok((id - 1, addr.trim().parse().map_err(|e| bad(format!("address: {e}")))?))
 }
 
 fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
@@ -143,6 +165,21 @@ pub fn fly(args: FlyArgs) -> CliResult {
         }
         config.speedup = speedup;
         config.lost_after_s = lost_after_s;
+        config.security = Security {
+            system_id: args.system_id,
+            signing_key: match &args.signing_key {
+                Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
+                None => None,
+            },
+            fixed_routes: args
+                .vehicle_address
+                .iter()
+                .map(|s| parse_vehicle_address(s, mission.fleet.size))
+                .collect::<Result<_, _>>()?,
+            fleet_speed_mps: mission.fleet.speed_mps,
+        };
+        // Bad settings (e.g. --system-id 255) are input errors: exit 2.
+        config.validate().map_err(input)?;
         runtime.block_on(async {
             let fleet = Fleet::connect(config).await?;
             execute(&mission, &fleet, &options, ctrl_c).await
@@ -184,6 +221,8 @@ fn summary(r: &ExecReport) -> String {
 }
 
 pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
+    // Bad flags (a key file others can read, say) are input errors: exit 2.
+    args.to_config().map_err(input)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;
     Ok(ExitCode::SUCCESS)

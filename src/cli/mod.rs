@@ -1,6 +1,7 @@
 //! The command line: one function per subcommand, each returning its exit code.
 mod bench;
 mod fly;
+mod keygen;
 mod plan;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -51,6 +52,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run the kinematic PX4 SITL stub alone, for other MAVLink tools.
     Sim(swarm_sitl::SimArgs),
+    /// Write a new MAVLink 2 signing key for --signing-key (mode 0600).
+    Keygen(keygen::KeygenArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -156,5 +159,6 @@ pub fn run(args: Args) -> CliResult {
         Some(Command::Generate(a)) => plan::generate(a),
         Some(Command::Bench(a)) => bench::bench(a),
         Some(Command::Sim(a)) => fly::sim(a),
+        Some(Command::Keygen(a)) => keygen::keygen(a),
     }
 }

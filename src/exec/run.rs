@@ -74,6 +74,9 @@ pub struct ExecReport {
     /// Achieved setpoint rate per vehicle (mission Hz), the mean of samples taken every 2 s
     /// while its stream was running.
     pub setpoint_rate_hz: Vec<Option<f64>>,
+    /// Per vehicle: frames claiming it that were not from it (another address; with signing, a
+    /// bad or missing signature), dropped.
+    pub spoofed_frames: Vec<u64>,
     pub interrupted: bool,
 }
 
@@ -304,7 +307,8 @@ impl<'m> Loop<'m> {
                 distance3(s.position, target) <= self.options.arrival_radius_m
             };
             let slow = speed(s.velocity) <= self.options.arrival_speed_mps;
-            if there && slow {
+            // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
+            if there && slow && s.mode == FlightMode::Offboard {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
                 let task = self.sim.agents()[v].task.map(|k| k.0);
                 self.sim.arrived(AgentId(v), now);
@@ -472,6 +476,7 @@ impl<'m> Loop<'m> {
             all_landed_s: (!interrupted && !landed.is_empty()).then(|| self.now()),
             vehicles_landed,
             setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
+            spoofed_frames: self.fleet.stats().vehicles.iter().map(|l| l.spoofed).collect(),
             interrupted,
         }
     }

@@ -7,8 +7,11 @@
 //! can be lost while the effect happened. So a command is done only when its `done` check on
 //! the vehicle's telemetry holds (e.g. the HEARTBEAT shows the mode), and is resent until then
 //! or the deadline. TEMPORARILY_REJECTED is retried after a pause (e.g. OFFBOARD before PX4 has
-//! seen the setpoint stream); DENIED, FAILED, UNSUPPORTED and CANCELLED are final. One command
-//! at a time per vehicle, as the protocol requires.
+//! seen the setpoint stream); DENIED, FAILED, UNSUPPORTED and CANCELLED are final, and
+//! reported with the command's name. IN_PROGRESS is not a result: the command is not resent and
+//! its final ACK is awaited until the deadline. Only ACKs addressed to our system and component
+//! and naming the command sent count (the link's identity; another ground station's ACKs are
+//! not ours). One command at a time per vehicle, as the protocol requires.
 
 use super::error::FleetError;
 use super::link::AUTOPILOT_COMPONENT_ID;
@@ -78,16 +81,16 @@ pub(crate) async fn run(
         confirmation = confirmation.saturating_add(1);
         let pause = match wait_ack(
             shared,
-            vehicle,
-            command.id,
+            (vehicle, command),
             &mut acks,
             &is_done,
             ACK_TIMEOUT_S.min(left),
+            deadline,
         )
         .await
         {
             Reply::Done => return Ok(()),
-            Reply::Ack(MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS) => {
+            Reply::Ack(MavResult::MAV_RESULT_ACCEPTED) => {
                 if shared
                     .wait_until(CONFIRM_TIMEOUT_S.min(left), is_done)
                     .await
@@ -135,16 +138,17 @@ pub(crate) async fn run(
     }
 }
 
-/// Waits up to `timeout_s` for this command's ACK from `vehicle`, or for `is_done`.
+/// Waits up to `timeout_s` for this command's final ACK from `vehicle`, or for `is_done`; after
+/// an IN_PROGRESS, up to `deadline_s` (mission time).
 async fn wait_ack(
     shared: &Shared,
-    vehicle: usize,
-    id: MavCmd,
+    (vehicle, command): (usize, Command),
     acks: &mut broadcast::Receiver<(usize, COMMAND_ACK_DATA)>,
     is_done: &impl Fn() -> bool,
     timeout_s: f64,
+    deadline_s: f64,
 ) -> Reply {
-    let until = shared.clock.now_s() + timeout_s;
+    let mut until = shared.clock.now_s() + timeout_s;
     loop {
         let notified = shared.notify.notified();
         tokio::pin!(notified);
@@ -158,7 +162,13 @@ async fn wait_ack(
         }
         tokio::select! {
             r = acks.recv() => match r {
-                Ok((v, ack)) if v == vehicle && ack.command == id => return Reply::Ack(ack.result),
+                Ok((v, ack)) if v == vehicle && ack.command == command.id => {
+                    if ack.result != MavResult::MAV_RESULT_IN_PROGRESS {
+                        return Reply::Ack(ack.result);
+                    }
+                    tracing::debug!(vehicle, system_id = system_id(vehicle), progress = ack.progress, "{}: in progress", command.what);
+                    until = deadline_s;
+                }
                 Ok(_) | Err(RecvError::Lagged(_)) => {}
                 Err(RecvError::Closed) => return Reply::NoAck,
             },

@@ -26,6 +26,12 @@ pub enum FleetError {
         timeout_s: f64,
         missing: Vec<Missing>,
     },
+    #[error("within {timeout_s} s (mission time) no validly signed MAVLink came from {}: their signatures did not verify (do they hold the key of --signing-key?)", list_unverified(vehicles))]
+    BadSignatures {
+        timeout_s: f64,
+        /// (system id, frames whose signature did not verify).
+        vehicles: Vec<(u8, u64)>,
+    },
     #[error("there is no vehicle {vehicle}: the fleet has {vehicles}")]
     NoSuchVehicle { vehicle: usize, vehicles: usize },
     #[error("vehicle {vehicle} (sysid {system_id}): {what} refused with {result:?}")]
@@ -66,6 +72,14 @@ fn list_missing(missing: &[Missing]) -> String {
     missing
         .iter()
         .map(|m| format!("sysid {} (no {})", m.system_id, m.what))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn list_unverified(vehicles: &[(u8, u64)]) -> String {
+    vehicles
+        .iter()
+        .map(|(sysid, bad)| format!("sysid {sysid} ({bad} frames)"))
         .collect::<Vec<_>>()
         .join(", ")
 }

@@ -1,52 +1,85 @@
-//! The radio: UDP sockets, MAVLink 2 framing, and routing by system id.
+//! The radio: UDP sockets, MAVLink 2 framing and signing, and routing by system id.
 //!
 //! Owns the bound sockets (one per [`Endpoint`]), encoding what the executor sends (MAVLink 2,
-//! as system 255 component 190, a ground station's identity), decoding what arrives (MAVLink 1
-//! or 2; malformed frames are dropped and logged at debug), each vehicle's route, and the
-//! per-vehicle message counters.
+//! as its own [`Identity`], signed when a key is configured), decoding what arrives (MAVLink 1
+//! or 2; malformed frames are dropped and logged at debug), the per-vehicle message counters,
+//! and the [`Ingress`] that judges each frame (pinned routes, signatures).
 //!
 //! Vehicles are keyed by system id, not by socket: one socket may carry many system ids (behind
 //! mavlink-router, or with every PX4 instance sending to one port). A vehicle's route is the
-//! socket and source address of the last frame its autopilot (component 1) sent, so replies
-//! follow a vehicle that changes address, as PX4 itself does with its peers.
+//! socket and source address its autopilot (component 1) was pinned to (see `ingress`).
 
 use super::error::FleetError;
-use super::vehicle::system_id;
-use super::Endpoint;
+use super::ingress::{Ingress, Route, Verdict};
+use super::{Clock, Endpoint};
 use mavlink::dialects::common::MavMessage;
-use mavlink::error::MessageReadError;
-use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, Message};
-use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
-use std::sync::Mutex;
+use mavlink::{MavHeader, Message, SigningData};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
+use swarm_sitl::signing::{self, SigningKey};
 use tokio::net::UdpSocket;
 
-/// The executor's MAVLink identity: system 255 and MAV_COMP_ID_MISSIONPLANNER, like a GCS.
-pub(crate) const OWN_SYSTEM_ID: u8 = 255;
-pub(crate) const OWN_COMPONENT_ID: u8 = 190;
 /// MAV_COMP_ID_AUTOPILOT1: the only component the fleet listens to and commands.
 pub(crate) const AUTOPILOT_COMPONENT_ID: u8 = 1;
+/// Our link id in signatures (one link: the receivers tell our streams apart by system and
+/// component id).
+const LINK_ID: u8 = 0;
 
+/// Who the executor is on the air: its system id and MAV_COMP_ID_MISSIONPLANNER (190), the
+/// component of a ground station, which is what PX4 expects of a GCS; the system id (not QGC's
+/// 255, not MAVSDK's 245) tells us apart from other ground stations on the same vehicles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Route {
-    socket: usize,
-    addr: SocketAddr,
+pub(crate) struct Identity {
+    pub system_id: u8,
+    pub component_id: u8,
+}
+
+impl Identity {
+    pub const COMPONENT_ID: u8 = 190;
+}
+
+/// A received frame the fleet acts on.
+#[derive(Debug, Clone)]
+pub(crate) struct Received {
+    pub vehicle: usize,
+    pub msg: MavMessage,
+    /// Only proof of life (an unsigned HEARTBEAT on a signed link): nothing else is taken from it.
+    pub alive_only: bool,
 }
 
 pub(crate) struct Link {
     sockets: Vec<UdpSocket>,
-    /// Per vehicle index; `None` until its autopilot has been heard.
-    routes: Mutex<Vec<Option<Route>>>,
-    /// One sequence for everything this system sends (MAVLink counts per sender).
-    sequence: AtomicU8,
+    identity: Identity,
+    ingress: Mutex<Ingress>,
+    /// Signs what is sent and verifies what arrives (with a key).
+    signer: Option<SigningData>,
+    /// One sequence for everything this system sends (MAVLink counts per sender); held while a
+    /// frame is encoded and sent, so that signature timestamps leave in increasing order.
+    sequence: Mutex<u8>,
+    clock: Clock,
     sent: Vec<AtomicU64>,
     received: Vec<AtomicU64>,
     /// Valid frames from other systems or components, and malformed data.
     ignored: AtomicU64,
 }
 
+/// What [`Link::bind`] needs besides the endpoints.
+pub(crate) struct LinkSetup<'a> {
+    pub vehicles: usize,
+    pub identity: Identity,
+    pub key: Option<&'a SigningKey>,
+    /// Operator-fixed addresses: (vehicle index, address).
+    pub fixed: &'a [(usize, std::net::SocketAddr)],
+    pub lost_after_s: f64,
+    pub clock: Clock,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 impl Link {
-    pub async fn bind(endpoints: &[Endpoint], vehicles: usize) -> Result<Link, FleetError> {
+    pub async fn bind(endpoints: &[Endpoint], setup: LinkSetup<'_>) -> Result<Link, FleetError> {
         let mut sockets = Vec::with_capacity(endpoints.len());
         for endpoint in endpoints {
             let Endpoint::Udp { listen } = *endpoint;
@@ -59,12 +92,22 @@ impl Link {
             tracing::debug!(%listen, "listening");
             sockets.push(socket);
         }
+        let n = setup.vehicles;
         Ok(Link {
             sockets,
-            routes: Mutex::new(vec![None; vehicles]),
-            sequence: AtomicU8::new(0),
-            sent: (0..vehicles).map(|_| AtomicU64::new(0)).collect(),
-            received: (0..vehicles).map(|_| AtomicU64::new(0)).collect(),
+            identity: setup.identity,
+            ingress: Mutex::new(Ingress::new(
+                n,
+                setup.fixed,
+                setup.key.is_some(),
+                setup.lost_after_s,
+                setup.clock.speedup(),
+            )),
+            signer: setup.key.map(|k| k.signer(LINK_ID)),
+            sequence: Mutex::new(0),
+            clock: setup.clock,
+            sent: (0..n).map(|_| AtomicU64::new(0)).collect(),
+            received: (0..n).map(|_| AtomicU64::new(0)).collect(),
             ignored: AtomicU64::new(0),
         })
     }
@@ -73,24 +116,24 @@ impl Link {
         self.sockets.len()
     }
 
-    fn routes(&self) -> std::sync::MutexGuard<'_, Vec<Option<Route>>> {
-        self.routes.lock().unwrap_or_else(|e| e.into_inner())
+    pub fn identity(&self) -> Identity {
+        self.identity
     }
 
-    /// Where `vehicle` was last heard from.
-    pub fn address(&self, vehicle: usize) -> Option<SocketAddr> {
-        self.routes()
-            .get(vehicle)
-            .copied()
-            .flatten()
-            .map(|r| r.addr)
+    pub fn signed(&self) -> bool {
+        self.signer.is_some()
     }
 
-    /// Sends `msg` to `vehicle`'s last known address. False when it has not been heard yet
-    /// or the socket refused the datagram (a full send buffer counts as a lost packet: every
-    /// protocol on top retries or streams).
+    /// Where `vehicle`'s route is pinned.
+    pub fn address(&self, vehicle: usize) -> Option<std::net::SocketAddr> {
+        lock(&self.ingress).route(vehicle).map(|r| r.addr)
+    }
+
+    /// Sends `msg` to `vehicle`'s route. False when it has none yet or the socket refused the
+    /// datagram (a full send buffer counts as a lost packet: every protocol on top retries or
+    /// streams).
     pub fn send(&self, vehicle: usize, msg: &MavMessage) -> bool {
-        let Some(route) = self.routes().get(vehicle).copied().flatten() else {
+        let Some(route) = lock(&self.ingress).route(vehicle) else {
             return false;
         };
         let ok = self.send_to(route, msg);
@@ -100,9 +143,9 @@ impl Link {
         ok
     }
 
-    /// Sends `msg` once to every distinct known address (vehicles behind one router share one).
+    /// Sends `msg` once to every distinct route (vehicles behind one router share one).
     pub fn send_to_all(&self, msg: &MavMessage) {
-        let mut routes: Vec<Route> = self.routes().iter().flatten().copied().collect();
+        let mut routes: Vec<Route> = lock(&self.ingress).routes().collect();
         routes.sort_by_key(|r| (r.socket, r.addr));
         routes.dedup();
         for route in routes {
@@ -111,7 +154,14 @@ impl Link {
     }
 
     fn send_to(&self, route: Route, msg: &MavMessage) -> bool {
-        let Some(bytes) = encode(self.sequence.fetch_add(1, Ordering::Relaxed), msg) else {
+        let mut sequence = lock(&self.sequence);
+        let header = MavHeader {
+            system_id: self.identity.system_id.into(),
+            component_id: self.identity.component_id,
+            sequence: *sequence,
+        };
+        *sequence = sequence.wrapping_add(1);
+        let Some(bytes) = signing::encode(header, msg, self.signer.as_ref()) else {
             return false;
         };
         match self.sockets[route.socket].try_send_to(&bytes, route.addr) {
@@ -123,10 +173,9 @@ impl Link {
         }
     }
 
-    /// Waits for the next datagram on `socket` and returns its frames as (vehicle index,
-    /// message), learning each sender's route. Frames of other systems or components are
-    /// counted as ignored.
-    pub async fn recv(&self, socket: usize, buf: &mut [u8]) -> Vec<(usize, MavMessage)> {
+    /// Waits for the next datagram on `socket` and returns the frames the fleet acts on (see
+    /// [`Link::judge`]).
+    pub async fn recv(&self, socket: usize, buf: &mut [u8]) -> Vec<Received> {
         let (len, from) = match self.sockets[socket].recv_from(buf).await {
             Ok(r) => r,
             Err(e) => {
@@ -134,25 +183,39 @@ impl Link {
                 return Vec::new();
             }
         };
-        let mut out = Vec::new();
-        let (frames, malformed) = decode(&buf[..len]);
+        self.judge(&buf[..len], Route { socket, addr: from })
+    }
+
+    /// Decodes a datagram from `from` and judges each frame ([`Ingress`]); frames of other
+    /// systems or components and malformed data are counted as ignored, spoofed ones by the
+    /// ingress.
+    pub fn judge(&self, datagram: &[u8], from: Route) -> Vec<Received> {
+        let (frames, malformed) = signing::decode(datagram, self.signer.as_ref());
         self.ignored.fetch_add(malformed, Ordering::Relaxed);
-        for (header, msg) in frames {
-            let Some(vehicle) = vehicle_of(&header, self.sent.len()) else {
-                tracing::debug!(%from, system_id = header.system_id, component_id = header.component_id, message = msg.message_name(), "frame from outside the fleet ignored");
-                self.ignored.fetch_add(1, Ordering::Relaxed);
-                continue;
-            };
-            let route = Some(Route { socket, addr: from });
-            let previous = std::mem::replace(&mut self.routes()[vehicle], route);
-            if previous != route {
-                tracing::debug!(vehicle, system_id = system_id(vehicle), %from, "route learned");
-            }
-            self.received[vehicle].fetch_add(1, Ordering::Relaxed);
-            out.push((vehicle, msg));
-        }
         if malformed > 0 {
-            tracing::debug!(%from, malformed, "malformed MAVLink data dropped");
+            tracing::debug!(from = %from.addr, malformed, "malformed MAVLink data dropped");
+        }
+        let now = self.clock.now_s();
+        let mut out = Vec::new();
+        let mut ingress = lock(&self.ingress);
+        for frame in frames {
+            let (vehicle, alive_only) =
+                match ingress.judge(&frame.header, &frame.msg, frame.signature, from, now) {
+                    Verdict::Accept(v) => (v, false),
+                    Verdict::Alive(v) => (v, true),
+                    Verdict::Spoofed(_) => continue,
+                    Verdict::Ignored => {
+                        tracing::debug!(from = %from.addr, system_id = frame.header.system_id, component_id = frame.header.component_id, message = frame.msg.message_name(), "frame ignored");
+                        self.ignored.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                };
+            self.received[vehicle].fetch_add(1, Ordering::Relaxed);
+            out.push(Received {
+                vehicle,
+                msg: frame.msg,
+                alive_only,
+            });
         }
         out
     }
@@ -165,59 +228,27 @@ impl Link {
         )
     }
 
+    /// (spoofed frames, of them with a bad signature) of `vehicle`.
+    pub fn refused(&self, vehicle: usize) -> (u64, u64) {
+        let ingress = lock(&self.ingress);
+        (ingress.spoofed(vehicle), ingress.bad_signatures(vehicle))
+    }
+
     pub fn ignored(&self) -> u64 {
         self.ignored.load(Ordering::Relaxed)
     }
-}
-
-/// One MAVLink 2 frame from the executor's identity.
-fn encode(sequence: u8, msg: &MavMessage) -> Option<Vec<u8>> {
-    let header = MavHeader {
-        system_id: OWN_SYSTEM_ID.into(),
-        component_id: OWN_COMPONENT_ID,
-        sequence,
-    };
-    let mut buf = Vec::with_capacity(mavlink::consts::MAX_FRAME_SIZE);
-    match mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, msg) {
-        Ok(_) => Some(buf),
-        Err(e) => {
-            tracing::error!(message = msg.message_name(), "cannot encode: {e}");
-            None
-        }
-    }
-}
-
-/// Every valid MAVLink 1/2 frame in a datagram, and a count of what was unusable: frames that
-/// do not parse (unknown message, bad enum value), or 1 for a datagram without any frame.
-/// (Junk between frames and frames with a bad CRC are skipped by the reader itself.)
-fn decode(datagram: &[u8]) -> (Vec<(MavHeader, MavMessage)>, u64) {
-    let mut reader = MavlinkReader::new(datagram);
-    let (mut frames, mut malformed) = (Vec::new(), 0);
-    loop {
-        match reader.read_any_message::<MavMessage>() {
-            Ok(frame) => frames.push(frame),
-            Err(MessageReadError::Parse(_)) => malformed += 1,
-            // The end of the datagram; a truncated last frame ends here too.
-            Err(MessageReadError::Io(_)) => break,
-        }
-    }
-    if frames.is_empty() && malformed == 0 && !datagram.is_empty() {
-        malformed = 1; // no frame start at all
-    }
-    (frames, malformed)
-}
-
-/// The fleet index of a frame's sender: vehicle `i` is system `i + 1`, and only its
-/// autopilot component speaks for it.
-fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
-    let index = usize::try_from(header.system_id).ok()?.checked_sub(1)?;
-    (index < vehicles && header.component_id == AUTOPILOT_COMPONENT_ID).then_some(index)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use mavlink::dialects::common::HEARTBEAT_DATA;
+    use std::net::SocketAddr;
+
+    const US: Identity = Identity {
+        system_id: 200,
+        component_id: Identity::COMPONENT_ID,
+    };
 
     fn frame(system_id: u8, component_id: u8, seq: u8) -> Vec<u8> {
         let header = MavHeader {
@@ -225,15 +256,20 @@ mod tests {
             component_id,
             sequence: seq,
         };
-        let mut buf = Vec::new();
-        mavlink::write_versioned_msg(
-            &mut buf,
-            MavlinkVersion::V2,
-            header,
-            &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
-        )
-        .unwrap();
-        buf
+        signing::encode(header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()), None).unwrap()
+    }
+
+    async fn link(vehicles: usize, key: Option<&SigningKey>) -> Link {
+        let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
+        let setup = LinkSetup {
+            vehicles,
+            identity: US,
+            key,
+            fixed: &[],
+            lost_after_s: 2.0,
+            clock: Clock::start(1.0),
+        };
+        Link::bind(&[Endpoint::Udp { listen: any }], setup).await.unwrap()
     }
 
     #[test]
@@ -245,55 +281,26 @@ mod tests {
         datagram.extend(&bad_crc);
         datagram.extend(frame(3, 1, 9));
         datagram.extend([0xFD, 9, 0]); // truncated
-        let (frames, malformed) = decode(&datagram);
+        let (frames, malformed) = signing::decode(&datagram, None);
         // The reader skips a frame with a bad CRC and resynchronises on the next one.
         assert_eq!(
-            frames.iter().map(|(h, _)| h.sequence).collect::<Vec<_>>(),
+            frames.iter().map(|f| f.header.sequence).collect::<Vec<_>>(),
             [7, 9]
         );
         assert_eq!(malformed, 0);
-        assert_eq!(decode(b"no mavlink here").0.len(), 0);
-        assert_eq!(decode(b"no mavlink here").1, 1);
+        assert_eq!(signing::decode(b"no mavlink here", None).0.len(), 0);
+        assert_eq!(signing::decode(b"no mavlink here", None).1, 1);
         assert_eq!(
-            decode(&[0xFD; 300]).0.len(),
+            signing::decode(&[0xFD; 300], None).0.len(),
             0,
             "no panic on magic-only junk"
         );
     }
 
-    #[test]
-    fn encode_uses_the_gcs_identity() {
-        let bytes = encode(42, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())).unwrap();
-        let (frames, _) = decode(&bytes);
-        let h = frames[0].0;
-        assert_eq!((h.system_id, h.component_id, h.sequence), (255, 190, 42));
-    }
-
-    #[test]
-    fn only_autopilots_of_the_fleet_are_vehicles() {
-        let h = |system_id: u32, component_id: u8| MavHeader {
-            system_id,
-            component_id,
-            sequence: 0,
-        };
-        assert_eq!(vehicle_of(&h(1, 1), 3), Some(0));
-        assert_eq!(vehicle_of(&h(3, 1), 3), Some(2));
-        assert_eq!(vehicle_of(&h(4, 1), 3), None, "beyond the fleet");
-        assert_eq!(vehicle_of(&h(0, 1), 3), None);
-        assert_eq!(
-            vehicle_of(&h(255, 190), 3),
-            None,
-            "our own echo through a router"
-        );
-        assert_eq!(vehicle_of(&h(2, 100), 3), None, "a camera on vehicle 2");
-    }
-
     #[tokio::test]
-    async fn routes_are_learned_per_system_id_on_a_shared_socket() {
+    async fn routes_are_pinned_per_system_id_on_a_shared_socket() {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-        let link = Link::bind(&[Endpoint::Udp { listen: any }], 3)
-            .await
-            .unwrap();
+        let link = link(3, None).await;
         let port = link.sockets[0].local_addr().unwrap();
         assert!(
             !link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())),
@@ -310,19 +317,56 @@ mod tests {
         let mut buf = vec![0u8; 65_536];
         let first = link.recv(0, &mut buf).await;
         let second = link.recv(0, &mut buf).await;
-        let mut heard: Vec<usize> = first.iter().chain(&second).map(|(v, _)| *v).collect();
+        let mut heard: Vec<usize> = first.iter().chain(&second).map(|r| r.vehicle).collect();
         heard.sort();
         assert_eq!(heard, [0, 2]);
         assert_eq!(link.address(0), Some(a.local_addr().unwrap()));
         assert_eq!(link.address(2), Some(b.local_addr().unwrap()));
         assert_eq!(link.address(1), None);
         assert_eq!(link.ignored(), 1, "sysid 7 is not in a fleet of 3");
+        // b now claims vehicle 0: refused, counted, the route stays.
+        b.send_to(&frame(1, 1, 1), port).unwrap();
+        assert!(link.recv(0, &mut buf).await.is_empty());
+        assert_eq!(link.refused(0), (1, 0));
+        assert_eq!(link.address(0), Some(a.local_addr().unwrap()));
         assert!(link.send(2, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
         b.set_read_timeout(Some(std::time::Duration::from_secs(5)))
             .unwrap();
         let mut got = [0u8; 512];
         let (len, _) = b.recv_from(&mut got).unwrap();
-        assert_eq!(decode(&got[..len]).0[0].0.system_id, 255);
+        let h = signing::decode(&got[..len], None).0[0].header;
+        assert_eq!((h.system_id, h.component_id), (200, 190), "our own identity");
         assert_eq!(link.counts(2), (1, 1));
+    }
+
+    #[tokio::test]
+    async fn with_a_key_everything_sent_is_signed() {
+        let key = SigningKey::generate();
+        let link = link(1, Some(&key)).await;
+        let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let from = Route {
+            socket: 0,
+            addr: vehicle.local_addr().unwrap(),
+        };
+        let signer = key.signer(0);
+        let signed = |seq| {
+            let header = MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: seq,
+            };
+            signing::encode(header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()), Some(&signer)).unwrap()
+        };
+        assert!(link.judge(&frame(1, 1, 0), from).is_empty(), "unsigned does not pin");
+        assert_eq!(link.judge(&signed(1), from).len(), 1);
+        let alive = link.judge(&frame(1, 1, 2), from);
+        assert!(alive[0].alive_only, "unsigned HEARTBEAT: proof of life only");
+        link.sockets[0].writable().await.unwrap(); // try_send_to needs known readiness
+        assert!(link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
+        vehicle.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+        let mut got = [0u8; 512];
+        let (len, _) = vehicle.recv_from(&mut got).unwrap();
+        let their_view = key.signer(1);
+        assert_eq!(signing::decode(&got[..len], Some(&their_view)).0[0].signature, signing::Signature::Valid);
     }
 }

@@ -7,7 +7,10 @@
 //! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
 //!
 //! Modules, one concern each:
-//! - `link`: UDP sockets, MAVLink 2 framing, routing by system id;
+//! - `link`: UDP sockets, MAVLink 2 framing and signing, routing by system id;
+//! - `ingress`: which frames are believed (pinned routes, signatures; pure);
+//! - `plausibility`: which positions and homes are believed (pure);
+//! - `security`: the identity, key and limits of [`Security`];
 //! - `vehicle`: telemetry per system id and its decoding (pure);
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
 //! - `stream`: the per-vehicle setpoint stream task;
@@ -15,8 +18,8 @@
 //! - `clock`, `error`.
 //!
 //! Tasks (aborted when the last clone of the [`Fleet`] is dropped): one receiver per socket,
-//! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, sysid 255 comp 190: routers and PX4 only
-//! send to peers they have heard), a lost-vehicle watchdog, and one setpoint stream per vehicle.
+//! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, [`Security::system_id`], component 190:
+//! routers and PX4 only send to peers they have heard), a lost-vehicle watchdog, and one setpoint stream per vehicle.
 //!
 //! ## Flight sequence, and the PX4 behaviour it relies on
 //! - **Take-off is OFFBOARD from the ground**, not NAV_TAKEOFF then OFFBOARD: the stream starts
@@ -43,18 +46,25 @@ mod clock;
 mod command;
 mod error;
 mod frame;
+#[cfg(test)]
+mod fuzz;
+mod ingress;
 mod link;
+mod plausibility;
+mod security;
 mod stream;
 mod vehicle;
 
 pub use clock::Clock;
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
+pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 
 use crate::mission::GeoOrigin;
 use command::Command;
-use link::{Link, OWN_SYSTEM_ID};
+use link::{Identity, Link, LinkSetup, Received};
+use plausibility::Plausibility;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::net::{Ipv4Addr, SocketAddr};
@@ -113,6 +123,8 @@ pub struct FleetConfig {
     pub connect_timeout_s: f64,
     /// How long a return (RTL) may take until the vehicle is down and disarmed.
     pub return_timeout_s: f64,
+    /// Identity, signing, fixed routes, plausibility limits.
+    pub security: Security,
 }
 
 impl FleetConfig {
@@ -133,14 +145,16 @@ impl FleetConfig {
             lost_after_s: 2.0,
             connect_timeout_s: 30.0,
             return_timeout_s: 600.0,
+            security: Security::default(),
         }
     }
 
-    fn validate(&self) -> Result<(), FleetError> {
+    /// Checks every field ([`Fleet::connect`] does too).
+    pub fn validate(&self) -> Result<(), FleetError> {
         let bad = |msg: String| Err(FleetError::Config(msg));
         if !(1..=254).contains(&self.vehicles) {
             return bad(format!(
-                "vehicles must be 1..=254 (system ids; 255 is the executor), got {}",
+                "vehicles must be 1..=254 (system ids 1..=N), got {}",
                 self.vehicles
             ));
         }
@@ -165,6 +179,7 @@ impl FleetConfig {
                 return bad(format!("{name} must be positive, got {s}"));
             }
         }
+        self.security.validate(self.vehicles)?;
         let o = self.origin;
         if !(o.lat.abs() <= 90.0 && o.lon.abs() <= 180.0 && o.alt_m.is_finite()) {
             return bad(format!("origin {o:?} is not a valid position"));
@@ -183,6 +198,11 @@ pub struct LinkStats {
     pub received: u64,
     /// Setpoints per mission second over the last second (0 when not streaming).
     pub setpoint_rate_hz: f64,
+    /// Frames claiming this vehicle that were not from it (another address; with signing, a
+    /// missing, bad or replayed signature): dropped.
+    pub spoofed: u64,
+    /// Positions and homes rejected as implausible jumps.
+    pub implausible: u64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -220,6 +240,7 @@ pub(crate) struct Shared {
     pub notify: Notify,
     /// Every COMMAND_ACK addressed to the executor, with its vehicle index.
     pub acks: broadcast::Sender<(usize, COMMAND_ACK_DATA)>,
+    pub plausibility: Plausibility,
 }
 
 #[derive(Default)]
@@ -294,10 +315,27 @@ impl Fleet {
     /// EXTENDED_SYS_STATE and HOME_POSITION (not fatal). Mission time 0 is the call.
     pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
         config.validate()?;
-        let link = Link::bind(&config.endpoints, config.vehicles).await?;
+        let clock = Clock::start(config.speedup);
+        let security = &config.security;
+        let setup = LinkSetup {
+            vehicles: config.vehicles,
+            identity: Identity {
+                system_id: security.system_id,
+                component_id: Identity::COMPONENT_ID,
+            },
+            key: security.signing_key.as_ref(),
+            fixed: &security.fixed_routes,
+            lost_after_s: config.lost_after_s,
+            clock,
+        };
+        let link = Link::bind(&config.endpoints, setup).await?;
+        if !link.signed() {
+            tracing::warn!("MAVLink links are not authenticated (no signing key): anyone who can reach the vehicles or this executor can send them commands; routes are pinned at preflight");
+        }
         let (acks, _) = broadcast::channel(64);
         let shared = Arc::new(Shared {
-            clock: Clock::start(config.speedup),
+            plausibility: Plausibility::for_fleet_speed(config.security.fleet_speed_mps),
+            clock,
             vehicles: (0..config.vehicles).map(|_| Slot::default()).collect(),
             config,
             link,
@@ -469,6 +507,8 @@ impl Fleet {
                     sent,
                     received,
                     setpoint_rate_hz,
+                    spoofed: s.link.refused(v).0,
+                    implausible: lock(&s.vehicles[v].telemetry).implausible,
                 }
             })
             .collect();
@@ -564,11 +604,24 @@ impl Shared {
     }
 
     /// A message from `vehicle`'s autopilot.
-    fn on_message(&self, vehicle: usize, msg: MavMessage) {
+    fn on_message(&self, received: Received) {
         let now = self.clock.now_s();
+        let Received {
+            vehicle,
+            msg,
+            alive_only,
+        } = received;
+        if alive_only {
+            lock(&self.vehicles[vehicle].telemetry).last_heard_s = Some(now);
+            self.notify.notify_waiters();
+            return;
+        }
+        let us = self.link.identity();
         match &msg {
+            // Ours only: QGC or MAVSDK on the same vehicle get their own ACKs.
             MavMessage::COMMAND_ACK(ack)
-                if ack.target_system == 0 || ack.target_system == OWN_SYSTEM_ID =>
+                if ack.target_system == us.system_id
+                    && ack.target_component == us.component_id =>
             {
                 // No receiver (no command waiting) is fine.
                 let _ = self.acks.send((vehicle, ack.clone()));
@@ -594,7 +647,7 @@ impl Shared {
         let (before, after) = {
             let mut t = lock(&self.vehicles[vehicle].telemetry);
             let before = (t.mode(), t.armed);
-            t.apply(&msg, now, &self.config.origin);
+            t.apply(&msg, now, &self.config.origin, &self.plausibility);
             (before, (t.mode(), t.armed))
         };
         let sysid = system_id(vehicle);
@@ -643,10 +696,7 @@ impl Shared {
                     })
                 })
                 .collect();
-            return Err(FleetError::ConnectTimeout {
-                timeout_s: self.config.connect_timeout_s,
-                missing,
-            });
+            return Err(self.connect_error(missing));
         }
         for v in 0..self.vehicles.len() {
             let t = self.telemetry(v);
@@ -665,6 +715,28 @@ impl Shared {
             }
         }
         Ok(())
+    }
+
+    /// Why preflight failed: vehicles whose frames were all refused for bad signatures (the
+    /// wrong key), else the ones that did not report.
+    fn connect_error(&self, missing: Vec<Missing>) -> FleetError {
+        let timeout_s = self.config.connect_timeout_s;
+        let unverified: Vec<(u8, u64)> = missing
+            .iter()
+            .map(|m| {
+                let v = usize::from(m.system_id) - 1;
+                (m.system_id, self.link.refused(v).1)
+            })
+            .filter(|&(_, bad)| bad > 0)
+            .collect();
+        if unverified.is_empty() {
+            FleetError::ConnectTimeout { timeout_s, missing }
+        } else {
+            FleetError::BadSignatures {
+                timeout_s,
+                vehicles: unverified,
+            }
+        }
     }
 
     /// Makes sure the landed state and home of `vehicle` are known, asking for them if they
@@ -933,8 +1005,8 @@ impl Shared {
 async fn receive(shared: Arc<Shared>, socket: usize) {
     let mut buf = vec![0u8; 65_536];
     loop {
-        for (vehicle, msg) in shared.link.recv(socket, &mut buf).await {
-            shared.on_message(vehicle, msg);
+        for received in shared.link.recv(socket, &mut buf).await {
+            shared.on_message(received);
         }
     }
 }

@@ -6,6 +6,7 @@
 //! [`VehicleStatus`].
 
 use super::frame::{horizontal_from_global, velocity_from_ned_cm, Enu};
+use super::plausibility::Plausibility;
 use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavAutopilot, MavLandedState, MavMessage, MavModeFlag};
 use std::fmt;
@@ -169,6 +170,10 @@ pub(crate) struct Telemetry {
     pub battery_pct: Option<f64>,
     pub home: Option<Enu>,
     pub last_heard_s: Option<f64>,
+    /// Mission time of the accepted `position`.
+    pub position_s: Option<f64>,
+    /// Positions and homes rejected as implausible ([`Plausibility`]).
+    pub implausible: u64,
 }
 
 impl Telemetry {
@@ -190,8 +195,15 @@ impl Telemetry {
         self.last_heard_s.is_some_and(|t| now_s - t > after_s)
     }
 
-    /// Takes in one message from the vehicle's autopilot, received at `now_s`.
-    pub fn apply(&mut self, msg: &MavMessage, now_s: f64, origin: &GeoOrigin) {
+    /// Takes in one message from the vehicle's autopilot, received at `now_s`; positions and
+    /// homes only if `plausible` says they can be.
+    pub fn apply(
+        &mut self,
+        msg: &MavMessage,
+        now_s: f64,
+        origin: &GeoOrigin,
+        plausible: &Plausibility,
+    ) {
         self.last_heard_s = Some(now_s);
         match msg {
             MavMessage::HEARTBEAT(hb) => {
@@ -202,13 +214,30 @@ impl Telemetry {
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
-                let (x, y) = horizontal_from_global(origin, p.lat, p.lon, p.alt);
-                self.position = Some(Enu::new(x, y, f64::from(p.relative_alt) * 1e-3));
-                self.velocity = velocity_from_ned_cm(p.vx, p.vy, p.vz);
+                let position = on_globe(p.lat, p.lon).then(|| {
+                    let (x, y) = horizontal_from_global(origin, p.lat, p.lon, p.alt);
+                    Enu::new(x, y, f64::from(p.relative_alt) * 1e-3)
+                });
+                let last = self.position.zip(self.position_s);
+                match position.filter(|&q| plausible.position(last, q, now_s)) {
+                    Some(q) => {
+                        self.position = Some(q);
+                        self.position_s = Some(now_s);
+                        self.velocity = velocity_from_ned_cm(p.vx, p.vy, p.vz);
+                    }
+                    None => self.implausible += 1,
+                }
             }
             MavMessage::HOME_POSITION(h) => {
-                let (x, y) = horizontal_from_global(origin, h.latitude, h.longitude, h.altitude);
-                self.home = Some(Enu::new(x, y, 0.0));
+                let home = on_globe(h.latitude, h.longitude).then(|| {
+                    let (x, y) =
+                        horizontal_from_global(origin, h.latitude, h.longitude, h.altitude);
+                    Enu::new(x, y, 0.0)
+                });
+                match home.filter(|&q| plausible.home(self.home, q)) {
+                    Some(q) => self.home = Some(q),
+                    None => self.implausible += 1,
+                }
             }
             MavMessage::EXTENDED_SYS_STATE(s) => self.landed_state = s.landed_state.into(),
             // -1: unknown.
@@ -243,6 +272,11 @@ impl Telemetry {
     }
 }
 
+/// A latitude and longitude (degE7) that exist.
+fn on_globe(lat_e7: i32, lon_e7: i32) -> bool {
+    lat_e7.unsigned_abs() <= 900_000_000 && lon_e7.unsigned_abs() <= 1_800_000_000
+}
+
 /// PX4's multi-vehicle convention: vehicle `i` has system id `i + 1`. The fleet holds at
 /// most 254 vehicles (255 is the executor itself), checked when it is configured.
 pub(crate) fn system_id(vehicle: usize) -> u8 {
@@ -255,6 +289,7 @@ mod tests {
     use mavlink::dialects::common::*;
 
     const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+    const P: Plausibility = Plausibility::for_fleet_speed(5.0);
 
     #[test]
     fn custom_mode_decodes_px4_modes() {
@@ -316,10 +351,10 @@ mod tests {
     fn heartbeat_sets_mode_and_armed() {
         let mut t = Telemetry::default();
         assert!(!t.has_heartbeat() && t.mode().is_none());
-        t.apply(&heartbeat(6 << 16, true), 1.0, &ORIGIN);
+        t.apply(&heartbeat(6 << 16, true), 1.0, &ORIGIN, &P);
         assert_eq!(t.mode(), Some(FlightMode::Offboard));
         assert!(t.armed && t.is_px4);
-        t.apply(&heartbeat(4 << 16 | 6 << 24, false), 2.0, &ORIGIN);
+        t.apply(&heartbeat(4 << 16 | 6 << 24, false), 2.0, &ORIGIN, &P);
         assert_eq!(t.mode(), Some(FlightMode::AutoLand));
         assert!(!t.armed);
     }
@@ -333,12 +368,13 @@ mod tests {
                 landed_state: s,
             })
         };
-        t.apply(&ext(MavLandedState::MAV_LANDED_STATE_IN_AIR), 0.0, &ORIGIN);
+        t.apply(&ext(MavLandedState::MAV_LANDED_STATE_IN_AIR), 0.0, &ORIGIN, &P);
         assert_eq!(t.landed_state, LandedState::InAir);
         t.apply(
             &ext(MavLandedState::MAV_LANDED_STATE_ON_GROUND),
             0.0,
             &ORIGIN,
+            &P,
         );
         assert!(t.landed_and_disarmed());
         t.apply(
@@ -348,6 +384,7 @@ mod tests {
             }),
             0.0,
             &ORIGIN,
+            &P,
         );
         assert_eq!(t.battery_pct, None, "-1 is unknown");
         t.apply(
@@ -357,6 +394,7 @@ mod tests {
             }),
             0.0,
             &ORIGIN,
+            &P,
         );
         assert_eq!(t.battery_pct, Some(87.0));
     }
@@ -378,6 +416,7 @@ mod tests {
             }),
             3.0,
             &ORIGIN,
+            &P,
         );
         let p = t.position.unwrap();
         assert!(
@@ -394,6 +433,7 @@ mod tests {
             }),
             3.5,
             &ORIGIN,
+            &P,
         );
         let home = t.home.unwrap();
         assert!(home.x.abs() < 1e-6 && home.y.abs() < 1e-6 && home.up == 0.0);
@@ -411,7 +451,7 @@ mod tests {
             !t.is_lost(100.0, 2.0),
             "never heard is not lost (connect reports that)"
         );
-        t.apply(&heartbeat(0, false), 10.0, &ORIGIN);
+        t.apply(&heartbeat(0, false), 10.0, &ORIGIN, &P);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));
         assert!(t.status(0, 12.5, 2.0).lost);

@@ -1,0 +1,280 @@
+//! Who a received frame speaks for, and whether it is believed: pinned routes and signatures.
+//! Pure: no sockets, no clock (the caller passes the time of receipt).
+//!
+//! Owns each vehicle's [`Route`] and the per-vehicle counts of refused frames. The rules:
+//! - only the autopilot component (1) of a fleet system id speaks for a vehicle;
+//! - a vehicle's route is **pinned** by its first HEARTBEAT (or fixed by the operator); frames
+//!   claiming its system id from any other address are spoofed: dropped, counted, warned about
+//!   at most once per wall second. The route moves only when the pinned address has been silent
+//!   for longer than `lost_after_s`, to the address of a new HEARTBEAT, and that is logged; an
+//!   operator-fixed route never moves;
+//! - with a signing key, only validly signed frames are believed and may pin a route: an
+//!   unsigned HEARTBEAT from the pinned address is proof of life and nothing else (never a
+//!   mode, a position or an arrival); everything else unsigned, badly signed or replayed is
+//!   refused and counted as spoofed.
+//!
+//! Pinning happens during preflight, so a spoofer who is on the network before the vehicles are
+//! heard can take a route: without signing, preflight has to happen on a network the operator
+//! trusts (README, "Security").
+
+use super::link::AUTOPILOT_COMPONENT_ID;
+use super::vehicle::system_id;
+use mavlink::dialects::common::MavMessage;
+use mavlink::MavHeader;
+use std::net::SocketAddr;
+use swarm_sitl::signing::Signature;
+
+/// Where a vehicle is reached: the executor's socket and the vehicle's address.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Route {
+    pub socket: usize,
+    pub addr: SocketAddr,
+}
+
+/// What to do with a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Verdict {
+    /// From `vehicle`: apply it.
+    Accept(usize),
+    /// An unsigned HEARTBEAT of `vehicle` from its pinned address on a signed link: it is alive.
+    Alive(usize),
+    /// Claims `vehicle` but is not from it: dropped and counted.
+    Spoofed(usize),
+    /// Not a fleet vehicle's autopilot, or nothing to believe yet (before the route is pinned).
+    Ignored,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Vehicle {
+    route: Option<Route>,
+    /// Mission time of the last believed frame from the route.
+    last_heard_s: f64,
+    /// Set by the operator: the route's address, never moved.
+    fixed: Option<SocketAddr>,
+    spoofed: u64,
+    /// Of `spoofed`, frames whose signature did not verify.
+    bad_signatures: u64,
+    warned_s: Option<f64>,
+}
+
+pub(crate) struct Ingress {
+    signed: bool,
+    lost_after_s: f64,
+    /// Mission seconds per wall second: spoofing warnings come at most once per wall second.
+    speedup: f64,
+    vehicles: Vec<Vehicle>,
+}
+
+impl Ingress {
+    /// `fixed[i]`: the operator's address for vehicle `i`, if any.
+    pub fn new(
+        vehicles: usize,
+        fixed: &[(usize, SocketAddr)],
+        signed: bool,
+        lost_after_s: f64,
+        speedup: f64,
+    ) -> Ingress {
+        let mut v = vec![Vehicle::default(); vehicles];
+        for &(i, addr) in fixed {
+            if let Some(slot) = v.get_mut(i) {
+                slot.fixed = Some(addr);
+            }
+        }
+        Ingress {
+            signed,
+            lost_after_s,
+            speedup,
+            vehicles: v,
+        }
+    }
+
+    pub fn route(&self, vehicle: usize) -> Option<Route> {
+        self.vehicles.get(vehicle).and_then(|v| v.route)
+    }
+
+    /// Every pinned route.
+    pub fn routes(&self) -> impl Iterator<Item = Route> + '_ {
+        self.vehicles.iter().filter_map(|v| v.route)
+    }
+
+    /// Frames refused as not from `vehicle`.
+    pub fn spoofed(&self, vehicle: usize) -> u64 {
+        self.vehicles[vehicle].spoofed
+    }
+
+    /// Frames claiming `vehicle` whose signature did not verify.
+    pub fn bad_signatures(&self, vehicle: usize) -> u64 {
+        self.vehicles[vehicle].bad_signatures
+    }
+
+    /// Judges one frame received at mission time `now_s` on `from`.
+    pub fn judge(
+        &mut self,
+        header: &MavHeader,
+        msg: &MavMessage,
+        signature: Signature,
+        from: Route,
+        now_s: f64,
+    ) -> Verdict {
+        let Some(index) = vehicle_of(header, self.vehicles.len()) else {
+            return Verdict::Ignored;
+        };
+        let (signed, lost_after_s) = (self.signed, self.lost_after_s);
+        let v = &mut self.vehicles[index];
+        let heartbeat = matches!(msg, MavMessage::HEARTBEAT(_));
+        let believed = !signed || signature == Signature::Valid;
+        if signed && signature == Signature::Invalid {
+            v.bad_signatures += 1;
+        }
+        let at_fixed = v.fixed.is_none_or(|a| a == from.addr);
+        let verdict = match v.route {
+            Some(route) if route == from => {
+                if believed {
+                    v.last_heard_s = now_s;
+                    Verdict::Accept(index)
+                } else if heartbeat && signature == Signature::Unsigned {
+                    Verdict::Alive(index)
+                } else {
+                    Verdict::Spoofed(index)
+                }
+            }
+            None if believed && heartbeat && at_fixed => {
+                tracing::info!(vehicle = index, system_id = system_id(index), addr = %from.addr, "route pinned");
+                Verdict::Accept(index)
+            }
+            None if at_fixed => Verdict::Ignored,
+            Some(route)
+                if believed
+                    && heartbeat
+                    && v.fixed.is_none()
+                    && now_s - v.last_heard_s > lost_after_s =>
+            {
+                tracing::warn!(
+                    vehicle = index,
+                    system_id = system_id(index),
+                    from = %route.addr,
+                    to = %from.addr,
+                    "route moved: the pinned address was silent for {:.1} s",
+                    now_s - v.last_heard_s
+                );
+                Verdict::Accept(index)
+            }
+            _ => Verdict::Spoofed(index),
+        };
+        match verdict {
+            Verdict::Accept(_) => {
+                v.route = Some(from);
+                v.last_heard_s = now_s;
+            }
+            Verdict::Spoofed(_) => {
+                v.spoofed += 1;
+                if v.warned_s.is_none_or(|t| now_s - t >= self.speedup) {
+                    v.warned_s = Some(now_s);
+                    tracing::warn!(
+                        vehicle = index,
+                        system_id = system_id(index),
+                        from = %from.addr,
+                        route = %v.route.map_or_else(|| "none".into(), |r| r.addr.to_string()),
+                        ?signature,
+                        spoofed = v.spoofed,
+                        "frame for this vehicle not from it: dropped"
+                    );
+                }
+            }
+            Verdict::Alive(_) | Verdict::Ignored => {}
+        }
+        verdict
+    }
+}
+
+/// The fleet index of a frame's sender: vehicle `i` is system `i + 1`, and only its
+/// autopilot component speaks for it.
+fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
+    let index = usize::try_from(header.system_id).ok()?.checked_sub(1)?;
+    (index < vehicles && header.component_id == AUTOPILOT_COMPONENT_ID).then_some(index)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA};
+
+    fn h(system_id: u32, component_id: u8) -> MavHeader {
+        MavHeader {
+            system_id,
+            component_id,
+            sequence: 0,
+        }
+    }
+
+    fn at(port: u16) -> Route {
+        Route {
+            socket: 0,
+            addr: SocketAddr::from(([127, 0, 0, 1], port)),
+        }
+    }
+
+    fn hb() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())
+    }
+
+    fn pos() -> MavMessage {
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA::default())
+    }
+
+    #[test]
+    fn only_autopilots_of_the_fleet_are_vehicles() {
+        assert_eq!(vehicle_of(&h(1, 1), 3), Some(0));
+        assert_eq!(vehicle_of(&h(3, 1), 3), Some(2));
+        assert_eq!(vehicle_of(&h(4, 1), 3), None, "beyond the fleet");
+        assert_eq!(vehicle_of(&h(0, 1), 3), None);
+        assert_eq!(vehicle_of(&h(200, 190), 3), None, "our own echo through a router");
+        assert_eq!(vehicle_of(&h(2, 100), 3), None, "a camera on vehicle 2");
+    }
+
+    #[test]
+    fn the_first_heartbeat_pins_the_route_and_others_are_spoofed() {
+        let mut ing = Ingress::new(2, &[], false, 2.0, 1.0);
+        let u = Signature::Unsigned;
+        assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(5), 0.0), Verdict::Ignored, "not before a HEARTBEAT");
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(5), 0.1), Verdict::Accept(0));
+        assert_eq!(ing.route(0), Some(at(5)));
+        assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(5), 0.2), Verdict::Accept(0));
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(6), 0.3), Verdict::Spoofed(0));
+        assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(6), 0.4), Verdict::Spoofed(0));
+        assert_eq!(ing.route(0), Some(at(5)), "the route stays");
+        assert_eq!((ing.spoofed(0), ing.spoofed(1)), (2, 0));
+        // Silent for longer than lost_after_s: a HEARTBEAT from elsewhere moves the route.
+        assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(6), 2.5), Verdict::Spoofed(0), "only a HEARTBEAT moves it");
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(6), 2.5), Verdict::Accept(0));
+        assert_eq!(ing.route(0), Some(at(6)));
+        assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(5), 2.6), Verdict::Spoofed(0));
+        assert_eq!(ing.judge(&h(9, 1), &hb(), u, at(5), 2.6), Verdict::Ignored);
+    }
+
+    #[test]
+    fn an_operator_fixed_route_never_moves() {
+        let fixed = SocketAddr::from(([127, 0, 0, 1], 7));
+        let mut ing = Ingress::new(1, &[(0, fixed)], false, 2.0, 1.0);
+        let u = Signature::Unsigned;
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(8), 0.0), Verdict::Spoofed(0), "not the operator's address");
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(7), 0.1), Verdict::Accept(0));
+        assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(8), 100.0), Verdict::Spoofed(0), "even after a silence");
+    }
+
+    #[test]
+    fn with_a_key_only_valid_signatures_are_believed() {
+        let mut ing = Ingress::new(1, &[], true, 2.0, 1.0);
+        use Signature::*;
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Unsigned, at(5), 0.0), Verdict::Ignored, "an unsigned HEARTBEAT does not pin");
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Invalid, at(5), 0.0), Verdict::Ignored);
+        assert_eq!(ing.bad_signatures(0), 1);
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Valid, at(5), 0.1), Verdict::Accept(0));
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Unsigned, at(5), 0.2), Verdict::Alive(0));
+        assert_eq!(ing.judge(&h(1, 1), &pos(), Unsigned, at(5), 0.2), Verdict::Spoofed(0));
+        assert_eq!(ing.judge(&h(1, 1), &pos(), Invalid, at(5), 0.3), Verdict::Spoofed(0), "a replay from the route");
+        assert_eq!(ing.judge(&h(1, 1), &pos(), Valid, at(5), 0.4), Verdict::Accept(0));
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Unsigned, at(6), 9.0), Verdict::Spoofed(0), "unsigned never moves it");
+        assert_eq!((ing.spoofed(0), ing.bad_signatures(0)), (3, 2));
+    }
+}
