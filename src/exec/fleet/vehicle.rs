@@ -445,6 +445,38 @@ mod tests {
     }
 
     #[test]
+    fn jumps_of_position_and_home_are_rejected_and_counted() {
+        let mut t = Telemetry::default();
+        let at = |lat| {
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                lat,
+                lon: 85_455_940,
+                ..Default::default()
+            })
+        };
+        t.apply(&at(473_977_420), 1.0, &ORIGIN, &P);
+        // 111 m north 0.1 s later: 1100 m/s.
+        t.apply(&at(473_987_420), 1.1, &ORIGIN, &P);
+        assert!(t.position.unwrap().y.abs() < 1e-6, "the jump was taken");
+        t.apply(&at(i32::MAX), 1.2, &ORIGIN, &P);
+        assert_eq!(t.implausible, 2, "off the globe too");
+        // The same place after 10 s is a 11 m/s flight: taken.
+        t.apply(&at(473_987_420), 11.0, &ORIGIN, &P);
+        assert!((t.position.unwrap().y - 111.19).abs() < 0.1, "{:?}", t.position);
+        let home = |latitude| {
+            MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+                latitude,
+                longitude: 85_455_940,
+                ..Default::default()
+            })
+        };
+        t.apply(&home(473_977_420), 12.0, &ORIGIN, &P);
+        t.apply(&home(473_987_420), 13.0, &ORIGIN, &P);
+        assert!(t.home.unwrap().y.abs() < 1e-6, "a home 111 m away was taken");
+        assert_eq!(t.implausible, 3);
+    }
+
+    #[test]
     fn lost_only_after_having_been_heard() {
         let mut t = Telemetry::default();
         assert!(
