@@ -6,12 +6,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, PX4_SITL_MAX_VEHICLES};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_sitl::SigningKey;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct FlyArgs {
@@ -72,6 +73,17 @@ pub struct FlyArgs {
     /// A vehicle silent this long (mission seconds) is lost.
     #[arg(long, default_value_t = 2.0)]
     pub lost_after_s: f64,
+    /// Our MAVLink system id (1..=254, not a vehicle's); the component is 190.
+    #[arg(long, default_value_t = swarm_exec::exec::fleet::DEFAULT_SYSTEM_ID)]
+    pub system_id: u8,
+    /// MAVLink 2 signing with the key in FILE (64 hex characters or 32 raw bytes, mode 0600;
+    /// `swarm-exec keygen FILE` makes one).
+    #[arg(long, value_name = "FILE", conflicts_with = "dry_run")]
+    pub signing_key: Option<PathBuf>,
+    /// SYSID=HOST:PORT: vehicle SYSID is at this address only (repeatable); others are learned
+    /// from their first HEARTBEAT.
+    #[arg(long, value_name = "SYSID=HOST:PORT")]
+    pub vehicle_address: Vec<String>,
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, CliError> {
@@ -80,6 +92,16 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
     } else {
         Err(input(anyhow::anyhow!("--{name} must be a positive number, got {v}")))
     }
+}
+
+fn parse_vehicle_address(s: &str, vehicles: usize) -> Result<(usize, SocketAddr), CliError> {
+    let bad = |why: String| input(anyhow::anyhow!("--vehicle-address {s:?}: {why}"));
+    let (id, addr) = s.split_once('=').ok_or_else(|| bad("expected SYSID=HOST:PORT".into()))?;
+    let id: usize = id.trim().parse().map_err(|e| bad(format!("system id: {e}")))?;
+    if !(1..=vehicles).contains(&id) {
+        return Err(bad(format!("the fleet's system ids are 1..={vehicles}")));
+    }
+    Ok((id - 1, addr.trim().parse().map_err(|e| bad(format!("address: {e}")))?))
 }
 
 fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
@@ -161,6 +183,21 @@ pub fn fly(args: FlyArgs) -> CliResult {
         }
         config.speedup = speedup;
         config.lost_after_s = lost_after_s;
+        config.security = Security {
+            system_id: args.system_id,
+            signing_key: match &args.signing_key {
+                Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
+                None => None,
+            },
+            fixed_routes: args
+                .vehicle_address
+                .iter()
+                .map(|s| parse_vehicle_address(s, mission.fleet.size))
+                .collect::<Result<_, _>>()?,
+            fleet_speed_mps: mission.fleet.speed_mps,
+        };
+        // Bad settings (e.g. --system-id 255) are input errors: exit 2.
+        config.validate().map_err(input)?;
         let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
         // Before arming: mission time runs at --speedup only on vehicles simulated that fast.
         runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
@@ -206,7 +243,7 @@ fn summary(r: &ExecReport) -> String {
 }
 
 pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
-    // A flag out of range is bad input (exit 2), its message naming the flag.
+    // Bad flags (a key file others can read, say) are input errors: exit 2.
     args.to_config().map_err(input)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;

@@ -1,6 +1,7 @@
 //! The command line: one function per subcommand, each returning its exit code.
 mod bench;
 mod fly;
+mod keygen;
 mod plan;
 mod report;
 
@@ -54,6 +55,8 @@ pub enum Command {
     Sim(swarm_sitl::SimArgs),
     /// Write the HTML page (map, Gantt chart, summary) of an existing report.
     Report(report::ReportArgs),
+    /// Write a new MAVLink 2 signing key for --signing-key (mode 0600).
+    Keygen(keygen::KeygenArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -160,5 +163,6 @@ pub fn run(args: Args) -> CliResult {
         Some(Command::Bench(a)) => bench::bench(a),
         Some(Command::Sim(a)) => fly::sim(a),
         Some(Command::Report(a)) => report::report(a),
+        Some(Command::Keygen(a)) => keygen::keygen(a),
     }
 }

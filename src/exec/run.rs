@@ -92,6 +92,9 @@ pub struct ExecReport {
     /// Largest interval between two setpoints sent to one vehicle (mission ms), any vehicle:
     /// what PX4's 1 s offboard-loss time-out sees of the executor's scheduling.
     pub max_setpoint_gap_ms: f64,
+    /// Per vehicle: frames claiming it that were not from it (another address; with signing, a
+    /// bad or missing signature), dropped.
+    pub spoofed_frames: Vec<u64>,
     /// An interrupt (SIGINT, SIGTERM, SIGHUP) ended the mission.
     pub interrupted: bool,
 }
@@ -363,7 +366,8 @@ impl<'m> Loop<'m> {
                 distance3(s.position, target) <= self.options.arrival_radius_m
             };
             let slow = speed(s.velocity) <= self.options.arrival_speed_mps;
-            if there && slow {
+            // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
+            if there && slow && s.mode == FlightMode::Offboard {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
                 let task = self.sim.agents()[v].task.map(|k| k.0);
                 self.sim.arrived(AgentId(v), now);
@@ -542,6 +546,7 @@ impl<'m> Loop<'m> {
             vehicles_landed,
             setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
             max_setpoint_gap_ms: max_gap_s * 1e3,
+            spoofed_frames: self.fleet.stats().vehicles.iter().map(|l| l.spoofed).collect(),
             interrupted,
         }
     }
