@@ -11,7 +11,7 @@ use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::exec::safety::Layers;
 use swarm_exec::mission::{self, geodesy, GeoOrigin, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
-use swarm_sitl::{start, LandedState, SitlConfig, SitlHandle};
+use swarm_sitl::{start, LandedState, Ports, SitlConfig, SitlHandle};
 
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -82,8 +82,7 @@ fn layout(n: usize) -> (SitlConfig, FleetConfig) {
     let stub = SitlConfig {
         vehicles: n,
         speedup: K,
-        listen_base_port: base,
-        remote_base_port: base + n as u16,
+        ports: Ports::PerVehicle { listen_base: base, remote_base: Some(base + n as u16) },
         seed: 3,
         ..SitlConfig::default()
     };
@@ -224,7 +223,7 @@ fn fly_attacked_with(
         let (mut stub, mut config) = layout(2);
         stub.signing_key = key.clone();
         config.security.signing_key = key;
-        let Endpoint::Udp { listen } = config.endpoints[1];
+        let Endpoint::Udp { listen } = config.endpoints[1] else { unreachable!("layout() listens per vehicle") };
         let sitl = start(stub).await.unwrap();
         let fleet = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.unwrap().unwrap();
         let fake = Enu::new(-40.0, 50.0, options().layers.altitude(1));
@@ -312,8 +311,7 @@ fn a_keyed_stub_obeys_only_validly_signed_commands_and_drops_replays() {
         let sitl = start(SitlConfig {
             vehicles: 1,
             speedup: K,
-            listen_base_port: base,
-            remote_base_port: base + 1,
+            ports: Ports::PerVehicle { listen_base: base, remote_base: Some(base + 1) },
             signing_key: Some(key.clone()),
             ..SitlConfig::default()
         })

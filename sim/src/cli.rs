@@ -202,7 +202,7 @@ impl SimArgs {
             signing_key: match &self.signing_key {
                 Some(path) => Some(
                     crate::signing::SigningKey::from_file(path)
-                        .map_err(|e| SitlError::Config(e.to_string()))?,
+                        .map_err(|e| SitlError::Flag { flag: "--signing-key", msg: e.to_string() })?,
                 ),
                 None => None,
             },

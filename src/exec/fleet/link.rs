@@ -14,6 +14,7 @@ use super::ingress::{Ingress, Route, Verdict};
 use super::{Clock, Endpoint};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message, SigningData};
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard};
 use swarm_sitl::signing::{self, SigningKey};
