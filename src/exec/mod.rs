@@ -8,7 +8,8 @@
 //! - [`monitor`]: separation and landings from telemetry, for the whole flight.
 //! - [`interrupt`]: SIGINT, SIGTERM and SIGHUP as abort requests.
 //! - [`safety`]: altitude layers, coalition slots, geofence, separation.
-//! - [`journal`]: the append-only flight record that `--resume` rebuilds a mission from.
+//! - [`journal`]: the flight journal's format, writer and reader (append-only JSON lines, one
+//!   fsync per entry); flights do not write one yet.
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
 pub mod dry_run;
 pub mod fleet;
