@@ -513,14 +513,14 @@ mod tests {
             },
             ..Default::default()
         };
-        assert!(c.validate().unwrap_err().to_string().contains("--listen-base-port"));
+        assert!(c.validate().unwrap_err().to_string().contains("ports.listen_base"));
         let px4 = |vehicles| SitlConfig {
             vehicles,
             ports: Ports::PX4_SITL,
             ..Default::default()
         };
         assert!(px4(40).validate().is_ok());
-        assert!(px4(41).validate().unwrap_err().to_string().contains("--shared-port"));
+        assert!(px4(41).validate().unwrap_err().to_string().contains("shared port"));
         let c = SitlConfig {
             faults: vec![Fault::Silent {
                 vehicle: 3,
@@ -544,19 +544,20 @@ mod tests {
         assert!(c.validate().is_err());
     }
 
+    /// The config names its fields; `swarm-exec sim` maps them to its flags (`cli::flag_of`).
     #[test]
-    fn errors_name_the_flag() {
+    fn errors_name_the_field() {
         let message = |c: SitlConfig| c.validate().unwrap_err().to_string();
         let c = SitlConfig {
             vehicles: 0,
             ..Default::default()
         };
-        assert!(message(c).contains("--vehicles"));
+        assert!(message(c).contains("vehicles: "));
         let c = SitlConfig {
             speedup: -1.0,
             ..Default::default()
         };
-        assert!(message(c).contains("--speedup"));
+        assert!(message(c).contains("speedup: "));
         let c = SitlConfig {
             faults: vec![Fault::PacketLoss {
                 vehicle: None,
@@ -564,7 +565,7 @@ mod tests {
             }],
             ..Default::default()
         };
-        assert!(message(c).contains("--loss"));
+        assert!(message(c).contains("fault.packet_loss: "));
         let c = SitlConfig {
             faults: vec![Fault::BatteryFailure {
                 vehicle: 0,
@@ -572,6 +573,6 @@ mod tests {
             }],
             ..Default::default()
         };
-        assert!(message(c).contains("--battery-fail"));
+        assert!(message(c).contains("fault.battery_failure: "));
     }
 }
