@@ -6,7 +6,6 @@
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
-use swarm_exec::exec::safety::Layers;
 use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_sitl::{Fault, LandedState, SitlRecord};
@@ -26,7 +25,8 @@ fn site_a() -> Mission {
 
 fn options(planner: Planner) -> ExecOptions {
     ExecOptions {
-        planner: PlanOptions {
+        replan_budget: Duration::from_millis(20),
+        ..ExecOptions::new(PlanOptions {
             planner,
             mode: swarm_exec::alloc::Mode::LeaderFollower,
             budget: Duration::from_millis(300),
@@ -34,15 +34,7 @@ fn options(planner: Planner) -> ExecOptions {
             threads: 1,
             samples: 0,
             with_search: false,
-        },
-        replan_budget: Duration::from_millis(20),
-        arrival_radius_m: 1.0,
-        arrival_speed_mps: 0.5,
-        layers: Layers { base: 15.0, spacing: 2.5 },
-        slot_spacing_m: 3.0,
-        fence_margin_m: 30.0,
-        tick_hz: 10.0,
-        routes: None,
+        })
     }
 }
 

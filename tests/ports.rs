@@ -2,56 +2,11 @@
 //! speed, end to end with real processes: `swarm-exec sim` in a process of its own on an
 //! ephemeral port (it prints the port), the executor connecting with `udpout://`. No test binds
 //! a fixed port, so these run beside any other flight on the machine.
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+mod common;
+
+use common::{mission_path, stderr, swarm, Sim};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn swarm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
-}
-
-fn mission_path(name: &str) -> String {
-    format!("{}/mission/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// A `swarm-exec sim` process and the port its shared socket bound; killed on drop.
-struct Sim {
-    child: Child,
-    port: u16,
-}
-
-impl Sim {
-    fn start(args: &[&str]) -> Sim {
-        let mut child = swarm().arg("sim").args(args).stdout(Stdio::piped()).spawn().expect("sim starts");
-        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-        let first = lines.next().expect("sim prints its ports").unwrap();
-        let addr: std::net::SocketAddr = first
-            .split("listening ")
-            .nth(1)
-            .and_then(|rest| rest.split(' ').next())
-            .and_then(|a| a.parse().ok())
-            .unwrap_or_else(|| panic!("no address in {first:?}"));
-        assert_ne!(addr.port(), 0, "the bound ephemeral port is printed");
-        // Keep draining stdout so the stub never blocks on a full pipe.
-        std::thread::spawn(move || lines.for_each(drop));
-        Sim { child, port: addr.port() }
-    }
-
-    fn connect(&self) -> String {
-        format!("udpout://127.0.0.1:{}", self.port)
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 /// A copy of `site-a.json` with another fleet size, in a temp file.
 fn site_a_with(size: usize) -> String {

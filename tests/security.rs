@@ -8,7 +8,6 @@ use std::sync::Arc;
 use std::time::Duration;
 use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
-use swarm_exec::exec::safety::Layers;
 use swarm_exec::mission::{self, geodesy, GeoOrigin, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_sitl::{start, LandedState, Ports, SitlConfig, SitlHandle};
@@ -37,7 +36,8 @@ fn mission() -> Mission {
 
 fn options() -> ExecOptions {
     ExecOptions {
-        planner: PlanOptions {
+        replan_budget: Duration::from_millis(20),
+        ..ExecOptions::new(PlanOptions {
             planner: Planner::Greedy,
             mode: swarm_exec::alloc::Mode::Independent,
             budget: Duration::from_millis(100),
@@ -45,15 +45,7 @@ fn options() -> ExecOptions {
             threads: 1,
             samples: 0,
             with_search: false,
-        },
-        replan_budget: Duration::from_millis(20),
-        arrival_radius_m: 1.0,
-        arrival_speed_mps: 0.5,
-        layers: Layers { base: 15.0, spacing: 2.5 },
-        slot_spacing_m: 3.0,
-        fence_margin_m: 30.0,
-        tick_hz: 10.0,
-        routes: None,
+        })
     }
 }
 

@@ -8,7 +8,8 @@ use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
 use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
-use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
+use swarm_exec::exec::journal;
+use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{PlanOptions, Planner};
@@ -48,6 +49,16 @@ pub struct FlyArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// The flight journal (append-only JSON lines, each event fsynced) goes here; default:
+    /// beside the report (`R.journal.jsonl` for `R.json`), else `swarm-exec-journal.jsonl`
+    /// (a dry run writes one only with this flag: nothing could resume it).
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+    pub journal: Option<PathBuf>,
+    /// After a crash of the executor: go on with the flight recorded in JOURNAL (same mission
+    /// and flags), appending to it. Flying vehicles are taken back into OFFBOARD where they
+    /// are; none is armed again.
+    #[arg(long, value_name = "JOURNAL", conflicts_with = "dry_run")]
+    pub resume: Option<PathBuf>,
     /// Write the flight as a self-contained HTML page (map, planned and executed Gantt charts).
     #[arg(long)]
     pub html: Option<PathBuf>,
@@ -124,7 +135,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     let mission = load_mission(path)?;
     let speedup = positive("speedup", args.speedup)?;
-    let options = ExecOptions {
+    let mut options = ExecOptions {
         planner: PlanOptions {
             planner: args.policy,
             mode: args.mode.into(),
@@ -153,6 +164,23 @@ pub fn fly(args: FlyArgs) -> CliResult {
                 Some(Routes::parse(&text, &ids, mission.fleet.size).map_err(input)?)
             }
         },
+        journal: JournalOptions::default(),
+    };
+    options.journal = match &args.resume {
+        // A dry run's stub ends with it, so nothing could resume it: a journal only if asked.
+        None if args.dry_run => JournalOptions { path: args.journal.clone(), resume: None },
+        None => JournalOptions {
+            path: Some(args.journal.clone().unwrap_or_else(|| journal::default_path(args.report.as_deref()))),
+            resume: None,
+        },
+        // A journal that cannot be resumed is bad input, refused before anything connects.
+        Some(file) => {
+            let (header, entries) = journal::read_for(file, &mission).map_err(input)?;
+            header
+                .resumable_by(&options.journal_header(&mission, speedup))
+                .map_err(|e| input(anyhow::anyhow!("--resume {}: {e}", file.display())))?;
+            JournalOptions { path: Some(file.clone()), resume: Some(entries) }
+        }
     };
     args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;

@@ -37,39 +37,111 @@ pub struct Header {
     pub speedup: f64,
 }
 
-/// One thing that happened in flight. Vehicles are fleet indices (system id − 1), tasks are the
+impl Header {
+    /// Whether a flight with header `now` may go on with this journal's flight: the same
+    /// mission, policy, mode and time scale (the replay depends on all four). The error names
+    /// the flag that differs.
+    pub fn resumable_by(&self, now: &Header) -> Result<(), String> {
+        let differs = |flag: &str, journal: &dyn std::fmt::Display, now: &dyn std::fmt::Display| {
+            Err(format!("the journal's flight was flown with {flag} {journal}, not {now}"))
+        };
+        if self.mission_hash != now.mission_hash {
+            return Err(format!("the journal is of another mission (hash {}, this mission's is {})", self.mission_hash, now.mission_hash));
+        }
+        if self.policy != now.policy {
+            return differs("--policy", &self.policy, &now.policy);
+        }
+        if self.mode != now.mode {
+            return differs("--mode", &self.mode, &now.mode);
+        }
+        if self.speedup != now.speedup {
+            return differs("--speedup", &self.speedup, &now.speedup);
+        }
+        Ok(())
+    }
+}
+
+/// One line of the journal. Vehicles are fleet indices (system id − 1), tasks are the
 /// mission's task ids.
+///
+/// Three kinds: the *inputs* of the live simulator, in the order the flight made them (a
+/// resume replays exactly these, see `crate::exec::live`); its *outputs*, the events those
+/// inputs caused (a replay must reproduce them); and what happened to the flight around it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum Record {
+    // The flight.
     /// The plan made before take-off.
     Plan { predicted_makespan: Option<Seconds>, plan_time_ms: f64 },
     /// Every vehicle hovers at its layer: mission time 0, at this wall-clock time.
     Airborne { unix_ms: u64 },
-    /// A vehicle chose its next task, or home (`task: null`).
+    /// An executor took the flight over from this journal (`--resume`) at this wall-clock time.
+    Resumed { unix_ms: u64 },
+    /// The flight is being aborted (a signal or a fatal error); every vehicle returns.
+    Abort { why: String },
+    /// On the ground and disarmed (seen in telemetry), at the end of the flight.
+    Landed { vehicle: usize },
+    /// The executor is done with this flight.
+    End { success: bool },
+
+    // Inputs of the live simulator.
+    /// The simulator's clock moved to `t` (written only where it mattered: it fired events,
+    /// or another input followed).
+    Advance,
+    /// The vehicle whose turn it was chose its next task, or home (`task: null`).
     Decision { vehicle: usize, task: Option<String> },
-    /// A vehicle reached its task's slot, or home.
+    /// Free vehicles were sent home: no task was open for them.
+    NothingOpen,
+    /// A vehicle reached its task's slot, or home (`task: null`).
     Arrival { vehicle: usize, task: Option<String> },
+    /// A vehicle is out of the mission (silent, out of OFFBOARD, down while the executor was).
+    Lost { vehicle: usize, why: String },
+
+    // Outputs of the live simulator.
+    /// A vehicle set off for `task` (or home): its decision, or a leader's.
+    Dispatched { vehicle: usize, task: Option<String> },
+    Waiting { vehicle: usize, task: String },
     Start { task: String, members: Vec<usize> },
     Finish { task: String },
     /// A member was lost while working: the task is not done and waits for a full coalition.
     Interrupted { task: String, vehicle: usize },
-    Lost { vehicle: usize, why: String },
-    Rejoined { vehicle: usize },
-    /// A vehicle was sent to land (over its home).
-    Landing { vehicle: usize },
-    /// On the ground and disarmed.
-    Landed { vehicle: usize },
-    /// The flight is being aborted (a signal or a fatal error); every vehicle returns.
-    Abort { why: String },
-    /// The executor is done with this flight.
-    End { success: bool },
+    /// A vehicle waited the longest wait and left the task.
+    Abandoned { vehicle: usize, task: String },
+    /// The task can take a commitment again.
+    Reopened { task: String },
+    /// A vehicle is over its home: done.
+    Home { vehicle: usize },
+}
+
+impl Record {
+    /// An input of the live simulator (replayed on resume).
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            Record::Advance | Record::Decision { .. } | Record::NothingOpen | Record::Arrival { .. } | Record::Lost { .. }
+        )
+    }
+
+    /// An output of the live simulator (reproduced by a replay).
+    pub fn is_output(&self) -> bool {
+        matches!(
+            self,
+            Record::Dispatched { .. }
+                | Record::Waiting { .. }
+                | Record::Start { .. }
+                | Record::Finish { .. }
+                | Record::Interrupted { .. }
+                | Record::Abandoned { .. }
+                | Record::Reopened { .. }
+                | Record::Home { .. }
+        )
+    }
 }
 
 /// A journal line after the header.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Entry {
-    /// Mission time, seconds since every vehicle hovered (negative before).
+    /// Mission time: seconds since every vehicle hovered (0 for what precedes that).
     pub t: Seconds,
     #[serde(flatten)]
     pub record: Record,

@@ -2,20 +2,23 @@
 //!
 //! - [`fleet`]: the MAVLink side — links, telemetry per vehicle, setpoint streams, commands,
 //!   the take-off, landing and return procedures.
-//! - [`run`]: the allocation loop in flight, on a live simulator, and the flight around it.
+//! - [`run`]: the allocation loop in flight, and the flight around it (take-off or resume,
+//!   landing, report).
+//! - [`live`]: the live simulator the loop drives, its record, and its replay from a journal.
 //! - [`planner`]: the planner thread (the plan before take-off, every re-plan).
 //! - [`landing`]: the whole fleet down without a descent through an occupied layer.
 //! - [`monitor`]: separation and landings from telemetry, for the whole flight.
 //! - [`interrupt`]: SIGINT, SIGTERM and SIGHUP as abort requests.
 //! - [`safety`]: altitude layers, coalition slots, geofence, separation.
 //! - [`journal`]: the flight journal's format, writer and reader (append-only JSON lines, one
-//!   fsync per entry); flights do not write one yet.
+//!   fsync per entry).
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
 pub mod dry_run;
 pub mod fleet;
 pub mod interrupt;
 pub mod journal;
 pub mod landing;
+pub mod live;
 pub mod monitor;
 pub mod planner;
 pub mod run;

@@ -7,85 +7,11 @@
 //! the same changes: the flight loop changes its simulator only through [`LiveSim`], which
 //! logs every change ([`Change`]), and each re-plan request carries the changes since the
 //! last one. The simulator is deterministic, so the replica is the same state.
-use crate::alloc::{AgentId, Choice, Mode, Outcome, Problem, Seconds, Sim, SimError, SimEvent};
+use super::live::{change, Change, LiveSim};
+use crate::alloc::{Mode, Outcome, Problem, Sim};
 use crate::policy::{plan, plan_from, Plan, PlanOptions};
 use std::sync::mpsc;
 use tokio::sync::oneshot;
-
-/// One change of the live simulator, as made by the flight loop.
-#[derive(Debug, Clone, Copy)]
-pub enum Change {
-    Advance(Seconds),
-    Arrived(AgentId, Seconds),
-    Lose(AgentId),
-    NextTurn,
-    Apply(AgentId, Choice),
-}
-
-/// Makes change `c` on `sim`; the events it produced.
-fn change(sim: &mut Sim<'_>, c: Change) -> Result<Vec<SimEvent>, SimError> {
-    Ok(match c {
-        Change::Advance(t) => sim.advance(t),
-        Change::Arrived(a, t) => sim.arrived(a, t),
-        Change::Lose(a) => sim.lose(a),
-        Change::NextTurn => {
-            sim.next_turn();
-            Vec::new() // its events come with the next change
-        }
-        Change::Apply(a, choice) => sim.apply(a, choice)?,
-    })
-}
-
-/// The flight loop's live simulator, every change logged for the planner's replica.
-pub struct LiveSim<'p> {
-    sim: Sim<'p>,
-    log: Vec<Change>,
-}
-
-impl<'p> LiveSim<'p> {
-    pub fn new(problem: &'p Problem, mode: Mode) -> LiveSim<'p> {
-        LiveSim { sim: Sim::live(problem, mode), log: Vec::new() }
-    }
-
-    fn change(&mut self, c: Change) -> Result<Vec<SimEvent>, SimError> {
-        self.log.push(c);
-        change(&mut self.sim, c)
-    }
-
-    pub fn advance(&mut self, to: Seconds) -> Vec<SimEvent> {
-        self.change(Change::Advance(to)).unwrap_or_default() // only `apply` can fail
-    }
-
-    pub fn arrived(&mut self, agent: AgentId, at: Seconds) -> Vec<SimEvent> {
-        self.change(Change::Arrived(agent, at)).unwrap_or_default()
-    }
-
-    pub fn lose(&mut self, agent: AgentId) -> Vec<SimEvent> {
-        self.change(Change::Lose(agent)).unwrap_or_default()
-    }
-
-    pub fn next_turn(&mut self) -> Option<AgentId> {
-        self.log.push(Change::NextTurn);
-        self.sim.next_turn()
-    }
-
-    pub fn apply(&mut self, agent: AgentId, choice: Choice) -> Result<Vec<SimEvent>, SimError> {
-        self.change(Change::Apply(agent, choice))
-    }
-
-    /// The changes since the last call.
-    fn take_log(&mut self) -> Vec<Change> {
-        std::mem::take(&mut self.log)
-    }
-}
-
-/// Reading is free; changes go through the methods above.
-impl<'p> std::ops::Deref for LiveSim<'p> {
-    type Target = Sim<'p>;
-    fn deref(&self) -> &Sim<'p> {
-        &self.sim
-    }
-}
 
 enum Request {
     /// The plan before take-off, from every agent at the depot.
@@ -173,6 +99,7 @@ fn lower_priority() {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::alloc::AgentId;
     use crate::policy::Planner;
 
     #[tokio::test]
@@ -192,7 +119,8 @@ mod tests {
         let before = thread.plan(&options).await.unwrap();
         assert_eq!(format!("{before:?}"), format!("{:?}", plan(&problem, &options).outcome));
         // Two rounds of decisions with arrivals, a loss and time in between, as in flight.
-        let mut live = LiveSim::new(&problem, Mode::LeaderFollower);
+        let ids = mission.tasks.iter().map(|t| t.id.clone()).collect();
+        let mut live = LiveSim::new(&problem, Mode::LeaderFollower, ids, None);
         let mut greedy = crate::policy::greedy::Greedy::new();
         for (round, t) in [(0, 0.0), (1, 40.0)] {
             live.advance(t);
@@ -204,7 +132,7 @@ mod tests {
                 for a in 0..6 {
                     live.arrived(AgentId(a), 20.0);
                 }
-                live.lose(AgentId(7));
+                live.lose(AgentId(7), 20.0, "lost".into());
             }
         }
         let local = plan_from(&live.predict(), &options);

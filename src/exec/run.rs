@@ -2,8 +2,8 @@
 //! the report, whatever ends the mission.
 //!
 //! The mission's state lives in a live [`Sim`] (through [`LiveSim`], which the planner
-//! thread replicates): the same rules as planning, driven by the world. Every tick (mission
-//! time) the loop
+//! thread replicates and the journal records): the same rules as planning, driven by the
+//! world. Every tick (mission time) the loop
 //! 1. reads telemetry: a travelling vehicle within the arrival radius of its slot and slower
 //!    than the threshold has *arrived* ([`Sim::arrived`]); a silent one is *lost* ([`Sim::lose`]);
 //! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
@@ -23,11 +23,20 @@
 //!
 //! Mission time 0 is the moment every vehicle hovers at its layer above its spawn point. The
 //! makespan is, as in the problem, the last arrival over home; landing is reported separately.
+//!
+//! **Resume** (a journal's entries in [`JournalOptions::resume`]): instead of the plan and the
+//! take-off, the journal's inputs are replayed into the live simulator, mission time goes on
+//! from the journal's `airborne` wall-clock time, and every vehicle that is still flying is
+//! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
+//! that is down or landing, or no longer at the task it was waiting or working at, is out of
+//! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
 use super::fleet::{Enu, Fleet, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::landing::Landing;
+use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
+use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
-use super::planner::{LiveSim, PlannerStopped, PlannerThread};
+use super::planner::{PlannerStopped, PlannerThread};
 use super::safety::{slot, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{distance, AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
@@ -36,7 +45,8 @@ use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
 use crate::policy::{PlanOptions, Planner, Policy};
 use serde::Serialize;
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Debug, Clone)]
 pub struct ExecOptions {
@@ -54,15 +64,63 @@ pub struct ExecOptions {
     pub tick_hz: f64,
     /// Fly these fixed routes instead of deciding (the `evaluate` format).
     pub routes: Option<Routes>,
+    pub journal: JournalOptions,
 }
 
-/// One thing that happened, in mission time.
-#[derive(Debug, Clone, Serialize)]
-pub struct TimelineEvent {
-    pub t: Seconds,
-    pub vehicle: Option<usize>,
-    pub event: String,
-    pub task: Option<String>,
+/// The flight journal (`super::journal`): where it goes, and the flight it continues.
+#[derive(Debug, Clone, Default)]
+pub struct JournalOptions {
+    /// Write the journal here (appending to it when resuming); `None`: no journal.
+    pub path: Option<PathBuf>,
+    /// Resume the flight these entries recorded (the journal at `path`, checked by
+    /// [`super::journal::read_for`] and [`Header::resumable_by`]).
+    pub resume: Option<Vec<Entry>>,
+}
+
+impl ExecOptions {
+    /// The flight's defaults (those of the command line) around `planner`.
+    pub fn new(planner: PlanOptions) -> ExecOptions {
+        ExecOptions {
+            planner,
+            replan_budget: Duration::from_millis(100),
+            arrival_radius_m: 1.0,
+            arrival_speed_mps: 0.5,
+            layers: Layers { base: super::safety::DEFAULT_ALTITUDE_M, spacing: 2.5 },
+            slot_spacing_m: 3.0,
+            fence_margin_m: 30.0,
+            tick_hz: 10.0,
+            routes: None,
+            journal: JournalOptions::default(),
+        }
+    }
+
+    /// The journal header of a flight of `mission` with these options at `speedup`.
+    pub fn journal_header(&self, mission: &Mission, speedup: f64) -> Header {
+        Header {
+            journal_version: super::journal::FORMAT_VERSION,
+            mission_hash: super::journal::mission_hash(mission),
+            mission_name: mission.name.clone(),
+            policy: self.policy_name(),
+            mode: mode_name(self.planner.mode).into(),
+            seed: self.planner.seed,
+            speedup,
+        }
+    }
+
+    fn policy_name(&self) -> String {
+        if self.routes.is_some() {
+            "routes".into()
+        } else {
+            self.planner.planner.to_string()
+        }
+    }
+}
+
+fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Independent => "ia",
+        Mode::LeaderFollower => "lf",
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -111,6 +169,10 @@ pub enum ExecError {
     Sitl(String),
     #[error(transparent)]
     Planner(#[from] PlannerStopped),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error("cannot resume: {0}")]
+    Replay(#[from] ReplayError),
 }
 
 /// Why the flight loop stopped before the mission's end.
@@ -142,11 +204,9 @@ struct Loop<'m> {
     fleet: &'m Fleet,
     fence: Geofence,
     legs: Vec<Option<Leg>>,
+    /// Out of the mission (silent, out of OFFBOARD, down while the executor was not running).
     lost: Vec<bool>,
-    timeline: Vec<TimelineEvent>,
-    started: Vec<bool>,
-    finished: Vec<bool>,
-    /// The mission's state, in mission time.
+    /// The mission's state, in mission time, and its record.
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
     planner: &'m PlannerThread,
@@ -159,13 +219,22 @@ struct Loop<'m> {
     sampled: Option<Vec<Vec<TaskId>>>,
     /// Bias of the latest re-plan and the mission time it was made for.
     replan: Option<(Seconds, Vec<f64>)>,
+    /// The fleet clock's reading at mission time 0.
     t0: f64,
+    /// Resuming a flight that was airborne at this wall-clock time (Unix ms).
+    resume_airborne: Option<u64>,
 }
 
-/// Flies `mission` with `fleet` (connected, not yet airborne) until every vehicle is home and
-/// landed. Interrupts and fatal errors in flight end the mission early, after which every
-/// vehicle still returns and lands (see the module docs); the report says why
-/// (`interrupted`, or `failure`). `Err` only for what stops the flight before take-off.
+/// Milliseconds since the Unix epoch: the journal's wall-clock times.
+fn unix_ms() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+/// Flies `mission` with `fleet` (connected, not yet airborne, or resuming a journal's flight)
+/// until every vehicle is home and landed. Interrupts and fatal errors in flight end the
+/// mission early, after which every vehicle still returns and lands (see the module docs);
+/// the report says why (`interrupted`, or `failure`). `Err` only for what stops the flight
+/// before take-off (or before the take-back of a resumed flight).
 pub async fn execute(
     mission: &Mission,
     fleet: &Fleet,
@@ -180,32 +249,68 @@ pub async fn execute(
     // Vehicles that follow their own routes decide independently: in leader-follower mode a
     // leader would take its followers along its own route.
     let mode = if options.routes.is_some() || sampled_flight { Mode::Independent } else { options.planner.mode };
-    let started = Instant::now();
-    let (problem, prediction, planner) = match &options.routes {
+    let problem = match &options.routes {
         // Fixed routes: each task waits for every vehicle whose route holds it.
-        Some(routes) => {
-            let fixed = routes.problem(&base);
-            let outcome = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy())?;
-            let planner = PlannerThread::start(&fixed, mode)?;
-            (fixed, outcome, planner)
-        }
+        Some(routes) => routes.problem(&base),
+        None => base,
+    };
+    let planner = PlannerThread::start(&problem, mode)?;
+    let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
+    let journal = |create: bool| -> Result<Option<JournalWriter>, JournalError> {
+        let Some(path) = &options.journal.path else { return Ok(None) };
+        let writer = match create {
+            true => JournalWriter::create(path, &options.journal_header(mission, fleet.clock().speedup()))?,
+            false => JournalWriter::append(path)?,
+        };
+        tracing::info!("journal: {}", path.display());
+        Ok(Some(writer))
+    };
+    let (sim, predicted_makespan, plan_time_ms, sampled, resume_airborne) = match &options.journal.resume {
         None => {
-            let planner = PlannerThread::start(&base, mode)?;
-            let outcome = planner.plan(&options.planner).await?;
-            (base, outcome, planner)
+            let started = Instant::now();
+            let prediction = match &options.routes {
+                Some(routes) => Sim::new(&problem, Mode::Independent).run(&mut routes.policy())?,
+                None => planner.plan(&options.planner).await?,
+            };
+            let plan_time_ms = started.elapsed().as_secs_f64() * 1e3;
+            tracing::info!(
+                "plan before take-off: {} ({:.1} ms), predicted makespan {:.1} s",
+                options.planner.planner,
+                plan_time_ms,
+                prediction.makespan
+            );
+            let predicted = prediction.success().then_some(prediction.makespan);
+            let mut sim = LiveSim::new(&problem, mode, ids, journal(true)?);
+            sim.record(0.0, Record::Plan { predicted_makespan: predicted, plan_time_ms });
+            let sampled = (sampled_flight && options.routes.is_none()).then(|| prediction.routes.clone());
+            (sim, predicted, plan_time_ms, sampled, None)
+        }
+        Some(entries) => {
+            let (predicted, plan_time_ms) = entries
+                .iter()
+                .find_map(|e| match e.record {
+                    Record::Plan { predicted_makespan, plan_time_ms } => Some((predicted_makespan, plan_time_ms)),
+                    _ => None,
+                })
+                .unwrap_or((None, 0.0));
+            let airborne = entries.iter().find_map(|e| match e.record {
+                Record::Airborne { unix_ms } => Some(unix_ms),
+                _ => None,
+            });
+            let sim = LiveSim::resume(&problem, mode, ids, entries.clone(), journal(false)?)?;
+            tracing::info!("resuming from the journal: {} entries replayed", entries.len());
+            (sim, predicted, plan_time_ms, None, airborne)
         }
     };
-    let plan_time_ms = started.elapsed().as_secs_f64() * 1e3;
-    tracing::info!(
-        "plan before take-off: {} ({:.1} ms), predicted makespan {:.1} s",
-        options.planner.planner,
-        plan_time_ms,
-        prediction.makespan
-    );
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
     let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
     let fence = Geofence::around(mission, options.fence_margin_m, ceiling);
-    let sampled = (sampled_flight && options.routes.is_none()).then(|| prediction.routes.clone());
+    let mut lost = vec![false; problem.agents];
+    for e in sim.entries() {
+        if let Record::Lost { vehicle, .. } = e.record {
+            lost[vehicle] = true;
+        }
+    }
     let mut run = Loop {
         mission,
         problem: &problem,
@@ -213,17 +318,15 @@ pub async fn execute(
         fleet,
         fence,
         legs: vec![None; problem.agents],
-        lost: vec![false; problem.agents],
-        timeline: Vec::new(),
-        started: vec![false; problem.tasks.len()],
-        finished: vec![false; problem.tasks.len()],
-        sim: LiveSim::new(&problem, mode),
+        lost,
+        sim,
         planner: &planner,
         follow: options.routes.as_ref().map(|r| r.policy()),
         sampled,
         rates: vec![(0.0, 0); problem.agents],
         replan: None,
         t0: fleet.clock().now_s(),
+        resume_airborne,
     };
     let flown = tokio::select! {
         r = run.fly(&altitudes) => r,
@@ -234,16 +337,27 @@ pub async fn execute(
         Ok(()) => {}
         Err(Stop::Interrupt(name)) => {
             tracing::warn!("{name}: mission aborted; every vehicle returns and lands");
+            run.sim.record(run.now(), Record::Abort { why: name.into() });
             interrupts_seen = 1;
         }
         Err(Stop::Fatal(e)) => {
             tracing::error!("fatal: {e}; every vehicle returns and lands");
+            run.sim.record(run.now(), Record::Abort { why: e.to_string() });
             failure = Some(e.to_string());
         }
     }
     interrupts_seen = bring_down(fleet, &mut interrupts, interrupts_seen).await;
     let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
-    Ok(run.report(&prediction, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor))
+    let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor);
+    let watch = monitor.watch(fleet);
+    for v in 0..problem.agents {
+        if let Some(t) = watch.down_at_s(v) {
+            run.sim.record(t - run.t0, Record::Landed { vehicle: v });
+        }
+    }
+    run.sim.record(run.now(), Record::End { success: report.executed.success });
+    run.sim.close_journal();
+    Ok(report)
 }
 
 /// The landing of the whole fleet ([`Landing`]) under further interrupts (`seen` so far):
@@ -290,17 +404,21 @@ impl<'m> Loop<'m> {
         self.fleet.clock().now_s() - self.t0
     }
 
-    fn note(&mut self, t: Seconds, vehicle: Option<usize>, event: &str, task: Option<usize>) {
-        let task = task.map(|k| self.mission.tasks[k].id.clone());
-        tracing::info!(t = format!("{t:.1}"), vehicle, task = task.as_deref().unwrap_or(""), "{event}");
-        self.timeline.push(TimelineEvent { t, vehicle, event: event.into(), task });
-    }
-
-    /// Take-off, then the loop until every vehicle is home or lost (or nothing more can
-    /// happen); the landing follows.
+    /// Take-off (or, resuming, the take-back), then the loop until every vehicle is home or
+    /// lost (or nothing more can happen); the landing follows.
     async fn fly(&mut self, altitudes: &[f64]) -> Result<(), Stop> {
-        self.fleet.take_off(altitudes).await?;
-        self.t0 = self.fleet.clock().now_s();
+        match self.resume_airborne {
+            None => {
+                self.fleet.take_off(altitudes).await?;
+                self.t0 = self.fleet.clock().now_s();
+                self.sim.record(0.0, Record::Airborne { unix_ms: unix_ms() });
+            }
+            Some(airborne_ms) => {
+                let since_s = unix_ms().saturating_sub(airborne_ms) as f64 / 1e3;
+                self.t0 = self.fleet.clock().now_s() - since_s * self.fleet.clock().speedup();
+                self.take_back().await;
+            }
+        }
         let tick = 1.0 / self.options.tick_hz;
         let mut last_progress = Instant::now();
         loop {
@@ -312,16 +430,14 @@ impl<'m> Loop<'m> {
                 let left_offboard = s.mode != FlightMode::Offboard;
                 if !self.lost[v] && (s.lost || left_offboard) {
                     self.lost[v] = true;
-                    self.sim.lose(AgentId(v));
                     let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
-                    self.note(now, Some(v), &why, None);
+                    self.sim.lose(AgentId(v), now, why);
                 }
             }
             self.detect_arrivals(&status, now);
             // Each event that frees vehicles is followed by their decisions, as in planning.
             loop {
                 self.sim.advance(now);
-                self.note_tasks();
                 if self.sim.turns().is_empty() {
                     break;
                 }
@@ -369,23 +485,7 @@ impl<'m> Loop<'m> {
             // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
             if there && slow && s.mode == FlightMode::Offboard {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
-                let task = self.sim.agents()[v].task.map(|k| k.0);
                 self.sim.arrived(AgentId(v), now);
-                self.note(now, Some(v), if leg.home { "home" } else { "arrived" }, task);
-            }
-        }
-    }
-
-    fn note_tasks(&mut self) {
-        for k in 0..self.problem.tasks.len() {
-            let (start, finish) = (self.sim.tasks()[k].start, self.sim.tasks()[k].finish);
-            if let (Some(t), false) = (start, self.started[k]) {
-                self.started[k] = true;
-                self.note(t, None, "start", Some(k));
-            }
-            if let (Some(t), false) = (finish, self.finished[k]) {
-                self.finished[k] = true;
-                self.note(t, None, "finish", Some(k));
             }
         }
     }
@@ -429,29 +529,76 @@ impl<'m> Loop<'m> {
         Ok(())
     }
 
+    /// Gives every vehicle that set off (a decision, or sent along) its leg, from where its
+    /// last leg ended.
     fn dispatch_new_legs(&mut self, now: Seconds) {
-        let mut new_legs = Vec::new();
-        for (v, agent) in self.sim.agents().iter().enumerate() {
+        for v in 0..self.problem.agents {
+            let agent = &self.sim.agents()[v];
             let travelling = matches!(agent.state, AgentState::Travelling { .. });
             if !travelling || self.lost[v] || self.legs[v].is_some_and(|l| !l.arrived) {
                 continue;
             }
-            let (to, task) = match agent.task {
-                Some(k) => {
-                    let index = self.sim.tasks()[k.0].committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
-                    let spec = &self.problem.tasks[k.0];
-                    (slot(spec.pos, index, spec.requirement, self.options.slot_spacing_m), Some(k.0))
-                }
-                None => (self.home_of(v), None),
+            let (to, home) = match agent.task {
+                Some(k) => (self.slot_of(v, k), false),
+                None => (self.home_of(v), true),
             };
-            new_legs.push((v, to, task));
-        }
-        for (v, to, task) in new_legs {
             let from = self.legs[v].map_or_else(|| self.home_of(v), |l| l.to);
-            let home = task.is_none();
             self.legs[v] = Some(Leg { from, to, depart: now, home, arrived: false });
-            self.note(now, Some(v), if home { "go home" } else { "commit" }, task);
         }
+    }
+
+    /// Resuming: takes every flying vehicle back into OFFBOARD and gives it a leg from where
+    /// it is (see the module docs); the others are out of the mission.
+    async fn take_back(&mut self) {
+        let taken = self.fleet.take_back().await;
+        let now = self.now();
+        self.sim.record(now, Record::Resumed { unix_ms: unix_ms() });
+        let status = self.fleet.status();
+        for (v, taken) in taken.into_iter().enumerate() {
+            let agent = &self.sim.agents()[v];
+            let (state, task) = (agent.state, agent.task);
+            if self.lost[v] || state == AgentState::Lost {
+                continue;
+            }
+            let here = Point { x: status[v].position.x, y: status[v].position.y };
+            let home = self.home_of(v);
+            let hold = |to: Point, home: bool, arrived: bool| Leg { from: here, to, depart: now, home, arrived };
+            let why = match taken {
+                Err(e) => Some(format!("lost: not taken back into OFFBOARD ({e})")),
+                // Done and down (or landing) at home: nothing lost.
+                Ok(false) if state == AgentState::Home => continue,
+                Ok(false) => Some("lost: down or landing when the flight was resumed".to_string()),
+                Ok(true) => {
+                    let leg = match (state, task) {
+                        (AgentState::Home, _) => Some(hold(home, true, true)),
+                        (AgentState::Travelling { .. }, None) => Some(hold(home, true, false)),
+                        (AgentState::Travelling { .. }, Some(k)) => Some(hold(self.slot_of(v, k), false, false)),
+                        (AgentState::Waiting { .. } | AgentState::Working { .. }, Some(k)) => {
+                            // Credited only while the coalition is really there: one that drifted
+                            // off (a failsafe that moved it) left its task.
+                            let slot = self.slot_of(v, k);
+                            let target = Enu { x: slot.x, y: slot.y, up: self.options.layers.altitude(v) };
+                            (distance3(status[v].position, target) <= self.options.arrival_radius_m).then(|| hold(slot, false, true))
+                        }
+                        // Free, its decision still to come: it holds where it is.
+                        _ => Some(hold(here, false, true)),
+                    };
+                    self.legs[v] = leg;
+                    leg.is_none().then(|| "lost: no longer at its task when the flight was resumed".to_string())
+                }
+            };
+            if let Some(why) = why {
+                self.lost[v] = true;
+                self.sim.lose(AgentId(v), now, why);
+            }
+        }
+    }
+
+    /// Vehicle `v`'s slot at task `k`: by its place in the commitment order.
+    fn slot_of(&self, v: usize, k: TaskId) -> Point {
+        let index = self.sim.tasks()[k.0].committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
+        let spec = &self.problem.tasks[k.0];
+        slot(spec.pos, index, spec.requirement, self.options.slot_spacing_m)
     }
 
     /// Vehicle `v`'s home (spawn point) in the mission frame; the depot until it reports one.
@@ -459,7 +606,6 @@ impl<'m> Loop<'m> {
         self.fleet.status()[v].home.map_or(self.mission.depot, |h| Point { x: h.x, y: h.y })
     }
 
-    /// Moves every travelling vehicle's carrot along its leg; sends home legs that arrived to land.
     /// Moves every travelling vehicle's carrot along its leg (a vehicle home hovers there).
     fn steer(&mut self, now: Seconds) -> Result<(), OutsideFence> {
         let speed = self.problem.speed;
@@ -485,7 +631,7 @@ impl<'m> Loop<'m> {
     /// The report once the fleet is down; `failure`: the fatal error that ended the flight.
     fn report(
         &self,
-        prediction: &crate::alloc::Outcome,
+        predicted_makespan: Option<Seconds>,
         plan_time_ms: f64,
         interrupted: bool,
         failure: Option<String>,
@@ -494,11 +640,8 @@ impl<'m> Loop<'m> {
     ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
-            policy: if self.follow.is_some() { "routes".into() } else { self.options.planner.planner.to_string() },
-            mode: match self.options.planner.mode {
-                Mode::Independent => "ia".into(),
-                Mode::LeaderFollower => "lf".into(),
-            },
+            policy: self.options.policy_name(),
+            mode: mode_name(self.options.planner.mode).into(),
             seed: self.options.planner.seed,
             plan_time_ms,
         };
@@ -536,9 +679,9 @@ impl<'m> Loop<'m> {
                 failure,
                 ..executed
             },
-            predicted_makespan: prediction.success().then_some(prediction.makespan),
+            predicted_makespan,
             replayed_makespan,
-            timeline: self.timeline.clone(),
+            timeline: self.sim.timeline(),
             min_separation_m: watch.min_separation_m(),
             lost_vehicles,
             unstaffed_tasks,

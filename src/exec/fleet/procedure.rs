@@ -104,6 +104,26 @@ impl Fleet {
         Ok(())
     }
 
+    /// After an executor restart (`--resume`): takes every vehicle that is flying (armed, in
+    /// the air, not landing) back into OFFBOARD where it is, in parallel; nothing is ever armed
+    /// here. Each setpoint is the vehicle's own position, so it holds there until the caller
+    /// moves it. Per vehicle: `Ok(false)` if it was on the ground, landing or lost, and left alone.
+    pub async fn take_back(&self) -> Vec<Result<bool, FleetError>> {
+        let mut all = JoinSet::new();
+        for v in 0..self.vehicles() {
+            let shared = self.shared.clone();
+            all.spawn(async move { (v, shared.take_back(v).await) });
+        }
+        let failed = || Err(FleetError::Internal("its take-back task failed".into()));
+        let mut taken: Vec<Result<bool, FleetError>> = (0..self.vehicles()).map(|_| failed()).collect();
+        while let Some(joined) = all.join_next().await {
+            if let Ok((v, result)) = joined {
+                taken[v] = result;
+            }
+        }
+        taken
+    }
+
     /// Failsafe for Ctrl-C and fatal errors: every vehicle not landed returns (RTL, or LAND
     /// if RTL is refused) and lands; waits until all are down and disarmed or
     /// `return_timeout_s` passed. Failures are logged, since there is nobody left to tell.
@@ -283,6 +303,28 @@ impl Shared {
                 timeout_s,
             })
         }
+    }
+
+    async fn take_back(&self, vehicle: usize) -> Result<bool, FleetError> {
+        let t = self.telemetry(vehicle);
+        let flying = t.armed && t.landed_state == LandedState::InAir && t.mode() != Some(FlightMode::AutoLand);
+        let Some(position) = t.position.filter(|_| flying && !self.is_lost(&t)) else { return Ok(false) };
+        let slot = &self.vehicles[vehicle];
+        lock(&slot.stream).set_target(position);
+        let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
+        // Streamed first even if still in OFFBOARD: its offboard-loss failsafe may be about to
+        // fire for the gap the crash left, and OFFBOARD counts only once it is past.
+        if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
+            return Err(FleetError::Timeout {
+                vehicle,
+                system_id: system_id(vehicle),
+                what: "setpoint stream before OFFBOARD",
+                timeout_s: COMMAND_TIMEOUT_S,
+            });
+        }
+        command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S).await?;
+        tracing::info!(vehicle, system_id = system_id(vehicle), "taken back into OFFBOARD where it is");
+        Ok(true)
     }
 
     async fn fly_home(&self, vehicle: usize) -> Result<AtHome, FleetError> {

@@ -1,0 +1,74 @@
+//! What the process-level tests share: the binary, mission paths, scratch directories, and a
+//! `swarm-exec sim` process on an ephemeral port.
+#![allow(dead_code)] // each test binary uses its own part
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+
+pub fn swarm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+}
+
+pub fn mission_path(name: &str) -> String {
+    format!("{}/mission/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A fresh directory for one test's files.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("swarm-exec-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("nothing at {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A `swarm-exec sim` process and the port its shared socket bound; killed on drop.
+pub struct Sim {
+    pub child: Child,
+    pub port: u16,
+}
+
+impl Sim {
+    pub fn start(args: &[&str]) -> Sim {
+        let mut child = swarm().arg("sim").args(args).stdout(Stdio::piped()).spawn().expect("sim starts");
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        let first = lines.next().expect("sim prints its ports").unwrap();
+        let addr: std::net::SocketAddr = first
+            .split("listening ")
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|a| a.parse().ok())
+            .unwrap_or_else(|| panic!("no address in {first:?}"));
+        assert_ne!(addr.port(), 0, "the bound ephemeral port is printed");
+        // Keep draining stdout so the stub never blocks on a full pipe.
+        std::thread::spawn(move || lines.for_each(drop));
+        Sim { child, port: addr.port() }
+    }
+
+    /// The executor's `--connect` for this stub.
+    pub fn connect(&self) -> String {
+        format!("udpout://127.0.0.1:{}", self.port)
+    }
+
+    /// Stops the stub as Ctrl-C does, so that it writes its `--record`.
+    pub fn stop(mut self) {
+        let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
