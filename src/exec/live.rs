@@ -325,3 +325,94 @@ impl<'p> std::ops::Deref for LiveSim<'p> {
         &self.sim
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::greedy::Greedy;
+    use crate::policy::Policy;
+
+    fn site_a() -> (crate::mission::Mission, Problem) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json");
+        let mission = crate::mission::load(&path).unwrap();
+        let problem = Problem::from_mission(&mission);
+        (mission, problem)
+    }
+
+    /// Rounds of a flight: time moves, vehicles decide, some arrive, one is lost while working.
+    fn fly_rounds(live: &mut LiveSim<'_>, rounds: &[(Seconds, &[usize], Option<usize>)]) {
+        for &(t, arrivals, lost) in rounds {
+            for &a in arrivals {
+                live.arrived(AgentId(a), t);
+            }
+            if let Some(a) = lost {
+                live.lose(AgentId(a), t, "lost".into());
+            }
+            live.advance(t);
+            while let Some(agent) = live.next_turn() {
+                let choice = Greedy::new().decide(live, agent);
+                live.apply(agent, choice).unwrap();
+            }
+        }
+    }
+
+    const ROUNDS: &[(Seconds, &[usize], Option<usize>)] =
+        &[(0.0, &[], None), (30.0, &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], None), (45.0, &[], Some(2)), (200.0, &[], None)];
+
+    #[test]
+    fn a_replayed_journal_gives_the_same_state_and_the_same_future() {
+        let (mission, problem) = site_a();
+        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
+        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
+        fly_rounds(&mut flown, &ROUNDS[..3]);
+        assert!(flown.entries().iter().any(|e| matches!(e.record, Record::Interrupted { .. } | Record::Reopened { .. })));
+        let mut resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids, flown.entries().to_vec(), None).unwrap();
+        assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
+        assert_eq!(format!("{:?}", resumed.agents()), format!("{:?}", flown.agents()));
+        fly_rounds(&mut flown, &ROUNDS[3..]);
+        fly_rounds(&mut resumed, &ROUNDS[3..]);
+        assert!(flown.tasks().iter().any(|t| t.finish.is_some()));
+        assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
+        assert_eq!(resumed.timeline().len(), flown.timeline().len());
+    }
+
+    #[test]
+    fn a_journal_cut_short_loses_only_its_last_events() {
+        let (mission, problem) = site_a();
+        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
+        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
+        fly_rounds(&mut flown, &ROUNDS[..3]);
+        // The crash kept the outputs of the last input from the disk.
+        let mut entries = flown.entries().to_vec();
+        while entries.last().is_some_and(|e| e.record.is_output()) {
+            entries.pop();
+        }
+        let resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids, entries, None).unwrap();
+        assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
+        assert_eq!(resumed.entries(), flown.entries(), "the replay records the events the journal lost");
+    }
+
+    #[test]
+    fn a_journal_that_does_not_replay_is_refused_naming_its_line() {
+        let (mission, problem) = site_a();
+        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
+        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
+        fly_rounds(&mut flown, &ROUNDS[..2]);
+        let resume = |entries: Vec<Entry>| LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), entries, None).err();
+        // Another vehicle's decision.
+        let mut entries = flown.entries().to_vec();
+        let first = entries.iter().position(|e| matches!(e.record, Record::Decision { .. })).unwrap();
+        entries[first].record = Record::Decision { vehicle: 9, task: None };
+        let err = resume(entries).expect("refused").to_string();
+        assert!(err.contains(&format!("line {}", first + 2)) && err.contains("not its turn"), "{err}");
+        // An event the rules would not produce.
+        let mut entries = flown.entries().to_vec();
+        let start = entries.iter().position(|e| matches!(e.record, Record::Start { .. })).unwrap();
+        entries[start].record = Record::Start { task: mission.tasks[0].id.clone(), members: vec![7] };
+        assert!(resume(entries).expect("refused").to_string().contains("does not reproduce"));
+        // A task this mission does not have.
+        let mut entries = flown.entries().to_vec();
+        entries[first].record = Record::Decision { vehicle: 0, task: Some("nowhere".into()) };
+        assert!(matches!(resume(entries), Some(ReplayError::UnknownTask { .. })));
+    }
+}

@@ -468,12 +468,11 @@ impl<'m> Loop<'m> {
     }
 
     fn detect_arrivals(&mut self, status: &[VehicleStatus], now: Seconds) {
-        for v in 0..self.problem.agents {
+        for (v, s) in status.iter().enumerate() {
             let Some(leg) = self.legs[v] else { continue };
             if leg.arrived || self.lost[v] || !matches!(self.sim.agents()[v].state, AgentState::Travelling { .. }) {
                 continue;
             }
-            let s = &status[v];
             let there = if leg.home {
                 // Home: over its home point at its layer (the problem's arrival); landing follows.
                 horizontal(s.position, leg.to) <= self.options.arrival_radius_m
