@@ -416,3 +416,27 @@ async fn more_than_forty_vehicles_connect_on_one_ephemeral_socket() {
     })
     .await;
 }
+
+/// A stall of the executor itself (here: its only runtime thread blocked for 10 mission
+/// seconds, five times `lost_after_s`) loses nobody; a fleet that really fell silent (the stub
+/// gone) is lost after the stall floor.
+#[tokio::test(flavor = "current_thread")]
+async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
+    within(90, async {
+        let (sitl, fleet) = fly(3, vec![]).await;
+        assert!(fleet.lost().is_empty());
+        std::thread::sleep(Duration::from_secs_f64(10.0 / K)); // the whole runtime stalls
+        assert!(fleet.lost().is_empty(), "a stall of 10 s is not 3 lost vehicles");
+        sitl.shutdown().await;
+        let start = fleet.clock().now_s();
+        while fleet.lost().len() < 3 {
+            assert!(fleet.clock().now_s() - start < 40.0, "the silent fleet is never lost");
+            fleet.clock().sleep(0.2).await;
+        }
+        let last_heard = fleet.status().iter().map(|s| s.last_heard_s).fold(f64::MIN, f64::max);
+        let after = fleet.clock().now_s() - last_heard;
+        let floor = swarm_exec::exec::fleet::STALL_FLOOR_WALL_S * K;
+        assert!(after >= 2.0 + floor && after <= 2.0 + floor + 3.0, "lost after {after} s of silence");
+    })
+    .await;
+}

@@ -195,7 +195,7 @@ fn check_events(problem: &Problem, out: &Outcome, events: &[SimEvent]) -> Result
                 *t
             }
             SimEvent::Waiting { t, .. } | SimEvent::Reopened { t, .. } => *t,
-            SimEvent::Interrupted { .. } | SimEvent::Lost { .. } => {
+            SimEvent::Interrupted { .. } | SimEvent::Lost { .. } | SimEvent::Rejoined { .. } => {
                 return Err(TestCaseError::fail(format!("{e:?} without a loss")));
             }
         };

@@ -427,6 +427,23 @@ fn mismatched_keys_fail_preflight_naming_the_vehicles() {
 }
 
 #[test]
+fn unsigned_vehicles_fail_a_keyed_preflight_saying_they_do_not_sign() {
+    trace();
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let (stub, mut config) = layout(2);
+        config.security.signing_key = Some(swarm_sitl::SigningKey::generate());
+        config.connect_timeout_s = 100.0; // 10 s of wall time at 10×
+        let sitl = start(stub).await.unwrap();
+        let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.expect("preflight ends within 60 s");
+        let e = result.err().expect("preflight fails").to_string();
+        assert!(e.contains("only unsigned MAVLink") && e.contains("sysid 1") && e.contains("sysid 2"), "{e}");
+        assert!(e.contains("SETUP_SIGNING"), "{e}");
+        sitl.shutdown().await;
+    });
+}
+
+#[test]
 fn a_key_file_others_can_read_is_refused_with_exit_2() {
     use std::os::unix::fs::PermissionsExt;
     let (path, _) = key_file("cli");

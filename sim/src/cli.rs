@@ -34,6 +34,12 @@ impl FromStr for VehicleAt {
     }
 }
 
+/// `VEH@T+D`: vehicle index, start and duration in sim seconds.
+fn parse_dropout(s: &str) -> Result<(VehicleAt, f64), String> {
+    let (at, d) = s.split_once('+').ok_or_else(|| format!("expected VEH@SECONDS+SECONDS, got {s:?}"))?;
+    Ok((at.parse()?, d.trim().parse().map_err(|e| format!("duration {d:?}: {e}"))?))
+}
+
 fn parse_geo(s: &str) -> Result<GeoPoint, String> {
     let parts: Vec<f64> = s
         .split(',')
@@ -114,6 +120,9 @@ pub struct SimArgs {
     /// VEH@T: vehicle VEH (0-based) stops sending and receiving at sim time T (repeatable).
     #[arg(long, value_name = "VEH@T")]
     pub silent: Vec<VehicleAt>,
+    /// VEH@T+D: vehicle VEH's link is silent from sim time T for D seconds, then talks again (repeatable).
+    #[arg(long, value_name = "VEH@T+D", value_parser = parse_dropout)]
+    pub dropout: Vec<(VehicleAt, f64)>,
     /// VEH@T: vehicle VEH's battery fails at sim time T; it lands (repeatable).
     #[arg(long, value_name = "VEH@T")]
     pub battery_fail: Vec<VehicleAt>,
@@ -155,6 +164,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "fault.packet_loss" => "--loss",
         "fault.latency" => "--latency-ms",
         "fault.silent" => "--silent",
+        "fault.dropout" => "--dropout",
         "fault.battery_failure" => "--battery-fail",
         _ => return None,
     })
@@ -230,6 +240,11 @@ impl SimArgs {
                 vehicle: s.vehicle,
                 at_s: s.at_s,
             }));
+        config.faults.extend(self.dropout.iter().map(|(s, for_s)| Fault::Dropout {
+            vehicle: s.vehicle,
+            at_s: s.at_s,
+            for_s: *for_s,
+        }));
         config
             .faults
             .extend(self.battery_fail.iter().map(|s| Fault::BatteryFailure {

@@ -422,6 +422,9 @@ pub enum Fault {
     /// From `at_s` on the vehicle neither sends nor receives anything (it keeps flying and
     /// reacts as PX4 would to losing its offboard stream).
     Silent { vehicle: usize, at_s: f64 },
+    /// From `at_s` for `for_s` the vehicle neither sends nor receives anything, then its link
+    /// works again (a radio dropout).
+    Dropout { vehicle: usize, at_s: f64, for_s: f64 },
     /// At `at_s` the battery reports 0 % / failed and the vehicle lands (PX4's
     /// COM_LOW_BAT_ACT "Land"); arming is refused from then on.
     BatteryFailure { vehicle: usize, at_s: f64 },
@@ -434,6 +437,7 @@ impl Fault {
             Fault::PacketLoss { .. } => "fault.packet_loss",
             Fault::Latency { .. } => "fault.latency",
             Fault::Silent { .. } => "fault.silent",
+            Fault::Dropout { .. } => "fault.dropout",
             Fault::BatteryFailure { .. } => "fault.battery_failure",
         }
     }
@@ -484,6 +488,11 @@ impl Fault {
             Fault::Silent { vehicle, at_s } | Fault::BatteryFailure { vehicle, at_s } => {
                 check_vehicle(vehicle)?;
                 check_time(at_s, "at_s")
+            }
+            Fault::Dropout { vehicle, at_s, for_s } => {
+                check_vehicle(vehicle)?;
+                check_time(at_s, "at_s")?;
+                check_time(for_s, "for_s")
             }
         }
     }

@@ -80,7 +80,7 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
             Fault::Latency { vehicle, seconds } => {
                 targets(vehicle).for_each(|v| q[v].latency_s = seconds)
             }
-            Fault::Silent { .. } | Fault::BatteryFailure { .. } => {}
+            Fault::Silent { .. } | Fault::Dropout { .. } | Fault::BatteryFailure { .. } => {}
         }
     }
     q

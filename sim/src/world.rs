@@ -34,7 +34,7 @@ pub struct VehicleState {
     pub battery_remaining_pct: f64,
     pub battery_failed: bool,
     pub in_failsafe: bool,
-    /// The [`Fault::Silent`] fault has struck: nothing goes in or out any more.
+    /// A [`Fault::Silent`] or [`Fault::Dropout`] holds now: nothing goes in or out.
     pub link_silent: bool,
 }
 
@@ -55,7 +55,8 @@ pub(crate) struct World {
     /// Physics steps taken; sim time is `steps * step_s` (a count does not drift like a sum).
     steps: u64,
     step_s: f64,
-    silent_from_s: Vec<Option<f64>>,
+    /// Per vehicle: when its link is silent, [from, until) in sim seconds.
+    silent_s: Vec<Vec<(f64, f64)>>,
     battery_fails_at_s: Vec<Option<f64>>,
     recorder: Recorder,
 }
@@ -80,14 +81,15 @@ impl World {
                 )
             })
             .collect();
-        let mut silent_from_s = vec![None; n];
+        let mut silent_s = vec![Vec::new(); n];
         let mut battery_fails_at_s = vec![None; n];
         for fault in &config.faults {
             // Earliest wins if a fault is listed twice.
             let earliest =
                 |slot: &mut Option<f64>, t: f64| *slot = Some(slot.map_or(t, |s: f64| s.min(t)));
             match *fault {
-                Fault::Silent { vehicle, at_s } => earliest(&mut silent_from_s[vehicle], at_s),
+                Fault::Silent { vehicle, at_s } => silent_s[vehicle].push((at_s, f64::INFINITY)),
+                Fault::Dropout { vehicle, at_s, for_s } => silent_s[vehicle].push((at_s, at_s + for_s)),
                 Fault::BatteryFailure { vehicle, at_s } => {
                     earliest(&mut battery_fails_at_s[vehicle], at_s)
                 }
@@ -103,7 +105,7 @@ impl World {
             plane,
             steps: 0,
             step_s: 1.0 / config.physics_rate_hz,
-            silent_from_s,
+            silent_s,
             battery_fails_at_s,
             recorder,
         }
@@ -114,7 +116,8 @@ impl World {
     }
 
     pub fn is_silent(&self, vehicle: usize) -> bool {
-        self.silent_from_s[vehicle].is_some_and(|t| self.time_s() >= t)
+        let now = self.time_s();
+        self.silent_s[vehicle].iter().any(|&(from, until)| (from..until).contains(&now))
     }
 
     /// Steps the physics up to sim time `t_s` (whole steps only) and hands every telemetry
@@ -242,5 +245,22 @@ mod tests {
         assert_eq!(heartbeats[1], 2, "only before t = 2 s");
         assert!(world.is_silent(1) && !world.is_silent(0));
         assert!(world.snapshot()[1].link_silent);
+    }
+
+    #[test]
+    fn a_dropout_ends_and_the_vehicle_talks_again() {
+        let config = SitlConfig {
+            vehicles: 1,
+            faults: vec![Fault::Dropout { vehicle: 0, at_s: 2.5, for_s: 5.0 }],
+            ..Default::default()
+        };
+        let mut world = World::new(&config);
+        let mut heartbeats = 0;
+        world.advance_to(7.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));
+        assert_eq!(heartbeats, 3, "t = 0.02, 1, 2: silent from 2.5");
+        assert!(world.is_silent(0));
+        world.advance_to(10.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));
+        assert_eq!(heartbeats, 6, "and again at 8, 9, 10 once the dropout ended at 7.5");
+        assert!(!world.is_silent(0));
     }
 }

@@ -96,6 +96,26 @@ pub enum SimEvent {
     Home { agent: AgentId, t: Seconds },
     /// `agent` is out of the mission.
     Lost { agent: AgentId, t: Seconds },
+    /// `agent`, lost before, is back: free to decide.
+    Rejoined { agent: AgentId, t: Seconds },
+}
+
+impl SimEvent {
+    /// When it happened (mission time).
+    pub fn t(&self) -> Seconds {
+        match *self {
+            SimEvent::Dispatched { t, .. }
+            | SimEvent::Waiting { t, .. }
+            | SimEvent::Started { t, .. }
+            | SimEvent::Finished { t, .. }
+            | SimEvent::Interrupted { t, .. }
+            | SimEvent::Abandoned { t, .. }
+            | SimEvent::Reopened { t, .. }
+            | SimEvent::Home { t, .. }
+            | SimEvent::Lost { t, .. }
+            | SimEvent::Rejoined { t, .. } => t,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default)]
@@ -442,6 +462,27 @@ impl<'p> Sim<'p> {
         if self.turns.is_empty() {
             self.failure = self.failure.take().or_else(|| self.stuck());
         }
+        self.take_events()
+    }
+
+    /// Live mode: lost `agent` is back in the mission (heard again and controllable): free
+    /// where it was last (its node), deciding next. A failure that its loss alone made (the
+    /// tasks left could not be done) no longer holds. Returns the events since the last call
+    /// that returned events.
+    pub fn rejoin(&mut self, agent: AgentId) -> Vec<SimEvent> {
+        if self.agents[agent.0].state != AgentState::Lost {
+            return self.take_events();
+        }
+        let now = self.now;
+        self.emit(|_| SimEvent::Rejoined { agent, t: now });
+        self.agents[agent.0].state = AgentState::Free;
+        self.home -= 1;
+        if matches!(self.failure, Some(Failure::Deadlock { .. } | Failure::Unfinished { .. })) {
+            self.failure = None;
+        }
+        let group = self.groups;
+        self.groups += 1;
+        self.turns.push_back(Turn { agent, group });
         self.take_events()
     }
 
@@ -1034,6 +1075,36 @@ mod tests {
         assert!(out.success(), "{:?}", out.failure);
         assert_eq!(out.makespan, 13.0);
         assert_eq!(out.routes[1], vec![]);
+    }
+
+    #[test]
+    fn a_lost_agent_that_rejoins_decides_again_and_staffs_the_task() {
+        // A needs 2 at (4, 0); only agents 0 and 1. Agent 1 is lost on the way: A cannot be
+        // staffed (deadlock). It rejoins at t = 2, decides again, takes A, and A is done.
+        let p = problem(2, vec![task(4.0, 0.0, 2, 1.0)], None);
+        let mut sim = Sim::live(&p, Mode::Independent);
+        for agent in [0, 1] {
+            assert_eq!(sim.next_turn(), Some(AgentId(agent)));
+            sim.apply(AgentId(agent), A).unwrap();
+        }
+        sim.lose(AgentId(1));
+        sim.arrived(AgentId(0), 4.0);
+        sim.advance(4.0);
+        assert!(sim.is_over(), "nobody can staff A: {:?}", sim.outcome().failure);
+        assert_eq!(sim.rejoin(AgentId(1)), vec![SimEvent::Rejoined { agent: AgentId(1), t: 4.0 }]);
+        assert!(!sim.is_over());
+        assert_eq!(sim.agents()[1].state, AgentState::Free);
+        assert_eq!(sim.next_turn(), Some(AgentId(1)));
+        sim.apply(AgentId(1), A).unwrap();
+        sim.arrived(AgentId(1), 6.0);
+        assert_eq!(sim.tasks()[0].start, Some(6.0));
+        sim.advance(7.0);
+        assert_eq!(sim.next_turn(), None); // home: nothing open
+        sim.arrived(AgentId(0), 11.0);
+        sim.arrived(AgentId(1), 11.0);
+        assert!(sim.is_over());
+        assert!(sim.outcome().success(), "{:?}", sim.outcome().failure);
+        assert!(sim.rejoin(AgentId(0)).is_empty(), "only a lost agent rejoins");
     }
 
     use SimEvent::*;

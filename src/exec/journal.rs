@@ -96,6 +96,8 @@ pub enum Record {
     Arrival { vehicle: usize, task: Option<String> },
     /// A vehicle is out of the mission (silent, out of OFFBOARD, down while the executor was).
     Lost { vehicle: usize, why: String },
+    /// A lost vehicle is back (heard again, flying, taken back into OFFBOARD).
+    Rejoined { vehicle: usize },
 
     // Outputs of the live simulator.
     /// A vehicle set off for `task` (or home): its decision, or a leader's.
@@ -118,7 +120,12 @@ impl Record {
     pub fn is_input(&self) -> bool {
         matches!(
             self,
-            Record::Advance | Record::Decision { .. } | Record::NothingOpen | Record::Arrival { .. } | Record::Lost { .. }
+            Record::Advance
+                | Record::Decision { .. }
+                | Record::NothingOpen
+                | Record::Arrival { .. }
+                | Record::Lost { .. }
+                | Record::Rejoined { .. }
         )
     }
 

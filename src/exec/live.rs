@@ -19,6 +19,7 @@ pub enum Change {
     Advance(Seconds),
     Arrived(AgentId, Seconds),
     Lose(AgentId),
+    Rejoin(AgentId),
     NextTurn,
     Apply(AgentId, Choice),
 }
@@ -29,6 +30,7 @@ pub(super) fn change(sim: &mut Sim<'_>, c: Change) -> Result<Vec<SimEvent>, SimE
         Change::Advance(t) => sim.advance(t),
         Change::Arrived(a, t) => sim.arrived(a, t),
         Change::Lose(a) => sim.lose(a),
+        Change::Rejoin(a) => sim.rejoin(a),
         Change::NextTurn => {
             sim.next_turn();
             Vec::new() // its events come with the next change
@@ -121,6 +123,7 @@ impl<'p> LiveSim<'p> {
                 }
                 Record::Arrival { vehicle: v, .. } => live.change(Change::Arrived(vehicle(*v)?, entry.t)),
                 Record::Lost { vehicle: v, .. } => live.change(Change::Lose(vehicle(*v)?)),
+                Record::Rejoined { vehicle: v } => live.change(Change::Rejoin(vehicle(*v)?)),
                 output if output.is_output() => {
                     if expected.pop_front().map(|(_, r)| r).as_ref() != Some(output) {
                         return Err(diverged(format!("the replay does not reproduce {output:?}")));
@@ -129,7 +132,7 @@ impl<'p> LiveSim<'p> {
                 }
                 _ => Vec::new(),
             };
-            expected.extend(events.iter().filter_map(|e| Some((event_time(e), live.output(e)?))));
+            expected.extend(events.iter().filter_map(|e| Some((e.t(), live.output(e)?))));
             live.entries.push(entry);
         }
         live.journal = journal;
@@ -172,6 +175,15 @@ impl<'p> LiveSim<'p> {
         self.flush_advance();
         self.push(t, Record::Lost { vehicle: agent.0, why });
         let events = self.change(Change::Lose(agent));
+        self.outputs(&events);
+        events
+    }
+
+    /// Takes lost `agent` back into the mission.
+    pub fn rejoin(&mut self, agent: AgentId, t: Seconds) -> Vec<SimEvent> {
+        self.flush_advance();
+        self.push(t, Record::Rejoined { vehicle: agent.0 });
+        let events = self.change(Change::Rejoin(agent));
         self.outputs(&events);
         events
     }
@@ -240,12 +252,12 @@ impl<'p> LiveSim<'p> {
     fn outputs(&mut self, events: &[SimEvent]) {
         for e in events {
             if let Some(record) = self.output(e) {
-                self.push(event_time(e), record);
+                self.push(e.t(), record);
             }
         }
     }
 
-    /// The record of a simulator event; `Lost` is recorded as the input that caused it.
+    /// The record of a simulator event; `Lost` and `Rejoined` are recorded as their inputs.
     fn output(&self, e: &SimEvent) -> Option<Record> {
         let id = |k: TaskId| self.ids[k.0].clone();
         Some(match e {
@@ -265,7 +277,7 @@ impl<'p> LiveSim<'p> {
             SimEvent::Abandoned { agent, task, .. } => Record::Abandoned { vehicle: agent.0, task: id(*task) },
             SimEvent::Reopened { task, .. } => Record::Reopened { task: id(*task) },
             SimEvent::Home { agent, .. } => Record::Home { vehicle: agent.0 },
-            SimEvent::Lost { .. } => return None,
+            SimEvent::Lost { .. } | SimEvent::Rejoined { .. } => return None,
         })
     }
 
@@ -281,22 +293,9 @@ impl<'p> LiveSim<'p> {
     }
 }
 
-fn event_time(e: &SimEvent) -> Seconds {
-    match *e {
-        SimEvent::Dispatched { t, .. }
-        | SimEvent::Waiting { t, .. }
-        | SimEvent::Started { t, .. }
-        | SimEvent::Finished { t, .. }
-        | SimEvent::Interrupted { t, .. }
-        | SimEvent::Abandoned { t, .. }
-        | SimEvent::Reopened { t, .. }
-        | SimEvent::Home { t, .. }
-        | SimEvent::Lost { t, .. } => t,
-    }
-}
-
 /// The timeline's view of a record (`commit`, `go home`, `arrived`, `home`, `start`,
-/// `finish`, `interrupted`, `abandoned`, `lost…`, `abort…`, `resumed`); none for the rest.
+/// `finish`, `interrupted`, `abandoned`, `lost…`, `rejoined`, `abort…`, `resumed`); none for
+/// the rest.
 fn timeline_event(entry: &Entry) -> Option<TimelineEvent> {
     let at = |vehicle: Option<usize>, event: &str, task: Option<&String>| TimelineEvent {
         t: entry.t,
@@ -312,6 +311,7 @@ fn timeline_event(entry: &Entry) -> Option<TimelineEvent> {
         Record::Interrupted { task, vehicle } => at(Some(*vehicle), "interrupted", Some(task)),
         Record::Abandoned { vehicle, task } => at(Some(*vehicle), "abandoned", Some(task)),
         Record::Lost { vehicle, why } => at(Some(*vehicle), why, None),
+        Record::Rejoined { vehicle } => at(Some(*vehicle), "rejoined", None),
         Record::Abort { why } => at(None, &format!("abort: {why}"), None),
         Record::Resumed { .. } => at(None, "resumed", None),
         _ => return None,

@@ -30,7 +30,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
-use super::fleet::{Enu, Fleet, FlightMode, VehicleStatus};
+use super::fleet::{Enu, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::landing::Landing;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
@@ -206,6 +206,10 @@ struct Loop<'m> {
     legs: Vec<Option<Leg>>,
     /// Out of the mission (silent, out of OFFBOARD, down while the executor was not running).
     lost: Vec<bool>,
+    /// Lost for silence in this flight: may rejoin once heard again.
+    silent: Vec<bool>,
+    /// Take-backs of vehicles that rejoin, in progress.
+    rejoining: Vec<Option<tokio::task::JoinHandle<Result<bool, FleetError>>>>,
     /// The mission's state, in mission time, and its record.
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
@@ -319,6 +323,8 @@ pub async fn execute(
         fence,
         legs: vec![None; problem.agents],
         lost,
+        silent: vec![false; problem.agents],
+        rejoining: (0..problem.agents).map(|_| None).collect(),
         sim,
         planner: &planner,
         follow: options.routes.as_ref().map(|r| r.policy()),
@@ -430,10 +436,12 @@ impl<'m> Loop<'m> {
                 let left_offboard = s.mode != FlightMode::Offboard;
                 if !self.lost[v] && (s.lost || left_offboard) {
                     self.lost[v] = true;
+                    self.silent[v] = s.lost;
                     let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
                     self.sim.lose(AgentId(v), now, why);
                 }
             }
+            self.rejoin(&status, now).await;
             self.detect_arrivals(&status, now);
             // Each event that frees vehicles is followed by their decisions, as in planning.
             loop {
@@ -549,7 +557,7 @@ impl<'m> Loop<'m> {
     /// Resuming: takes every flying vehicle back into OFFBOARD and gives it a leg from where
     /// it is (see the module docs); the others are out of the mission.
     async fn take_back(&mut self) {
-        let taken = self.fleet.take_back().await;
+        let taken = self.fleet.take_back_all().await;
         let now = self.now();
         self.sim.record(now, Record::Resumed { unix_ms: unix_ms() });
         let status = self.fleet.status();
@@ -589,6 +597,37 @@ impl<'m> Loop<'m> {
             if let Some(why) = why {
                 self.lost[v] = true;
                 self.sim.lose(AgentId(v), now, why);
+            }
+        }
+    }
+
+    /// Vehicles lost for silence that are heard again, flying and still ours to fly (in
+    /// OFFBOARD, or in the Hold of PX4's offboard-loss failsafe; not returning, landing or in a
+    /// pilot's mode) are taken back into OFFBOARD in the background; once there they rejoin:
+    /// free where they are, at their own layer, deciding next.
+    async fn rejoin(&mut self, status: &[VehicleStatus], now: Seconds) {
+        for (v, s) in status.iter().enumerate() {
+            let ours = matches!(s.mode, FlightMode::Offboard | FlightMode::AutoLoiter);
+            if self.silent[v] && self.rejoining[v].is_none() && !s.lost && s.armed && !s.landed && ours {
+                tracing::info!(vehicle = v, "heard again, flying: taking it back into OFFBOARD");
+                let fleet = self.fleet.clone();
+                self.rejoining[v] = Some(tokio::spawn(async move { fleet.take_back(v).await }));
+            }
+            if !self.rejoining[v].as_ref().is_some_and(|h| h.is_finished()) {
+                continue;
+            }
+            let taken = self.rejoining[v].take().expect("checked").await;
+            self.silent[v] = false; // one try: a vehicle that cannot be taken back stays out
+            match taken {
+                Ok(Ok(true)) if !self.fleet.status()[v].lost => {
+                    self.lost[v] = false;
+                    let here = Point { x: s.position.x, y: s.position.y };
+                    self.legs[v] = Some(Leg { from: here, to: here, depart: now, home: false, arrived: true });
+                    self.sim.rejoin(AgentId(v), now);
+                }
+                Ok(Ok(_)) => tracing::warn!(vehicle = v, "not rejoined: no longer flying or heard"),
+                Ok(Err(e)) => tracing::warn!(vehicle = v, "not rejoined: {e}"),
+                Err(e) => tracing::error!(vehicle = v, "not rejoined: its take-back task failed: {e}"),
             }
         }
     }

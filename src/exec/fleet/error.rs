@@ -26,10 +26,16 @@ pub enum FleetError {
         timeout_s: f64,
         missing: Vec<Missing>,
     },
-    #[error("within {timeout_s} s (mission time) no validly signed MAVLink came from {}: their signatures did not verify (do they hold the key of --signing-key?)", list_unverified(vehicles))]
+    #[error("within {timeout_s} s (mission time) no validly signed MAVLink came from {}: their signatures did not verify (do they hold the key of --signing-key?)", list_frames(vehicles))]
     BadSignatures {
         timeout_s: f64,
         /// (system id, frames whose signature did not verify).
+        vehicles: Vec<(u8, u64)>,
+    },
+    #[error("within {timeout_s} s (mission time) only unsigned MAVLink came from {}: with --signing-key every vehicle must sign with that key (SETUP_SIGNING over a trusted link, or the key file on PX4 v1.18's SD card; README: Security)", list_frames(vehicles))]
+    Unsigned {
+        timeout_s: f64,
+        /// (system id, unsigned frames received).
         vehicles: Vec<(u8, u64)>,
     },
     #[error("there is no vehicle {vehicle}: the fleet has {vehicles}")]
@@ -76,7 +82,7 @@ fn list_missing(missing: &[Missing]) -> String {
         .join(", ")
 }
 
-fn list_unverified(vehicles: &[(u8, u64)]) -> String {
+fn list_frames(vehicles: &[(u8, u64)]) -> String {
     vehicles
         .iter()
         .map(|(sysid, bad)| format!("sysid {sysid} ({bad} frames)"))

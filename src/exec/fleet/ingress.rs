@@ -54,6 +54,8 @@ struct Vehicle {
     spoofed: u64,
     /// Of `spoofed`, frames whose signature did not verify.
     bad_signatures: u64,
+    /// Frames claiming it without a signature, on a signed link (its unsigned HEARTBEATs too).
+    unsigned: u64,
     warned_s: Option<f64>,
 }
 
@@ -107,6 +109,11 @@ impl Ingress {
         self.vehicles[vehicle].bad_signatures
     }
 
+    /// Frames claiming `vehicle` that were not signed, on a signed link.
+    pub fn unsigned(&self, vehicle: usize) -> u64 {
+        self.vehicles[vehicle].unsigned
+    }
+
     /// Judges one frame received at mission time `now_s` on `from`.
     pub fn judge(
         &mut self,
@@ -123,8 +130,10 @@ impl Ingress {
         let v = &mut self.vehicles[index];
         let heartbeat = matches!(msg, MavMessage::HEARTBEAT(_));
         let believed = !signed || signature == Signature::Valid;
-        if signed && signature == Signature::Invalid {
-            v.bad_signatures += 1;
+        match signature {
+            Signature::Invalid if signed => v.bad_signatures += 1,
+            Signature::Unsigned if signed => v.unsigned += 1,
+            _ => {}
         }
         let at_fixed = v.fixed.is_none_or(|a| a == from.addr);
         let verdict = match v.route {
@@ -276,5 +285,6 @@ mod tests {
         assert_eq!(ing.judge(&h(1, 1), &pos(), Valid, at(5), 0.4), Verdict::Accept(0));
         assert_eq!(ing.judge(&h(1, 1), &hb(), Unsigned, at(6), 9.0), Verdict::Spoofed(0), "unsigned never moves it");
         assert_eq!((ing.spoofed(0), ing.bad_signatures(0)), (3, 2));
+        assert!(ing.unsigned(0) > 0);
     }
 }

@@ -48,6 +48,16 @@ pub(crate) struct Received {
     pub alive_only: bool,
 }
 
+/// Frames claiming one vehicle that were not believed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Refused {
+    /// Not from it: another address, or (signed) a bad or missing signature.
+    pub spoofed: u64,
+    pub bad_signatures: u64,
+    /// Unsigned on a signed link (unsigned HEARTBEATs, which are not spoofed, included).
+    pub unsigned: u64,
+}
+
 pub(crate) struct Link {
     sockets: Vec<UdpSocket>,
     /// The `UdpOut` endpoints' remotes: the HEARTBEAT goes there before anyone is heard.
@@ -245,10 +255,14 @@ impl Link {
         )
     }
 
-    /// (spoofed frames, of them with a bad signature) of `vehicle`.
-    pub fn refused(&self, vehicle: usize) -> (u64, u64) {
+    /// The frames claiming `vehicle` that were not believed.
+    pub fn refused(&self, vehicle: usize) -> Refused {
         let ingress = lock(&self.ingress);
-        (ingress.spoofed(vehicle), ingress.bad_signatures(vehicle))
+        Refused {
+            spoofed: ingress.spoofed(vehicle),
+            bad_signatures: ingress.bad_signatures(vehicle),
+            unsigned: ingress.unsigned(vehicle),
+        }
     }
 
     pub fn ignored(&self) -> u64 {
@@ -344,7 +358,7 @@ mod tests {
         // b now claims vehicle 0: refused, counted, the route stays.
         b.send_to(&frame(1, 1, 1), port).unwrap();
         assert!(link.recv(0, &mut buf).await.is_empty());
-        assert_eq!(link.refused(0), (1, 0));
+        assert_eq!((link.refused(0).spoofed, link.refused(0).bad_signatures), (1, 0));
         assert_eq!(link.address(0), Some(a.local_addr().unwrap()));
         assert!(link.send(2, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
         b.set_read_timeout(Some(std::time::Duration::from_secs(5)))

@@ -41,7 +41,10 @@
 //!   disarmed (PX4 disarms by itself, COM_DISARM_LAND). A vehicle found outside OFFBOARD is
 //!   brought home with RTL instead.
 //! - **Lost**: no telemetry for `lost_after_s`. Its setpoints stop, so PX4's offboard-loss
-//!   failsafe (hold, then land or RTL) takes a vehicle the executor can no longer watch.
+//!   failsafe (hold, then land or RTL) takes a vehicle the executor can no longer watch. When
+//!   nothing at all was received for that long, the executor itself may have stalled (its
+//!   messages wait in the socket), so the time-out then grows by [`STALL_FLOOR_WALL_S`] of wall
+//!   time: one silent vehicle among talking ones is lost at once, a stall loses nobody.
 //! - **return_all**: NAV_RETURN_TO_LAUNCH to every vehicle not landed (NAV_LAND if RTL is
 //!   refused, disarm if still on the ground), then waits until they are down and disarmed.
 
@@ -75,6 +78,7 @@ use plausibility::Plausibility;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::net::{Ipv4Addr, SocketAddr};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use stream::StreamState;
 use tokio::sync::{broadcast, Notify};
@@ -237,7 +241,13 @@ pub(crate) struct Shared {
     pub acks: broadcast::Sender<(usize, COMMAND_ACK_DATA)>,
     pub params: param::ParamValues,
     pub plausibility: Plausibility,
+    /// Mission time of the last message from any vehicle (f64 bits).
+    pub last_received_s: AtomicU64,
 }
+
+/// With the whole fleet silent at once, a vehicle is lost only after this much more wall time
+/// (the executor's own stall, not theirs, is the likelier cause).
+pub const STALL_FLOOR_WALL_S: f64 = 2.0;
 
 #[derive(Default)]
 pub(crate) struct Slot {
@@ -299,6 +309,7 @@ impl Fleet {
         let (acks, _) = broadcast::channel(64);
         let shared = Arc::new(Shared {
             plausibility: Plausibility::for_fleet_speed(config.security.fleet_speed_mps),
+            last_received_s: AtomicU64::new(0f64.to_bits()),
             clock,
             vehicles: (0..config.vehicles).map(|_| Slot::default()).collect(),
             config,
@@ -380,7 +391,7 @@ impl Fleet {
         s.vehicles
             .iter()
             .enumerate()
-            .map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.config.lost_after_s))
+            .map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.lost_after_s(now)))
             .collect()
     }
 
@@ -394,7 +405,7 @@ impl Fleet {
         let s = &self.shared;
         let now = s.clock.now_s();
         (0..s.vehicles.len())
-            .filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.config.lost_after_s))
+            .filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.lost_after_s(now)))
             .collect()
     }
 
@@ -415,7 +426,7 @@ impl Fleet {
                     received,
                     setpoint_rate_hz,
                     max_setpoint_gap_s,
-                    spoofed: s.link.refused(v).0,
+                    spoofed: s.link.refused(v).spoofed,
                     implausible: lock(&s.vehicles[v].telemetry).implausible,
                 }
             })
@@ -434,7 +445,18 @@ impl Shared {
     }
 
     fn is_lost(&self, t: &Telemetry) -> bool {
-        t.is_lost(self.clock.now_s(), self.config.lost_after_s)
+        let now = self.clock.now_s();
+        t.is_lost(now, self.lost_after_s(now))
+    }
+
+    /// The silence after which a vehicle is lost at `now` (see the module docs).
+    pub(crate) fn lost_after_s(&self, now: f64) -> f64 {
+        let after_s = self.config.lost_after_s;
+        let last = f64::from_bits(self.last_received_s.load(Ordering::Relaxed));
+        match now - last > after_s {
+            true => after_s + STALL_FLOOR_WALL_S * self.clock.speedup(),
+            false => after_s,
+        }
     }
 
     fn check_index(&self, vehicle: usize) -> Result<(), FleetError> {
@@ -495,6 +517,7 @@ impl Shared {
     /// A message from `vehicle`'s autopilot.
     fn on_message(&self, received: Received) {
         let now = self.clock.now_s();
+        self.last_received_s.store(now.to_bits(), Ordering::Relaxed);
         let Received {
             vehicle,
             msg,
@@ -609,25 +632,25 @@ impl Shared {
         Ok(())
     }
 
-    /// Why preflight failed: vehicles whose frames were all refused for bad signatures (the
-    /// wrong key), else the ones that did not report.
+    /// Why preflight failed: vehicles whose frames were refused for bad signatures (the wrong
+    /// key), else ones that sent only unsigned frames to a signed link (no key), else the ones
+    /// that did not report.
     fn connect_error(&self, missing: Vec<Missing>) -> FleetError {
         let timeout_s = self.config.connect_timeout_s;
-        let unverified: Vec<(u8, u64)> = missing
-            .iter()
-            .map(|m| {
-                let v = usize::from(m.system_id) - 1;
-                (m.system_id, self.link.refused(v).1)
-            })
-            .filter(|&(_, bad)| bad > 0)
-            .collect();
-        if unverified.is_empty() {
-            FleetError::ConnectTimeout { timeout_s, missing }
+        let refused = |count: fn(&link::Refused) -> u64| -> Vec<(u8, u64)> {
+            missing
+                .iter()
+                .map(|m| (m.system_id, count(&self.link.refused(usize::from(m.system_id) - 1))))
+                .filter(|&(_, n)| n > 0)
+                .collect()
+        };
+        let (unverified, unsigned) = (refused(|r| r.bad_signatures), refused(|r| r.unsigned));
+        if !unverified.is_empty() {
+            FleetError::BadSignatures { timeout_s, vehicles: unverified }
+        } else if !unsigned.is_empty() {
+            FleetError::Unsigned { timeout_s, vehicles: unsigned }
         } else {
-            FleetError::BadSignatures {
-                timeout_s,
-                vehicles: unverified,
-            }
+            FleetError::ConnectTimeout { timeout_s, missing }
         }
     }
 
@@ -694,12 +717,13 @@ async fn watch_lost(shared: Arc<Shared>) {
     loop {
         ticker.tick().await;
         let now = shared.clock.now_s();
+        let lost_after_s = shared.lost_after_s(now);
         let mut changed = false;
         for (v, slot) in shared.vehicles.iter().enumerate() {
             let (lost, silent_s) = {
                 let t = lock(&slot.telemetry);
                 (
-                    t.is_lost(now, after_s),
+                    t.is_lost(now, lost_after_s),
                     t.last_heard_s.map_or(0.0, |h| now - h),
                 )
             };

@@ -104,11 +104,18 @@ impl Fleet {
         Ok(())
     }
 
-    /// After an executor restart (`--resume`): takes every vehicle that is flying (armed, in
-    /// the air, not landing) back into OFFBOARD where it is, in parallel; nothing is ever armed
-    /// here. Each setpoint is the vehicle's own position, so it holds there until the caller
-    /// moves it. Per vehicle: `Ok(false)` if it was on the ground, landing or lost, and left alone.
-    pub async fn take_back(&self) -> Vec<Result<bool, FleetError>> {
+    /// Takes `vehicle` back into OFFBOARD where it is if it is flying (armed, in the air, not
+    /// landing): after an executor restart (`--resume`), or when a lost vehicle rejoins.
+    /// Nothing is ever armed here. The setpoint is the vehicle's own position, so it holds
+    /// there until the caller moves it. `Ok(false)`: on the ground, landing or lost, it is
+    /// left alone.
+    pub async fn take_back(&self, vehicle: usize) -> Result<bool, FleetError> {
+        self.shared.check_index(vehicle)?;
+        self.shared.take_back(vehicle).await
+    }
+
+    /// [`Fleet::take_back`] for every vehicle, in parallel.
+    pub async fn take_back_all(&self) -> Vec<Result<bool, FleetError>> {
         let mut all = JoinSet::new();
         for v in 0..self.vehicles() {
             let shared = self.shared.clone();

@@ -162,7 +162,7 @@ fn tick(shared: &Shared, vehicle: usize) {
     let (lost, armed, landed_and_disarmed) = {
         let t = lock(&slot.telemetry);
         (
-            t.is_lost(now, shared.config.lost_after_s),
+            t.is_lost(now, shared.lost_after_s(now)),
             t.armed,
             t.landed_and_disarmed(),
         )
