@@ -70,23 +70,49 @@ fn wait(child: &mut Child, wall_s: u64) -> Option<i32> {
     }
 }
 
-/// Kills the executor at `moment`, resumes, and checks the whole flight.
-fn kill_and_resume(name: &str, moment: impl Fn(&[Value]) -> bool) {
-    let _turn = one_at_a_time();
+/// What a crash and its resume left.
+struct Resumed {
+    exit: Option<i32>,
+    /// The resumed executor's log.
+    log: String,
+    report: Value,
+    /// The journal before the resume, and after it.
+    before: Vec<Value>,
+    entries: Vec<Value>,
+    /// The stub's record.
+    stub: Value,
+}
+
+/// Against a stub started with `sim_args`: kills the executor at `moment`, waits `pause`,
+/// and resumes the flight to its end.
+fn crash_and_resume(name: &str, sim_args: &[&str], moment: impl Fn(&[Value]) -> bool, pause: Duration) -> Resumed {
     let dir = scratch(&format!("resume-{name}"));
     let record = dir.join("stub.json");
-    let sim = Sim::start(&["--vehicles", "10", "--speedup", "10", "--offboard-loss-action", "hold", "--record", record.to_str().unwrap()]);
+    let sim = Sim::start(&[&["--vehicles", "10", "--speedup", "10", "--record", record.to_str().unwrap()], sim_args].concat());
     let mut first = executor(&sim, &dir, &[]);
-    kill_when(&mut first, &dir, &moment);
+    kill_when(&mut first, &dir, moment);
     let before = journal(&dir);
+    std::thread::sleep(pause);
     let journal_path = dir.join("report.journal.jsonl");
     let mut second = executor(&sim, &dir, &["--resume", journal_path.to_str().unwrap()]);
     let exit = wait(&mut second, 300);
     sim.stop();
-    let log = std::fs::read_to_string(dir.join("executor-2.log")).unwrap();
+    Resumed {
+        exit,
+        log: std::fs::read_to_string(dir.join("executor-2.log")).unwrap(),
+        report: read_json(&dir.join("report.json")),
+        before,
+        entries: journal(&dir),
+        stub: read_json(&record),
+    }
+}
+
+/// Kills the executor at `moment`, resumes at once, and checks the whole flight.
+fn kill_and_resume(name: &str, moment: impl Fn(&[Value]) -> bool) {
+    let _turn = one_at_a_time();
+    let Resumed { exit, log, report, before, entries, stub } =
+        crash_and_resume(name, &["--offboard-loss-action", "hold"], moment, Duration::ZERO);
     assert_eq!(exit, Some(0), "the resumed flight succeeds:\n{log}");
-    let report = read_json(&dir.join("report.json"));
-    let entries = journal(&dir);
     assert!(entries.len() > before.len() && count(&entries, "resumed") == 1, "the journal goes on");
     let mission = read_json(Path::new(&mission_path("site-a.json")));
     // Every task exactly once, by its full coalition: the members of its last start.
@@ -102,14 +128,9 @@ fn kill_and_resume(name: &str, moment: impl Fn(&[Value]) -> bool) {
     assert_eq!(report["success"], true);
     assert_eq!(report["lost_vehicles"], serde_json::json!([]), "{log}");
     assert_eq!(report["vehicles_landed"], 10);
-    let stub = read_json(&record);
-    for v in stub["final_states"].as_array().unwrap() {
-        assert_eq!(v["landed_state"], "OnGround", "{v}");
-        assert_eq!(v["armed"], false, "{v}");
-    }
     let closest = stub["closest_approach"]["distance_m"].as_f64().unwrap();
     assert!(closest >= 2.0, "closest approach {closest} m: {}", stub["closest_approach"]);
-    took_off_once(&stub);
+    down_and_launched_once(&stub);
 }
 
 #[test]
@@ -130,36 +151,25 @@ fn killed_while_the_fleet_goes_home_and_resumed() {
 #[test]
 fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
     let _turn = one_at_a_time();
-    let dir = scratch("resume-down");
-    let record = dir.join("stub.json");
-    // PX4's default offboard-loss action: Return, so every vehicle flies home and lands.
-    let sim = Sim::start(&["--vehicles", "10", "--speedup", "10", "--record", record.to_str().unwrap()]);
-    let mut first = executor(&sim, &dir, &[]);
-    kill_when(&mut first, &dir, |j| count(j, "finish") >= 4);
-    std::thread::sleep(Duration::from_secs(8)); // 80 s at 10x: everyone is home and down
-    let journal_path = dir.join("report.journal.jsonl");
-    let mut second = executor(&sim, &dir, &["--resume", journal_path.to_str().unwrap()]);
-    let exit = wait(&mut second, 120);
-    sim.stop();
-    let log = std::fs::read_to_string(dir.join("executor-2.log")).unwrap();
+    // PX4's default offboard-loss action: Return, so every vehicle flies home and lands; 8 s
+    // (80 s at 10x) later everyone is down.
+    let Resumed { exit, log, report, entries, stub, .. } =
+        crash_and_resume("down", &[], |j| count(j, "finish") >= 4, Duration::from_secs(8));
     assert_eq!(exit, Some(1), "a mission nobody can finish is not a success:\n{log}");
-    let report = read_json(&dir.join("report.json"));
     assert_eq!(report["success"], false);
     assert_eq!(report["lost_vehicles"].as_array().unwrap().len(), 10, "{log}");
-    let entries = journal(&dir);
     let after: Vec<&Value> = entries.iter().skip_while(|e| e["event"] != "resumed").collect();
     assert!(after.iter().all(|e| e["event"] != "finish" && e["event"] != "start"), "nothing is credited after the resume");
-    let stub = read_json(&record);
+    down_and_launched_once(&stub);
+}
+
+/// Every vehicle of the stub's record is down and disarmed, and left the ground exactly once:
+/// nothing was armed and launched again.
+fn down_and_launched_once(stub: &Value) {
     for v in stub["final_states"].as_array().unwrap() {
         assert_eq!(v["landed_state"], "OnGround", "{v}");
         assert_eq!(v["armed"], false, "{v}");
     }
-    took_off_once(&stub);
-}
-
-/// Every vehicle of the stub's record left the ground exactly once: nothing was armed and
-/// launched again.
-fn took_off_once(stub: &Value) {
     for track in stub["tracks"].as_array().unwrap() {
         let airborne: Vec<bool> = track["samples"].as_array().unwrap().iter().map(|s| s["airborne"] == true).collect();
         let take_offs = airborne.windows(2).filter(|w| !w[0] && w[1]).count();

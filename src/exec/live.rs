@@ -10,7 +10,7 @@
 //!   replay checks that it reproduces the recorded events.
 use super::journal::{Entry, JournalWriter, Record};
 use crate::alloc::{AgentId, Choice, Mode, Problem, Seconds, Sim, SimError, SimEvent, TaskId};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
 
 /// One change of the live simulator, as made by the flight loop.
@@ -40,7 +40,7 @@ pub(super) fn change(sim: &mut Sim<'_>, c: Change) -> Result<Vec<SimEvent>, SimE
 }
 
 /// One thing that happened, in mission time: the report's view of the journal.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TimelineEvent {
     pub t: Seconds,
     pub vehicle: Option<usize>,
@@ -332,11 +332,18 @@ mod tests {
     use crate::policy::greedy::Greedy;
     use crate::policy::Policy;
 
-    fn site_a() -> (crate::mission::Mission, Problem) {
+    /// site-a's problem and task ids.
+    fn site_a() -> (Problem, Vec<String>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json");
         let mission = crate::mission::load(&path).unwrap();
-        let problem = Problem::from_mission(&mission);
-        (mission, problem)
+        (Problem::from_mission(&mission), mission.tasks.iter().map(|t| t.id.clone()).collect())
+    }
+
+    /// A new flight of `problem` through `rounds`.
+    fn flown<'p>(problem: &'p Problem, ids: &[String], rounds: &[(Seconds, &[usize], Option<usize>)]) -> LiveSim<'p> {
+        let mut live = LiveSim::new(problem, Mode::LeaderFollower, ids.to_vec(), None);
+        fly_rounds(&mut live, rounds);
+        live
     }
 
     /// Rounds of a flight: time moves, vehicles decide, some arrive, one is lost while working.
@@ -361,12 +368,10 @@ mod tests {
 
     #[test]
     fn a_replayed_journal_gives_the_same_state_and_the_same_future() {
-        let (mission, problem) = site_a();
-        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
-        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
-        fly_rounds(&mut flown, &ROUNDS[..3]);
+        let (problem, ids) = site_a();
+        let mut flown = flown(&problem, &ids, &ROUNDS[..3]);
         assert!(flown.entries().iter().any(|e| matches!(e.record, Record::Interrupted { .. } | Record::Reopened { .. })));
-        let mut resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids, flown.entries().to_vec(), None).unwrap();
+        let mut resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), flown.entries().to_vec(), None).unwrap();
         assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
         assert_eq!(format!("{:?}", resumed.agents()), format!("{:?}", flown.agents()));
         fly_rounds(&mut flown, &ROUNDS[3..]);
@@ -378,26 +383,22 @@ mod tests {
 
     #[test]
     fn a_journal_cut_short_loses_only_its_last_events() {
-        let (mission, problem) = site_a();
-        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
-        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
-        fly_rounds(&mut flown, &ROUNDS[..3]);
+        let (problem, ids) = site_a();
+        let flown = flown(&problem, &ids, &ROUNDS[..3]);
         // The crash kept the outputs of the last input from the disk.
         let mut entries = flown.entries().to_vec();
         while entries.last().is_some_and(|e| e.record.is_output()) {
             entries.pop();
         }
-        let resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids, entries, None).unwrap();
+        let resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), entries, None).unwrap();
         assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
         assert_eq!(resumed.entries(), flown.entries(), "the replay records the events the journal lost");
     }
 
     #[test]
     fn a_journal_that_does_not_replay_is_refused_naming_its_line() {
-        let (mission, problem) = site_a();
-        let ids: Vec<String> = mission.tasks.iter().map(|t| t.id.clone()).collect();
-        let mut flown = LiveSim::new(&problem, Mode::LeaderFollower, ids.clone(), None);
-        fly_rounds(&mut flown, &ROUNDS[..2]);
+        let (problem, ids) = site_a();
+        let flown = flown(&problem, &ids, &ROUNDS[..2]);
         let resume = |entries: Vec<Entry>| LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), entries, None).err();
         // Another vehicle's decision.
         let mut entries = flown.entries().to_vec();
@@ -408,7 +409,7 @@ mod tests {
         // An event the rules would not produce.
         let mut entries = flown.entries().to_vec();
         let start = entries.iter().position(|e| matches!(e.record, Record::Start { .. })).unwrap();
-        entries[start].record = Record::Start { task: mission.tasks[0].id.clone(), members: vec![7] };
+        entries[start].record = Record::Start { task: ids[0].clone(), members: vec![7] };
         assert!(resume(entries).expect("refused").to_string().contains("does not reproduce"));
         // A task this mission does not have.
         let mut entries = flown.entries().to_vec();

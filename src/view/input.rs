@@ -4,6 +4,7 @@
 //! file format, not on those types, and reads reports written by earlier runs.
 use super::ViewError;
 use crate::mission::Mission;
+use crate::exec::live::TimelineEvent;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -34,7 +35,7 @@ pub struct TaskRow {
 /// What a flight report adds; all absent in a plan report.
 #[derive(Debug, Clone, Default, Deserialize)]
 pub struct Flight {
-    pub timeline: Option<Vec<TimelineRow>>,
+    pub timeline: Option<Vec<TimelineEvent>>,
     pub predicted_makespan: Option<f64>,
     pub replayed_makespan: Option<f64>,
     pub min_separation_m: Option<f64>,
@@ -45,14 +46,6 @@ pub struct Flight {
     pub all_landed_s: Option<f64>,
     #[serde(default)]
     pub interrupted: bool,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-pub struct TimelineRow {
-    pub t: f64,
-    pub vehicle: Option<usize>,
-    pub event: String,
-    pub task: Option<String>,
 }
 
 impl ReportView {
