@@ -120,7 +120,7 @@ fn kill_and_resume(name: &str, moment: impl Fn(&[Value]) -> bool) {
         let id = &task["id"];
         let finishes = entries.iter().filter(|e| e["event"] == "finish" && &e["task"] == id).count();
         assert_eq!(finishes, 1, "task {id} finished {finishes} times");
-        let start = entries.iter().filter(|e| e["event"] == "start" && &e["task"] == id).next_back().unwrap();
+        let start = entries.iter().rfind(|e| e["event"] == "start" && &e["task"] == id).unwrap();
         assert_eq!(start["members"].as_array().unwrap().len() as u64, task["requirement"].as_u64().unwrap(), "{id}: {start}");
         let done = report["tasks"].as_array().unwrap().iter().find(|t| &t["id"] == id).unwrap();
         assert_eq!(done["members"], start["members"], "{id}");
