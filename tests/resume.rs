@@ -85,7 +85,7 @@ struct Resumed {
 
 /// Against a stub started with `sim_args`: kills the executor at `moment`, waits `pause`,
 /// and resumes the flight to its end.
-fn crash_and_resume(name: &str, sim_args: &[&str], moment: impl Fn(&[Value]) -> bool, pause: Duration) -> Resumed {
+fn crash_and_resume(name: &str, sim_args: &[&str], resume_args: &[&str], moment: impl Fn(&[Value]) -> bool, pause: Duration) -> Resumed {
     let dir = scratch(&format!("resume-{name}"));
     let record = dir.join("stub.json");
     let sim = Sim::start(&[&["--vehicles", "10", "--speedup", "10", "--record", record.to_str().unwrap()], sim_args].concat());
@@ -94,12 +94,12 @@ fn crash_and_resume(name: &str, sim_args: &[&str], moment: impl Fn(&[Value]) -> 
     let before = journal(&dir);
     std::thread::sleep(pause);
     let journal_path = dir.join("report.journal.jsonl");
-    let mut second = executor(&sim, &dir, &["--resume", journal_path.to_str().unwrap()]);
+    let mut second = executor(&sim, &dir, &[&["--resume", journal_path.to_str().unwrap()], resume_args].concat());
     let exit = wait(&mut second, 300);
     sim.stop();
     Resumed {
         exit,
-        log: std::fs::read_to_string(dir.join("executor-2.log")).unwrap(),
+        log: std::fs::read_to_string(dir.join(format!("executor-{}.log", 2 + resume_args.len()))).unwrap(),
         report: read_json(&dir.join("report.json")),
         before,
         entries: journal(&dir),
@@ -111,20 +111,10 @@ fn crash_and_resume(name: &str, sim_args: &[&str], moment: impl Fn(&[Value]) -> 
 fn kill_and_resume(name: &str, moment: impl Fn(&[Value]) -> bool) {
     let _turn = one_at_a_time();
     let Resumed { exit, log, report, before, entries, stub } =
-        crash_and_resume(name, &["--offboard-loss-action", "hold"], moment, Duration::ZERO);
+        crash_and_resume(name, &["--offboard-loss-action", "hold"], &[], moment, Duration::ZERO);
     assert_eq!(exit, Some(0), "the resumed flight succeeds:\n{log}");
     assert!(entries.len() > before.len() && count(&entries, "resumed") == 1, "the journal goes on");
-    let mission = read_json(Path::new(&mission_path("site-a.json")));
-    // Every task exactly once, by its full coalition: the members of its last start.
-    for task in mission["tasks"].as_array().unwrap() {
-        let id = &task["id"];
-        let finishes = entries.iter().filter(|e| e["event"] == "finish" && &e["task"] == id).count();
-        assert_eq!(finishes, 1, "task {id} finished {finishes} times");
-        let start = entries.iter().rfind(|e| e["event"] == "start" && &e["task"] == id).unwrap();
-        assert_eq!(start["members"].as_array().unwrap().len() as u64, task["requirement"].as_u64().unwrap(), "{id}: {start}");
-        let done = report["tasks"].as_array().unwrap().iter().find(|t| &t["id"] == id).unwrap();
-        assert_eq!(done["members"], start["members"], "{id}");
-    }
+    each_task_once_by_its_full_coalition(&entries, &report);
     assert_eq!(report["success"], true);
     assert_eq!(report["lost_vehicles"], serde_json::json!([]), "{log}");
     assert_eq!(report["vehicles_landed"], 10);
@@ -154,7 +144,7 @@ fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
     // PX4's default offboard-loss action: Return, so every vehicle flies home and lands; 8 s
     // (80 s at 10x) later everyone is down.
     let Resumed { exit, log, report, entries, stub, .. } =
-        crash_and_resume("down", &[], |j| count(j, "finish") >= 4, Duration::from_secs(8));
+        crash_and_resume("down", &[], &[], |j| count(j, "finish") >= 4, Duration::from_secs(8));
     assert_eq!(exit, Some(1), "a mission nobody can finish is not a success:\n{log}");
     assert_eq!(report["success"], false);
     assert_eq!(report["lost_vehicles"].as_array().unwrap().len(), 10, "{log}");
@@ -163,18 +153,52 @@ fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
     down_and_launched_once(&stub);
 }
 
-/// Every vehicle of the stub's record is down and disarmed, and left the ground exactly once:
-/// nothing was armed and launched again.
-fn down_and_launched_once(stub: &Value) {
+/// Every task of site-a finished exactly once, by its full coalition: the members of its last
+/// start, which the report names.
+fn each_task_once_by_its_full_coalition(entries: &[Value], report: &Value) {
+    let mission = read_json(Path::new(&mission_path("site-a.json")));
+    // Every task exactly once, by its full coalition: the members of its last start.
+    for task in mission["tasks"].as_array().unwrap() {
+        let id = &task["id"];
+        let finishes = entries.iter().filter(|e| e["event"] == "finish" && &e["task"] == id).count();
+        assert_eq!(finishes, 1, "task {id} finished {finishes} times");
+        let start = entries.iter().rfind(|e| e["event"] == "start" && &e["task"] == id).unwrap();
+        assert_eq!(start["members"].as_array().unwrap().len() as u64, task["requirement"].as_u64().unwrap(), "{id}: {start}");
+        let done = report["tasks"].as_array().unwrap().iter().find(|t| &t["id"] == id).unwrap();
+        assert_eq!(done["members"], start["members"], "{id}");
+    }
+}
+
+/// Every vehicle of the stub's record is on the ground and disarmed.
+fn all_down(stub: &Value) {
     for v in stub["final_states"].as_array().unwrap() {
         assert_eq!(v["landed_state"], "OnGround", "{v}");
         assert_eq!(v["armed"], false, "{v}");
     }
+}
+
+/// [`all_down`], and every vehicle left the ground exactly once: nothing was armed and
+/// launched again.
+fn down_and_launched_once(stub: &Value) {
+    all_down(stub);
     for track in stub["tracks"].as_array().unwrap() {
         let airborne: Vec<bool> = track["samples"].as_array().unwrap().iter().map(|s| s["airborne"] == true).collect();
         let take_offs = airborne.windows(2).filter(|w| !w[0] && w[1]).count();
         assert_eq!(take_offs, 1, "vehicle {} took off {take_offs} times", track["vehicle"]);
     }
+}
+
+#[test]
+fn with_relaunch_vehicles_down_before_the_resume_fly_again_and_finish_the_mission() {
+    let _turn = one_at_a_time();
+    let Resumed { exit, log, report, entries, stub, .. } =
+        crash_and_resume("relaunch", &[], &["--relaunch"], |j| count(j, "finish") >= 4, Duration::from_secs(8));
+    assert_eq!(exit, Some(0), "the relaunched flight succeeds:\n{log}");
+    each_task_once_by_its_full_coalition(&entries, &report);
+    let relaunched = entries.iter().filter(|e| e["event"] == "rejoined" && e["from_home"] == true).count();
+    assert!(relaunched > 0, "nobody was relaunched");
+    assert_eq!(report["vehicles_landed"], 10);
+    all_down(&stub);
 }
 
 #[test]

@@ -466,16 +466,19 @@ impl<'p> Sim<'p> {
     }
 
     /// Live mode: lost `agent` is back in the mission (heard again and controllable): free
-    /// where it was last (its node), deciding next. A failure that its loss alone made (the
-    /// tasks left could not be done) no longer holds. Returns the events since the last call
-    /// that returned events.
-    pub fn rejoin(&mut self, agent: AgentId) -> Vec<SimEvent> {
+    /// where it was last (its node), or at the depot with `at_depot` (it took off again from
+    /// home), deciding next. A failure that its loss alone made (the tasks left could not be
+    /// done) no longer holds. Returns the events since the last call that returned events.
+    pub fn rejoin(&mut self, agent: AgentId, at_depot: bool) -> Vec<SimEvent> {
         if self.agents[agent.0].state != AgentState::Lost {
             return self.take_events();
         }
         let now = self.now;
         self.emit(|_| SimEvent::Rejoined { agent, t: now });
         self.agents[agent.0].state = AgentState::Free;
+        if at_depot {
+            self.agents[agent.0].node = 0;
+        }
         self.home -= 1;
         if matches!(self.failure, Some(Failure::Deadlock { .. } | Failure::Unfinished { .. })) {
             self.failure = None;
@@ -1091,7 +1094,7 @@ mod tests {
         sim.arrived(AgentId(0), 4.0);
         sim.advance(4.0);
         assert!(sim.is_over(), "nobody can staff A: {:?}", sim.outcome().failure);
-        assert_eq!(sim.rejoin(AgentId(1)), vec![SimEvent::Rejoined { agent: AgentId(1), t: 4.0 }]);
+        assert_eq!(sim.rejoin(AgentId(1), false), vec![SimEvent::Rejoined { agent: AgentId(1), t: 4.0 }]);
         assert!(!sim.is_over());
         assert_eq!(sim.agents()[1].state, AgentState::Free);
         assert_eq!(sim.next_turn(), Some(AgentId(1)));
@@ -1104,7 +1107,7 @@ mod tests {
         sim.arrived(AgentId(1), 11.0);
         assert!(sim.is_over());
         assert!(sim.outcome().success(), "{:?}", sim.outcome().failure);
-        assert!(sim.rejoin(AgentId(0)).is_empty(), "only a lost agent rejoins");
+        assert!(sim.rejoin(AgentId(0), false).is_empty(), "only a lost agent rejoins");
     }
 
     use SimEvent::*;

@@ -59,6 +59,10 @@ pub struct FlyArgs {
     /// are; none is armed again.
     #[arg(long, value_name = "JOURNAL", conflicts_with = "dry_run")]
     pub resume: Option<PathBuf>,
+    /// With --resume: launch vehicles found on the ground and disarmed again (they rejoin from
+    /// their homes), instead of leaving them out of the mission.
+    #[arg(long, requires = "resume")]
+    pub relaunch: bool,
     /// Write the flight as a self-contained HTML page (map, planned and executed Gantt charts).
     #[arg(long)]
     pub html: Option<PathBuf>,
@@ -168,10 +172,10 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     options.journal = match &args.resume {
         // A dry run's stub ends with it, so nothing could resume it: a journal only if asked.
-        None if args.dry_run => JournalOptions { path: args.journal.clone(), resume: None },
+        None if args.dry_run => JournalOptions { path: args.journal.clone(), ..JournalOptions::default() },
         None => JournalOptions {
             path: Some(args.journal.clone().unwrap_or_else(|| journal::default_path(args.report.as_deref()))),
-            resume: None,
+            ..JournalOptions::default()
         },
         // A journal that cannot be resumed is bad input, refused before anything connects.
         Some(file) => {
@@ -179,7 +183,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             header
                 .resumable_by(&options.journal_header(&mission, speedup))
                 .map_err(|e| input(anyhow::anyhow!("--resume {}: {e}", file.display())))?;
-            JournalOptions { path: Some(file.clone()), resume: Some(entries) }
+            JournalOptions { path: Some(file.clone()), resume: Some(entries), relaunch: args.relaunch }
         }
     };
     args.learned.prepare(&options.planner)?;

@@ -96,8 +96,9 @@ pub enum Record {
     Arrival { vehicle: usize, task: Option<String> },
     /// A vehicle is out of the mission (silent, out of OFFBOARD, down while the executor was).
     Lost { vehicle: usize, why: String },
-    /// A lost vehicle is back (heard again, flying, taken back into OFFBOARD).
-    Rejoined { vehicle: usize },
+    /// A lost vehicle is back: heard again, flying, taken back into OFFBOARD; or, with
+    /// `from_home`, launched again from the ground (`--relaunch`).
+    Rejoined { vehicle: usize, from_home: bool },
 
     // Outputs of the live simulator.
     /// A vehicle set off for `task` (or home): its decision, or a leader's.

@@ -19,7 +19,8 @@ pub enum Change {
     Advance(Seconds),
     Arrived(AgentId, Seconds),
     Lose(AgentId),
-    Rejoin(AgentId),
+    /// The agent, and whether it rejoins at the depot.
+    Rejoin(AgentId, bool),
     NextTurn,
     Apply(AgentId, Choice),
 }
@@ -30,7 +31,7 @@ pub(super) fn change(sim: &mut Sim<'_>, c: Change) -> Result<Vec<SimEvent>, SimE
         Change::Advance(t) => sim.advance(t),
         Change::Arrived(a, t) => sim.arrived(a, t),
         Change::Lose(a) => sim.lose(a),
-        Change::Rejoin(a) => sim.rejoin(a),
+        Change::Rejoin(a, at_depot) => sim.rejoin(a, at_depot),
         Change::NextTurn => {
             sim.next_turn();
             Vec::new() // its events come with the next change
@@ -123,7 +124,7 @@ impl<'p> LiveSim<'p> {
                 }
                 Record::Arrival { vehicle: v, .. } => live.change(Change::Arrived(vehicle(*v)?, entry.t)),
                 Record::Lost { vehicle: v, .. } => live.change(Change::Lose(vehicle(*v)?)),
-                Record::Rejoined { vehicle: v } => live.change(Change::Rejoin(vehicle(*v)?)),
+                Record::Rejoined { vehicle: v, from_home } => live.change(Change::Rejoin(vehicle(*v)?, *from_home)),
                 output if output.is_output() => {
                     if expected.pop_front().map(|(_, r)| r).as_ref() != Some(output) {
                         return Err(diverged(format!("the replay does not reproduce {output:?}")));
@@ -179,11 +180,11 @@ impl<'p> LiveSim<'p> {
         events
     }
 
-    /// Takes lost `agent` back into the mission.
-    pub fn rejoin(&mut self, agent: AgentId, t: Seconds) -> Vec<SimEvent> {
+    /// Takes lost `agent` back into the mission (`from_home`: launched again from the ground).
+    pub fn rejoin(&mut self, agent: AgentId, t: Seconds, from_home: bool) -> Vec<SimEvent> {
         self.flush_advance();
-        self.push(t, Record::Rejoined { vehicle: agent.0 });
-        let events = self.change(Change::Rejoin(agent));
+        self.push(t, Record::Rejoined { vehicle: agent.0, from_home });
+        let events = self.change(Change::Rejoin(agent, from_home));
         self.outputs(&events);
         events
     }
@@ -294,7 +295,7 @@ impl<'p> LiveSim<'p> {
 }
 
 /// The timeline's view of a record (`commit`, `go home`, `arrived`, `home`, `start`,
-/// `finish`, `interrupted`, `abandoned`, `lost…`, `rejoined`, `abort…`, `resumed`); none for
+/// `finish`, `interrupted`, `abandoned`, `lost…`, `rejoined`, `relaunched`, `abort…`, `resumed`); none for
 /// the rest.
 fn timeline_event(entry: &Entry) -> Option<TimelineEvent> {
     let at = |vehicle: Option<usize>, event: &str, task: Option<&String>| TimelineEvent {
@@ -311,7 +312,7 @@ fn timeline_event(entry: &Entry) -> Option<TimelineEvent> {
         Record::Interrupted { task, vehicle } => at(Some(*vehicle), "interrupted", Some(task)),
         Record::Abandoned { vehicle, task } => at(Some(*vehicle), "abandoned", Some(task)),
         Record::Lost { vehicle, why } => at(Some(*vehicle), why, None),
-        Record::Rejoined { vehicle } => at(Some(*vehicle), "rejoined", None),
+        Record::Rejoined { vehicle, from_home } => at(Some(*vehicle), if *from_home { "relaunched" } else { "rejoined" }, None),
         Record::Abort { why } => at(None, &format!("abort: {why}"), None),
         Record::Resumed { .. } => at(None, "resumed", None),
         _ => return None,

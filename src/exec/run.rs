@@ -75,6 +75,9 @@ pub struct JournalOptions {
     /// Resume the flight these entries recorded (the journal at `path`, checked by
     /// [`super::journal::read_for`] and [`Header::resumable_by`]).
     pub resume: Option<Vec<Entry>>,
+    /// Resuming: launch vehicles found on the ground and disarmed again, instead of leaving
+    /// them out of the mission.
+    pub relaunch: bool,
 }
 
 impl ExecOptions {
@@ -561,6 +564,7 @@ impl<'m> Loop<'m> {
         let now = self.now();
         self.sim.record(now, Record::Resumed { unix_ms: unix_ms() });
         let status = self.fleet.status();
+        let mut relaunch = Vec::new();
         for (v, taken) in taken.into_iter().enumerate() {
             let agent = &self.sim.agents()[v];
             let (state, task) = (agent.state, agent.task);
@@ -574,7 +578,12 @@ impl<'m> Loop<'m> {
                 Err(e) => Some(format!("lost: not taken back into OFFBOARD ({e})")),
                 // Done and down (or landing) at home: nothing lost.
                 Ok(false) if state == AgentState::Home => continue,
-                Ok(false) => Some("lost: down or landing when the flight was resumed".to_string()),
+                Ok(false) => {
+                    if self.options.journal.relaunch && status[v].landed && !status[v].armed {
+                        relaunch.push(v);
+                    }
+                    Some("lost: down or landing when the flight was resumed".to_string())
+                }
                 Ok(true) => {
                     let leg = match (state, task) {
                         (AgentState::Home, _) => Some(hold(home, true, true)),
@@ -598,6 +607,36 @@ impl<'m> Loop<'m> {
                 self.lost[v] = true;
                 self.sim.lose(AgentId(v), now, why);
             }
+        }
+        self.relaunch(relaunch).await;
+    }
+
+    /// `--relaunch`: launches `vehicles` (down and out of the mission) again, in parallel;
+    /// each that is airborne at its layer rejoins from its home.
+    async fn relaunch(&mut self, vehicles: Vec<usize>) {
+        let mut all = tokio::task::JoinSet::new();
+        for v in vehicles {
+            let (fleet, altitude) = (self.fleet.clone(), self.options.layers.altitude(v));
+            all.spawn(async move { (v, fleet.relaunch(v, altitude).await) });
+        }
+        let mut launched_ok = Vec::new();
+        while let Some(joined) = all.join_next().await {
+            let Ok((v, launched)) = joined else { continue };
+            if let Err(e) = launched {
+                tracing::warn!(vehicle = v, "not relaunched: {e}");
+                continue;
+            }
+            launched_ok.push(v);
+        }
+        // They rejoin now, not at the crash: the events due meanwhile come first (the loss of
+        // those that went down, before, kept them from being credited).
+        let now = self.now();
+        self.sim.advance(now);
+        for v in launched_ok {
+            let home = self.home_of(v);
+            self.lost[v] = false;
+            self.legs[v] = Some(Leg { from: home, to: home, depart: now, home: false, arrived: true });
+            self.sim.rejoin(AgentId(v), now, true);
         }
     }
 
@@ -623,7 +662,7 @@ impl<'m> Loop<'m> {
                     self.lost[v] = false;
                     let here = Point { x: s.position.x, y: s.position.y };
                     self.legs[v] = Some(Leg { from: here, to: here, depart: now, home: false, arrived: true });
-                    self.sim.rejoin(AgentId(v), now);
+                    self.sim.rejoin(AgentId(v), now, false);
                 }
                 Ok(Ok(_)) => tracing::warn!(vehicle = v, "not rejoined: no longer flying or heard"),
                 Ok(Err(e)) => tracing::warn!(vehicle = v, "not rejoined: {e}"),

@@ -114,6 +114,22 @@ impl Fleet {
         self.shared.take_back(vehicle).await
     }
 
+    /// Launches `vehicle`, on the ground and disarmed, again to `altitude_m` as the take-off
+    /// does (`--resume --relaunch`).
+    pub async fn relaunch(&self, vehicle: usize, altitude_m: f64) -> Result<(), FleetError> {
+        self.shared.check_index(vehicle)?;
+        let t = self.shared.telemetry(vehicle);
+        if !(t.landed_state == LandedState::OnGround && !t.armed) {
+            return Err(FleetError::Aborted {
+                vehicle,
+                system_id: system_id(vehicle),
+                what: "relaunch",
+                reason: "it is not on the ground and disarmed".into(),
+            });
+        }
+        self.shared.take_off_one(vehicle, altitude_m.max(MIN_TAKEOFF_ALTITUDE_M)).await
+    }
+
     /// [`Fleet::take_back`] for every vehicle, in parallel.
     pub async fn take_back_all(&self) -> Vec<Result<bool, FleetError>> {
         let mut all = JoinSet::new();
