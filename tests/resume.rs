@@ -3,8 +3,8 @@
 //! moment read from its journal, a second one started with `--resume`. Against vehicles that
 //! hold on offboard loss (PX4's COM_OBL_RC_ACT = 5), the resumed flight finishes the mission:
 //! every task exactly once by its full coalition, every vehicle landed, separation kept.
-//! Against PX4's default (Return), the vehicles are down before the resume, and nothing is
-//! armed again or credited.
+//! Against PX4's default (Return), the vehicles are down before the resume: nothing is armed
+//! again or credited, unless `--relaunch` launches them again to finish the mission.
 #![cfg(unix)]
 
 mod common;
