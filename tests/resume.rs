@@ -56,20 +56,6 @@ fn kill_when(child: &mut Child, dir: &Path, moment: impl Fn(&[Value]) -> bool) {
     child.wait().unwrap();
 }
 
-fn wait(child: &mut Child, wall_s: u64) -> Option<i32> {
-    let until = Instant::now() + Duration::from_secs(wall_s);
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status.code();
-        }
-        if Instant::now() > until {
-            let _ = child.kill();
-            panic!("still running after {wall_s} s");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-}
-
 /// What a crash and its resume left.
 struct Resumed {
     exit: Option<i32>,
@@ -95,7 +81,7 @@ fn crash_and_resume(name: &str, sim_args: &[&str], resume_args: &[&str], moment:
     std::thread::sleep(pause);
     let journal_path = dir.join("report.journal.jsonl");
     let mut second = executor(&sim, &dir, &[&["--resume", journal_path.to_str().unwrap()], resume_args].concat());
-    let exit = wait(&mut second, 300);
+    let exit = common::wait(&mut second, 300).code();
     sim.stop();
     Resumed {
         exit,

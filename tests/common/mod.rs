@@ -4,7 +4,8 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::time::{Duration, Instant};
 
 pub fn swarm() -> Command {
     Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
@@ -29,6 +30,21 @@ pub fn scratch(name: &str) -> PathBuf {
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("nothing at {}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Waits for `child` to exit, at most `wall_s` (then kills it and fails).
+pub fn wait(child: &mut Child, wall_s: u64) -> ExitStatus {
+    let until = Instant::now() + Duration::from_secs(wall_s);
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if Instant::now() > until {
+            let _ = child.kill();
+            panic!("still running after {wall_s} s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// A `swarm-exec sim` process and the port its shared socket bound; killed on drop.
