@@ -442,7 +442,7 @@ fn unsigned_vehicles_fail_a_keyed_preflight_saying_they_do_not_sign() {
 }
 
 #[test]
-fn a_key_file_others_can_read_is_refused_with_exit_2() {
+fn a_readable_key_file_is_exit_2_and_a_keygen_key_signs_a_dry_run() {
     use std::os::unix::fs::PermissionsExt;
     let (path, _) = key_file("cli");
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
@@ -461,5 +461,19 @@ fn a_key_file_others_can_read_is_refused_with_exit_2() {
     assert_eq!(std::fs::metadata(&fresh).unwrap().permissions().mode() & 0o777, 0o600);
     swarm_sitl::SigningKey::from_file(&fresh).unwrap();
     assert_eq!(keygen(&fresh).status.code(), Some(2));
+    // A dry run with that key: the stub holds it too, and everything on the wire is signed.
+    let report = path.with_file_name("signed.json");
+    let small = format!("{}/mission/small.json", env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .args(["--mission", &small, "--dry-run", "--speedup", "10", "--policy", "greedy", "--signing-key"])
+        .arg(&fresh)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["success"], true);
+    assert_eq!(r["spoofed_frames"], serde_json::json!([0, 0, 0]));
     std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
 }

@@ -92,8 +92,8 @@ pub struct FlyArgs {
     #[arg(long, default_value_t = swarm_exec::exec::fleet::DEFAULT_SYSTEM_ID)]
     pub system_id: u8,
     /// MAVLink 2 signing with the key in FILE (64 hex characters or 32 raw bytes, mode 0600;
-    /// `swarm-exec keygen FILE` makes one).
-    #[arg(long, value_name = "FILE", conflicts_with = "dry_run")]
+    /// `swarm-exec keygen FILE` makes one); in a dry run the stub holds the same key.
+    #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
     /// SYSID=HOST:PORT: vehicle SYSID is at this address only (repeatable); others are learned
     /// from their first HEARTBEAT.
@@ -194,8 +194,12 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let _inside = runtime.enter();
         Interrupts::unix_signals().map_err(|e| CliError::Failed(anyhow::anyhow!("cannot handle signals: {e}")))?
     };
+    let signing_key = match &args.signing_key {
+        Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
+        None => None,
+    };
     let report = if args.dry_run {
-        let dry = DryRun { speedup, ..DryRun::default() };
+        let dry = DryRun { speedup, signing_key, ..DryRun::default() };
         runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r)
     } else {
         if mission.origin.is_none() {
@@ -217,10 +221,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
         config.lost_after_s = lost_after_s;
         config.security = Security {
             system_id: args.system_id,
-            signing_key: match &args.signing_key {
-                Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
-                None => None,
-            },
+            signing_key,
             fixed_routes: args
                 .vehicle_address
                 .iter()

@@ -11,7 +11,7 @@ use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use crate::mission::{geodesy, GeoOrigin, Mission};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use swarm_sitl::{Fault, GeoPoint, Ports, SitlConfig, SitlRecord};
+use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord};
 
 #[derive(Debug, Clone)]
 pub struct DryRun {
@@ -22,11 +22,13 @@ pub struct DryRun {
     pub ports: Ports,
     pub faults: Vec<Fault>,
     pub seed: u64,
+    /// MAVLink 2 signing on both sides (the stub and the executor hold the same key).
+    pub signing_key: Option<SigningKey>,
 }
 
 impl Default for DryRun {
     fn default() -> Self {
-        DryRun { speedup: 1.0, ports: Ports::EPHEMERAL, faults: Vec::new(), seed: 0 }
+        DryRun { speedup: 1.0, ports: Ports::EPHEMERAL, faults: Vec::new(), seed: 0, signing_key: None }
     }
 }
 
@@ -54,6 +56,7 @@ pub async fn dry_run(
         origin: GeoPoint { lat_deg: lat, lon_deg: lon, alt_m },
         faults: dry.faults.clone(),
         seed: dry.seed,
+        signing_key: dry.signing_key.clone(),
         ..SitlConfig::default()
     })
     .await
@@ -62,7 +65,8 @@ pub async fn dry_run(
     let mut stub_sockets: Vec<SocketAddr> = sitl.endpoints().iter().map(|e| e.local).collect();
     stub_sockets.dedup();
     let endpoints = stub_sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect();
-    let config = FleetConfig { endpoints, speedup: dry.speedup, ..FleetConfig::px4_sitl(mission.fleet.size, origin) };
+    let mut config = FleetConfig { endpoints, speedup: dry.speedup, ..FleetConfig::px4_sitl(mission.fleet.size, origin) };
+    config.security.signing_key = dry.signing_key.clone();
     let result = async {
         let fleet = Fleet::connect(config).await?;
         execute(mission, &fleet, options, shutdown).await
