@@ -8,21 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A small valid mission that each case breaks in one place.
+/// A small valid mission that each case breaks in one place (shared with the parser's tests).
 fn valid() -> Value {
-    json!({
-        "version": 1,
-        "name": "hostile",
-        "origin": {"lat": 47.397742, "lon": 8.545594, "alt_m": 488.0},
-        "fleet": {"size": 3, "speed_mps": 5.0, "altitude_m": 15.0},
-        "depot": {"x": 0.0, "y": 0.0},
-        "max_wait_s": 60.0,
-        "tasks": [
-            {"id": "crate-1", "x": 120.0, "y": 40.0, "requirement": 3, "duration_s": 30.0},
-            {"id": "brace-2", "x": -10.0, "y": 5.5, "requirement": 1, "duration_s": 0.0},
-            {"id": "inspect-3", "lat": 47.398, "lon": 8.546, "requirement": 2, "duration_s": 10.0}
-        ]
-    })
+    serde_json::from_str(include_str!("fixtures/valid-mission.json")).unwrap()
 }
 
 fn changed(change: impl FnOnce(&mut Value)) -> Vec<u8> {

@@ -201,21 +201,10 @@ mod tests {
     use super::*;
     use serde_json::{json, Value};
 
-    /// A small valid mission that each error test breaks in one place.
+    /// A small valid mission that each error test breaks in one place (shared with
+    /// tests/hostile_missions.rs).
     fn valid() -> Value {
-        json!({
-            "version": 1,
-            "name": "test",
-            "origin": {"lat": 47.397742, "lon": 8.545594, "alt_m": 488.0},
-            "fleet": {"size": 3, "speed_mps": 5.0, "altitude_m": 15.0},
-            "depot": {"x": 0.0, "y": 0.0},
-            "max_wait_s": 60.0,
-            "tasks": [
-                {"id": "crate-1", "x": 120.0, "y": 40.0, "requirement": 3, "duration_s": 30.0},
-                {"id": "brace-2", "x": -10.0, "y": 5.5, "requirement": 1, "duration_s": 0.0},
-                {"id": "inspect-3", "lat": 47.398, "lon": 8.546, "requirement": 2, "duration_s": 10.0}
-            ]
-        })
+        serde_json::from_str(include_str!("../../tests/fixtures/valid-mission.json")).unwrap()
     }
 
     /// The error message for `mission`, which must fail to parse.
@@ -246,7 +235,7 @@ mod tests {
     #[test]
     fn valid_mission_parses() {
         let m = parse(&valid().to_string()).unwrap();
-        assert_eq!(m.name.as_deref(), Some("test"));
+        assert_eq!(m.name.as_deref(), Some("valid"));
         assert_eq!(
             m.fleet,
             Fleet {
