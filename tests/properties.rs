@@ -327,8 +327,13 @@ fn json_value() -> impl Strategy<Value = serde_json::Value> {
     })
 }
 
+/// 2000 cases, or PROPTEST_CASES for a long fuzzing run.
+fn parser_cases() -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(2000)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(parser_cases()))]
 
     /// The mission parser never panics, whatever it is fed, and its messages never carry
     /// control characters to the terminal.

@@ -132,17 +132,13 @@ fn sane(t: &Telemetry, before: &Telemetry, now_s: f64) -> bool {
     p.is_finite() && (p == q || PLAUSIBLE.position(before.position.zip(before.position_s), p, now_s))
 }
 
-fn cases() -> u32 {
-    std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(256)
-}
-
 fn arb_signature() -> impl Strategy<Value = Option<Vec<u8>>> {
     prop::option::of(prop::collection::vec(any::<u8>(), 13))
 }
 
 proptest! {
-    // 256 cases in CI; PROPTEST_CASES for a long run (an explicit `cases` would override it).
-    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+    // proptest's default: 256 cases in CI, PROPTEST_CASES for a long run.
+    #![proptest_config(ProptestConfig::default())]
 
     #[test]
     fn arbitrary_bytes_change_nothing(bytes in prop::collection::vec(any::<u8>(), 0..600), keyed in any::<bool>()) {
