@@ -2,6 +2,8 @@
 //! stub while a second socket on the machine (the attacker) sends MAVLink frames with a fleet
 //! vehicle's system id. Each test takes its own free ports and runs at 10× speed.
 
+mod common;
+
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -436,7 +438,7 @@ fn unsigned_vehicles_fail_a_keyed_preflight_saying_they_do_not_sign() {
         let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.expect("preflight ends within 60 s");
         let e = result.err().expect("preflight fails").to_string();
         assert!(e.contains("only unsigned MAVLink") && e.contains("sysid 1") && e.contains("sysid 2"), "{e}");
-        assert!(e.contains("SETUP_SIGNING"), "{e}");
+        assert!(e.contains("swarm-exec setup-signing"), "{e}");
         sitl.shutdown().await;
     });
 }
@@ -476,4 +478,100 @@ fn a_readable_key_file_is_exit_2_and_a_keygen_key_signs_a_dry_run() {
     assert_eq!(r["success"], true);
     assert_eq!(r["spoofed_frames"], serde_json::json!([0, 0, 0]));
     std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+}
+
+/// SETUP_SIGNING keys the stub's link as PX4's `check_for_signing` keys a MAVLink instance:
+/// taken unsigned while unkeyed, then only signed with the current key; the blank key, signed,
+/// switches signing off.
+#[test]
+fn setup_signing_keys_the_stub_as_px4_rules_say() {
+    use swarm_sitl::signing::{self, Signature};
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let sitl = start(SitlConfig { vehicles: 1, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() }).await.unwrap();
+        let stub = sitl.endpoints()[0].local;
+        let gcs = UdpSocket::bind("127.0.0.1:0").unwrap();
+        gcs.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let (a, b) = (swarm_sitl::SigningKey::generate(), swarm_sitl::SigningKey::generate());
+        // How the stub's next frames are signed, judged with a fresh verifier for `key`.
+        let signed_as = |key: &swarm_sitl::SigningKey| {
+            let mut buf = [0u8; 2048];
+            let verifier = key.signer(9);
+            gcs.set_nonblocking(true).unwrap(); // what was sent before the change
+            while gcs.recv(&mut buf).is_ok() {}
+            gcs.set_nonblocking(false).unwrap();
+            let mut last = None;
+            for _ in 0..5 {
+                let len = gcs.recv(&mut buf).expect("the stub keeps talking");
+                last = signing::decode(&buf[..len], Some(&verifier)).0.last().map(|f| f.signature);
+            }
+            last
+        };
+        let send = |msg: &MavMessage, signer: Option<&mavlink::SigningData>| {
+            gcs.send_to(&gcs_frame(200, msg, signer), stub).unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+        };
+        send(&gcs_heartbeat(), None);
+        assert_eq!(signed_as(&a), Some(Signature::Unsigned));
+        send(&signing::setup_signing(1, Some(&a)), None);
+        assert_eq!(signed_as(&a), Some(Signature::Valid), "unkeyed: an unsigned SETUP_SIGNING installs the key");
+        send(&signing::setup_signing(1, Some(&b)), None);
+        send(&signing::setup_signing(1, None), None);
+        assert_eq!(signed_as(&a), Some(Signature::Valid), "keyed: unsigned SETUP_SIGNING ignored");
+        let owner = a.signer(3);
+        send(&signing::setup_signing(1, None), Some(&owner));
+        assert_eq!(signed_as(&a), Some(Signature::Unsigned), "the signed blank key switches signing off");
+        sitl.shutdown().await;
+    });
+}
+
+fn gcs_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA { mavtype: MavType::MAV_TYPE_GCS, ..Default::default() })
+}
+
+/// `setup-signing` over a trusted link keys an unkeyed `swarm-exec sim` (separate process), as
+/// SETUP_SIGNING keys PX4; the keyed stub then ignores another key, and flies a mission for an
+/// executor with the key.
+#[test]
+fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
+    use common::{read_json, scratch, stderr, swarm, Sim};
+    let dir = scratch("setup-signing");
+    let (key, other) = (dir.join("key"), dir.join("other"));
+    for file in [&key, &other] {
+        swarm_sitl::SigningKey::generate().write_new(file).unwrap();
+    }
+    let sim = Sim::start(&["--vehicles", "3", "--speedup", "10"]);
+    let setup = |file: &std::path::Path, timeout_s: &str| {
+        swarm()
+            .args(["setup-signing", "--vehicles", "3", "--timeout-s", timeout_s, "--connect", &sim.connect(), "--signing-key"])
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let out = setup(&key, "30");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout.contains("installed on [1, 2, 3]"), "{stdout}");
+    let out = setup(&key, "30");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("already there on [1, 2, 3]"), "{}", stderr(&out));
+    // Keyed vehicles take no other key, and do not even answer it.
+    let out = setup(&other, "3");
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("never heard from system ids 1, 2, 3"), "{}", stderr(&out));
+    // The executor with the key flies them; everything it believed was signed.
+    let report = dir.join("report.json");
+    let out = swarm()
+        .args(["--mission", &common::mission_path("small.json"), "--speedup", "10", "--policy", "greedy", "--connect", &sim.connect()])
+        .arg("--signing-key")
+        .arg(&key)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let r = read_json(&report);
+    assert_eq!(r["success"], true);
+    assert_eq!(r["spoofed_frames"], serde_json::json!([0, 0, 0]));
+    sim.stop();
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -134,9 +134,10 @@ pub struct SitlHandle {
     tasks: Vec<JoinHandle<()>>,
 }
 
-/// Locks the world; a panic elsewhere while holding it leaves plain data behind, still usable.
-fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
-    world.lock().unwrap_or_else(|e| e.into_inner())
+/// Locks plain data (the world, a socket's state); a panic elsewhere while holding it leaves
+/// data behind that is still usable.
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Validates `config`, binds every socket and spawns the tasks; returns once the vehicles are

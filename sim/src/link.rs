@@ -10,11 +10,17 @@
 //! MAVLink frame it replies to that frame's source address instead (PX4 does the same), so a
 //! client may listen on the remote port or send from anywhere.
 //!
-//! Signing ([`SitlConfig::signing_key`]): every frame sent is signed (each socket is one PX4
-//! link with its own link id); of what arrives, only validly signed frames, and unsigned
-//! HEARTBEAT and RADIO_STATUS ([`signing::accepted_unsigned`]), reach the vehicles; and only a
-//! validly signed frame moves the reply address, so a spoofer cannot pull the telemetry to
-//! itself.
+//! Signing ([`SitlConfig::signing_key`], or a key installed by SETUP_SIGNING): every frame sent
+//! is signed (each socket is one PX4 link with its own link id); of what arrives, only validly
+//! signed frames, and unsigned HEARTBEAT and RADIO_STATUS ([`signing::accepted_unsigned`]),
+//! reach the vehicles; and only a validly signed frame moves the reply address, so a spoofer
+//! cannot pull the telemetry to itself.
+//!
+//! SETUP_SIGNING for a vehicle on a socket keys (or, with the blank key, un-keys) that socket,
+//! as PX4 keys the MAVLink instance it arrived on (`check_for_signing` in
+//! `src/modules/mavlink/mavlink_sign_control.cpp`): an unkeyed link takes it unsigned, a keyed
+//! one only validly signed (what [`admitted`] lets through). PX4 also writes the key to its SD
+//! card; the stub keeps it for the life of the process.
 //!
 //! Loss is decided per MAVLink message by a ChaCha8 RNG seeded with the config seed, one
 //! stream per vehicle and direction, so a run is reproducible for a given seed and traffic.
@@ -24,7 +30,8 @@
 use crate::autopilot::AUTOPILOT_COMPONENT_ID;
 use crate::config::{Fault, Ports, SitlConfig};
 use crate::error::SitlError;
-use crate::signing::{self, Signature};
+use crate::lock;
+use crate::signing::{self, Signature, SigningKey};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message, SigningData};
 use rand::{Rng, SeedableRng};
@@ -90,13 +97,24 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
 /// has no configured remote), and its signing state.
 struct Socket {
     socket: UdpSocket,
+    link_id: u8,
     peer: Mutex<Option<SocketAddr>>,
-    signer: Option<SigningData>,
+    signer: Mutex<Option<Arc<SigningData>>>,
 }
 
 impl Socket {
     fn peer(&self) -> Option<SocketAddr> {
-        *self.peer.lock().unwrap_or_else(|e| e.into_inner())
+        *lock(&self.peer)
+    }
+
+    fn signer(&self) -> Option<Arc<SigningData>> {
+        lock(&self.signer).clone()
+    }
+
+    /// SETUP_SIGNING: from now on sign with `key` (a fresh replay state), or not at all.
+    fn rekey(&self, key: Option<SigningKey>) {
+        tracing::info!(link_id = self.link_id, keyed = key.is_some(), "SETUP_SIGNING: link signing changed");
+        *lock(&self.signer) = key.map(|k| Arc::new(k.signer(self.link_id)));
     }
 
     fn send(&self, bytes: &[u8]) {
@@ -231,8 +249,9 @@ impl Network {
             let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
             sockets.push(Arc::new(Socket {
                 socket,
+                link_id,
                 peer: Mutex::new(remote),
-                signer: config.signing_key.as_ref().map(|k| k.signer(link_id)),
+                signer: Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id)))),
             }));
         }
         let socket_of: Vec<usize> = (0..n)
@@ -333,7 +352,7 @@ impl Outbound {
             return;
         }
         let socket = &self.sockets[self.socket_of[vehicle]];
-        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg, socket.signer.as_ref()) else {
+        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg, socket.signer().as_deref()) else {
             return;
         };
         match &path.delay {
@@ -367,21 +386,28 @@ impl Receiver {
     }
 
     fn datagram(&mut self, datagram: &[u8], from: SocketAddr) {
-        let (frames, malformed) = signing::decode(datagram, self.socket.signer.as_ref());
+        let signer = self.socket.signer();
+        let (frames, malformed) = signing::decode(datagram, signer.as_deref());
         if malformed > 0 {
             tracing::warn!(%from, len = datagram.len(), malformed, "malformed MAVLink data dropped");
         }
-        let signed_link = self.socket.signer.is_some();
         for frame in frames {
-            let (deliver, moves_peer) = admitted(&frame, signed_link);
+            let (deliver, moves_peer) = admitted(&frame, signer.is_some());
             if !deliver {
                 tracing::debug!(%from, system_id = frame.header.system_id, message = frame.msg.message_name(), signature = ?frame.signature, "frame refused: not validly signed");
                 continue;
             }
             if moves_peer {
-                *self.socket.peer.lock().unwrap_or_else(|e| e.into_inner()) = Some(from);
+                *lock(&self.socket.peer) = Some(from);
             }
             let signing::Frame { header, msg, .. } = frame;
+            if let MavMessage::SETUP_SIGNING(setup) = &msg {
+                let ours = self.paths.iter().any(|(v, _)| usize::from(setup.target_system) == v + 1);
+                if ours && setup.target_component == AUTOPILOT_COMPONENT_ID {
+                    self.socket.rekey(signing::requested_key(setup));
+                }
+                continue; // the link's business, not the vehicle's
+            }
             // Shared socket: dispatch by target system (broadcasts and untargeted messages
             // go to every vehicle); own socket: everything goes to its vehicle, which ignores
             // what is addressed to others.

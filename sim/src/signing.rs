@@ -10,7 +10,7 @@
 //! 2015, as the MAVLink spec asks) and never go back within a process, so they also grow
 //! across restarts.
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
 use mavlink::error::MessageReadError;
 use mavlink::{
     MAVLinkMessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message, SigningConfig,
@@ -129,6 +129,34 @@ impl SigningKey {
     pub fn signer(&self, link_id: u8) -> SigningData {
         SigningData::from_config(SigningConfig::new(self.0, link_id, true, false))
     }
+}
+
+/// MAVLink signature timestamps: 10 µs units since 2015-01-01 00:00 UTC (the spec's epoch).
+pub fn timestamp_now() -> u64 {
+    const EPOCH_2015_S: u64 = 1_420_070_400;
+    let unix = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    (unix.as_micros() / 10) as u64 - EPOCH_2015_S * 100_000
+}
+
+/// SETUP_SIGNING for `target_system`'s autopilot: install `key` (starting at the current
+/// timestamp), or with `None` the blank key and timestamp 0 that switch signing off.
+pub fn setup_signing(target_system: u8, key: Option<&SigningKey>) -> MavMessage {
+    MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+        initial_timestamp: key.map_or(0, |_| timestamp_now()),
+        target_system,
+        target_component: 1,
+        secret_key: key.map_or([0; KEY_LEN], |k| k.0),
+    })
+}
+
+/// What a SETUP_SIGNING asks for: a key, or (blank key and timestamp 0) no signing. As PX4's
+/// `check_for_signing` (`src/modules/mavlink/mavlink_sign_control.cpp`), a blank key with a
+/// non-zero timestamp is a key.
+pub fn requested_key(setup: &SETUP_SIGNING_DATA) -> Option<SigningKey> {
+    let blank = setup.initial_timestamp == 0 && setup.secret_key == [0; KEY_LEN];
+    (!blank).then_some(SigningKey(setup.secret_key))
 }
 
 /// What a received frame's signature says.
@@ -291,6 +319,19 @@ mod tests {
         assert_eq!(verdict(&forged, &receiver), Signature::Invalid);
         let later = encode(header(2), &msg, Some(&sender)).unwrap();
         assert_eq!(verdict(&later, &receiver), Signature::Valid, "newer timestamps pass");
+    }
+
+    #[test]
+    fn setup_signing_carries_the_key_or_switches_signing_off() {
+        let MavMessage::SETUP_SIGNING(install) = setup_signing(4, Some(&key(5))) else { unreachable!() };
+        assert_eq!((install.target_system, install.target_component), (4, 1));
+        assert_eq!(requested_key(&install), Some(key(5)));
+        // 2026 is about 3.8e13 units of 10 µs after 2015.
+        assert!((3.0e13..5.0e13).contains(&(install.initial_timestamp as f64)), "{}", install.initial_timestamp);
+        let MavMessage::SETUP_SIGNING(off) = setup_signing(4, None) else { unreachable!() };
+        assert_eq!(requested_key(&off), None);
+        let zero_with_time = SETUP_SIGNING_DATA { initial_timestamp: 1, ..off };
+        assert_eq!(requested_key(&zero_with_time), Some(SigningKey([0; KEY_LEN])));
     }
 
     #[test]

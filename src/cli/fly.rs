@@ -119,7 +119,7 @@ fn parse_vehicle_address(s: &str, vehicles: usize) -> Result<(usize, SocketAddr)
     Ok((id - 1, addr.trim().parse().map_err(|e| bad(format!("address: {e}")))?))
 }
 
-fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
+pub(super) fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
     if let Some(remote) = s.strip_prefix("udpout://") {
         let remote = remote
             .parse()

@@ -1,7 +1,10 @@
-//! `swarm-exec keygen FILE`: a new MAVLink 2 signing key, readable by its owner only.
-use super::{CliError, CliResult};
+//! The signing key: `swarm-exec keygen FILE` writes a new one, readable by its owner only;
+//! `swarm-exec setup-signing` puts it on the vehicles over a trusted link (SETUP_SIGNING).
+use super::{input, CliError, CliResult};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
+use swarm_exec::exec::fleet::{install_key, SigningSetup, DEFAULT_SYSTEM_ID};
 use swarm_sitl::{KeyError, SigningKey};
 
 #[derive(Debug, clap::Args)]
@@ -17,6 +20,54 @@ pub fn keygen(args: KeygenArgs) -> CliResult {
             Ok(ExitCode::SUCCESS)
         }
         Err(e @ KeyError::Write { .. }) if args.file.exists() => Err(CliError::Input(e.into())),
+        Err(e) => Err(CliError::Failed(e.into())),
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SetupSigningArgs {
+    /// The key to install (as for --signing-key).
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: PathBuf,
+    /// The trusted link's UDP endpoints, as for flying (`HOST:PORT`, `udpin://`, `udpout://`).
+    #[arg(long = "connect", value_name = "ENDPOINT", required = true)]
+    pub connect: Vec<String>,
+    /// Vehicles (system ids 1..=N) that must end up signing with the key.
+    #[arg(long)]
+    pub vehicles: usize,
+    /// Our MAVLink system id (component 190).
+    #[arg(long, default_value_t = DEFAULT_SYSTEM_ID)]
+    pub system_id: u8,
+    /// Give up on vehicles that do not sign with the key within this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub timeout_s: f64,
+}
+
+pub fn setup_signing(args: SetupSigningArgs) -> CliResult {
+    let key = SigningKey::from_file(&args.signing_key).map_err(input)?;
+    if !(1..=254).contains(&args.vehicles) {
+        return Err(input(anyhow::anyhow!("--vehicles must be 1..=254, got {}", args.vehicles)));
+    }
+    if !(args.timeout_s.is_finite() && args.timeout_s > 0.0) {
+        return Err(input(anyhow::anyhow!("--timeout-s must be a positive number, got {}", args.timeout_s)));
+    }
+    let endpoints = args.connect.iter().map(|s| super::fly::parse_endpoint(s)).collect::<Result<Vec<_>, _>>()?;
+    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
+    let setup = SigningSetup {
+        endpoints: &endpoints,
+        vehicles: args.vehicles,
+        system_id: args.system_id,
+        key: &key,
+        timeout: Duration::from_secs_f64(args.timeout_s),
+    };
+    match runtime.block_on(install_key(setup)) {
+        Ok(keyed) => {
+            println!(
+                "signing key on all {} vehicles: installed on {:?}, already there on {:?}",
+                args.vehicles, keyed.installed, keyed.already
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Err(e) => Err(CliError::Failed(e.into())),
     }
 }

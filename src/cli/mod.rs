@@ -57,6 +57,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Write a new MAVLink 2 signing key for --signing-key (mode 0600).
     Keygen(keygen::KeygenArgs),
+    /// Put a signing key on the vehicles over a trusted link (SETUP_SIGNING).
+    SetupSigning(keygen::SetupSigningArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -164,5 +166,6 @@ pub fn run(args: Args) -> CliResult {
         Some(Command::Sim(a)) => fly::sim(a),
         Some(Command::Report(a)) => report::report(a),
         Some(Command::Keygen(a)) => keygen::keygen(a),
+        Some(Command::SetupSigning(a)) => keygen::setup_signing(a),
     }
 }

@@ -198,7 +198,7 @@ impl Ingress {
 
 /// The fleet index of a frame's sender: vehicle `i` is system `i + 1`, and only its
 /// autopilot component speaks for it.
-fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
+pub(crate) fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
     let index = usize::try_from(header.system_id).ok()?.checked_sub(1)?;
     (index < vehicles && header.component_id == AUTOPILOT_COMPONENT_ID).then_some(index)
 }

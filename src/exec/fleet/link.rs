@@ -11,12 +11,12 @@
 
 use super::error::FleetError;
 use super::ingress::{Ingress, Route, Verdict};
-use super::{Clock, Endpoint};
+use super::{lock, Clock, Endpoint};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message, SigningData};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::Mutex;
 use swarm_sitl::signing::{self, SigningKey};
 use tokio::net::UdpSocket;
 
@@ -37,6 +37,19 @@ pub(crate) struct Identity {
 
 impl Identity {
     pub const COMPONENT_ID: u8 = 190;
+}
+
+/// The executor's HEARTBEAT: a ground station (MAV_TYPE_GCS), which is how PX4 tells one.
+pub(crate) fn gcs_heartbeat() -> MavMessage {
+    use mavlink::dialects::common::{MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
 }
 
 /// A received frame the fleet acts on.
@@ -87,35 +100,34 @@ pub(crate) struct LinkSetup<'a> {
     pub clock: Clock,
 }
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
+/// One socket per endpoint, and the routes of the `UdpOut` remotes (who is spoken to first).
+pub(crate) async fn bind_endpoints(endpoints: &[Endpoint]) -> Result<(Vec<UdpSocket>, Vec<Route>), FleetError> {
+    let mut sockets = Vec::with_capacity(endpoints.len());
+    let mut remotes = Vec::new();
+    for endpoint in endpoints {
+        let listen = match *endpoint {
+            Endpoint::Udp { listen } => listen,
+            Endpoint::UdpOut { remote } => {
+                let unspecified: std::net::IpAddr = match remote {
+                    SocketAddr::V4(_) => std::net::Ipv4Addr::UNSPECIFIED.into(),
+                    SocketAddr::V6(_) => std::net::Ipv6Addr::UNSPECIFIED.into(),
+                };
+                remotes.push(Route { socket: sockets.len(), addr: remote });
+                SocketAddr::new(unspecified, 0)
+            }
+        };
+        let socket = UdpSocket::bind(listen)
+            .await
+            .map_err(|source| FleetError::Bind { addr: listen, source })?;
+        tracing::debug!(%listen, "listening");
+        sockets.push(socket);
+    }
+    Ok((sockets, remotes))
 }
 
 impl Link {
     pub async fn bind(endpoints: &[Endpoint], setup: LinkSetup<'_>) -> Result<Link, FleetError> {
-        let mut sockets = Vec::with_capacity(endpoints.len());
-        let mut remotes = Vec::new();
-        for endpoint in endpoints {
-            let listen = match *endpoint {
-                Endpoint::Udp { listen } => listen,
-                Endpoint::UdpOut { remote } => {
-                    let unspecified: std::net::IpAddr = match remote {
-                        SocketAddr::V4(_) => std::net::Ipv4Addr::UNSPECIFIED.into(),
-                        SocketAddr::V6(_) => std::net::Ipv6Addr::UNSPECIFIED.into(),
-                    };
-                    remotes.push(Route { socket: sockets.len(), addr: remote });
-                    SocketAddr::new(unspecified, 0)
-                }
-            };
-            let socket = UdpSocket::bind(listen)
-                .await
-                .map_err(|source| FleetError::Bind {
-                    addr: listen,
-                    source,
-                })?;
-            tracing::debug!(%listen, "listening");
-            sockets.push(socket);
-        }
+        let (sockets, remotes) = bind_endpoints(endpoints).await?;
         let n = setup.vehicles;
         Ok(Link {
             sockets,

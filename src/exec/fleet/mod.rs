@@ -60,6 +60,7 @@ mod param;
 mod plausibility;
 mod procedure;
 mod security;
+mod setup_signing;
 mod stream;
 mod vehicle;
 
@@ -69,6 +70,7 @@ pub use frame::Enu;
 pub use param::{SpeedupError, SpeedupMismatch, SIM_SPEEDUP};
 pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
+pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 
 use crate::mission::GeoOrigin;
@@ -694,14 +696,7 @@ async fn receive(shared: Arc<Shared>, socket: usize) {
 
 /// The executor's own HEARTBEAT, to every address heard from.
 async fn heartbeat(shared: Arc<Shared>) {
-    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    });
+    let msg = link::gcs_heartbeat();
     let mut ticker = shared.clock.interval(HEARTBEAT_PERIOD_S);
     loop {
         ticker.tick().await;
