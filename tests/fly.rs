@@ -93,6 +93,31 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
     all_landed_and_disarmed(&record, &[3]);
 }
 
+/// Vehicle 7 works on brace-4 (3 vehicles, 59 s: 53-112 s in this flight) when its battery
+/// fails at 85 s: the stub's PX4 failsafe lands it. The task is interrupted, not credited, and
+/// done again in full by a coalition without vehicle 7, which landed early: done, not lost.
+#[test]
+fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
+    let _turn = one_at_a_time();
+    let mission = site_a();
+    let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::BatteryFailure { vehicle: 7, at_s: 85.0 }]);
+    let r = &report.executed;
+    assert!(r.success, "{:?}", r.failure);
+    let brace = r.tasks.iter().find(|t| t.id == "brace-4").unwrap();
+    assert!(
+        report.timeline.iter().any(|e| e.event == "interrupted" && e.task.as_deref() == Some("brace-4") && e.vehicle == Some(7)),
+        "vehicle 7 was working on brace-4 when it failed: {:?}",
+        report.timeline.iter().filter(|e| e.vehicle == Some(7)).collect::<Vec<_>>()
+    );
+    assert_eq!(brace.members.len(), 3);
+    assert!(!brace.members.contains(&7), "{:?}", brace.members);
+    let (start, finish) = (brace.start.unwrap(), brace.finish.unwrap());
+    assert!(start > 85.0 && (finish - start - 59.0).abs() < 1e-6, "restarted and done in full: {start}..{finish}");
+    assert_eq!((report.landed_early.as_slice(), report.lost_vehicles.as_slice()), (&[7][..], &[][..]));
+    assert!(report.all_landed_s.is_some());
+    all_landed_and_disarmed(&record, &[]);
+}
+
 #[test]
 fn twenty_percent_packet_loss() {
     let _turn = one_at_a_time();

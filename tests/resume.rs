@@ -133,7 +133,10 @@ fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
         crash_and_resume("down", &[], &[], |j| count(j, "finish") >= 4, Duration::from_secs(8));
     assert_eq!(exit, Some(1), "a mission nobody can finish is not a success:\n{log}");
     assert_eq!(report["success"], false);
-    assert_eq!(report["lost_vehicles"].as_array().unwrap().len(), 10, "{log}");
+    // Found on the ground and disarmed: done, not lost.
+    assert_eq!(report["landed_early"].as_array().unwrap().len(), 10, "{log}");
+    assert_eq!(report["lost_vehicles"], serde_json::json!([]), "{log}");
+    assert!(report["all_landed_s"].is_number(), "{log}");
     let after: Vec<&Value> = entries.iter().skip_while(|e| e["event"] != "resumed").collect();
     assert!(after.iter().all(|e| e["event"] != "finish" && e["event"] != "start"), "nothing is credited after the resume");
     down_and_launched_once(&stub);

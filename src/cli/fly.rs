@@ -263,9 +263,10 @@ fn summary(r: &ExecReport) -> String {
         opt(r.all_landed_s),
     );
     s += &format!(
-        "minimum separation {}   lost vehicles {:?}   unstaffed tasks {:?}\n",
+        "minimum separation {}   lost vehicles {:?}   landed early {:?}   unstaffed tasks {:?}\n",
         r.min_separation_m.map_or("-".into(), |d| format!("{d:.2} m")),
         r.lost_vehicles,
+        r.landed_early,
         r.unstaffed_tasks
     );
     s += &format!("largest setpoint gap {:.0} ms\n", r.max_setpoint_gap_ms);

@@ -62,6 +62,12 @@ impl Watch {
         warnings
     }
 
+    /// Counts every vehicle as having flown (a resumed flight: its journal says they took off),
+    /// so that one found on the ground and disarmed counts as down.
+    pub fn flown(&mut self, vehicles: usize) {
+        self.armed_seen = vec![true; vehicles];
+    }
+
     /// Closest approach of two airborne vehicles so far.
     pub fn min_separation_m(&self) -> Option<f64> {
         self.min_separation_m
@@ -96,6 +102,11 @@ impl Monitor {
             }
         });
         Monitor { watch, task }
+    }
+
+    /// See [`Watch::flown`].
+    pub fn flown(&self, vehicles: usize) {
+        self.watch.lock().unwrap_or_else(|e| e.into_inner()).flown(vehicles);
     }
 
     /// The state now, with a last sample of `fleet` (a landing confirmed a moment ago is in).

@@ -139,11 +139,17 @@ pub struct ExecReport {
     /// Closest approach of two airborne vehicles seen in telemetry, over the whole flight
     /// (take-off to the last landing); in a dry run the stub's own record.
     pub min_separation_m: Option<f64>,
+    /// Vehicles that left the mission (silent, or out of OFFBOARD) and were not seen down
+    /// afterwards: where they are is not known.
     pub lost_vehicles: Vec<usize>,
+    /// Vehicles that left the mission (a PX4 failsafe such as a low battery, a pilot, a
+    /// silence) and were then seen on the ground and disarmed: done, not lost. Their unfinished
+    /// work was re-staffed like a lost vehicle's.
+    pub landed_early: Vec<usize>,
     /// Tasks left undone because too few vehicles remained.
     pub unstaffed_tasks: Vec<String>,
     /// Mission time at which the last vehicle came down (on the ground and disarmed in
-    /// telemetry); null unless every vehicle that was not lost did.
+    /// telemetry); null unless every vehicle that is not lost did.
     pub all_landed_s: Option<Seconds>,
     /// Vehicles on the ground and disarmed at the end (lost ones included if they say so).
     pub vehicles_landed: usize,
@@ -304,6 +310,9 @@ pub async fn execute(
                 Record::Airborne { unix_ms } => Some(unix_ms),
                 _ => None,
             });
+            if airborne.is_some() {
+                monitor.flown(problem.agents);
+            }
             let sim = LiveSim::resume(&problem, mode, ids, entries.clone(), journal(false)?)?;
             tracing::info!("resuming from the journal: {} entries replayed", entries.len());
             (sim, predicted, plan_time_ms, None, airborne)
@@ -735,18 +744,27 @@ impl<'m> Loop<'m> {
             .filter(|&k| !ended_early && self.sim.tasks()[k].finish.is_none())
             .map(|k| ids[k].clone())
             .collect();
-        let lost_vehicles: Vec<usize> = (0..self.problem.agents).filter(|&v| self.lost[v]).collect();
+        let watch = monitor.watch(self.fleet);
+        // A vehicle out of the mission (silent, or out of OFFBOARD: a PX4 failsafe, a pilot)
+        // that was seen on the ground and disarmed is done, not lost: it landed early.
+        let (landed_early, lost_vehicles): (Vec<usize>, Vec<usize>) =
+            (0..self.problem.agents).filter(|&v| self.lost[v]).partition(|&v| watch.down_at_s(v).is_some());
         // The loop also ends with every vehicle home or lost while the simulator still runs
         // a task (its whole coalition lost): not done, so not a success.
         let undone: Vec<&str> = (0..ids.len()).filter(|&k| self.sim.tasks()[k].finish.is_none()).map(|k| ids[k].as_str()).collect();
         let unfinished = (!ended_early && !undone.is_empty()).then(|| format!("tasks not done: {}", undone.join(", ")));
-        let failure = failure.or(executed.failure.clone()).or(unfinished).map(|f| match lost_vehicles.is_empty() {
-            true => f,
-            false => format!("{f} (lost vehicles: {lost_vehicles:?})"),
+        let failure = failure.or(executed.failure.clone()).or(unfinished).map(|mut f| {
+            if !lost_vehicles.is_empty() {
+                f += &format!(" (lost vehicles: {lost_vehicles:?})");
+            }
+            if !landed_early.is_empty() {
+                f += &format!(" (landed early: {landed_early:?})");
+            }
+            f
         });
-        let watch = monitor.watch(self.fleet);
-        // Every vehicle that was not lost came down; then the last of them did so at...
-        let down: Option<Vec<Seconds>> = (0..self.problem.agents).filter(|&v| !self.lost[v]).map(|v| watch.down_at_s(v)).collect();
+        // Every vehicle that is not lost came down; then the last of them did so at...
+        let down: Option<Vec<Seconds>> =
+            (0..self.problem.agents).filter(|v| !lost_vehicles.contains(v)).map(|v| watch.down_at_s(v)).collect();
         let all_landed_s = down.and_then(|d| d.into_iter().reduce(f64::max)).map(|t| t - self.t0);
         let max_gap_s = self.fleet.stats().vehicles.iter().map(|l| l.max_setpoint_gap_s).fold(0.0, f64::max);
         ExecReport {
@@ -761,6 +779,7 @@ impl<'m> Loop<'m> {
             timeline: self.sim.timeline(),
             min_separation_m: watch.min_separation_m(),
             lost_vehicles,
+            landed_early,
             unstaffed_tasks,
             all_landed_s,
             vehicles_landed,

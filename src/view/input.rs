@@ -42,6 +42,8 @@ pub struct Flight {
     #[serde(default)]
     pub lost_vehicles: Vec<usize>,
     #[serde(default)]
+    pub landed_early: Vec<usize>,
+    #[serde(default)]
     pub unstaffed_tasks: Vec<String>,
     pub all_landed_s: Option<f64>,
     #[serde(default)]
@@ -67,8 +69,10 @@ impl ReportView {
                 return Err(not_in_fleet(format!("tasks[{k}].members[{i}]"), row.members[i], fleet));
             }
         }
-        if let Some(i) = report.flight.lost_vehicles.iter().position(|&v| v >= fleet) {
-            return Err(not_in_fleet(format!("lost_vehicles[{i}]"), report.flight.lost_vehicles[i], fleet));
+        for (field, list) in [("lost_vehicles", &report.flight.lost_vehicles), ("landed_early", &report.flight.landed_early)] {
+            if let Some(i) = list.iter().position(|&v| v >= fleet) {
+                return Err(not_in_fleet(format!("{field}[{i}]"), list[i], fleet));
+            }
         }
         for (i, e) in report.flight.timeline.iter().flatten().enumerate() {
             if let Some(v) = e.vehicle.filter(|&v| v >= fleet) {

@@ -115,6 +115,7 @@ fn summary(view: &View<'_>) -> Markup {
                 (figure("all landed", seconds(f.all_landed_s)))
                 (figure("minimum separation", f.min_separation_m.map_or("–".into(), |d| format!("{d:.2} m"))))
                 (figure("lost vehicles", f.lost_vehicles.len().to_string()))
+                (figure("landed early", f.landed_early.len().to_string()))
                 (figure("unstaffed tasks", f.unstaffed_tasks.len().to_string()))
                 @if f.interrupted { div.figure { b.fail { "interrupted" } span { "the flight was stopped" } } }
             }
@@ -208,10 +209,14 @@ fn schedules(view: &View<'_>) -> Markup {
 fn flight(view: &View<'_>) -> Markup {
     let f = &view.report.flight;
     let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join(", ") };
-    let lost: Vec<String> = f.lost_vehicles.iter().map(|v| v.to_string()).collect();
+    let names = |v: &[usize]| v.iter().map(|v| v.to_string()).collect::<Vec<_>>();
+    let (lost, early) = (names(&f.lost_vehicles), names(&f.landed_early));
     html! {
         h2 { "Faults" }
-        p { "Lost vehicles: " (list(&lost)) ". Unstaffed tasks: " (list(&f.unstaffed_tasks)) "." }
+        p {
+            "Lost vehicles: " (list(&lost)) ". Landed early (out of the mission, down and disarmed): " (list(&early))
+            ". Unstaffed tasks: " (list(&f.unstaffed_tasks)) "."
+        }
         h2 { "Timeline" }
         details open {
             summary { (f.timeline.as_ref().map_or(0, Vec::len)) " events" }
