@@ -43,6 +43,10 @@ pub struct FlyArgs {
     pub replan_ms: u64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// With --dry-run: the stub's battery, armed time from full to empty (mission s); at 5 %
+    /// a vehicle lands, as PX4's battery failsafe does.
+    #[arg(long, value_name = "S", requires = "dry_run", default_value_t = swarm_sitl::VehicleParams::default().battery_endurance_s)]
+    pub battery_endurance_s: f64,
     /// Time acceleration shared with the stub (dry runs; 1 for real vehicles).
     #[arg(long, default_value_t = 1.0)]
     pub speedup: f64,
@@ -199,7 +203,8 @@ pub fn fly(args: FlyArgs) -> CliResult {
         None => None,
     };
     let report = if args.dry_run {
-        let dry = DryRun { speedup, signing_key, ..DryRun::default() };
+        let battery_endurance_s = positive("battery-endurance-s", args.battery_endurance_s)?;
+        let dry = DryRun { speedup, signing_key, battery_endurance_s, ..DryRun::default() };
         runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r)
     } else {
         if mission.origin.is_none() {

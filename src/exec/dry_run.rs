@@ -11,7 +11,7 @@ use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use crate::mission::{geodesy, GeoOrigin, Mission};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord};
+use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
 
 #[derive(Debug, Clone)]
 pub struct DryRun {
@@ -24,11 +24,21 @@ pub struct DryRun {
     pub seed: u64,
     /// MAVLink 2 signing on both sides (the stub and the executor hold the same key).
     pub signing_key: Option<SigningKey>,
+    /// The stub's battery: armed time from full to empty (mission s); at its emergency level
+    /// the vehicle lands, as PX4's battery failsafe does.
+    pub battery_endurance_s: f64,
 }
 
 impl Default for DryRun {
     fn default() -> Self {
-        DryRun { speedup: 1.0, ports: Ports::EPHEMERAL, faults: Vec::new(), seed: 0, signing_key: None }
+        DryRun {
+            speedup: 1.0,
+            ports: Ports::EPHEMERAL,
+            faults: Vec::new(),
+            seed: 0,
+            signing_key: None,
+            battery_endurance_s: VehicleParams::default().battery_endurance_s,
+        }
     }
 }
 
@@ -57,6 +67,7 @@ pub async fn dry_run(
         faults: dry.faults.clone(),
         seed: dry.seed,
         signing_key: dry.signing_key.clone(),
+        vehicle: VehicleParams { battery_endurance_s: dry.battery_endurance_s, ..VehicleParams::default() },
         ..SitlConfig::default()
     })
     .await

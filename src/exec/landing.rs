@@ -8,7 +8,7 @@
 //! longer holds the others. [`Landing::hurry`] (a second interrupt) lets a hovering vehicle
 //! descend at once when no airborne vehicle that is not landing itself is within
 //! [`CLEAR_RADIUS_M`] horizontally below it.
-use super::fleet::{AtHome, Fleet, FleetError};
+use super::fleet::{AtHome, Enu, Fleet, FleetError};
 use std::sync::{Arc, Mutex, MutexGuard};
 use tokio::sync::Notify;
 
@@ -138,12 +138,26 @@ impl Landing {
 fn column_clear(fleet: &Fleet, v: usize, phase: &[Phase]) -> bool {
     let status = fleet.status();
     let me = status[v].position;
-    status.iter().enumerate().all(|(u, s)| {
-        u == v
-            || phase[u] == Phase::Done
-            || s.lost
-            || s.landed
-            || s.position.up >= me.up
-            || (s.position.x - me.x).hypot(s.position.y - me.y) > CLEAR_RADIUS_M
-    })
+    let others = status.iter().filter(|s| s.vehicle != v && phase[s.vehicle] != Phase::Done && !s.lost && !s.landed);
+    column_is_clear(me, me.up, others.map(|s| s.position))
+}
+
+/// Whether none of `airborne` is within [`CLEAR_RADIUS_M`] horizontally of `at` and below
+/// `top_m`: the column a vehicle descends through, or climbs through (a relaunch).
+pub fn column_is_clear(at: Enu, top_m: f64, airborne: impl IntoIterator<Item = Enu>) -> bool {
+    airborne.into_iter().all(|p| p.up >= top_m || (p.x - at.x).hypot(p.y - at.y) > CLEAR_RADIUS_M)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_column_is_clear_of_what_is_above_it_or_beside_it() {
+        let home = Enu::new(0.0, 0.0, 0.0);
+        assert!(column_is_clear(home, 20.0, []));
+        assert!(column_is_clear(home, 20.0, [Enu::new(0.0, 0.0, 20.0), Enu::new(3.0, 0.0, 10.0)]), "above, or a neighbour's home");
+        assert!(!column_is_clear(home, 20.0, [Enu::new(1.0, 1.0, 17.5)]), "below the top, within 2.5 m");
+        assert!(!column_is_clear(home, 20.0, [Enu::new(2.4, 0.0, 5.0)]));
+    }
 }

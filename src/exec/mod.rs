@@ -13,6 +13,9 @@
 //! - [`journal`]: the flight journal's format, writer and reader (append-only JSON lines, one
 //!   fsync per entry).
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
+//!
+//! Threads besides the async runtime: the setpoint streams (raised priority), the planner
+//! (lowered), the journal writer; [`set_thread_niceness`] sets the first two.
 pub mod dry_run;
 pub mod fleet;
 pub mod interrupt;
@@ -23,3 +26,13 @@ pub mod monitor;
 pub mod planner;
 pub mod run;
 pub mod safety;
+
+/// Sets the calling thread's niceness (Linux: per thread; threads it spawns inherit it).
+/// Raising priority (below 0) needs CAP_SYS_NICE or root; callers log a refusal and go on.
+pub(crate) fn set_thread_niceness(nice: i32) -> std::io::Result<()> {
+    // SAFETY: setpriority() has no memory effects; `who` 0 is the calling thread on Linux.
+    match unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } {
+        0 => Ok(()),
+        _ => Err(std::io::Error::last_os_error()),
+    }
+}

@@ -85,14 +85,11 @@ impl PlannerThread {
 /// offboard-loss time-out) come before a better plan.
 const PLANNER_NICE: i32 = 10;
 
-/// Lowers the calling thread's scheduling priority (Linux: niceness is per thread, and the
-/// search's worker threads, spawned from here, inherit it). Best effort: a refusal only logs.
+/// Lowers the calling thread's scheduling priority; the search's worker threads, spawned
+/// from here, inherit it.
 fn lower_priority() {
-    // SAFETY: nice() has no memory effects; it changes the calling thread's niceness. -1 is
-    // also a valid new niceness, but not from the default 0 plus 10.
-    let refused = unsafe { libc::nice(PLANNER_NICE) } == -1;
-    if refused {
-        tracing::warn!("planner thread: nice({PLANNER_NICE}) refused: {}", std::io::Error::last_os_error());
+    if let Err(e) = super::set_thread_niceness(PLANNER_NICE) {
+        tracing::warn!("planner thread: nice {PLANNER_NICE} refused: {e}");
     }
 }
 

@@ -32,7 +32,7 @@
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
 use super::fleet::{Enu, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
-use super::landing::Landing;
+use super::landing::{column_is_clear, Landing};
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
@@ -622,10 +622,18 @@ impl<'m> Loop<'m> {
 
     /// `--relaunch`: launches `vehicles` (down and out of the mission) again, in parallel;
     /// each that is airborne at its layer rejoins from its home.
+    /// Nobody moves meanwhile (the flight loop has not started), so a vehicle whose climb
+    /// would pass one hovering over its home below its layer is not launched.
     async fn relaunch(&mut self, vehicles: Vec<usize>) {
         let mut all = tokio::task::JoinSet::new();
+        let status = self.fleet.status();
         for v in vehicles {
             let (fleet, altitude) = (self.fleet.clone(), self.options.layers.altitude(v));
+            let airborne = status.iter().filter(|s| s.vehicle != v && !s.lost && !s.landed).map(|s| s.position);
+            if !column_is_clear(status[v].position, altitude, airborne) {
+                tracing::warn!(vehicle = v, "not relaunched: a vehicle hovers over its home below its layer");
+                continue;
+            }
             all.spawn(async move { (v, fleet.relaunch(v, altitude).await) });
         }
         let mut launched_ok = Vec::new();

@@ -14,14 +14,16 @@
 //! - `security`: the identity, key and limits of [`Security`];
 //! - `vehicle`: telemetry per system id and its decoding (pure);
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
-//! - `stream`: the per-vehicle setpoint stream task;
+//! - `stream`: the setpoint streams, on a thread of their own;
 //! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
 //! - `procedure`: take-off, the flight home, landing and RTL;
 //! - `clock`, `error`.
 //!
-//! Tasks (aborted when the last clone of the [`Fleet`] is dropped): one receiver per socket,
+//! Tasks (stopped when the last clone of the [`Fleet`] is dropped): one receiver per socket,
 //! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, [`Security::system_id`], component 190:
-//! routers and PX4 only send to peers they have heard), a lost-vehicle watchdog, and one setpoint stream per vehicle.
+//! routers and PX4 only send to peers they have heard), a lost-vehicle watchdog, and the
+//! setpoint streams of every vehicle on their own OS thread, so that nothing else the process
+//! does (the flight loop, a dry run's stub, telemetry) can delay them.
 //!
 //! ## Flight sequence, and the PX4 behaviour it relies on
 //! - **Take-off is OFFBOARD from the ground**, not NAV_TAKEOFF then OFFBOARD: the stream starts
@@ -221,11 +223,15 @@ pub struct Fleet {
     _tasks: Arc<Tasks>,
 }
 
-struct Tasks(Vec<JoinHandle<()>>);
+/// The fleet's async tasks and its setpoint thread, stopped together on drop.
+struct Tasks {
+    tasks: Vec<JoinHandle<()>>,
+    _streams: stream::StreamThread,
+}
 
 impl Drop for Tasks {
     fn drop(&mut self) {
-        for task in &self.0 {
+        for task in &self.tasks {
             task.abort();
         }
     }
@@ -325,13 +331,17 @@ impl Fleet {
             .collect();
         tasks.push(tokio::spawn(heartbeat(shared.clone())));
         tasks.push(tokio::spawn(watch_lost(shared.clone())));
-        tasks.extend(
-            (0..shared.vehicles.len()).map(|v| tokio::spawn(stream::run(shared.clone(), v))),
-        );
+        let streams = match stream::StreamThread::start(shared.clone()) {
+            Ok(streams) => streams,
+            Err(e) => {
+                tasks.iter().for_each(JoinHandle::abort);
+                return Err(FleetError::Internal(format!("cannot start the setpoint thread: {e}")));
+            }
+        };
         // From here on, an early return drops `fleet` and so stops the tasks.
         let fleet = Fleet {
             shared,
-            _tasks: Arc::new(Tasks(tasks)),
+            _tasks: Arc::new(Tasks { tasks, _streams: streams }),
         };
         fleet.shared.wait_connected().await?;
         let mut all = JoinSet::new();

@@ -1,9 +1,11 @@
-//! Setpoint streams: one task per vehicle sending its position target as
-//! SET_POSITION_TARGET_GLOBAL_INT at the configured rate.
+//! Setpoint streams: every vehicle's position target sent as SET_POSITION_TARGET_GLOBAL_INT
+//! at the configured rate, from one OS thread of their own ([`StreamThread`]: a single-threaded
+//! runtime whose one ticker sends every vehicle's setpoint), so that the flight loop, a dry
+//! run's stub or a burst of telemetry on the main runtime never delays them.
 //!
 //! Owns [`StreamState`] (the target, since when it has been streaming without a gap, the
-//! achieved rate, the largest interval between two setpoints), the task [`run`] and the
-//! message builder [`setpoint`].
+//! achieved rate, the largest interval between two setpoints), the thread and the message
+//! builder [`setpoint`].
 //!
 //! Why a stream: PX4 enters OFFBOARD only while setpoints are arriving, and leaves it (its
 //! offboard-loss failsafe, COM_OF_LOSS_T) when they stop, so the current target is resent at a
@@ -20,6 +22,7 @@ use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{
     MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
 };
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Position only: velocity, acceleration, yaw and yaw rate ignored (0b0000_1101_1111_1000).
@@ -147,12 +150,46 @@ pub(crate) fn setpoint(
     ))
 }
 
-/// The stream task of `vehicle`: one tick per setpoint period, forever (aborted with the fleet).
-pub(crate) async fn run(shared: Arc<Shared>, vehicle: usize) {
-    let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
-    loop {
-        ticker.tick().await;
-        tick(&shared, vehicle);
+/// The setpoint thread; it stops (within one setpoint period) when this is dropped.
+pub(crate) struct StreamThread {
+    stop: Arc<AtomicBool>,
+}
+
+impl StreamThread {
+    /// Starts the thread: one tick per setpoint period, each sending every vehicle's setpoint.
+    /// Sending needs no reactor of its own (a non-blocking send on the main runtime's sockets).
+    pub fn start(shared: Arc<Shared>) -> std::io::Result<StreamThread> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
+        let stopped = stop.clone();
+        std::thread::Builder::new().name("setpoints".into()).spawn(move || {
+            raise_priority();
+            runtime.block_on(async {
+                let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
+                while !stopped.load(Ordering::Relaxed) {
+                    ticker.tick().await;
+                    (0..shared.vehicles.len()).for_each(|v| tick(&shared, v));
+                }
+            })
+        })?;
+        Ok(StreamThread { stop })
+    }
+}
+
+/// Niceness the setpoint thread asks for: on a busy machine its sends come first (they are
+/// what PX4's offboard-loss time-out watches), then telemetry, then the planner (nice 10).
+const STREAM_NICE: i32 = -10;
+
+/// Raises the calling thread's scheduling priority, where the process may (CAP_SYS_NICE).
+fn raise_priority() {
+    if let Err(e) = crate::exec::set_thread_niceness(STREAM_NICE) {
+        tracing::debug!("setpoint thread: nice {STREAM_NICE} refused ({e}); default priority");
+    }
+}
+
+impl Drop for StreamThread {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
     }
 }
 
