@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's results table: the learned policy's rows beside greedy and search, every Table II
+# The results table (docs/results.md): the learned policy's rows beside greedy and search, every Table II
 # scenario, 50 instances (bench seed 0); JSON per row, table.md and paired.md in benches/results/. About
 # 35 minutes on 2 idle cores (SKIP_BASELINES=1 leaves out greedy and search). The /ort rows need
 # ONNX Runtime: ORT_DYLIB_PATH, or the wheel that tests/onnxruntime.sh installs.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The README's results table (markdown) from `swarm-exec bench --json` outputs, beside the
+"""The results table of docs/results.md (markdown) from `swarm-exec bench --json` outputs, beside the
 paper's Table II rows (src/bench/paper-table2.json): python3 benches/table.py FILE.json ..."""
 import json
 import sys

@@ -1,6 +1,6 @@
 //! The event-driven coalition simulator: the one implementation of the problem's rules.
 //!
-//! Rules (see the README's "Simulator semantics"):
+//! Rules (see docs/rules.md, "The rules"):
 //! 1. `n` agents start free at the depot at t = 0 and fly straight lines at the fleet speed.
 //! 2. Free agents decide one after another; members of a finished task in their arrival order,
 //!    at t = 0 by index. Each decision sees the ones before it.

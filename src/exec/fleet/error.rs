@@ -32,7 +32,7 @@ pub enum FleetError {
         /// (system id, frames whose signature did not verify).
         vehicles: Vec<(u8, u64)>,
     },
-    #[error("within {timeout_s} s (mission time) only unsigned MAVLink came from {}: with --signing-key every vehicle must sign with that key (`swarm-exec setup-signing` over a trusted link, or the key file on PX4's SD card; README: Security)", list_frames(vehicles))]
+    #[error("within {timeout_s} s (mission time) only unsigned MAVLink came from {}: with --signing-key every vehicle must sign with that key (`swarm-exec setup-signing` over a trusted link, or the key file on PX4's SD card; docs/security.md)", list_frames(vehicles))]
     Unsigned {
         timeout_s: f64,
         /// (system id, unsigned frames received).

@@ -15,7 +15,7 @@
 //!
 //! Pinning happens during preflight, so a spoofer who is on the network before the vehicles are
 //! heard can take a route: without signing, preflight has to happen on a network the operator
-//! trusts (README, "Security").
+//! trusts (docs/security.md).
 
 use super::link::AUTOPILOT_COMPONENT_ID;
 use super::vehicle::system_id;
