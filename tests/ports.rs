@@ -26,6 +26,20 @@ fn more_than_40_vehicles_on_px4_ports_is_exit_2_pointing_to_a_shared_port() {
 }
 
 #[test]
+fn layers_above_the_ceiling_are_exit_2_before_anything_flies() {
+    // 44 vehicles: the 44th layer would be at 15 + 43 × 2.5 = 122.5 m.
+    let started = Instant::now();
+    let out = swarm().args(["--mission", &site_a_with(44), "--dry-run", "--speedup", "10"]).output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("122.5 m") && err.contains("--ceiling-m 120"), "{err}");
+    assert!(started.elapsed() < Duration::from_secs(5));
+    // A higher ceiling (or fewer layers) is the operator's call.
+    let out = swarm().args(["--mission", &site_a_with(44), "--ceiling-m", "100", "--layer-spacing-m", "2"]).output().unwrap();
+    assert!(stderr(&out).contains("101.0 m") && stderr(&out).contains("--ceiling-m 100"), "{}", stderr(&out));
+}
+
+#[test]
 fn sim_flag_errors_are_exit_2_naming_the_flag() {
     for (args, flag) in [
         (&["--vehicles=0"][..], "--vehicles"),

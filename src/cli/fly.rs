@@ -83,6 +83,10 @@ pub struct FlyArgs {
     /// Vertical distance between the vehicles' transit altitude layers, m.
     #[arg(long, default_value_t = 2.5)]
     pub layer_spacing_m: f64,
+    /// No altitude layer and no setpoint above this, m above the depot's ground (a fleet whose
+    /// layers do not fit under it is refused).
+    #[arg(long, default_value_t = swarm_exec::exec::safety::DEFAULT_CEILING_M)]
+    pub ceiling_m: f64,
     /// Distance between neighbouring members of a coalition at a task, m.
     #[arg(long, default_value_t = 3.0)]
     pub slot_spacing_m: f64,
@@ -159,6 +163,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
         layers: Layers {
             base: mission.fleet.altitude_m.unwrap_or(DEFAULT_ALTITUDE_M),
             spacing: positive("layer-spacing-m", args.layer_spacing_m)?,
+            ceiling: positive("ceiling-m", args.ceiling_m)?,
         },
         slot_spacing_m: positive("slot-spacing-m", args.slot_spacing_m)?,
         fence_margin_m: positive("fence-margin-m", args.fence_margin_m)?,
@@ -190,6 +195,8 @@ pub fn fly(args: FlyArgs) -> CliResult {
             JournalOptions { path: Some(file.clone()), resume: Some(entries), relaunch: args.relaunch }
         }
     };
+    // Layers above the ceiling are bad input, refused before anything connects.
+    options.layers.check(mission.fleet.size).map_err(input)?;
     args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;

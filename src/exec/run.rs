@@ -37,7 +37,7 @@ use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
-use super::safety::{slot, Geofence, Layers, OutsideFence, Target};
+use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{distance, AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
@@ -88,7 +88,7 @@ impl ExecOptions {
             replan_budget: Duration::from_millis(100),
             arrival_radius_m: 1.0,
             arrival_speed_mps: 0.5,
-            layers: Layers { base: super::safety::DEFAULT_ALTITUDE_M, spacing: 2.5 },
+            layers: Layers { base: super::safety::DEFAULT_ALTITUDE_M, spacing: 2.5, ceiling: super::safety::DEFAULT_CEILING_M },
             slot_spacing_m: 3.0,
             fence_margin_m: 30.0,
             tick_hz: 10.0,
@@ -172,6 +172,8 @@ pub enum ExecError {
     Fleet(#[from] super::fleet::FleetError),
     #[error(transparent)]
     Fence(#[from] OutsideFence),
+    #[error(transparent)]
+    Ceiling(#[from] AboveCeiling),
     #[error("the policy chose what the rules forbid: {0}")]
     Rules(#[from] crate::alloc::SimError),
     #[error("SITL stub: {0}")]
@@ -255,6 +257,7 @@ pub async fn execute(
     interrupts: impl Into<Interrupts>,
 ) -> Result<ExecReport, ExecError> {
     let mut interrupts = interrupts.into();
+    options.layers.check(mission.fleet.size)?;
     // Separation and landings are watched from before the take-off to after the last landing.
     let monitor = Monitor::start(fleet);
     let base = Problem::from_mission(mission);
@@ -319,8 +322,7 @@ pub async fn execute(
         }
     };
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
-    let ceiling = altitudes.iter().copied().fold(0.0, f64::max);
-    let fence = Geofence::around(mission, options.fence_margin_m, ceiling);
+    let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
     let mut lost = vec![false; problem.agents];
     for e in sim.entries() {
         if let Record::Lost { vehicle, .. } = e.record {

@@ -17,17 +17,41 @@ pub struct Target {
 
 /// Default transit altitude of the lowest layer when the mission names none.
 pub const DEFAULT_ALTITUDE_M: Metres = 15.0;
+/// Default ceiling: 120 m above the ground, the usual legal limit for drones (EU open
+/// category, FAA part 107).
+pub const DEFAULT_CEILING_M: Metres = 120.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Layers {
     pub base: Metres,
     pub spacing: Metres,
+    /// No layer, and no setpoint (the geofence), above this, m above the depot's ground.
+    pub ceiling: Metres,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{vehicles} vehicles need altitude layers up to {top:.1} m (fleet.altitude_m {base} m + {} × --layer-spacing-m {spacing} m), above --ceiling-m {ceiling} m: fly fewer vehicles, or lower the layer spacing or the base altitude", .vehicles - 1)]
+pub struct AboveCeiling {
+    pub vehicles: usize,
+    pub top: Metres,
+    pub base: Metres,
+    pub spacing: Metres,
+    pub ceiling: Metres,
 }
 
 impl Layers {
     /// Vehicle `i` flies at `base + i × spacing`.
     pub fn altitude(&self, vehicle: usize) -> Metres {
         self.base + vehicle as f64 * self.spacing
+    }
+
+    /// Whether the layers of `vehicles` vehicles fit under the ceiling.
+    pub fn check(&self, vehicles: usize) -> Result<(), AboveCeiling> {
+        let top = self.altitude(vehicles.saturating_sub(1));
+        match top <= self.ceiling {
+            true => Ok(()),
+            false => Err(AboveCeiling { vehicles, top, base: self.base, spacing: self.spacing, ceiling: self.ceiling }),
+        }
     }
 }
 
@@ -62,8 +86,9 @@ pub struct OutsideFence {
 
 impl Geofence {
     /// The bounding box of depot and tasks grown by `margin` (which also has to hold the
-    /// slots and spawn points), up to the highest layer plus `margin`.
-    pub fn around(mission: &Mission, margin: Metres, ceiling: Metres) -> Geofence {
+    /// slots and spawn points), up to the highest layer plus `margin` but never above the
+    /// layers' ceiling.
+    pub fn around(mission: &Mission, margin: Metres, layers: &Layers) -> Geofence {
         let points = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos));
         let (mut min, mut max) = (Point { x: f64::INFINITY, y: f64::INFINITY }, Point { x: f64::NEG_INFINITY, y: f64::NEG_INFINITY });
         for p in points {
@@ -73,7 +98,7 @@ impl Geofence {
         Geofence {
             min: Point { x: min.x - margin, y: min.y - margin },
             max: Point { x: max.x + margin, y: max.y + margin },
-            ceiling: ceiling + margin,
+            ceiling: (layers.altitude(mission.fleet.size.saturating_sub(1)) + margin).min(layers.ceiling),
         }
     }
 
@@ -123,19 +148,27 @@ mod tests {
 
     #[test]
     fn layers_and_fence() {
-        let layers = Layers { base: 15.0, spacing: 2.5 };
+        let layers = Layers { base: 15.0, spacing: 2.5, ceiling: DEFAULT_CEILING_M };
         assert_eq!(layers.altitude(0), 15.0);
         assert_eq!(layers.altitude(4), 25.0);
+        assert!(layers.check(43).is_ok(), "the 43rd layer is at 120 m");
+        let above = layers.check(44).unwrap_err();
+        assert_eq!(above.top, 122.5);
+        assert!(above.to_string().contains("--ceiling-m 120"), "{above}");
         let mission = crate::mission::parse(
-            r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
+            r#"{"version": 1, "fleet": {"size": 7, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
                 "tasks": [{"id": "a", "x": 100, "y": 50, "requirement": 1, "duration_s": 1}]}"#,
         )
         .unwrap();
-        let fence = Geofence::around(&mission, 20.0, 30.0);
+        // Layers 15 to 30 m: the fence ends 20 m above the top one.
+        let fence = Geofence::around(&mission, 20.0, &layers);
         assert!(fence.check(Target { x: 110.0, y: -15.0, up: 40.0 }).is_ok());
         assert!(fence.check(Target { x: 121.0, y: 0.0, up: 10.0 }).is_err());
         assert!(fence.check(Target { x: 0.0, y: 0.0, up: 51.0 }).is_err());
         assert!(fence.check(Target { x: 0.0, y: 0.0, up: -1.0 }).is_err());
+        // ... but never above the ceiling.
+        let low = Layers { ceiling: 35.0, ..layers };
+        assert!(Geofence::around(&mission, 20.0, &low).check(Target { x: 0.0, y: 0.0, up: 36.0 }).is_err());
     }
 
     #[test]
