@@ -23,7 +23,8 @@ fn json(out: &Output) -> serde_json::Value {
 #[test]
 fn plan_reports_every_field() {
     for policy in ["greedy", "search"] {
-        let out = swarm(&["plan", "--mission", &example("site-a.json"), "--policy", policy, "--budget-ms", "200", "--json"]);
+        let out =
+            swarm(&["plan", "--mission", &example("site-a.json"), "--policy", policy, "--budget-ms", "200", "--json"]);
         assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
         let r = json(&out);
         assert_eq!(r["success"], true);
@@ -71,9 +72,18 @@ fn evaluate_reports_cyclic_waits_as_deadlock() {
 #[test]
 fn bad_input_exits_2_and_names_the_problem() {
     let cases = [
-        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [{"id": "a", "x": 1, "y": 1, "requirement": 3, "duration_s": 1}]}"#, "tasks[0].requirement"),
-        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 0}, "depot": {"x": 0, "y": 0}, "tasks": []}"#, "fleet.speed_mps"),
-        (r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [], "colour": 1}"#, "colour"),
+        (
+            r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [{"id": "a", "x": 1, "y": 1, "requirement": 3, "duration_s": 1}]}"#,
+            "tasks[0].requirement",
+        ),
+        (
+            r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 0}, "depot": {"x": 0, "y": 0}, "tasks": []}"#,
+            "fleet.speed_mps",
+        ),
+        (
+            r#"{"version": 1, "fleet": {"size": 2, "speed_mps": 1}, "depot": {"x": 0, "y": 0}, "tasks": [], "colour": 1}"#,
+            "colour",
+        ),
         ("{\"version\": 1,\n \"fleet\": ", "line 2"),
         ("", "empty"),
     ];

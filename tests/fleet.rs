@@ -21,28 +21,18 @@ fn trace() {
 fn endpoints_of(sitl: &SitlHandle) -> Vec<Endpoint> {
     let mut sockets: Vec<_> = sitl.endpoints().iter().map(|e| e.local).collect();
     sockets.dedup();
-    sockets
-        .into_iter()
-        .map(|remote| Endpoint::UdpOut { remote })
-        .collect()
+    sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect()
 }
 
 /// PX4's per-vehicle layout on ephemeral ports, silent until the fleet speaks.
-const PER_VEHICLE: Ports = Ports::PerVehicle {
-    listen_base: 0,
-    remote_base: None,
-};
+const PER_VEHICLE: Ports = Ports::PerVehicle { listen_base: 0, remote_base: None };
 
 fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) -> FleetConfig {
     let o = stub.origin;
     FleetConfig {
         endpoints,
         vehicles,
-        origin: GeoOrigin {
-            lat: o.lat_deg,
-            lon: o.lon_deg,
-            alt_m: o.alt_m,
-        },
+        origin: GeoOrigin { lat: o.lat_deg, lon: o.lon_deg, alt_m: o.alt_m },
         speedup: K,
         setpoint_rate_hz: 20.0,
         lost_after_s: 2.0,
@@ -55,14 +45,7 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
 /// `n` stub vehicles, each on its own port pair (PX4's layout), and a fleet connected to them.
 async fn fly(n: usize, faults: Vec<Fault>) -> (SitlHandle, Fleet) {
     trace();
-    let stub = SitlConfig {
-        vehicles: n,
-        speedup: K,
-        ports: PER_VEHICLE,
-        faults,
-        seed: 7,
-        ..SitlConfig::default()
-    };
+    let stub = SitlConfig { vehicles: n, speedup: K, ports: PER_VEHICLE, faults, seed: 7, ..SitlConfig::default() };
     let sitl = start(stub.clone()).await.unwrap();
     let config = fleet_config(&stub, endpoints_of(&sitl), n);
     let fleet = Fleet::connect(config).await.unwrap();
@@ -71,9 +54,7 @@ async fn fly(n: usize, faults: Vec<Fault>) -> (SitlHandle, Fleet) {
 
 /// Fails the test instead of hanging it.
 async fn within<T>(wall_s: u64, f: impl std::future::Future<Output = T>) -> T {
-    tokio::time::timeout(Duration::from_secs(wall_s), f)
-        .await
-        .expect("test timed out")
+    tokio::time::timeout(Duration::from_secs(wall_s), f).await.expect("test timed out")
 }
 
 /// Waits (on telemetry, mission time) until vehicle `v` of `targets` is within 1 m of its
@@ -83,16 +64,11 @@ async fn arrive(fleet: &Fleet, targets: &[(usize, Enu)], timeout_s: f64) {
     let deadline = clock.now_s() + timeout_s;
     loop {
         let status = fleet.status();
-        let there = |&(v, t): &(usize, Enu)| {
-            status[v].position.distance(t) < 1.0 && status[v].velocity.norm() < 0.5
-        };
+        let there = |&(v, t): &(usize, Enu)| status[v].position.distance(t) < 1.0 && status[v].velocity.norm() < 0.5;
         if targets.iter().all(there) {
             return;
         }
-        assert!(
-            clock.now_s() < deadline,
-            "not there within {timeout_s} s: {status:#?}"
-        );
+        assert!(clock.now_s() < deadline, "not there within {timeout_s} s: {status:#?}");
         tokio::select! {
             _ = fleet.changed() => {}
             _ = clock.sleep(0.5) => {}
@@ -103,12 +79,7 @@ async fn arrive(fleet: &Fleet, targets: &[(usize, Enu)], timeout_s: f64) {
 fn assert_airborne_at(fleet: &Fleet, altitudes: &[f64]) {
     for (s, alt) in fleet.status().iter().zip(altitudes) {
         assert!(s.armed && s.mode == FlightMode::Offboard, "{s:?}");
-        assert!(
-            (s.position.up - alt).abs() <= 0.5,
-            "vehicle {} at {} m, expected {alt}",
-            s.vehicle,
-            s.position.up
-        );
+        assert!((s.position.up - alt).abs() <= 0.5, "vehicle {} at {} m, expected {alt}", s.vehicle, s.position.up);
     }
 }
 
@@ -120,9 +91,8 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
         fleet.take_off(&altitudes).await.unwrap();
         assert_airborne_at(&fleet, &altitudes);
 
-        let targets: Vec<(usize, Enu)> = (0..3)
-            .map(|v| (v, Enu::new(-30.0 + 30.0 * v as f64, 20.0, altitudes[v])))
-            .collect();
+        let targets: Vec<(usize, Enu)> =
+            (0..3).map(|v| (v, Enu::new(-30.0 + 30.0 * v as f64, 20.0, altitudes[v]))).collect();
         for &(v, t) in &targets {
             fleet.set_target(v, t);
         }
@@ -131,61 +101,31 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
         // ~0.3 % east-west: 9 cm at 30 m).
         for (state, &(_, t)) in sitl.snapshot().iter().zip(&targets) {
             let p = state.position_enu_m;
-            assert!(
-                Enu::new(p.east, p.north, p.up).distance(t) < 1.0,
-                "stub has {p:?} for {t:?}"
-            );
+            assert!(Enu::new(p.east, p.north, p.up).distance(t) < 1.0, "stub has {p:?} for {t:?}");
         }
         for s in fleet.stats().vehicles {
             assert!((15.0..=25.0).contains(&s.setpoint_rate_hz), "{s:?}");
             assert!(s.sent > 100 && s.received > 100, "{s:?}");
         }
         let status = fleet.status();
-        assert!(status
-            .iter()
-            .all(|s| s.home.is_some() && s.battery_pct.is_some() && !s.lost));
+        assert!(status.iter().all(|s| s.home.is_some() && s.battery_pct.is_some() && !s.lost));
 
-        let (a, b, c) = tokio::join!(
-            fleet.land_at_home(0),
-            fleet.land_at_home(1),
-            fleet.land_at_home(2)
-        );
+        let (a, b, c) = tokio::join!(fleet.land_at_home(0), fleet.land_at_home(1), fleet.land_at_home(2));
         a.unwrap();
         b.unwrap();
         c.unwrap();
         for s in fleet.status() {
             assert!(s.landed && !s.armed, "{s:?}");
-            assert!(
-                s.position.horizontal_distance(s.home.unwrap()) < 1.0,
-                "{s:?}"
-            );
+            assert!(s.position.horizontal_distance(s.home.unwrap()) < 1.0, "{s:?}");
         }
         let record = sitl.shutdown().await;
         for (state, track) in record.final_states.iter().zip(&record.tracks) {
-            assert!(
-                !state.armed && state.landed_state == LandedState::OnGround,
-                "{state:?}"
-            );
-            assert!(
-                (state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0,
-                "{state:?}"
-            );
-            let top = track
-                .samples
-                .iter()
-                .map(|s| s.position_enu_m.up)
-                .fold(0.0, f64::max);
-            assert!(
-                top > altitudes[track.vehicle] - 0.5,
-                "vehicle {} flew only up to {top} m",
-                track.vehicle
-            );
+            assert!(!state.armed && state.landed_state == LandedState::OnGround, "{state:?}");
+            assert!((state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0, "{state:?}");
+            let top = track.samples.iter().map(|s| s.position_enu_m.up).fold(0.0, f64::max);
+            assert!(top > altitudes[track.vehicle] - 0.5, "vehicle {} flew only up to {top} m", track.vehicle);
         }
-        assert!(
-            record.min_separation_m().unwrap() > 2.9,
-            "{:?}",
-            record.closest_approach
-        );
+        assert!(record.min_separation_m().unwrap() > 2.9, "{:?}", record.closest_approach);
     })
     .await;
 }
@@ -194,28 +134,15 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
 async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
     within(90, async {
         const SILENT_AT_S: f64 = 30.0;
-        let (sitl, fleet) = fly(
-            3,
-            vec![Fault::Silent {
-                vehicle: 2,
-                at_s: SILENT_AT_S,
-            }],
-        )
-        .await;
+        let (sitl, fleet) = fly(3, vec![Fault::Silent { vehicle: 2, at_s: SILENT_AT_S }]).await;
         fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
-        assert!(
-            sitl.sim_time() < SILENT_AT_S - 2.0,
-            "take-off took too long for this test"
-        );
+        assert!(sitl.sim_time() < SILENT_AT_S - 2.0, "take-off took too long for this test");
         assert!(fleet.lost().is_empty());
 
         let stub_clock = sitl.clock();
         stub_clock.sleep_until(SILENT_AT_S).await;
         while fleet.lost().is_empty() {
-            assert!(
-                stub_clock.now_s() < SILENT_AT_S + 5.0,
-                "silence not detected"
-            );
+            assert!(stub_clock.now_s() < SILENT_AT_S + 5.0, "silence not detected");
             tokio::select! {
                 _ = fleet.changed() => {}
                 _ = fleet.clock().sleep(0.5) => {}
@@ -223,24 +150,11 @@ async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
         }
         let detected_after = stub_clock.now_s() - SILENT_AT_S;
         assert_eq!(fleet.lost(), [2]);
-        assert!(
-            detected_after <= 2.6,
-            "lost after {detected_after} s of silence (lost_after_s = 2)"
-        );
+        assert!(detected_after <= 2.6, "lost after {detected_after} s of silence (lost_after_s = 2)");
         assert!(fleet.status()[2].lost);
-        assert!(matches!(
-            fleet.land_at_home(2).await,
-            Err(FleetError::Lost {
-                vehicle: 2,
-                system_id: 3,
-                ..
-            })
-        ));
+        assert!(matches!(fleet.land_at_home(2).await, Err(FleetError::Lost { vehicle: 2, system_id: 3, .. })));
 
-        let targets = [
-            (0, Enu::new(20.0, 0.0, 10.0)),
-            (1, Enu::new(-20.0, 0.0, 13.0)),
-        ];
+        let targets = [(0, Enu::new(20.0, 0.0, 10.0)), (1, Enu::new(-20.0, 0.0, 13.0))];
         for (v, t) in targets {
             fleet.set_target(v, t);
         }
@@ -250,10 +164,7 @@ async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
         b.unwrap();
         // The silent one has lost its setpoints too: PX4's offboard failsafe took it.
         let silent = &sitl.snapshot()[2];
-        assert!(
-            silent.link_silent && silent.mode != swarm_sitl::FlightMode::Offboard,
-            "{silent:?}"
-        );
+        assert!(silent.link_silent && silent.mode != swarm_sitl::FlightMode::Offboard, "{silent:?}");
         sitl.shutdown().await;
     })
     .await;
@@ -265,29 +176,17 @@ async fn return_all_mid_flight_lands_everyone_at_home() {
         let (sitl, fleet) = fly(3, vec![]).await;
         fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
         for v in 0..3 {
-            fleet.set_target(
-                v,
-                Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64),
-            );
+            fleet.set_target(v, Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64));
         }
         fleet.clock().sleep(2.0).await;
-        assert!(
-            fleet.status().iter().all(|s| s.velocity.norm() > 1.0),
-            "mid-flight"
-        );
+        assert!(fleet.status().iter().all(|s| s.velocity.norm() > 1.0), "mid-flight");
         fleet.return_all().await;
         for s in fleet.status() {
             assert!(s.landed && !s.armed, "{s:?}");
         }
         for state in sitl.shutdown().await.final_states {
-            assert!(
-                !state.armed && state.landed_state == LandedState::OnGround,
-                "{state:?}"
-            );
-            assert!(
-                (state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0,
-                "RTL lands at home: {state:?}"
-            );
+            assert!(!state.armed && state.landed_state == LandedState::OnGround, "{state:?}");
+            assert!((state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0, "RTL lands at home: {state:?}");
         }
     })
     .await;
@@ -297,30 +196,13 @@ async fn return_all_mid_flight_lands_everyone_at_home() {
 async fn connect_names_the_missing_vehicle() {
     within(30, async {
         trace();
-        let stub = SitlConfig {
-            vehicles: 2,
-            speedup: K,
-            ports: PER_VEHICLE,
-            ..SitlConfig::default()
-        };
+        let stub = SitlConfig { vehicles: 2, speedup: K, ports: PER_VEHICLE, ..SitlConfig::default() };
         let sitl = start(stub.clone()).await.unwrap();
-        let config = FleetConfig {
-            connect_timeout_s: 3.0,
-            ..fleet_config(&stub, endpoints_of(&sitl), 3)
-        };
-        let err = Fleet::connect(config)
-            .await
-            .err()
-            .expect("sysid 3 does not exist");
+        let config = FleetConfig { connect_timeout_s: 3.0, ..fleet_config(&stub, endpoints_of(&sitl), 3) };
+        let err = Fleet::connect(config).await.err().expect("sysid 3 does not exist");
         match &err {
             FleetError::ConnectTimeout { missing, .. } => {
-                assert_eq!(
-                    missing,
-                    &[Missing {
-                        system_id: 3,
-                        what: "HEARTBEAT and GLOBAL_POSITION_INT"
-                    }]
-                );
+                assert_eq!(missing, &[Missing { system_id: 3, what: "HEARTBEAT and GLOBAL_POSITION_INT" }]);
             }
             other => panic!("{other}"),
         }
@@ -333,20 +215,10 @@ async fn connect_names_the_missing_vehicle() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_percent_packet_loss_is_retried_through() {
     within(90, async {
-        let (sitl, fleet) = fly(
-            2,
-            vec![Fault::PacketLoss {
-                vehicle: None,
-                probability: 0.2,
-            }],
-        )
-        .await;
+        let (sitl, fleet) = fly(2, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]).await;
         fleet.take_off(&[10.0, 13.0]).await.unwrap();
         assert_airborne_at(&fleet, &[10.0, 13.0]);
-        let targets = [
-            (0, Enu::new(25.0, 10.0, 10.0)),
-            (1, Enu::new(-25.0, 10.0, 13.0)),
-        ];
+        let targets = [(0, Enu::new(25.0, 10.0, 10.0)), (1, Enu::new(-25.0, 10.0, 13.0))];
         for (v, t) in targets {
             fleet.set_target(v, t);
         }
@@ -365,12 +237,7 @@ async fn one_socket_carries_every_vehicle() {
     within(60, async {
         trace();
         // As behind mavlink-router: one stub socket for all, one fleet socket.
-        let stub = SitlConfig {
-            vehicles: 3,
-            speedup: K,
-            ports: Ports::EPHEMERAL,
-            ..SitlConfig::default()
-        };
+        let stub = SitlConfig { vehicles: 3, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() };
         let sitl = start(stub.clone()).await.unwrap();
         let config = fleet_config(&stub, endpoints_of(&sitl), 3);
         assert_eq!(config.endpoints.len(), 1);
@@ -379,16 +246,10 @@ async fn one_socket_carries_every_vehicle() {
         fleet.take_off(&altitudes).await.unwrap();
         assert_airborne_at(&fleet, &altitudes);
         for (state, alt) in sitl.snapshot().iter().zip(altitudes) {
-            assert!(
-                (state.position_enu_m.up - alt).abs() < 0.6,
-                "each vehicle got its own setpoints: {state:?}"
-            );
+            assert!((state.position_enu_m.up - alt).abs() < 0.6, "each vehicle got its own setpoints: {state:?}");
         }
         fleet.return_all().await;
-        assert!(sitl
-            .snapshot()
-            .iter()
-            .all(|s| !s.armed && s.landed_state == LandedState::OnGround));
+        assert!(sitl.snapshot().iter().all(|s| !s.armed && s.landed_state == LandedState::OnGround));
         sitl.shutdown().await;
     })
     .await;
@@ -399,16 +260,9 @@ async fn more_than_forty_vehicles_connect_on_one_ephemeral_socket() {
     within(60, async {
         trace();
         // 41: PX4's per-vehicle ports would collide here (14540 + 40 = 14580).
-        let stub = SitlConfig {
-            vehicles: 41,
-            speedup: K,
-            ports: Ports::EPHEMERAL,
-            ..SitlConfig::default()
-        };
+        let stub = SitlConfig { vehicles: 41, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() };
         let sitl = start(stub.clone()).await.unwrap();
-        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 41))
-            .await
-            .unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 41)).await.unwrap();
         let status = fleet.status();
         assert_eq!(status.len(), 41);
         assert!(fleet.lost().is_empty(), "every vehicle heard: {:?}", fleet.lost());

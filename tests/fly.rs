@@ -41,9 +41,7 @@ fn options(planner: Planner) -> ExecOptions {
 fn fly(mission: &Mission, planner: Planner, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
     let dry = DryRun { speedup: SPEEDUP, faults, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
-    runtime
-        .block_on(dry_run(mission, &options(planner), &dry, std::future::pending()))
-        .expect("the dry run flies")
+    runtime.block_on(dry_run(mission, &options(planner), &dry, std::future::pending())).expect("the dry run flies")
 }
 
 fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
@@ -105,7 +103,10 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
     assert!(r.success, "{:?}", r.failure);
     let brace = r.tasks.iter().find(|t| t.id == "brace-4").unwrap();
     assert!(
-        report.timeline.iter().any(|e| e.event == "interrupted" && e.task.as_deref() == Some("brace-4") && e.vehicle == Some(7)),
+        report
+            .timeline
+            .iter()
+            .any(|e| e.event == "interrupted" && e.task.as_deref() == Some("brace-4") && e.vehicle == Some(7)),
         "vehicle 7 was working on brace-4 when it failed: {:?}",
         report.timeline.iter().filter(|e| e.vehicle == Some(7)).collect::<Vec<_>>()
     );
@@ -122,8 +123,7 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
 fn twenty_percent_packet_loss() {
     let _turn = one_at_a_time();
     let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
-    let (report, record) =
-        fly(&mission, Planner::Greedy, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
+    let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert!(report.lost_vehicles.is_empty());
     all_landed_and_disarmed(&record, &[]);

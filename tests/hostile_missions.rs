@@ -48,7 +48,11 @@ fn cases() -> Vec<(&'static str, Vec<u8>, &'static str)> {
         ("max-wait-1e-9", changed(|m| m["max_wait_s"] = json!(1e-9)), "max_wait_s: 1e-9 is below 0.1"),
         ("max-wait-negative", changed(|m| m["max_wait_s"] = json!(-5)), "max_wait_s"),
         ("max-wait-1e308", changed(|m| m["max_wait_s"] = json!(1e308)), "max_wait_s"),
-        ("id-ansi", changed(|m| m["tasks"][1]["id"] = json!("\u{1b}[31mred\u{1b}[0m")), "tasks[1].id: \"\\u{1b}[31mred"),
+        (
+            "id-ansi",
+            changed(|m| m["tasks"][1]["id"] = json!("\u{1b}[31mred\u{1b}[0m")),
+            "tasks[1].id: \"\\u{1b}[31mred",
+        ),
         ("id-newline-nul", changed(|m| m["tasks"][1]["id"] = json!("a\nb\u{0}")), "tasks[1].id"),
         ("name-ansi", changed(|m| m["name"] = json!("\u{1b}]0;pwned\u{7}")), "name: "),
         ("field-ansi", changed(|m| m["\u{1b}[2J"] = json!(1)), "unknown field"),
@@ -66,12 +70,20 @@ fn cases() -> Vec<(&'static str, Vec<u8>, &'static str)> {
         ("huge-id", changed(|m| m["tasks"][0]["id"] = json!("x".repeat(1 << 20))), "tasks[0].id: 1048576 characters"),
         ("huge-string-in-number", changed(|m| m["fleet"]["speed_mps"] = json!("9".repeat(1 << 20))), "fleet.speed_mps"),
         // `version` is read as any JSON value, so the parser descends into it.
-        ("deep-nesting", format!("{{\"version\": {}{}}}", "[".repeat(100_000), "]".repeat(100_000)).into_bytes(), "recursion limit"),
+        (
+            "deep-nesting",
+            format!("{{\"version\": {}{}}}", "[".repeat(100_000), "]".repeat(100_000)).into_bytes(),
+            "recursion limit",
+        ),
         ("wrong-type", changed(|m| m["fleet"]["speed_mps"] = json!("fast")), "fleet.speed_mps: invalid type"),
         ("tasks-not-array", changed(|m| m["tasks"] = json!({"id": "a"})), "tasks: invalid type"),
         ("top-level-array", b"[1, 2, 3]".to_vec(), "invalid type"),
         ("duplicate-id", changed(|m| m["tasks"][2]["id"] = json!("crate-1")), "tasks[2].id: duplicate"),
-        ("duplicate-key", replaced("\"depot\":", "\"fleet\":{\"size\":1,\"speed_mps\":1},\"depot\":"), "duplicate field `fleet`"),
+        (
+            "duplicate-key",
+            replaced("\"depot\":", "\"fleet\":{\"size\":1,\"speed_mps\":1},\"depot\":"),
+            "duplicate field `fleet`",
+        ),
         ("unknown-field", changed(|m| m["fleet"]["kind"] = json!("quad")), "fleet.kind: unknown field"),
         ("empty", Vec::new(), "empty"),
         ("whitespace", b" \n\t\n".to_vec(), "empty"),
@@ -81,7 +93,11 @@ fn cases() -> Vec<(&'static str, Vec<u8>, &'static str)> {
         ("lon-181", changed(|m| m["tasks"][2]["lon"] = json!(-181)), "tasks[2].lon"),
         ("origin-lat-nan", replaced("\"lat\":47.397742", "\"lat\":NaN"), "origin.lat"),
         ("origin-alt-1e308", changed(|m| m["origin"]["alt_m"] = json!(1e308)), "origin.alt_m"),
-        ("lat-lon-without-origin", changed(|m| drop(m.as_object_mut().unwrap().remove("origin"))), "tasks[2]: lat/lon given but"),
+        (
+            "lat-lon-without-origin",
+            changed(|m| drop(m.as_object_mut().unwrap().remove("origin"))),
+            "tasks[2]: lat/lon given but",
+        ),
         ("version-2", changed(|m| m["version"] = json!(2)), "version: unsupported"),
         ("oversized-file", vec![b' '; (16 << 20) + 1], "at most 16777216"),
     ]
@@ -166,7 +182,12 @@ fn hostile_mission_files_are_refused_with_exit_2_naming_the_field() {
             ("dry-run", vec!["--mission".as_ref(), path.as_os_str(), "--dry-run".as_ref()]),
         ] {
             let (code, time, stderr) = run(&args, Duration::from_secs(30));
-            println!("{name:<26} {command:<8} {:>4} {:>6.0}ms  {}", code.map_or("kill".into(), |c| c.to_string()), time.as_secs_f64() * 1e3, first_line(&stderr));
+            println!(
+                "{name:<26} {command:<8} {:>4} {:>6.0}ms  {}",
+                code.map_or("kill".into(), |c| c.to_string()),
+                time.as_secs_f64() * 1e3,
+                first_line(&stderr)
+            );
             let mut wrong = Vec::new();
             if code != Some(2) {
                 wrong.push(format!("exit {code:?}"));
@@ -201,8 +222,15 @@ fn plan_of_a_crawling_impatient_fleet_ends() {
         }),
     );
     for policy in ["greedy", "search"] {
-        let args: Vec<&std::ffi::OsStr> =
-            vec!["plan".as_ref(), "--mission".as_ref(), path.as_os_str(), "--policy".as_ref(), policy.as_ref(), "--budget-ms".as_ref(), "200".as_ref()];
+        let args: Vec<&std::ffi::OsStr> = vec![
+            "plan".as_ref(),
+            "--mission".as_ref(),
+            path.as_os_str(),
+            "--policy".as_ref(),
+            policy.as_ref(),
+            "--budget-ms".as_ref(),
+            "200".as_ref(),
+        ];
         let (code, time, stderr) = run(&args, Duration::from_secs(60));
         println!("crawl plan --policy {policy}: exit {code:?} in {time:?}; {}", first_line(&stderr));
         assert!(matches!(code, Some(0 | 1)), "exit {code:?}: {stderr}");
@@ -223,7 +251,8 @@ fn sim_flags_out_of_range_are_exit_2_naming_the_flag() {
         (&["--rate", "bogus=1"], "--rate"),
         (&["--duration-s", "0"], "--duration-s"),
     ] {
-        let args: Vec<&std::ffi::OsStr> = std::iter::once("sim").chain(args.iter().copied()).map(|a| a.as_ref()).collect();
+        let args: Vec<&std::ffi::OsStr> =
+            std::iter::once("sim").chain(args.iter().copied()).map(|a| a.as_ref()).collect();
         // A bad flag accepted would bind PX4's ports and run until killed: the limit ends it.
         let (code, time, stderr) = run(&args, Duration::from_secs(10));
         println!("sim {args:?}: exit {code:?} in {time:?}; {}", first_line(&stderr));

@@ -62,11 +62,13 @@ fn plan_html_shows_every_task_and_vehicle_and_the_planned_times() {
     assert!(page.starts_with("<!DOCTYPE html>"));
     assert_every_task_and_vehicle(&page, 20, 10, &["plan"]);
     assert_self_contained(&page);
-    let mission: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(example("site-a.json")).unwrap()).unwrap();
+    let mission: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(example("site-a.json")).unwrap()).unwrap();
     // Each member of each coalition has a work bar from the task's start to its finish, as the
     // planner's report gives them: the chart's schedule is the plan's.
     for (t, spec) in report["tasks"].as_array().unwrap().iter().zip(mission["tasks"].as_array().unwrap()) {
-        let (id, start, finish) = (t["id"].as_str().unwrap(), t["start"].as_f64().unwrap(), t["finish"].as_f64().unwrap());
+        let (id, start, finish) =
+            (t["id"].as_str().unwrap(), t["start"].as_f64().unwrap(), t["finish"].as_f64().unwrap());
         let needle = format!(": work at {id}, {start:.1}–{finish:.1} s</title>");
         let members = t["members"].as_array().unwrap();
         assert_eq!(members.len() as u64, spec["requirement"].as_u64().unwrap());
@@ -80,7 +82,8 @@ fn plan_html_shows_every_task_and_vehicle_and_the_planned_times() {
     // site-a has an origin: the table gives lat/lon (the depot is the origin).
     assert!(page.contains("<th>lat</th>") && page.contains("47.397742"));
     // The text summary still goes to standard output without --json.
-    let text = swarm(&["plan", "--mission", &example("site-a.json"), "--html", dir.join("again.html").to_str().unwrap()]);
+    let text =
+        swarm(&["plan", "--mission", &example("site-a.json"), "--html", dir.join("again.html").to_str().unwrap()]);
     ok(&text);
     assert!(String::from_utf8_lossy(&text.stdout).contains("makespan"));
 }
@@ -92,24 +95,60 @@ fn report_command_draws_a_saved_report_and_names_what_does_not_fit() {
     let saved = dir.join("plan.json");
     std::fs::write(&saved, report.to_string()).unwrap();
     let html = dir.join("again.html");
-    let out = swarm(&["report", saved.to_str().unwrap(), "--mission", &example("site-a.json"), "--html", html.to_str().unwrap()]);
+    let out = swarm(&[
+        "report",
+        saved.to_str().unwrap(),
+        "--mission",
+        &example("site-a.json"),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
     ok(&out);
     assert_every_task_and_vehicle(&std::fs::read_to_string(&html).unwrap(), 20, 10, &["plan"]);
 
     // The report of another mission: exit 2, naming the field.
-    let out = swarm(&["report", saved.to_str().unwrap(), "--mission", &example("small.json"), "--html", html.to_str().unwrap()]);
+    let out = swarm(&[
+        "report",
+        saved.to_str().unwrap(),
+        "--mission",
+        &example("small.json"),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("20 tasks but the mission has 4"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("20 tasks but the mission has 4"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut wrong = report.clone();
     wrong["tasks"][3]["members"][0] = serde_json::json!(10);
     std::fs::write(&saved, wrong.to_string()).unwrap();
-    let out = swarm(&["report", saved.to_str().unwrap(), "--mission", &example("site-a.json"), "--html", html.to_str().unwrap()]);
+    let out = swarm(&[
+        "report",
+        saved.to_str().unwrap(),
+        "--mission",
+        &example("site-a.json"),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("tasks[3].members[0]"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("tasks[3].members[0]"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut wrong = report;
     wrong["makespan"] = serde_json::json!("soon");
     std::fs::write(&saved, wrong.to_string()).unwrap();
-    let out = swarm(&["report", saved.to_str().unwrap(), "--mission", &example("site-a.json"), "--html", html.to_str().unwrap()]);
+    let out = swarm(&[
+        "report",
+        saved.to_str().unwrap(),
+        "--mission",
+        &example("site-a.json"),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("makespan"), "{}", String::from_utf8_lossy(&out.stderr));
 }
@@ -157,7 +196,14 @@ fn flight_report_shows_executed_above_simulated_with_faults_and_timeline() {
     let saved = dir.join("flight.json");
     std::fs::write(&saved, FLIGHT).unwrap();
     let html = dir.join("flight.html");
-    let out = swarm(&["report", saved.to_str().unwrap(), "--mission", &example("small.json"), "--html", html.to_str().unwrap()]);
+    let out = swarm(&[
+        "report",
+        saved.to_str().unwrap(),
+        "--mission",
+        &example("small.json"),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
     ok(&out);
     let page = std::fs::read_to_string(&html).unwrap();
     assert_every_task_and_vehicle(&page, 4, 3, &["flight", "plan"]);
@@ -195,8 +241,19 @@ fn dry_run_writes_the_html_after_the_report() {
     let dir = scratch("dry-run");
     let (report, html) = (dir.join("report.json"), dir.join("flight.html"));
     let out = swarm(&[
-        "--mission", &example("small.json"), "--dry-run", "--speedup", "5", "--lost-after-s", "30", "--policy", "greedy",
-        "--report", report.to_str().unwrap(), "--html", html.to_str().unwrap(),
+        "--mission",
+        &example("small.json"),
+        "--dry-run",
+        "--speedup",
+        "5",
+        "--lost-after-s",
+        "30",
+        "--policy",
+        "greedy",
+        "--report",
+        report.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
     ]);
     ok(&out);
     let page = std::fs::read_to_string(&html).unwrap();

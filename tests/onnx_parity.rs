@@ -80,8 +80,18 @@ fn search_on_top_is_never_worse_than_greedy_decoding_or_the_greedy_heuristic() {
         let heuristic = plan(&problem, &options(Planner::Greedy, 0, false)).outcome;
         let hybrid = plan(&problem, &options(Planner::Onnx(model), 100_000, true));
         assert!(hybrid.outcome.success());
-        assert!(hybrid.outcome.makespan <= decoded.cost() + 1e-9, "{} vs greedy decoding {}", hybrid.outcome.makespan, decoded.cost());
-        assert!(hybrid.outcome.makespan <= heuristic.cost() + 1e-9, "{} vs greedy {}", hybrid.outcome.makespan, heuristic.cost());
+        assert!(
+            hybrid.outcome.makespan <= decoded.cost() + 1e-9,
+            "{} vs greedy decoding {}",
+            hybrid.outcome.makespan,
+            decoded.cost()
+        );
+        assert!(
+            hybrid.outcome.makespan <= heuristic.cost() + 1e-9,
+            "{} vs greedy {}",
+            hybrid.outcome.makespan,
+            heuristic.cost()
+        );
         assert!(hybrid.plan_time < Duration::from_secs(2), "the budget bounds it: {:?}", hybrid.plan_time);
     }
 }
@@ -114,7 +124,15 @@ fn plan_command_uses_the_model() {
     // A missing ONNX Runtime library is bad input that names the path.
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
         .current_dir(root)
-        .args(["plan", "--mission", "mission/small.json", "--policy", "onnx", "--onnx-backend", "onnxruntime:/nonexistent/libonnxruntime.so"])
+        .args([
+            "plan",
+            "--mission",
+            "mission/small.json",
+            "--policy",
+            "onnx",
+            "--onnx-backend",
+            "onnxruntime:/nonexistent/libonnxruntime.so",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));

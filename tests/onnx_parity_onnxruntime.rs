@@ -8,7 +8,8 @@ use std::process::Command;
 use swarm_exec::policy::onnx::{self, Backend};
 
 fn onnxruntime() {
-    let path = std::env::var_os("ORT_DYLIB_PATH").expect("ORT_DYLIB_PATH: the libonnxruntime.so to test (tests/onnxruntime.sh sets it)");
+    let path = std::env::var_os("ORT_DYLIB_PATH")
+        .expect("ORT_DYLIB_PATH: the libonnxruntime.so to test (tests/onnxruntime.sh sets it)");
     onnx::use_backend(&Backend::OnnxRuntime(path.into())).unwrap();
 }
 

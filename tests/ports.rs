@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 
 /// A copy of `site-a.json` with another fleet size, in a temp file.
 fn site_a_with(size: usize) -> String {
-    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(mission_path("site-a.json")).unwrap()).unwrap();
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(mission_path("site-a.json")).unwrap()).unwrap();
     m["fleet"]["size"] = size.into();
     let path = std::env::temp_dir().join(format!("swarm-exec-ports-{size}-{}.json", std::process::id()));
     std::fs::write(&path, m.to_string()).unwrap();
@@ -35,17 +36,16 @@ fn layers_above_the_ceiling_are_exit_2_before_anything_flies() {
     assert!(err.contains("122.5 m") && err.contains("--ceiling-m 120"), "{err}");
     assert!(started.elapsed() < Duration::from_secs(5));
     // A higher ceiling (or fewer layers) is the operator's call.
-    let out = swarm().args(["--mission", &site_a_with(44), "--ceiling-m", "100", "--layer-spacing-m", "2"]).output().unwrap();
+    let out =
+        swarm().args(["--mission", &site_a_with(44), "--ceiling-m", "100", "--layer-spacing-m", "2"]).output().unwrap();
     assert!(stderr(&out).contains("101.0 m") && stderr(&out).contains("--ceiling-m 100"), "{}", stderr(&out));
 }
 
 #[test]
 fn sim_flag_errors_are_exit_2_naming_the_flag() {
-    for (args, flag) in [
-        (&["--vehicles=0"][..], "--vehicles"),
-        (&["--speedup=-1"][..], "--speedup"),
-        (&["--loss", "2"][..], "--loss"),
-    ] {
+    for (args, flag) in
+        [(&["--vehicles=0"][..], "--vehicles"), (&["--speedup=-1"][..], "--speedup"), (&["--loss", "2"][..], "--loss")]
+    {
         let out = swarm().arg("sim").args(args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
         assert!(stderr(&out).contains(flag), "{args:?}: {}", stderr(&out));

@@ -1,8 +1,8 @@
 //! Invariants of every schedule, for random missions and every planner.
 use proptest::prelude::*;
-use std::time::Duration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::time::Duration;
 use swarm_exec::alloc::observe::Observation;
 use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
 use swarm_exec::mission::Point;
@@ -13,9 +13,8 @@ fn mission() -> impl Strategy<Value = Problem> {
     (1usize..8, 0usize..12, prop::option::of(1.0f64..20.0)).prop_flat_map(|(agents, tasks, max_wait)| {
         let task = (0.0f64..100.0, 0.0f64..100.0, 1usize..=agents, 0.0f64..30.0)
             .prop_map(|(x, y, requirement, duration)| TaskSpec { pos: Point { x, y }, requirement, duration });
-        (prop::collection::vec(task, tasks), 0.0f64..100.0, 0.0f64..100.0, 0.5f64..10.0).prop_map(
-            move |(tasks, x, y, speed)| Problem::new(Point { x, y }, tasks, agents, speed, max_wait),
-        )
+        (prop::collection::vec(task, tasks), 0.0f64..100.0, 0.0f64..100.0, 0.5f64..10.0)
+            .prop_map(move |(tasks, x, y, speed)| Problem::new(Point { x, y }, tasks, agents, speed, max_wait))
     })
 }
 
@@ -115,7 +114,11 @@ fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec
 }
 
 /// [`drive_live`], losing `loss.1` before the `loss.0`-th step of the clock.
-fn drive_live_losing(problem: &Problem, mode: Mode, loss: Option<(usize, usize)>) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
+fn drive_live_losing(
+    problem: &Problem,
+    mode: Mode,
+    loss: Option<(usize, usize)>,
+) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
     use swarm_exec::alloc::AgentState;
     use swarm_exec::policy::{greedy::Greedy, Policy};
     let mut sim = Sim::live(problem, mode);

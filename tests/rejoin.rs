@@ -13,8 +13,16 @@ fn a_vehicle_silent_for_5_s_comes_back_and_rejoins() {
     let dir = scratch("rejoin");
     let record = dir.join("stub.json");
     let sim = Sim::start(&[
-        "--vehicles", "10", "--speedup", "10", "--offboard-loss-action", "hold",
-        "--dropout", "4@40+5", "--record", record.to_str().unwrap(),
+        "--vehicles",
+        "10",
+        "--speedup",
+        "10",
+        "--offboard-loss-action",
+        "hold",
+        "--dropout",
+        "4@40+5",
+        "--record",
+        record.to_str().unwrap(),
     ]);
     let report = dir.join("report.json");
     let out = swarm()
@@ -27,7 +35,12 @@ fn a_vehicle_silent_for_5_s_comes_back_and_rejoins() {
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let r = read_json(&report);
     let timeline = r["timeline"].as_array().unwrap();
-    let at = |event: &str| timeline.iter().find(|e| e["vehicle"] == 4 && e["event"].as_str().unwrap().starts_with(event)).map(|e| e["t"].as_f64().unwrap());
+    let at = |event: &str| {
+        timeline
+            .iter()
+            .find(|e| e["vehicle"] == 4 && e["event"].as_str().unwrap().starts_with(event))
+            .map(|e| e["t"].as_f64().unwrap())
+    };
     let (lost, rejoined) = (at("lost").expect("lost while silent"), at("rejoined").expect("rejoined"));
     // The dropout lasts 5 s: lost after 2 s of it, back once heard and in OFFBOARD again.
     assert!(rejoined > lost + 3.0 && rejoined < lost + 15.0, "lost at {lost} s, rejoined at {rejoined} s");

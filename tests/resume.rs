@@ -71,10 +71,18 @@ struct Resumed {
 
 /// Against a stub started with `sim_args`: kills the executor at `moment`, waits `pause`,
 /// and resumes the flight to its end.
-fn crash_and_resume(name: &str, sim_args: &[&str], resume_args: &[&str], moment: impl Fn(&[Value]) -> bool, pause: Duration) -> Resumed {
+fn crash_and_resume(
+    name: &str,
+    sim_args: &[&str],
+    resume_args: &[&str],
+    moment: impl Fn(&[Value]) -> bool,
+    pause: Duration,
+) -> Resumed {
     let dir = scratch(&format!("resume-{name}"));
     let record = dir.join("stub.json");
-    let sim = Sim::start(&[&["--vehicles", "10", "--speedup", "10", "--record", record.to_str().unwrap()], sim_args].concat());
+    let sim = Sim::start(
+        &[&["--vehicles", "10", "--speedup", "10", "--record", record.to_str().unwrap()], sim_args].concat(),
+    );
     let mut first = executor(&sim, &dir, &[]);
     kill_when(&mut first, &dir, moment);
     let before = journal(&dir);
@@ -138,7 +146,10 @@ fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
     assert_eq!(report["lost_vehicles"], serde_json::json!([]), "{log}");
     assert!(report["all_landed_s"].is_number(), "{log}");
     let after: Vec<&Value> = entries.iter().skip_while(|e| e["event"] != "resumed").collect();
-    assert!(after.iter().all(|e| e["event"] != "finish" && e["event"] != "start"), "nothing is credited after the resume");
+    assert!(
+        after.iter().all(|e| e["event"] != "finish" && e["event"] != "start"),
+        "nothing is credited after the resume"
+    );
     down_and_launched_once(&stub);
 }
 
@@ -152,7 +163,11 @@ fn each_task_once_by_its_full_coalition(entries: &[Value], report: &Value) {
         let finishes = entries.iter().filter(|e| e["event"] == "finish" && &e["task"] == id).count();
         assert_eq!(finishes, 1, "task {id} finished {finishes} times");
         let start = entries.iter().rfind(|e| e["event"] == "start" && &e["task"] == id).unwrap();
-        assert_eq!(start["members"].as_array().unwrap().len() as u64, task["requirement"].as_u64().unwrap(), "{id}: {start}");
+        assert_eq!(
+            start["members"].as_array().unwrap().len() as u64,
+            task["requirement"].as_u64().unwrap(),
+            "{id}: {start}"
+        );
         let done = report["tasks"].as_array().unwrap().iter().find(|t| &t["id"] == id).unwrap();
         assert_eq!(done["members"], start["members"], "{id}");
     }
@@ -199,7 +214,16 @@ fn a_journal_of_another_mission_or_other_flags_is_exit_2() {
     };
     let resume = |journal: &Path| {
         swarm()
-            .args(["--mission", &mission_path("site-a.json"), "--speedup", "10", "--policy", "greedy", "--connect", "udpout://127.0.0.1:9"])
+            .args([
+                "--mission",
+                &mission_path("site-a.json"),
+                "--speedup",
+                "10",
+                "--policy",
+                "greedy",
+                "--connect",
+                "udpout://127.0.0.1:9",
+            ])
             .arg("--resume")
             .arg(journal)
             .output()
@@ -215,6 +239,10 @@ fn a_journal_of_another_mission_or_other_flags_is_exit_2() {
     let out = resume(&journal);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("--policy search, not greedy"), "{}", stderr(&out));
-    let out = swarm().args(["--mission", &mission_path("site-a.json"), "--resume"]).arg(dir.join("none.jsonl")).output().unwrap();
+    let out = swarm()
+        .args(["--mission", &mission_path("site-a.json"), "--resume"])
+        .arg(dir.join("none.jsonl"))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
 }

@@ -80,15 +80,9 @@ fn layout(n: usize) -> (SitlConfig, FleetConfig) {
         seed: 3,
         ..SitlConfig::default()
     };
-    let endpoints = (0..n)
-        .map(|i| Endpoint::Udp { listen: SocketAddr::from(([127, 0, 0, 1], base + (n + i) as u16)) })
-        .collect();
-    let config = FleetConfig {
-        endpoints,
-        speedup: K,
-        connect_timeout_s: 30.0,
-        ..FleetConfig::px4_sitl(n, ORIGIN)
-    };
+    let endpoints =
+        (0..n).map(|i| Endpoint::Udp { listen: SocketAddr::from(([127, 0, 0, 1], base + (n + i) as u16)) }).collect();
+    let config = FleetConfig { endpoints, speedup: K, connect_timeout_s: 30.0, ..FleetConfig::px4_sitl(n, ORIGIN) };
     (stub, config)
 }
 
@@ -208,7 +202,11 @@ type Attack = fn(&[MavMessage; 2], u8) -> Vec<Vec<u8>>;
 /// Flies the mission with an attacker that starts after preflight and fakes vehicle 1 at the
 /// task `mid`, its first, with frames built by `attack` and sent to the executor; and, with
 /// `direct`, frames sent to vehicle 1 itself. With `key`, both sides sign.
-fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct: Option<fn(u8) -> Vec<Vec<u8>>>) -> Flight {
+fn fly_attacked_with(
+    attack: Attack,
+    key: Option<swarm_sitl::SigningKey>,
+    direct: Option<fn(u8) -> Vec<Vec<u8>>>,
+) -> Flight {
     trace();
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async {
@@ -225,7 +223,10 @@ fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct
         let mission = mission();
         let opts = options();
         let (report, believed) = tokio::time::timeout(Duration::from_secs(300), async {
-            tokio::join!(execute(&mission, &fleet, &opts, std::future::pending()), believed_fakes(fleet.clone(), &sitl, 1, fake))
+            tokio::join!(
+                execute(&mission, &fleet, &opts, std::future::pending()),
+                believed_fakes(fleet.clone(), &sitl, 1, fake)
+            )
         })
         .await
         .expect("the flight ends within 5 minutes");
@@ -418,7 +419,9 @@ fn mismatched_keys_fail_preflight_naming_the_vehicles() {
         config.connect_timeout_s = 100.0; // 10 s of wall time at 10×
         let sitl = start(stub).await.unwrap();
         let started = std::time::Instant::now();
-        let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.expect("preflight ends within 60 s");
+        let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config))
+            .await
+            .expect("preflight ends within 60 s");
         let e = result.err().expect("preflight fails").to_string();
         assert!(started.elapsed() < Duration::from_secs(60));
         assert!(e.contains("signatures did not verify") && e.contains("sysid 1") && e.contains("sysid 2"), "{e}");
@@ -435,7 +438,9 @@ fn unsigned_vehicles_fail_a_keyed_preflight_saying_they_do_not_sign() {
         config.security.signing_key = Some(swarm_sitl::SigningKey::generate());
         config.connect_timeout_s = 100.0; // 10 s of wall time at 10×
         let sitl = start(stub).await.unwrap();
-        let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.expect("preflight ends within 60 s");
+        let result = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config))
+            .await
+            .expect("preflight ends within 60 s");
         let e = result.err().expect("preflight fails").to_string();
         assert!(e.contains("only unsigned MAVLink") && e.contains("sysid 1") && e.contains("sysid 2"), "{e}");
         assert!(e.contains("swarm-exec setup-signing"), "{e}");
@@ -458,7 +463,9 @@ fn a_readable_key_file_is_exit_2_and_a_keygen_key_signs_a_dry_run() {
     }
     // keygen writes a private key that is accepted, and never overwrites one.
     let fresh = path.with_file_name("fresh");
-    let keygen = |file: &std::path::Path| std::process::Command::new(env!("CARGO_BIN_EXE_swarm-exec")).arg("keygen").arg(file).output().unwrap();
+    let keygen = |file: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_swarm-exec")).arg("keygen").arg(file).output().unwrap()
+    };
     assert!(keygen(&fresh).status.success());
     assert_eq!(std::fs::metadata(&fresh).unwrap().permissions().mode() & 0o777, 0o600);
     swarm_sitl::SigningKey::from_file(&fresh).unwrap();
@@ -488,7 +495,9 @@ fn setup_signing_keys_the_stub_as_px4_rules_say() {
     use swarm_sitl::signing::{self, Signature};
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async {
-        let sitl = start(SitlConfig { vehicles: 1, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() }).await.unwrap();
+        let sitl = start(SitlConfig { vehicles: 1, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() })
+            .await
+            .unwrap();
         let stub = sitl.endpoints()[0].local;
         let gcs = UdpSocket::bind("127.0.0.1:0").unwrap();
         gcs.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
@@ -543,7 +552,16 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     let sim = Sim::start(&["--vehicles", "3", "--speedup", "10"]);
     let setup = |file: &std::path::Path, timeout_s: &str| {
         swarm()
-            .args(["setup-signing", "--vehicles", "3", "--timeout-s", timeout_s, "--connect", &sim.connect(), "--signing-key"])
+            .args([
+                "setup-signing",
+                "--vehicles",
+                "3",
+                "--timeout-s",
+                timeout_s,
+                "--connect",
+                &sim.connect(),
+                "--signing-key",
+            ])
             .arg(file)
             .output()
             .unwrap()
@@ -561,7 +579,16 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     // The executor with the key flies them; everything it believed was signed.
     let report = dir.join("report.json");
     let out = swarm()
-        .args(["--mission", &common::mission_path("small.json"), "--speedup", "10", "--policy", "greedy", "--connect", &sim.connect()])
+        .args([
+            "--mission",
+            &common::mission_path("small.json"),
+            "--speedup",
+            "10",
+            "--policy",
+            "greedy",
+            "--connect",
+            &sim.connect(),
+        ])
         .arg("--signing-key")
         .arg(&key)
         .arg("--report")

@@ -85,7 +85,17 @@ fn the_stub_killed_mid_flight_still_writes_the_report() {
     let mut sim = common::Sim::start(&["--vehicles", "10", "--speedup", "10"]);
     let path = scratch("stub-killed").join("report.json");
     let mut executor = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
-        .args(["--mission", &site_a(), "--speedup", "10", "--policy", "greedy", "--connect", &sim.connect(), "--report"])
+        .args([
+            "--mission",
+            &site_a(),
+            "--speedup",
+            "10",
+            "--policy",
+            "greedy",
+            "--connect",
+            &sim.connect(),
+            "--report",
+        ])
         .arg(&path)
         .spawn()
         .unwrap();

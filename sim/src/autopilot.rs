@@ -48,20 +48,11 @@ impl Autopilot {
         streams: StreamScheduler,
         speedup: f64,
     ) -> Self {
-        Self {
-            vehicle,
-            system_id,
-            plane,
-            streams,
-            speedup,
-        }
+        Self { vehicle, system_id, plane, streams, speedup }
     }
 
     fn param_values(&self) -> params::Values<'_> {
-        params::Values {
-            vehicle: self.vehicle.params(),
-            speedup: self.speedup,
-        }
+        params::Values { vehicle: self.vehicle.params(), speedup: self.speedup }
     }
 
     pub fn vehicle(&self) -> &Vehicle {
@@ -79,20 +70,12 @@ impl Autopilot {
     /// Streamed messages due now (call after each physics step).
     pub fn due_telemetry(&mut self) -> Vec<MavMessage> {
         let now = self.vehicle.now_s();
-        self.streams
-            .due(now)
-            .into_iter()
-            .map(|s| s.build(&self.vehicle, &self.plane))
-            .collect()
+        self.streams.due(now).into_iter().map(|s| s.build(&self.vehicle, &self.plane)).collect()
     }
 
     fn addressed_to_us(&self, msg: &MavMessage) -> bool {
-        let system_ok = msg
-            .target_system_id()
-            .is_none_or(|t| t == 0 || t == self.system_id);
-        let component_ok = msg
-            .target_component_id()
-            .is_none_or(|c| c == 0 || c == AUTOPILOT_COMPONENT_ID);
+        let system_ok = msg.target_system_id().is_none_or(|t| t == 0 || t == self.system_id);
+        let component_ok = msg.target_component_id().is_none_or(|c| c == 0 || c == AUTOPILOT_COMPONENT_ID);
         system_ok && component_ok
     }
 
@@ -121,8 +104,7 @@ impl Autopilot {
                     altitude: c.z,
                     altitude_relative: matches!(
                         c.frame,
-                        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-                            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
                     ),
                 },
             ),
@@ -135,21 +117,16 @@ impl Autopilot {
                 Vec::new()
             }
             MavMessage::PARAM_REQUEST_LIST(_) => params::list(self.param_values()),
-            MavMessage::PARAM_REQUEST_READ(r) => params::read(
-                self.param_values(),
-                r.param_id.to_str().unwrap_or(""),
-                r.param_index,
-            )
-            .into_iter()
-            .collect(),
-            MavMessage::PARAM_SET(s) => params::set(
-                self.vehicle.params_mut(),
-                self.speedup,
-                s.param_id.to_str().unwrap_or(""),
-                s.param_value,
-            )
-            .into_iter()
-            .collect(),
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                params::read(self.param_values(), r.param_id.to_str().unwrap_or(""), r.param_index)
+                    .into_iter()
+                    .collect()
+            }
+            MavMessage::PARAM_SET(s) => {
+                params::set(self.vehicle.params_mut(), self.speedup, s.param_id.to_str().unwrap_or(""), s.param_value)
+                    .into_iter()
+                    .collect()
+            }
             // A request (tc1 == 0) is answered with our clock; answers to others are ignored.
             MavMessage::TIMESYNC(t) if t.tc1 == 0 => vec![MavMessage::TIMESYNC(TIMESYNC_DATA {
                 tc1: (self.vehicle.now_s() * 1e9).round() as i64,
@@ -169,12 +146,7 @@ impl Autopilot {
         let result = match cmd.id {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 let force = cmd.params[1] == FORCE_ARM_MAGIC;
-                if cmd.params[0] > 0.5 {
-                    self.vehicle.arm(force)
-                } else {
-                    self.vehicle.disarm(force)
-                }
-                .into()
+                if cmd.params[0] > 0.5 { self.vehicle.arm(force) } else { self.vehicle.disarm(force) }.into()
             }
             MavCmd::MAV_CMD_DO_SET_MODE => self.set_mode(cmd.params),
             MavCmd::MAV_CMD_NAV_TAKEOFF => {
@@ -206,12 +178,8 @@ impl Autopilot {
             }
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let id = cmd.params[0];
-                let known = id >= 0.0
-                    && self.streams.set_interval(
-                        id as u32,
-                        f64::from(cmd.params[1]),
-                        self.vehicle.now_s(),
-                    );
+                let known =
+                    id >= 0.0 && self.streams.set_interval(id as u32, f64::from(cmd.params[1]), self.vehicle.now_s());
                 if known {
                     Outcome::Accepted
                 } else {
@@ -247,14 +215,10 @@ impl Autopilot {
     fn set_mode(&mut self, params: [f32; 4]) -> Outcome {
         let flags = MavModeFlag::from_bits_retain(params[0] as u8);
         if !flags.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) {
-            return Outcome::Refused(CommandResult::Denied(
-                "Mode change denied: only PX4 custom modes",
-            ));
+            return Outcome::Refused(CommandResult::Denied("Mode change denied: only PX4 custom modes"));
         }
         let as_u8 = |x: f32| (x.is_finite() && (0.0..=255.0).contains(&x)).then(|| x.round() as u8);
-        let mode = as_u8(params[1])
-            .zip(as_u8(params[2]))
-            .and_then(|(main, sub)| FlightMode::from_px4(main, sub));
+        let mode = as_u8(params[1]).zip(as_u8(params[2])).and_then(|(main, sub)| FlightMode::from_px4(main, sub));
         match mode {
             Some(mode) => self.vehicle.set_mode(mode).into(),
             None => Outcome::Refused(CommandResult::Denied("Mode change denied: unknown mode")),
@@ -295,8 +259,7 @@ impl Autopilot {
         let home_alt_amsl = self.plane.reference().alt_m + self.vehicle.home().up;
         let alt_offset = match sp.coordinate_frame {
             MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => 0.0,
-            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => home_alt_amsl,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => home_alt_amsl,
             other => {
                 tracing::debug!(system_id = self.system_id, frame = ?other, "setpoint frame not supported, dropped");
                 return;
@@ -345,16 +308,11 @@ impl Autopilot {
             None
         };
         let Some(setpoint) = setpoint else {
-            tracing::debug!(
-                system_id = self.system_id,
-                ?mask,
-                "setpoint type not supported or not finite, dropped"
-            );
+            tracing::debug!(system_id = self.system_id, ?mask, "setpoint type not supported or not finite, dropped");
             return;
         };
-        let heading: Option<HeadingRad> = (!mask.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE)
-            && yaw.is_finite())
-        .then(|| f64::from(yaw).rem_euclid(std::f64::consts::TAU));
+        let heading: Option<HeadingRad> = (!mask.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE) && yaw.is_finite())
+            .then(|| f64::from(yaw).rem_euclid(std::f64::consts::TAU));
         self.vehicle.offboard_setpoint(setpoint, heading);
     }
 }
@@ -384,9 +342,7 @@ impl Outcome {
     fn mav_result(&self) -> MavResult {
         match self {
             Outcome::Accepted => MavResult::MAV_RESULT_ACCEPTED,
-            Outcome::Refused(CommandResult::TemporarilyRejected(_)) => {
-                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-            }
+            Outcome::Refused(CommandResult::TemporarilyRejected(_)) => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
             Outcome::Refused(_) => MavResult::MAV_RESULT_DENIED,
             Outcome::Unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
         }
@@ -394,9 +350,7 @@ impl Outcome {
 
     fn reason(&self) -> Option<&'static str> {
         match self {
-            Outcome::Refused(CommandResult::TemporarilyRejected(r) | CommandResult::Denied(r)) => {
-                Some(r)
-            }
+            Outcome::Refused(CommandResult::TemporarilyRejected(r) | CommandResult::Denied(r)) => Some(r),
             _ => None,
         }
     }
@@ -407,23 +361,13 @@ mod tests {
     use super::*;
     use crate::config::{TelemetryRates, VehicleParams};
 
-    const GCS: MavHeader = MavHeader {
-        system_id: 245,
-        component_id: 190,
-        sequence: 0,
-    };
+    const GCS: MavHeader = MavHeader { system_id: 245, component_id: 190, sequence: 0 };
     const DT: f64 = 0.02;
 
     fn autopilot() -> Autopilot {
         let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
         let vehicle = Vehicle::new(VehicleParams::default(), Enu::new(3.0, 0.0, 0.0));
-        Autopilot::new(
-            1,
-            vehicle,
-            plane,
-            StreamScheduler::new(&TelemetryRates::default(), 0.0),
-            1.0,
-        )
+        Autopilot::new(1, vehicle, plane, StreamScheduler::new(&TelemetryRates::default(), 0.0), 1.0)
     }
 
     fn long(target_system: u8, target_component: u8, command: MavCmd, p: [f32; 7]) -> MavMessage {
@@ -459,122 +403,47 @@ mod tests {
     fn ignores_messages_for_other_systems_and_components() {
         let mut ap = autopilot();
         let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        assert!(ap
-            .handle(GCS, &long(2, 1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm))
-            .is_empty());
-        assert!(ap
-            .handle(
-                GCS,
-                &long(1, 100, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm)
-            )
-            .is_empty());
+        assert!(ap.handle(GCS, &long(2, 1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm)).is_empty());
+        assert!(ap.handle(GCS, &long(1, 100, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm)).is_empty());
         assert!(!ap.vehicle().armed());
         let replies = ap.handle(GCS, &long(0, 0, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm));
         let a = ack(&replies);
-        assert_eq!(
-            (a.result, a.target_system, a.target_component),
-            (MavResult::MAV_RESULT_ACCEPTED, 245, 190)
-        );
+        assert_eq!((a.result, a.target_system, a.target_component), (MavResult::MAV_RESULT_ACCEPTED, 245, 190));
         assert!(ap.vehicle().armed());
     }
 
     #[test]
     fn refusals_come_with_a_statustext_and_unknown_commands_are_unsupported() {
         let mut ap = autopilot();
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [0.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
-        assert_eq!(
-            ack(&replies).result,
-            MavResult::MAV_RESULT_DENIED,
-            "no CUSTOM_MODE_ENABLED flag"
-        );
-        assert!(
-            matches!(&replies[1], MavMessage::STATUSTEXT(t) if t.severity == MavSeverity::MAV_SEVERITY_WARNING)
-        );
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
-        assert_eq!(
-            ack(&replies).result,
-            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-        );
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
-        assert_eq!(
-            ack(&replies).result,
-            MavResult::MAV_RESULT_DENIED,
-            "ALTCTL is not modelled"
-        );
+        let replies = ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_DO_SET_MODE, [0.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0]));
+        assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_DENIED, "no CUSTOM_MODE_ENABLED flag");
+        assert!(matches!(&replies[1], MavMessage::STATUSTEXT(t) if t.severity == MavSeverity::MAV_SEVERITY_WARNING));
+        let replies = ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
+        let replies = ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_DENIED, "ALTCTL is not modelled");
         let replies = ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_DO_SET_SERVO, [0.0; 7]));
-        assert_eq!(
-            (ack(&replies).result, replies.len()),
-            (MavResult::MAV_RESULT_UNSUPPORTED, 1)
-        );
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_REQUEST_MESSAGE,
-                [9999.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
+        assert_eq!((ack(&replies).result, replies.len()), (MavResult::MAV_RESULT_UNSUPPORTED, 1));
+        let replies =
+            ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [9999.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_UNSUPPORTED);
     }
 
     #[test]
     fn request_message_and_message_interval() {
         let mut ap = autopilot();
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_REQUEST_MESSAGE,
-                [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
+        let replies =
+            ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_ACCEPTED);
         assert!(matches!(replies[1], MavMessage::HOME_POSITION(_)));
-        let replies = ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                [0.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
+        let replies = ap
+            .handle(GCS, &long(1, 1, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [0.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_ACCEPTED);
         let mut heartbeats = 0;
         // Steps at t = 0.02 .. 0.98: due at 0.02 (set "now" at 0), then 0.1, 0.2, ... 0.9.
         for _ in 0..49 {
             ap.vehicle_mut().step(DT);
-            heartbeats += ap
-                .due_telemetry()
-                .iter()
-                .filter(|m| matches!(m, MavMessage::HEARTBEAT(_)))
-                .count();
+            heartbeats += ap.due_telemetry().iter().filter(|m| matches!(m, MavMessage::HEARTBEAT(_))).count();
         }
         assert_eq!(heartbeats, 10, "10 Hz");
     }
@@ -582,15 +451,7 @@ mod tests {
     #[test]
     fn command_int_takeoff_with_relative_altitude() {
         let mut ap = autopilot();
-        ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
+        ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         let takeoff = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
             command: MavCmd::MAV_CMD_NAV_TAKEOFF,
             frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -599,104 +460,57 @@ mod tests {
             target_component: 1,
             ..Default::default()
         });
-        assert_eq!(
-            ack(&ap.handle(GCS, &takeoff)).result,
-            MavResult::MAV_RESULT_ACCEPTED
-        );
+        assert_eq!(ack(&ap.handle(GCS, &takeoff)).result, MavResult::MAV_RESULT_ACCEPTED);
         run(&mut ap, 10.0);
-        assert!(
-            (ap.vehicle().position().up - 7.0).abs() < 0.15,
-            "{:?}",
-            ap.vehicle().position()
-        );
+        assert!((ap.vehicle().position().up - 7.0).abs() < 0.15, "{:?}", ap.vehicle().position());
     }
 
     #[test]
     fn global_int_setpoints_fly_to_the_geodetic_target() {
         let mut ap = autopilot();
-        ap.handle(
-            GCS,
-            &long(
-                1,
-                1,
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ),
-        );
+        ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_NAV_TAKEOFF, [f32::NAN; 7]));
         run(&mut ap, 5.0);
         let target = Enu::new(-10.0, 20.0, 6.0);
         let geo = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT).to_geo(target);
-        let setpoint =
-            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
-                lat_int: (geo.lat_deg * 1e7).round() as i32,
-                lon_int: (geo.lon_deg * 1e7).round() as i32,
-                alt: 6.0,
-                type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
-                target_system: 1,
-                target_component: 1,
-                coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                ..Default::default()
-            });
-        let offboard = long(
-            1,
-            1,
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
+        let setpoint = MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            lat_int: (geo.lat_deg * 1e7).round() as i32,
+            lon_int: (geo.lon_deg * 1e7).round() as i32,
+            alt: 6.0,
+            type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            ..Default::default()
+        });
+        let offboard = long(1, 1, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         for i in 0..1000 {
             if i % 5 == 0 {
-                assert!(
-                    ap.handle(GCS, &setpoint).is_empty(),
-                    "setpoints are not acknowledged"
-                );
+                assert!(ap.handle(GCS, &setpoint).is_empty(), "setpoints are not acknowledged");
             }
             if i == 60 {
-                assert_eq!(
-                    ack(&ap.handle(GCS, &offboard)).result,
-                    MavResult::MAV_RESULT_ACCEPTED
-                );
+                assert_eq!(ack(&ap.handle(GCS, &offboard)).result, MavResult::MAV_RESULT_ACCEPTED);
             }
             ap.vehicle_mut().step(DT);
         }
-        assert!(
-            ap.vehicle().position().distance(target) < 0.05,
-            "{:?}",
-            ap.vehicle().position()
-        );
+        assert!(ap.vehicle().position().distance(target) < 0.05, "{:?}", ap.vehicle().position());
     }
 
     #[test]
     fn answers_timesync_requests_and_parameter_reads() {
         let mut ap = autopilot();
         run(&mut ap, 1.0);
-        let request = MavMessage::TIMESYNC(TIMESYNC_DATA {
-            tc1: 0,
-            ts1: 42,
-            ..Default::default()
-        });
+        let request = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1: 42, ..Default::default() });
         match ap.handle(GCS, &request).as_slice() {
             [MavMessage::TIMESYNC(t)] => {
                 assert_eq!((t.tc1, t.ts1, t.target_system), (1_000_000_000, 42, 245))
             }
             other => panic!("{other:?}"),
         }
-        let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {
-            tc1: 5,
-            ts1: 42,
-            ..Default::default()
-        });
+        let reply = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 5, ts1: 42, ..Default::default() });
         assert!(ap.handle(GCS, &reply).is_empty());
-        let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 1,
-        });
+        let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 1, target_component: 1 });
         let values = ap.handle(GCS, &list);
-        assert!(
-            !values.is_empty()
-                && values
-                    .iter()
-                    .all(|m| matches!(m, MavMessage::PARAM_VALUE(_)))
-        );
+        assert!(!values.is_empty() && values.iter().all(|m| matches!(m, MavMessage::PARAM_VALUE(_))));
     }
 }

@@ -21,14 +21,9 @@ pub struct VehicleAt {
 impl FromStr for VehicleAt {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let (v, t) = s
-            .split_once('@')
-            .ok_or_else(|| format!("expected VEH@SECONDS, got {s:?}"))?;
+        let (v, t) = s.split_once('@').ok_or_else(|| format!("expected VEH@SECONDS, got {s:?}"))?;
         Ok(VehicleAt {
-            vehicle: v
-                .trim()
-                .parse()
-                .map_err(|e| format!("vehicle index {v:?}: {e}"))?,
+            vehicle: v.trim().parse().map_err(|e| format!("vehicle index {v:?}: {e}"))?,
             at_s: t.trim().parse().map_err(|e| format!("time {t:?}: {e}"))?,
         })
     }
@@ -41,10 +36,8 @@ fn parse_dropout(s: &str) -> Result<(VehicleAt, f64), String> {
 }
 
 fn parse_geo(s: &str) -> Result<GeoPoint, String> {
-    let parts: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
-        .collect::<Result<_, _>>()?;
+    let parts: Vec<f64> =
+        s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))).collect::<Result<_, _>>()?;
     match parts[..] {
         [lat, lon, alt] => Ok(GeoPoint::new(lat, lon, alt)),
         _ => Err(format!("expected LAT,LON,ALT_AMSL, got {s:?}")),
@@ -52,13 +45,8 @@ fn parse_geo(s: &str) -> Result<GeoPoint, String> {
 }
 
 fn parse_rate(s: &str) -> Result<(String, f64), String> {
-    let (name, hz) = s
-        .split_once('=')
-        .ok_or_else(|| format!("expected STREAM=HZ, got {s:?}"))?;
-    Ok((
-        name.trim().to_owned(),
-        hz.trim().parse().map_err(|e| format!("rate {hz:?}: {e}"))?,
-    ))
+    let (name, hz) = s.split_once('=').ok_or_else(|| format!("expected STREAM=HZ, got {s:?}"))?;
+    Ok((name.trim().to_owned(), hz.trim().parse().map_err(|e| format!("rate {hz:?}: {e}"))?))
 }
 
 /// Kinematic PX4 SITL stub: N vehicles speaking MAVLink 2 over UDP.
@@ -189,14 +177,8 @@ impl SimArgs {
             speedup: self.speedup,
             host: self.host,
             ports: match self.listen_base_port {
-                Some(listen_base) => Ports::PerVehicle {
-                    listen_base,
-                    remote_base: self.remote_base_port,
-                },
-                None => Ports::Shared {
-                    port: self.shared_port,
-                    remote: self.remote_port,
-                },
+                Some(listen_base) => Ports::PerVehicle { listen_base, remote_base: self.remote_base_port },
+                None => Ports::Shared { port: self.shared_port, remote: self.remote_port },
             },
             origin: self.origin,
             spawn_spacing_m: self.spawn_spacing_m,
@@ -223,23 +205,12 @@ impl SimArgs {
         }
         // Any value but 0 goes in, so that a negative or NaN one is refused, not ignored.
         if self.loss != 0.0 {
-            config.faults.push(Fault::PacketLoss {
-                vehicle: None,
-                probability: self.loss,
-            });
+            config.faults.push(Fault::PacketLoss { vehicle: None, probability: self.loss });
         }
         if self.latency_ms != 0.0 {
-            config.faults.push(Fault::Latency {
-                vehicle: None,
-                seconds: self.latency_ms / 1000.0,
-            });
+            config.faults.push(Fault::Latency { vehicle: None, seconds: self.latency_ms / 1000.0 });
         }
-        config
-            .faults
-            .extend(self.silent.iter().map(|s| Fault::Silent {
-                vehicle: s.vehicle,
-                at_s: s.at_s,
-            }));
+        config.faults.extend(self.silent.iter().map(|s| Fault::Silent { vehicle: s.vehicle, at_s: s.at_s }));
         config.faults.extend(self.dropout.iter().map(|(s, for_s)| Fault::Dropout {
             vehicle: s.vehicle,
             at_s: s.at_s,
@@ -247,16 +218,10 @@ impl SimArgs {
         }));
         config
             .faults
-            .extend(self.battery_fail.iter().map(|s| Fault::BatteryFailure {
-                vehicle: s.vehicle,
-                at_s: s.at_s,
-            }));
+            .extend(self.battery_fail.iter().map(|s| Fault::BatteryFailure { vehicle: s.vehicle, at_s: s.at_s }));
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
-                return Err(SitlError::Flag {
-                    flag: "--duration-s",
-                    msg: format!("must be positive, got {d}"),
-                });
+                return Err(SitlError::Flag { flag: "--duration-s", msg: format!("must be positive, got {d}") });
             }
         }
         config.validate()?;
@@ -290,19 +255,10 @@ pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
     let config = args.to_config()?;
     let handle = crate::start(config).await?;
     for e in handle.endpoints() {
-        let remote = e
-            .remote
-            .map_or("the first client heard".to_string(), |r| r.to_string());
-        println!(
-            "vehicle {} sysid {}: listening {} sending to {remote}",
-            e.index, e.system_id, e.local
-        );
+        let remote = e.remote.map_or("the first client heard".to_string(), |r| r.to_string());
+        println!("vehicle {} sysid {}: listening {} sending to {remote}", e.index, e.system_id, e.local);
     }
-    println!(
-        "swarm-sitl ready: {} vehicle(s), speedup {}",
-        handle.endpoints().len(),
-        handle.clock().speedup()
-    );
+    println!("swarm-sitl ready: {} vehicle(s), speedup {}", handle.endpoints().len(), handle.clock().speedup());
     let clock = handle.clock();
     match args.duration_s {
         Some(d) => tokio::select! {
@@ -317,10 +273,7 @@ pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
             "sim time {:.1} s; minimum separation {:.2} m (vehicles {} and {} at t = {:.1} s)",
             record.sim_duration_s, c.distance_m, c.vehicles[0], c.vehicles[1], c.t_s
         ),
-        None => println!(
-            "sim time {:.1} s; never two vehicles airborne at once",
-            record.sim_duration_s
-        ),
+        None => println!("sim time {:.1} s; never two vehicles airborne at once", record.sim_duration_s),
     }
     if let Some(path) = &args.record {
         record.write_json(path)?;
@@ -370,22 +323,10 @@ mod tests {
         assert_eq!(
             c.faults,
             vec![
-                Fault::PacketLoss {
-                    vehicle: None,
-                    probability: 0.1
-                },
-                Fault::Latency {
-                    vehicle: None,
-                    seconds: 0.05
-                },
-                Fault::Silent {
-                    vehicle: 1,
-                    at_s: 30.0
-                },
-                Fault::BatteryFailure {
-                    vehicle: 2,
-                    at_s: 12.5
-                },
+                Fault::PacketLoss { vehicle: None, probability: 0.1 },
+                Fault::Latency { vehicle: None, seconds: 0.05 },
+                Fault::Silent { vehicle: 1, at_s: 30.0 },
+                Fault::BatteryFailure { vehicle: 2, at_s: 12.5 },
             ]
         );
     }
@@ -442,10 +383,7 @@ mod tests {
         ] {
             let cli = Cli::try_parse_from(std::iter::once("sim").chain(args.iter().copied())).unwrap();
             let err = cli.sim.to_config().unwrap_err();
-            assert!(
-                matches!(&err, SitlError::Flag { flag: f, .. } if *f == flag),
-                "{args:?}: {err}"
-            );
+            assert!(matches!(&err, SitlError::Flag { flag: f, .. } if *f == flag), "{args:?}: {err}");
             assert!(err.to_string().starts_with(flag), "{err}");
         }
     }

@@ -69,31 +69,16 @@ impl SitlConfig {
     pub fn validate(&self) -> Result<(), SitlError> {
         let bad = |field: &str, msg: String| Err(config_error(field, msg));
         if self.vehicles == 0 || self.vehicles > 255 {
-            return bad(
-                "vehicles",
-                format!(
-                    "must be 1..=255 (MAVLink system ids), got {}",
-                    self.vehicles
-                ),
-            );
+            return bad("vehicles", format!("must be 1..=255 (MAVLink system ids), got {}", self.vehicles));
         }
         if !(self.speedup.is_finite() && self.speedup > 0.0) {
-            return bad(
-                "speedup",
-                format!("must be a positive number, got {}", self.speedup),
-            );
+            return bad("speedup", format!("must be a positive number, got {}", self.speedup));
         }
         self.ports.validate(self.vehicles)?;
         if !(self.spawn_spacing_m.is_finite() && self.spawn_spacing_m > 0.0) {
-            return bad(
-                "spawn_spacing_m",
-                format!("must be positive, got {}", self.spawn_spacing_m),
-            );
+            return bad("spawn_spacing_m", format!("must be positive, got {}", self.spawn_spacing_m));
         }
-        for (name, hz) in [
-            ("physics_rate_hz", self.physics_rate_hz),
-            ("track_rate_hz", self.track_rate_hz),
-        ] {
+        for (name, hz) in [("physics_rate_hz", self.physics_rate_hz), ("track_rate_hz", self.track_rate_hz)] {
             if !(hz.is_finite() && hz > 0.0) {
                 return bad(name, format!("must be positive, got {hz}"));
             }
@@ -120,10 +105,7 @@ pub enum Ports {
     /// PX4 SITL's multi-instance layout: vehicle `i` binds `listen_base + i` and sends to
     /// `remote_base + i` (PX4: 14580 + i and 14540 + i). `listen_base` 0: every vehicle binds
     /// an ephemeral port of its own.
-    PerVehicle {
-        listen_base: u16,
-        remote_base: Option<u16>,
-    },
+    PerVehicle { listen_base: u16, remote_base: Option<u16> },
     /// One socket for all vehicles (as behind mavlink-router), bound to `port` (0: an
     /// ephemeral port), sending to `remote`; inbound messages are dispatched by target system.
     Shared { port: u16, remote: Option<u16> },
@@ -132,15 +114,9 @@ pub enum Ports {
 impl Ports {
     /// PX4 SITL's own ports: 14580 + i, sending to 14540 + i (at most 40 vehicles before the
     /// ranges overlap).
-    pub const PX4_SITL: Ports = Ports::PerVehicle {
-        listen_base: 14580,
-        remote_base: Some(14540),
-    };
+    pub const PX4_SITL: Ports = Ports::PerVehicle { listen_base: 14580, remote_base: Some(14540) };
     /// One ephemeral port for any fleet size, silent until a client speaks: never collides.
-    pub const EPHEMERAL: Ports = Ports::Shared {
-        port: 0,
-        remote: None,
-    };
+    pub const EPHEMERAL: Ports = Ports::Shared { port: 0, remote: None };
 
     fn validate(&self, vehicles: usize) -> Result<(), SitlError> {
         let range = |field: &str, base: u16| {
@@ -151,10 +127,7 @@ impl Ports {
             }
         };
         match *self {
-            Ports::PerVehicle {
-                listen_base,
-                remote_base,
-            } => {
+            Ports::PerVehicle { listen_base, remote_base } => {
                 if listen_base != 0 {
                     range("ports.listen_base", listen_base)?;
                 }
@@ -165,7 +138,9 @@ impl Ports {
                     if l < r + n && r < l + n {
                         return Err(config_error(
                             "ports.listen_base",
-                            format!("{l} and the remote base port {r} overlap for {vehicles} vehicles: use one shared port"),
+                            format!(
+                                "{l} and the remote base port {r} overlap for {vehicles} vehicles: use one shared port"
+                            ),
                         ));
                     }
                 }
@@ -184,10 +159,7 @@ impl Ports {
 }
 
 fn config_error(field: &str, msg: String) -> SitlError {
-    SitlError::Config {
-        field: field.to_owned(),
-        msg,
-    }
+    SitlError::Config { field: field.to_owned(), msg }
 }
 
 /// Flight parameters of every vehicle, named after the PX4 parameters they stand for.
@@ -285,18 +257,12 @@ impl VehicleParams {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(config_error(
-                    &format!("vehicle.{name}"),
-                    format!("must be positive, got {v}"),
-                ));
+                return Err(config_error(&format!("vehicle.{name}"), format!("must be positive, got {v}")));
             }
         }
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(config_error(
-                    &format!("vehicle.{name}"),
-                    format!("must be >= 0, got {v}"),
-                ));
+                return Err(config_error(&format!("vehicle.{name}"), format!("must be >= 0, got {v}")));
             }
         }
         Ok(())
@@ -371,10 +337,7 @@ impl TelemetryRates {
             self.battery_status_hz,
         ] {
             if !(hz.is_finite() && hz >= 0.0) {
-                return Err(config_error(
-                    "telemetry",
-                    format!("rates must be >= 0, got {hz}"),
-                ));
+                return Err(config_error("telemetry", format!("rates must be >= 0, got {hz}")));
             }
         }
         Ok(())
@@ -392,12 +355,7 @@ impl TelemetryRates {
             "home_position" => &mut self.home_position_hz,
             "attitude" => &mut self.attitude_hz,
             "battery_status" => &mut self.battery_status_hz,
-            other => {
-                return Err(config_error(
-                    "telemetry",
-                    format!("unknown stream {other:?}"),
-                ))
-            }
+            other => return Err(config_error("telemetry", format!("unknown stream {other:?}"))),
         };
         *slot = hz;
         Ok(())
@@ -410,15 +368,9 @@ impl TelemetryRates {
 pub enum Fault {
     /// Each MAVLink packet on the link is dropped with this probability, independently in
     /// both directions, from a RNG seeded by [`SitlConfig::seed`]. `None` = every vehicle.
-    PacketLoss {
-        vehicle: Option<usize>,
-        probability: f64,
-    },
+    PacketLoss { vehicle: Option<usize>, probability: f64 },
     /// Every packet on the link is delayed by this many sim seconds, in both directions.
-    Latency {
-        vehicle: Option<usize>,
-        seconds: f64,
-    },
+    Latency { vehicle: Option<usize>, seconds: f64 },
     /// From `at_s` on the vehicle neither sends nor receives anything (it keeps flying and
     /// reacts as PX4 would to losing its offboard stream).
     Silent { vehicle: usize, at_s: f64 },
@@ -447,35 +399,23 @@ impl Fault {
             if v < vehicles {
                 Ok(())
             } else {
-                Err(config_error(
-                    self.field(),
-                    format!("{self:?} names vehicle {v}, but there are only {vehicles}"),
-                ))
+                Err(config_error(self.field(), format!("{self:?} names vehicle {v}, but there are only {vehicles}")))
             }
         };
         let check_time = |t: f64, what: &str| {
             if t.is_finite() && t >= 0.0 {
                 Ok(())
             } else {
-                Err(config_error(
-                    self.field(),
-                    format!("{self:?}: {what} must be >= 0"),
-                ))
+                Err(config_error(self.field(), format!("{self:?}: {what} must be >= 0")))
             }
         };
         match *self {
-            Fault::PacketLoss {
-                vehicle,
-                probability,
-            } => {
+            Fault::PacketLoss { vehicle, probability } => {
                 if let Some(v) = vehicle {
                     check_vehicle(v)?;
                 }
                 if !(0.0..=1.0).contains(&probability) {
-                    return Err(config_error(
-                        self.field(),
-                        format!("probability {probability} is not in [0, 1]"),
-                    ));
+                    return Err(config_error(self.field(), format!("probability {probability} is not in [0, 1]")));
                 }
                 Ok(())
             }
@@ -509,47 +449,23 @@ mod tests {
 
     #[test]
     fn rejects_port_overflow_and_bad_faults() {
-        let c = SitlConfig {
-            vehicles: 10,
-            ..Default::default()
-        };
+        let c = SitlConfig { vehicles: 10, ..Default::default() };
         assert!(c.validate().is_ok(), "an ephemeral shared port needs no range");
         let c = SitlConfig {
             vehicles: 10,
-            ports: Ports::PerVehicle {
-                listen_base: 65530,
-                remote_base: None,
-            },
+            ports: Ports::PerVehicle { listen_base: 65530, remote_base: None },
             ..Default::default()
         };
         assert!(c.validate().unwrap_err().to_string().contains("ports.listen_base"));
-        let px4 = |vehicles| SitlConfig {
-            vehicles,
-            ports: Ports::PX4_SITL,
-            ..Default::default()
-        };
+        let px4 = |vehicles| SitlConfig { vehicles, ports: Ports::PX4_SITL, ..Default::default() };
         assert!(px4(40).validate().is_ok());
         assert!(px4(41).validate().unwrap_err().to_string().contains("shared port"));
-        let c = SitlConfig {
-            faults: vec![Fault::Silent {
-                vehicle: 3,
-                at_s: 1.0,
-            }],
-            ..Default::default()
-        };
+        let c = SitlConfig { faults: vec![Fault::Silent { vehicle: 3, at_s: 1.0 }], ..Default::default() };
         assert!(c.validate().is_err());
-        let c = SitlConfig {
-            faults: vec![Fault::PacketLoss {
-                vehicle: None,
-                probability: 1.5,
-            }],
-            ..Default::default()
-        };
+        let c =
+            SitlConfig { faults: vec![Fault::PacketLoss { vehicle: None, probability: 1.5 }], ..Default::default() };
         assert!(c.validate().is_err());
-        let c = SitlConfig {
-            vehicles: 256,
-            ..Default::default()
-        };
+        let c = SitlConfig { vehicles: 256, ..Default::default() };
         assert!(c.validate().is_err());
     }
 
@@ -557,31 +473,14 @@ mod tests {
     #[test]
     fn errors_name_the_field() {
         let message = |c: SitlConfig| c.validate().unwrap_err().to_string();
-        let c = SitlConfig {
-            vehicles: 0,
-            ..Default::default()
-        };
+        let c = SitlConfig { vehicles: 0, ..Default::default() };
         assert!(message(c).contains("vehicles: "));
-        let c = SitlConfig {
-            speedup: -1.0,
-            ..Default::default()
-        };
+        let c = SitlConfig { speedup: -1.0, ..Default::default() };
         assert!(message(c).contains("speedup: "));
-        let c = SitlConfig {
-            faults: vec![Fault::PacketLoss {
-                vehicle: None,
-                probability: 2.0,
-            }],
-            ..Default::default()
-        };
+        let c =
+            SitlConfig { faults: vec![Fault::PacketLoss { vehicle: None, probability: 2.0 }], ..Default::default() };
         assert!(message(c).contains("fault.packet_loss: "));
-        let c = SitlConfig {
-            faults: vec![Fault::BatteryFailure {
-                vehicle: 0,
-                at_s: -1.0,
-            }],
-            ..Default::default()
-        };
+        let c = SitlConfig { faults: vec![Fault::BatteryFailure { vehicle: 0, at_s: -1.0 }], ..Default::default() };
         assert!(message(c).contains("fault.battery_failure: "));
     }
 }

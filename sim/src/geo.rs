@@ -28,11 +28,7 @@ pub struct Enu {
 }
 
 impl Enu {
-    pub const ZERO: Enu = Enu {
-        east: 0.0,
-        north: 0.0,
-        up: 0.0,
-    };
+    pub const ZERO: Enu = Enu { east: 0.0, north: 0.0, up: 0.0 };
 
     pub const fn new(east: f64, north: f64, up: f64) -> Self {
         Self { east, north, up }
@@ -40,11 +36,7 @@ impl Enu {
 
     /// Builds an ENU vector from MAVLink's north-east-down components.
     pub fn from_ned(north: f64, east: f64, down: f64) -> Self {
-        Self {
-            east,
-            north,
-            up: -down,
-        }
+        Self { east, north, up: -down }
     }
 
     /// Returns `[north, east, down]`, the component order MAVLink local frames use.
@@ -107,11 +99,7 @@ pub struct GeoPoint {
 
 impl GeoPoint {
     pub const fn new(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Self {
-        Self {
-            lat_deg,
-            lon_deg,
-            alt_m,
-        }
+        Self { lat_deg, lon_deg, alt_m }
     }
 
     /// PX4 SITL's default home (Zurich, Irchel park), used as the default depot.
@@ -150,17 +138,10 @@ impl LocalTangentPlane {
         let lon = p.lon_deg.to_radians();
         let (sin_lat, cos_lat) = lat.sin_cos();
         let cos_d_lon = (lon - self.ref_lon_rad).cos();
-        let arg =
-            (self.ref_sin_lat * sin_lat + self.ref_cos_lat * cos_lat * cos_d_lon).clamp(-1.0, 1.0);
+        let arg = (self.ref_sin_lat * sin_lat + self.ref_cos_lat * cos_lat * cos_d_lon).clamp(-1.0, 1.0);
         let c = arg.acos();
-        let k = if c.abs() > f64::EPSILON {
-            c / c.sin()
-        } else {
-            1.0
-        };
-        let north = k
-            * (self.ref_cos_lat * sin_lat - self.ref_sin_lat * cos_lat * cos_d_lon)
-            * EARTH_RADIUS_M;
+        let k = if c.abs() > f64::EPSILON { c / c.sin() } else { 1.0 };
+        let north = k * (self.ref_cos_lat * sin_lat - self.ref_sin_lat * cos_lat * cos_d_lon) * EARTH_RADIUS_M;
         let east = k * cos_lat * (lon - self.ref_lon_rad).sin() * EARTH_RADIUS_M;
         Enu::new(east, north, p.alt_m - self.reference.alt_m)
     }
@@ -174,17 +155,12 @@ impl LocalTangentPlane {
             let (sin_c, cos_c) = c.sin_cos();
             let lat = (cos_c * self.ref_sin_lat + x_rad * sin_c * self.ref_cos_lat / c).asin();
             let lon = self.ref_lon_rad
-                + (y_rad * sin_c)
-                    .atan2(c * self.ref_cos_lat * cos_c - x_rad * self.ref_sin_lat * sin_c);
+                + (y_rad * sin_c).atan2(c * self.ref_cos_lat * cos_c - x_rad * self.ref_sin_lat * sin_c);
             (lat, lon)
         } else {
             (self.ref_lat_rad, self.ref_lon_rad)
         };
-        GeoPoint::new(
-            lat.to_degrees(),
-            lon.to_degrees(),
-            self.reference.alt_m + e.up,
-        )
+        GeoPoint::new(lat.to_degrees(), lon.to_degrees(), self.reference.alt_m + e.up)
     }
 }
 
@@ -195,11 +171,7 @@ mod tests {
     #[test]
     fn round_trip_is_exact_to_millimetres() {
         let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
-        for &(e, n, u) in &[
-            (0.0, 0.0, 0.0),
-            (120.0, -40.0, 10.0),
-            (-3000.0, 2500.0, 55.5),
-        ] {
+        for &(e, n, u) in &[(0.0, 0.0, 0.0), (120.0, -40.0, 10.0), (-3000.0, 2500.0, 55.5)] {
             let back = plane.to_enu(plane.to_geo(Enu::new(e, n, u)));
             assert!(back.distance(Enu::new(e, n, u)) < 1e-3, "{back:?}");
         }

@@ -39,13 +39,7 @@ pub(crate) struct MotionTarget {
 
 impl MotionTarget {
     pub fn position(p: Enu) -> Self {
-        Self {
-            horizontal: Horizontal::Position {
-                east: p.east,
-                north: p.north,
-            },
-            vertical: Vertical::Position(p.up),
-        }
+        Self { horizontal: Horizontal::Position { east: p.east, north: p.north }, vertical: Vertical::Position(p.up) }
     }
 }
 
@@ -58,10 +52,7 @@ pub(crate) struct PointMass {
 
 impl PointMass {
     pub fn at_rest(position: Enu) -> Self {
-        Self {
-            position,
-            velocity: Enu::ZERO,
-        }
+        Self { position, velocity: Enu::ZERO }
     }
 
     /// Advances one step of `dt` seconds towards `target` under the limits in `p`.
@@ -79,22 +70,14 @@ impl PointMass {
             }
             Horizontal::Velocity { east, north } => {
                 let speed = east.hypot(north);
-                let scale = if speed > p.max_h_speed_mps {
-                    p.max_h_speed_mps / speed
-                } else {
-                    1.0
-                };
+                let scale = if speed > p.max_h_speed_mps { p.max_h_speed_mps / speed } else { 1.0 };
                 (east * scale, north * scale)
             }
         };
         let desired_up = match target.vertical {
             Vertical::Position(up) => {
                 let err = up - self.position.up;
-                let limit = if err >= 0.0 {
-                    p.max_up_speed_mps
-                } else {
-                    p.max_down_speed_mps
-                };
+                let limit = if err >= 0.0 { p.max_up_speed_mps } else { p.max_down_speed_mps };
                 err.signum() * braking_speed(err.abs(), p.max_v_accel_mps2, dt).min(limit)
             }
             Vertical::Velocity(v) => v.clamp(-p.max_down_speed_mps, p.max_up_speed_mps),
@@ -110,11 +93,7 @@ impl PointMass {
         }
         let v_max = p.max_v_accel_mps2 * dt;
         let au = (desired_up - self.velocity.up).clamp(-v_max, v_max);
-        self.velocity = Enu::new(
-            self.velocity.east + ae,
-            self.velocity.north + an,
-            self.velocity.up + au,
-        );
+        self.velocity = Enu::new(self.velocity.east + ae, self.velocity.north + an, self.velocity.up + au);
         self.integrate(dt);
     }
 
@@ -148,16 +127,8 @@ pub(crate) fn stopping_point(position: Enu, velocity: Enu, p: &VehicleParams) ->
     let h_speed = velocity.horizontal_norm();
     let h_dist = h_speed * h_speed / (2.0 * BRAKING_MARGIN * p.max_h_accel_mps2);
     let v_dist = velocity.up * velocity.up / (2.0 * BRAKING_MARGIN * p.max_v_accel_mps2);
-    let h = if h_speed > 0.0 {
-        velocity.horizontal() * (h_dist / h_speed)
-    } else {
-        Enu::ZERO
-    };
-    Enu::new(
-        position.east + h.east,
-        position.north + h.north,
-        (position.up + velocity.up.signum() * v_dist).max(0.0),
-    )
+    let h = if h_speed > 0.0 { velocity.horizontal() * (h_dist / h_speed) } else { Enu::ZERO };
+    Enu::new(position.east + h.east, position.north + h.north, (position.up + velocity.up.signum() * v_dist).max(0.0))
 }
 
 #[cfg(test)]
@@ -182,16 +153,9 @@ mod tests {
             max_h = max_h.max(body.velocity.horizontal_norm());
             max_up = max_up.max(body.velocity.up);
         }
-        assert!(
-            max_h <= p.max_h_speed_mps + 1e-9 && max_h > p.max_h_speed_mps - 0.01,
-            "{max_h}"
-        );
+        assert!(max_h <= p.max_h_speed_mps + 1e-9 && max_h > p.max_h_speed_mps - 0.01, "{max_h}");
         assert!(max_up <= p.max_up_speed_mps + 1e-9, "{max_up}");
-        assert!(
-            body.position.distance(Enu::new(300.0, -200.0, 40.0)) < 0.01,
-            "{:?}",
-            body.position
-        );
+        assert!(body.position.distance(Enu::new(300.0, -200.0, 40.0)) < 0.01, "{:?}", body.position);
         assert!(body.velocity.norm() < 0.01);
     }
 

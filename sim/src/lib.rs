@@ -79,8 +79,8 @@ pub use error::SitlError;
 pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;
 pub use mode::{FlightMode, LandedState};
-pub use signing::{KeyError, SigningKey};
 pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
+pub use signing::{KeyError, SigningKey};
 pub use world::VehicleState;
 
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -150,30 +150,13 @@ pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
     let (stop, stop_rx) = watch::channel(false);
     let (to_world, inbound) = mpsc::unbounded_channel();
     let (outbound, mut tasks) = network.start(&config, to_world, stop_rx.clone());
-    let clock = SimClock {
-        start: Instant::now(),
-        speedup: config.speedup,
-    };
+    let clock = SimClock { start: Instant::now(), speedup: config.speedup };
     let step_s = 1.0 / config.physics_rate_hz;
     // One wall tick per physics step, but no faster than 1 ms; `advance_to` catches up on
     // several steps when the tick is slower than the steps.
     let tick = Duration::from_secs_f64((step_s / config.speedup).max(0.001));
-    tasks.push(tokio::spawn(run_world(
-        world.clone(),
-        clock,
-        tick,
-        inbound,
-        outbound,
-        stop_rx,
-    )));
-    Ok(SitlHandle {
-        world,
-        clock,
-        endpoints,
-        config,
-        stop,
-        tasks,
-    })
+    tasks.push(tokio::spawn(run_world(world.clone(), clock, tick, inbound, outbound, stop_rx)));
+    Ok(SitlHandle { world, clock, endpoints, config, stop, tasks })
 }
 
 /// The world loop: physics and telemetry on every tick, replies as soon as messages arrive.

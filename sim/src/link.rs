@@ -80,13 +80,8 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
     };
     for fault in &config.faults {
         match *fault {
-            Fault::PacketLoss {
-                vehicle,
-                probability,
-            } => targets(vehicle).for_each(|v| q[v].loss = probability),
-            Fault::Latency { vehicle, seconds } => {
-                targets(vehicle).for_each(|v| q[v].latency_s = seconds)
-            }
+            Fault::PacketLoss { vehicle, probability } => targets(vehicle).for_each(|v| q[v].loss = probability),
+            Fault::Latency { vehicle, seconds } => targets(vehicle).for_each(|v| q[v].latency_s = seconds),
             Fault::Silent { .. } | Fault::Dropout { .. } | Fault::BatteryFailure { .. } => {}
         }
     }
@@ -178,17 +173,8 @@ fn wall_delay(latency_s: f64, speedup: f64) -> Option<Duration> {
 }
 
 /// Encodes one message as a MAVLink 2 frame from `system_id`/autopilot, signed with `signer`.
-pub(crate) fn encode(
-    system_id: u8,
-    sequence: u8,
-    msg: &MavMessage,
-    signer: Option<&SigningData>,
-) -> Option<Vec<u8>> {
-    let header = MavHeader {
-        system_id: system_id.into(),
-        component_id: AUTOPILOT_COMPONENT_ID,
-        sequence,
-    };
+pub(crate) fn encode(system_id: u8, sequence: u8, msg: &MavMessage, signer: Option<&SigningData>) -> Option<Vec<u8>> {
+    let header = MavHeader { system_id: system_id.into(), component_id: AUTOPILOT_COMPONENT_ID, sequence };
     signing::encode(header, msg, signer)
 }
 
@@ -219,31 +205,15 @@ impl Network {
         let offset = |base: u16, i: usize| if base == 0 { 0 } else { base + i as u16 };
         let layout: Vec<(SocketAddr, Option<SocketAddr>)> = match config.ports {
             Ports::Shared { port, remote } => vec![(addr(port), remote.map(addr))],
-            Ports::PerVehicle {
-                listen_base,
-                remote_base,
-            } => (0..n)
-                .map(|i| {
-                    (
-                        addr(offset(listen_base, i)),
-                        remote_base.map(|base| addr(base + i as u16)),
-                    )
-                })
-                .collect(),
+            Ports::PerVehicle { listen_base, remote_base } => {
+                (0..n).map(|i| (addr(offset(listen_base, i)), remote_base.map(|base| addr(base + i as u16)))).collect()
+            }
         };
         let shared = matches!(config.ports, Ports::Shared { .. });
         let mut sockets = Vec::with_capacity(layout.len());
         for &(listen, remote) in &layout {
-            let socket = UdpSocket::bind(listen)
-                .await
-                .map_err(|source| SitlError::Bind {
-                    addr: listen,
-                    source,
-                })?;
-            let local = socket.local_addr().map_err(|source| SitlError::Bind {
-                addr: listen,
-                source,
-            })?;
+            let socket = UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
+            let local = socket.local_addr().map_err(|source| SitlError::Bind { addr: listen, source })?;
             tracing::debug!(%local, ?remote, "bound");
             // Link ids as PX4's: one per MAVLink instance, here one per socket.
             let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
@@ -254,9 +224,7 @@ impl Network {
                 signer: Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id)))),
             }));
         }
-        let socket_of: Vec<usize> = (0..n)
-            .map(|i| if shared { 0 } else { i })
-            .collect();
+        let socket_of: Vec<usize> = (0..n).map(|i| if shared { 0 } else { i }).collect();
         let endpoints = (0..n)
             .map(|i| {
                 let s = &sockets[socket_of[i]];
@@ -268,12 +236,7 @@ impl Network {
                 }
             })
             .collect();
-        Ok(Network {
-            sockets,
-            socket_of,
-            quality: link_qualities(config),
-            endpoints,
-        })
+        Ok(Network { sockets, socket_of, quality: link_qualities(config), endpoints })
     }
 
     pub fn endpoints(&self) -> &[VehicleEndpoint] {
@@ -321,13 +284,8 @@ impl Network {
             })
             .collect();
         let system_ids = self.endpoints.iter().map(|e| e.system_id).collect();
-        let outbound = Outbound {
-            sockets: self.sockets,
-            socket_of: self.socket_of,
-            system_ids,
-            paths,
-            sequence: vec![0; n],
-        };
+        let outbound =
+            Outbound { sockets: self.sockets, socket_of: self.socket_of, system_ids, paths, sequence: vec![0; n] };
         (outbound, receivers)
     }
 }
@@ -419,11 +377,7 @@ impl Receiver {
                 if path.lost() {
                     continue;
                 }
-                let inbound = Inbound {
-                    vehicle: *vehicle,
-                    header,
-                    msg: msg.clone(),
-                };
+                let inbound = Inbound { vehicle: *vehicle, header, msg: msg.clone() };
                 match &path.delay {
                     Some(line) => line.push(inbound),
                     None => {
@@ -458,11 +412,7 @@ mod tests {
     #[test]
     fn a_signed_link_admits_signed_frames_and_unsigned_heartbeats_only() {
         use mavlink::dialects::common::COMMAND_LONG_DATA;
-        let frame = |msg: MavMessage, signature| signing::Frame {
-            header: MavHeader::default(),
-            msg,
-            signature,
-        };
+        let frame = |msg: MavMessage, signature| signing::Frame { header: MavHeader::default(), msg, signature };
         let hb = || MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
         let cmd = || MavMessage::COMMAND_LONG(COMMAND_LONG_DATA::default());
         assert_eq!(admitted(&frame(cmd(), Signature::Valid), true), (true, true));
@@ -477,43 +427,16 @@ mod tests {
         let config = SitlConfig {
             vehicles: 3,
             faults: vec![
-                Fault::PacketLoss {
-                    vehicle: None,
-                    probability: 0.1,
-                },
-                Fault::PacketLoss {
-                    vehicle: Some(2),
-                    probability: 0.5,
-                },
-                Fault::Latency {
-                    vehicle: Some(0),
-                    seconds: 0.2,
-                },
+                Fault::PacketLoss { vehicle: None, probability: 0.1 },
+                Fault::PacketLoss { vehicle: Some(2), probability: 0.5 },
+                Fault::Latency { vehicle: Some(0), seconds: 0.2 },
             ],
             ..Default::default()
         };
         let q = link_qualities(&config);
-        assert_eq!(
-            q[0],
-            LinkQuality {
-                loss: 0.1,
-                latency_s: 0.2
-            }
-        );
-        assert_eq!(
-            q[1],
-            LinkQuality {
-                loss: 0.1,
-                latency_s: 0.0
-            }
-        );
-        assert_eq!(
-            q[2],
-            LinkQuality {
-                loss: 0.5,
-                latency_s: 0.0
-            }
-        );
+        assert_eq!(q[0], LinkQuality { loss: 0.1, latency_s: 0.2 });
+        assert_eq!(q[1], LinkQuality { loss: 0.1, latency_s: 0.0 });
+        assert_eq!(q[2], LinkQuality { loss: 0.5, latency_s: 0.0 });
     }
 
     #[test]

@@ -77,10 +77,7 @@ impl FlightMode {
 
     /// Decodes a HEARTBEAT `custom_mode`.
     pub fn from_custom_mode(custom_mode: u32) -> Option<FlightMode> {
-        Self::from_px4(
-            ((custom_mode >> 16) & 0xff) as u8,
-            (custom_mode >> 24) as u8,
-        )
+        Self::from_px4(((custom_mode >> 16) & 0xff) as u8, (custom_mode >> 24) as u8)
     }
 
     /// True for modes in which PX4 controls the vehicle autonomously (AUTO.* and OFFBOARD);
@@ -124,16 +121,7 @@ mod tests {
     #[test]
     fn custom_mode_round_trips() {
         use FlightMode::*;
-        for m in [
-            Manual,
-            Posctl,
-            Offboard,
-            AutoTakeoff,
-            AutoLoiter,
-            AutoMission,
-            AutoRtl,
-            AutoLand,
-        ] {
+        for m in [Manual, Posctl, Offboard, AutoTakeoff, AutoLoiter, AutoMission, AutoRtl, AutoLand] {
             assert_eq!(FlightMode::from_custom_mode(m.custom_mode()), Some(m));
         }
         assert_eq!(FlightMode::from_px4(2, 0), None, "ALTCTL is not modelled");

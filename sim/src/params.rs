@@ -29,11 +29,7 @@ struct Param {
 /// A parameter backed by a [`VehicleParams`] field.
 macro_rules! field {
     ($name:literal, $field:ident) => {
-        Param {
-            name: $name,
-            get: |v| v.vehicle.$field,
-            set: Some(|p, x| p.$field = x),
-        }
+        Param { name: $name, get: |v| v.vehicle.$field, set: Some(|p, x| p.$field = x) }
     };
 }
 
@@ -41,11 +37,7 @@ macro_rules! field {
 pub const SIM_SPEEDUP: &str = "SIM_SPEEDUP";
 
 const PARAMS: &[Param] = &[
-    Param {
-        name: SIM_SPEEDUP,
-        get: |v| v.speedup,
-        set: None,
-    },
+    Param { name: SIM_SPEEDUP, get: |v| v.speedup, set: None },
     field!("MIS_TAKEOFF_ALT", takeoff_alt_m),
     field!("RTL_RETURN_ALT", rtl_return_alt_m),
     field!("MPC_XY_VEL_MAX", max_h_speed_mps),
@@ -81,21 +73,12 @@ pub(crate) fn list(values: Values) -> Vec<MavMessage> {
 /// PARAM_REQUEST_READ by name, or by index when `index >= 0` (as the protocol specifies).
 /// Unknown parameters get no answer, as in PX4.
 pub(crate) fn read(values: Values, name: &str, index: i16) -> Option<MavMessage> {
-    let i = if index >= 0 {
-        usize::try_from(index).ok().filter(|&i| i < PARAMS.len())
-    } else {
-        index_of(name)
-    };
+    let i = if index >= 0 { usize::try_from(index).ok().filter(|&i| i < PARAMS.len()) } else { index_of(name) };
     i.map(|i| value(values, i))
 }
 
 /// PARAM_SET: applies a valid value and answers with the (possibly unchanged) value.
-pub(crate) fn set(
-    params: &mut VehicleParams,
-    speedup: f64,
-    name: &str,
-    new_value: f32,
-) -> Option<MavMessage> {
+pub(crate) fn set(params: &mut VehicleParams, speedup: f64, name: &str, new_value: f32) -> Option<MavMessage> {
     let i = index_of(name)?;
     match PARAMS[i].set {
         Some(set) => {
@@ -108,13 +91,7 @@ pub(crate) fn set(
         }
         None => tracing::warn!(param = name, "PARAM_SET ignored: read-only"),
     }
-    Some(value(
-        Values {
-            vehicle: params,
-            speedup,
-        },
-        i,
-    ))
+    Some(value(Values { vehicle: params, speedup }, i))
 }
 
 #[cfg(test)]
@@ -124,14 +101,10 @@ mod tests {
     #[test]
     fn set_applies_valid_values_and_keeps_invalid_ones_out() {
         let mut p = VehicleParams::default();
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", 5.0) else {
-            panic!()
-        };
+        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", 5.0) else { panic!() };
         assert_eq!(v.param_value, 5.0);
         assert_eq!(p.takeoff_alt_m, 5.0);
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", -1.0) else {
-            panic!()
-        };
+        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", -1.0) else { panic!() };
         assert_eq!(v.param_value, 5.0);
         assert!(set(&mut p, 1.0, "NO_SUCH_PARAM", 1.0).is_none());
     }
@@ -139,30 +112,18 @@ mod tests {
     #[test]
     fn sim_speedup_is_read_only_and_reports_the_stub_speedup() {
         let mut p = VehicleParams::default();
-        let values = Values {
-            vehicle: &p,
-            speedup: 10.0,
-        };
-        let Some(MavMessage::PARAM_VALUE(v)) = read(values, SIM_SPEEDUP, -1) else {
-            panic!()
-        };
+        let values = Values { vehicle: &p, speedup: 10.0 };
+        let Some(MavMessage::PARAM_VALUE(v)) = read(values, SIM_SPEEDUP, -1) else { panic!() };
         assert_eq!((v.param_value, v.param_id.to_str().unwrap()), (10.0, SIM_SPEEDUP));
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 10.0, SIM_SPEEDUP, 1.0) else {
-            panic!()
-        };
+        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 10.0, SIM_SPEEDUP, 1.0) else { panic!() };
         assert_eq!(v.param_value, 10.0, "the write is refused");
     }
 
     #[test]
     fn read_by_name_and_index() {
         let p = VehicleParams::default();
-        let values = Values {
-            vehicle: &p,
-            speedup: 1.0,
-        };
-        let Some(MavMessage::PARAM_VALUE(v)) = read(values, "COM_OF_LOSS_T", -1) else {
-            panic!()
-        };
+        let values = Values { vehicle: &p, speedup: 1.0 };
+        let Some(MavMessage::PARAM_VALUE(v)) = read(values, "COM_OF_LOSS_T", -1) else { panic!() };
         assert_eq!(v.param_value, 1.0);
         assert_eq!(v.param_id.to_str().unwrap(), "COM_OF_LOSS_T");
         assert!(read(values, "", 0).is_some());

@@ -53,13 +53,9 @@ impl SitlRecord {
     }
 
     pub fn write_json(&self, path: &Path) -> Result<(), SitlError> {
-        let record_err = |source| SitlError::Record {
-            path: path.to_owned(),
-            source,
-        };
+        let record_err = |source| SitlError::Record { path: path.to_owned(), source };
         let file = std::fs::File::create(path).map_err(record_err)?;
-        serde_json::to_writer_pretty(std::io::BufWriter::new(file), self)
-            .map_err(|e| record_err(e.into()))
+        serde_json::to_writer_pretty(std::io::BufWriter::new(file), self).map_err(|e| record_err(e.into()))
     }
 }
 
@@ -78,11 +74,7 @@ impl Recorder {
             tracks: system_ids
                 .into_iter()
                 .enumerate()
-                .map(|(vehicle, system_id)| Track {
-                    vehicle,
-                    system_id,
-                    samples: Vec::new(),
-                })
+                .map(|(vehicle, system_id)| Track { vehicle, system_id, samples: Vec::new() })
                 .collect(),
             sample_every_s: 1.0 / sample_rate_hz,
             next_sample_s: 0.0,
@@ -99,22 +91,14 @@ impl Recorder {
             for (j, &(b, b_airborne)) in vehicles.iter().enumerate().skip(i + 1) {
                 let d = a.distance(b);
                 if b_airborne && self.closest.is_none_or(|c| d < c.distance_m) {
-                    self.closest = Some(ClosestApproach {
-                        distance_m: d,
-                        t_s,
-                        vehicles: [i, j],
-                    });
+                    self.closest = Some(ClosestApproach { distance_m: d, t_s, vehicles: [i, j] });
                 }
             }
         }
         if t_s + 1e-9 >= self.next_sample_s {
             self.next_sample_s += self.sample_every_s;
             for (track, &(position_enu_m, airborne)) in self.tracks.iter_mut().zip(vehicles) {
-                track.samples.push(TrackSample {
-                    t_s,
-                    position_enu_m,
-                    airborne,
-                });
+                track.samples.push(TrackSample { t_s, position_enu_m, airborne });
             }
         }
     }
@@ -137,29 +121,15 @@ mod tests {
         let mut r = Recorder::new([1, 2, 3], 1.0);
         r.observe(
             0.0,
-            &[
-                (Enu::new(0.0, 0.0, 0.0), false),
-                (Enu::new(0.5, 0.0, 0.0), true),
-                (Enu::new(9.0, 0.0, 5.0), true),
-            ],
+            &[(Enu::new(0.0, 0.0, 0.0), false), (Enu::new(0.5, 0.0, 0.0), true), (Enu::new(9.0, 0.0, 5.0), true)],
         );
         let c = r.closest_approach().unwrap();
         assert_eq!(c.vehicles, [1, 2]);
-        r.observe(
-            0.5,
-            &[
-                (Enu::ZERO, true),
-                (Enu::new(0.0, 3.0, 4.0), true),
-                (Enu::new(50.0, 0.0, 0.0), false),
-            ],
-        );
+        r.observe(0.5, &[(Enu::ZERO, true), (Enu::new(0.0, 3.0, 4.0), true), (Enu::new(50.0, 0.0, 0.0), false)]);
         let c = r.closest_approach().unwrap();
         assert_eq!((c.distance_m, c.t_s, c.vehicles), (5.0, 0.5, [0, 1]));
         assert_eq!(r.tracks()[0].samples.len(), 1, "sampled at 1 Hz");
-        r.observe(
-            1.0,
-            &[(Enu::ZERO, true), (Enu::ZERO, false), (Enu::ZERO, false)],
-        );
+        r.observe(1.0, &[(Enu::ZERO, true), (Enu::ZERO, false), (Enu::ZERO, false)]);
         assert_eq!(r.tracks()[2].samples.len(), 2);
     }
 }

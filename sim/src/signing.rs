@@ -12,10 +12,7 @@
 
 use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
 use mavlink::error::MessageReadError;
-use mavlink::{
-    MAVLinkMessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message, SigningConfig,
-    SigningData,
-};
+use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message, SigningConfig, SigningData};
 use std::fmt;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -59,26 +56,18 @@ impl SigningKey {
     /// bytes. Refused when group or others may read it, or when the key is all zero (PX4 reads
     /// an all-zero key as "signing disabled").
     pub fn from_file(path: &Path) -> Result<SigningKey, KeyError> {
-        let read = |source| KeyError::Read {
-            path: path.to_owned(),
-            source,
-        };
+        let read = |source| KeyError::Read { path: path.to_owned(), source };
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(path).map_err(read)?.permissions().mode() & 0o777;
             if mode & 0o077 != 0 {
-                return Err(KeyError::Exposed {
-                    path: path.to_owned(),
-                    mode,
-                });
+                return Err(KeyError::Exposed { path: path.to_owned(), mode });
             }
         }
         let bytes = std::fs::read(path).map_err(read)?;
-        Self::parse(&bytes).ok_or_else(|| KeyError::Malformed {
-            path: path.to_owned(),
-            found: format!("{} bytes", bytes.len()),
-        })
+        Self::parse(&bytes)
+            .ok_or_else(|| KeyError::Malformed { path: path.to_owned(), found: format!("{} bytes", bytes.len()) })
     }
 
     fn parse(bytes: &[u8]) -> Option<SigningKey> {
@@ -118,10 +107,7 @@ impl SigningKey {
         options
             .open(path)
             .and_then(|mut f| writeln!(f, "{hex}"))
-            .map_err(|source| KeyError::Write {
-                path: path.to_owned(),
-                source,
-            })
+            .map_err(|source| KeyError::Write { path: path.to_owned(), source })
     }
 
     /// Signs everything sent with `link_id` and accepts only validly signed frames: the policy
@@ -134,9 +120,7 @@ impl SigningKey {
 /// MAVLink signature timestamps: 10 µs units since 2015-01-01 00:00 UTC (the spec's epoch).
 pub fn timestamp_now() -> u64 {
     const EPOCH_2015_S: u64 = 1_420_070_400;
-    let unix = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
+    let unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     (unix.as_micros() / 10) as u64 - EPOCH_2015_S * 100_000
 }
 
@@ -253,18 +237,14 @@ pub fn accepted_unsigned(msg: &MavMessage) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::{HEARTBEAT_DATA, COMMAND_LONG_DATA};
+    use mavlink::dialects::common::{COMMAND_LONG_DATA, HEARTBEAT_DATA};
 
     fn key(byte: u8) -> SigningKey {
         SigningKey([byte; KEY_LEN])
     }
 
     fn header(system_id: u8) -> MavHeader {
-        MavHeader {
-            system_id: system_id.into(),
-            component_id: 1,
-            sequence: 0,
-        }
+        MavHeader { system_id: system_id.into(), component_id: 1, sequence: 0 }
     }
 
     #[test]

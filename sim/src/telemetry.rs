@@ -154,11 +154,7 @@ impl StreamScheduler {
     /// default, > 0 sets the interval (sim microseconds). False if the message is not one of
     /// the streams.
     pub fn set_interval(&mut self, message_id: u32, interval_us: f64, now: f64) -> bool {
-        let Some(slot) = self
-            .slots
-            .iter_mut()
-            .find(|s| s.stream.message_id() == message_id)
-        else {
+        let Some(slot) = self.slots.iter_mut().find(|s| s.stream.message_id() == message_id) else {
             return false;
         };
         slot.interval_s = if interval_us < 0.0 {
@@ -207,9 +203,7 @@ pub(crate) fn heartbeat(v: &Vehicle) -> MavMessage {
 
 /// Clamps a velocity in m/s to GLOBAL_POSITION_INT's cm/s field.
 fn cm_per_s(v: f64) -> i16 {
-    (v * 100.0)
-        .round()
-        .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+    (v * 100.0).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
 }
 
 pub(crate) fn global_position_int(v: &Vehicle, plane: &LocalTangentPlane) -> MavMessage {
@@ -255,11 +249,7 @@ pub(crate) fn extended_sys_state(v: &Vehicle) -> MavMessage {
 }
 
 fn battery_voltage_mv(v: &Vehicle) -> u16 {
-    let per_cell = if v.battery_failed() {
-        3.0
-    } else {
-        3.5 + 0.7 * v.battery_remaining_pct() / 100.0
-    };
+    let per_cell = if v.battery_failed() { 3.0 } else { 3.5 + 0.7 * v.battery_remaining_pct() / 100.0 };
     (per_cell * BATTERY_CELLS * 1000.0) as u16
 }
 
@@ -328,11 +318,7 @@ pub(crate) fn attitude(v: &Vehicle) -> MavMessage {
         roll: 0.0,
         pitch: 0.0,
         // MAVLink yaw is in -pi..pi.
-        yaw: (if yaw > std::f64::consts::PI {
-            yaw - std::f64::consts::TAU
-        } else {
-            yaw
-        }) as f32,
+        yaw: (if yaw > std::f64::consts::PI { yaw - std::f64::consts::TAU } else { yaw }) as f32,
         ..Default::default()
     })
 }
@@ -393,26 +379,16 @@ mod tests {
     #[test]
     fn heartbeat_fields_follow_px4() {
         let mut v = Vehicle::new(VehicleParams::default(), Enu::ZERO);
-        let MavMessage::HEARTBEAT(hb) = heartbeat(&v) else {
-            unreachable!()
-        };
+        let MavMessage::HEARTBEAT(hb) = heartbeat(&v) else { unreachable!() };
         assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
         assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
         assert_eq!(hb.custom_mode, 4 << 16 | 3 << 24, "AUTO.LOITER");
-        assert!(hb
-            .base_mode
-            .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
-        assert!(!hb
-            .base_mode
-            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+        assert!(hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
+        assert!(!hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
         v.arm(false);
-        let MavMessage::HEARTBEAT(hb) = heartbeat(&v) else {
-            unreachable!()
-        };
-        assert!(hb
-            .base_mode
-            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+        let MavMessage::HEARTBEAT(hb) = heartbeat(&v) else { unreachable!() };
+        assert!(hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
     }
 
@@ -420,9 +396,7 @@ mod tests {
     fn global_position_scaling() {
         let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
         let v = Vehicle::new(VehicleParams::default(), Enu::new(0.0, 0.0, 0.0));
-        let MavMessage::GLOBAL_POSITION_INT(g) = global_position_int(&v, &plane) else {
-            unreachable!()
-        };
+        let MavMessage::GLOBAL_POSITION_INT(g) = global_position_int(&v, &plane) else { unreachable!() };
         assert_eq!(g.lat, 473977420);
         assert_eq!(g.lon, 85455940);
         assert_eq!(g.alt, 488_000);
@@ -446,14 +420,8 @@ mod tests {
         assert_eq!(heartbeats, 11, "1 Hz over 10 s, both ends");
         assert_eq!(positions, 101);
         assert!(s.set_interval(HEARTBEAT_DATA::ID, 200_000.0, 10.0));
-        let n: usize = (501..550)
-            .map(|i| {
-                s.due(i as f64 * 0.02)
-                    .iter()
-                    .filter(|&&x| x == Stream::Heartbeat)
-                    .count()
-            })
-            .sum();
+        let n: usize =
+            (501..550).map(|i| s.due(i as f64 * 0.02).iter().filter(|&&x| x == Stream::Heartbeat).count()).sum();
         assert_eq!(n, 5, "5 Hz after SET_MESSAGE_INTERVAL");
         assert!(s.set_interval(HEARTBEAT_DATA::ID, -1.0, 11.0));
         assert!(s.due(100.0).iter().all(|&x| x != Stream::Heartbeat));

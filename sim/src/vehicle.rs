@@ -241,8 +241,7 @@ impl Vehicle {
             if self.battery_critical() {
                 return CommandResult::Denied("Arming denied: battery critical");
             }
-            if self.mode == FlightMode::Offboard
-                && self.offboard.age(self.now_s) > self.params.offboard_loss_timeout_s
+            if self.mode == FlightMode::Offboard && self.offboard.age(self.now_s) > self.params.offboard_loss_timeout_s
             {
                 return CommandResult::Denied("Arming denied: no offboard signal");
             }
@@ -295,9 +294,7 @@ impl Vehicle {
             FlightMode::Manual | FlightMode::Posctl => {
                 return CommandResult::Denied("Mode change denied: no manual control input")
             }
-            FlightMode::AutoMission => {
-                return CommandResult::Denied("Mode change denied: no valid mission")
-            }
+            FlightMode::AutoMission => return CommandResult::Denied("Mode change denied: no valid mission"),
             FlightMode::Offboard
                 if !self.offboard.available(
                     self.now_s,
@@ -305,9 +302,7 @@ impl Vehicle {
                     self.params.offboard_stream_min_s,
                 ) =>
             {
-                return CommandResult::TemporarilyRejected(
-                    "Mode change denied: no offboard setpoint stream",
-                )
+                return CommandResult::TemporarilyRejected("Mode change denied: no offboard setpoint stream")
             }
             FlightMode::AutoTakeoff => return self.takeoff(None),
             _ => {}
@@ -335,11 +330,7 @@ impl Vehicle {
         let up = up.max(p.up);
         self.offboard_failsafe_since_s = None;
         self.mode = FlightMode::AutoTakeoff;
-        self.guidance = Guidance::Takeoff {
-            east: p.east,
-            north: p.north,
-            up,
-        };
+        self.guidance = Guidance::Takeoff { east: p.east, north: p.north, up };
         CommandResult::Accepted
     }
 
@@ -374,13 +365,10 @@ impl Vehicle {
         } else {
             match mode {
                 FlightMode::Offboard => Guidance::Offboard,
-                FlightMode::AutoRtl => Guidance::RtlClimb {
-                    up: (self.home.up + self.params.rtl_return_alt_m).max(p.up),
-                },
-                FlightMode::AutoLand => Guidance::Descend {
-                    east: p.east,
-                    north: p.north,
-                },
+                FlightMode::AutoRtl => {
+                    Guidance::RtlClimb { up: (self.home.up + self.params.rtl_return_alt_m).max(p.up) }
+                }
+                FlightMode::AutoLand => Guidance::Descend { east: p.east, north: p.north },
                 // Hold, and the modes `set_mode` refuses before getting here.
                 _ => Guidance::Hold(stopping_point(p, self.body.velocity, &self.params)),
             }
@@ -428,9 +416,7 @@ impl Vehicle {
         if !self.armed {
             return;
         }
-        if self.mode == FlightMode::Offboard
-            && self.offboard.age(now) > self.params.offboard_loss_timeout_s
-        {
+        if self.mode == FlightMode::Offboard && self.offboard.age(now) > self.params.offboard_loss_timeout_s {
             tracing::warn!("offboard setpoints lost: failsafe");
             self.enter(FlightMode::AutoLoiter);
             self.offboard_failsafe_since_s = Some(now);
@@ -461,19 +447,12 @@ impl Vehicle {
         match self.guidance {
             Guidance::Ground => MotionTarget::position(Enu::new(p.east, p.north, 0.0)),
             Guidance::Hold(at) => MotionTarget::position(at),
-            Guidance::Takeoff { east, north, up } => {
-                MotionTarget::position(Enu::new(east, north, up))
-            }
+            Guidance::Takeoff { east, north, up } => MotionTarget::position(Enu::new(east, north, up)),
             Guidance::RtlClimb { up } => MotionTarget {
-                horizontal: Horizontal::Velocity {
-                    east: 0.0,
-                    north: 0.0,
-                },
+                horizontal: Horizontal::Velocity { east: 0.0, north: 0.0 },
                 vertical: Vertical::Position(up),
             },
-            Guidance::RtlReturn { up } => {
-                MotionTarget::position(Enu::new(self.home.east, self.home.north, up))
-            }
+            Guidance::RtlReturn { up } => MotionTarget::position(Enu::new(self.home.east, self.home.north, up)),
             Guidance::Descend { east, north } => MotionTarget {
                 horizontal: Horizontal::Position { east, north },
                 vertical: Vertical::Velocity(-self.params.land_speed_mps),
@@ -486,10 +465,7 @@ impl Vehicle {
                     match sp {
                         Setpoint::Position(at) => MotionTarget::position(at),
                         Setpoint::Velocity(v) => MotionTarget {
-                            horizontal: Horizontal::Velocity {
-                                east: v.east,
-                                north: v.north,
-                            },
+                            horizontal: Horizontal::Velocity { east: v.east, north: v.north },
                             vertical: Vertical::Velocity(v.up),
                         },
                     }
@@ -512,9 +488,7 @@ impl Vehicle {
     fn complete_guidance_phase(&mut self) {
         let p = self.body.position;
         match self.guidance {
-            Guidance::Takeoff { up, .. }
-                if (p.up - up).abs() < ALTITUDE_REACHED_M && !self.on_ground =>
-            {
+            Guidance::Takeoff { up, .. } if (p.up - up).abs() < ALTITUDE_REACHED_M && !self.on_ground => {
                 self.enter(FlightMode::AutoLoiter);
             }
             Guidance::RtlClimb { up } if p.up >= up - ALTITUDE_REACHED_M => {
@@ -524,10 +498,7 @@ impl Vehicle {
                 if (p - self.home).horizontal_norm() < HOME_REACHED_M
                     && self.body.velocity.horizontal_norm() < HOME_REACHED_SPEED_MPS =>
             {
-                self.guidance = Guidance::Descend {
-                    east: self.home.east,
-                    north: self.home.north,
-                };
+                self.guidance = Guidance::Descend { east: self.home.east, north: self.home.north };
             }
             _ => {}
         }
@@ -537,11 +508,9 @@ impl Vehicle {
         if !self.armed || !self.on_ground {
             return;
         }
-        let preflight =
-            !self.flew_since_arming && now - self.armed_at_s >= self.params.disarm_preflight_s;
-        let landed = self
-            .touchdown_at_s
-            .is_some_and(|t| self.flew_since_arming && now - t >= self.params.disarm_land_s);
+        let preflight = !self.flew_since_arming && now - self.armed_at_s >= self.params.disarm_preflight_s;
+        let landed =
+            self.touchdown_at_s.is_some_and(|t| self.flew_since_arming && now - t >= self.params.disarm_land_s);
         if preflight || landed {
             tracing::info!(preflight, landed, "auto-disarm");
             self.disarm_now();
@@ -604,10 +573,7 @@ mod tests {
         assert_eq!(v.mode(), FlightMode::AutoLoiter);
         assert_eq!(v.landed_state(), LandedState::InAir);
         assert!((v.position().up - 2.5).abs() < 0.15, "{:?}", v.position());
-        assert!(
-            (v.position() - v.home()).horizontal_norm() < 1e-6,
-            "takeoff is vertical"
-        );
+        assert!((v.position() - v.home()).horizontal_norm() < 1e-6, "takeoff is vertical");
         run(&mut v, 30.0);
         assert!(v.armed(), "no auto-disarm in the air");
         assert!((v.position().up - 2.5).abs() < 0.15);
@@ -665,44 +631,25 @@ mod tests {
         assert!(matches!(v.disarm(false), CommandResult::Denied(_)));
         assert_eq!(v.arm(false), CommandResult::Accepted, "already armed");
         assert_eq!(v.disarm(true), CommandResult::Accepted);
-        assert!(
-            matches!(v.arm(false), CommandResult::Denied(_)),
-            "not landed"
-        );
+        assert!(matches!(v.arm(false), CommandResult::Denied(_)), "not landed");
         run(&mut v, 5.0);
-        assert_eq!(
-            v.landed_state(),
-            LandedState::OnGround,
-            "falls when force-disarmed"
-        );
+        assert_eq!(v.landed_state(), LandedState::OnGround, "falls when force-disarmed");
     }
 
     /// The strict rule: a 1 s stream before OFFBOARD.
     fn strict() -> VehicleParams {
-        VehicleParams {
-            offboard_stream_min_s: 1.0,
-            ..VehicleParams::default()
-        }
+        VehicleParams { offboard_stream_min_s: 1.0, ..VehicleParams::default() }
     }
 
     #[test]
     fn offboard_accepted_after_one_recent_setpoint_as_in_px4() {
         let mut v = airborne(10.0);
         let at = Enu::new(10.0, 10.0, 10.0);
-        assert!(
-            matches!(
-                v.set_mode(FlightMode::Offboard),
-                CommandResult::TemporarilyRejected(_)
-            ),
-            "no setpoint yet"
-        );
+        assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)), "no setpoint yet");
         v.offboard_setpoint(Setpoint::Position(at), None);
         run(&mut v, 1.02);
         assert!(
-            matches!(
-                v.set_mode(FlightMode::Offboard),
-                CommandResult::TemporarilyRejected(_)
-            ),
+            matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)),
             "the setpoint is older than COM_OF_LOSS_T"
         );
         v.offboard_setpoint(Setpoint::Position(at), None);
@@ -715,22 +662,13 @@ mod tests {
     fn offboard_refused_without_stream_and_too_short_or_slow_stream() {
         let mut v = airborne_with(strict(), 10.0);
         let at = Enu::new(10.0, 10.0, 10.0);
-        assert!(matches!(
-            v.set_mode(FlightMode::Offboard),
-            CommandResult::TemporarilyRejected(_)
-        ));
+        assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)));
         stream(&mut v, at, 20.0, 0.5);
-        assert!(matches!(
-            v.set_mode(FlightMode::Offboard),
-            CommandResult::TemporarilyRejected(_)
-        ));
+        assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)));
         let mut slow = airborne_with(strict(), 10.0);
         stream(&mut slow, at, 1.0, 3.0);
         assert!(
-            matches!(
-                slow.set_mode(FlightMode::Offboard),
-                CommandResult::TemporarilyRejected(_)
-            ),
+            matches!(slow.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)),
             "1 Hz is not > 2 Hz"
         );
     }
@@ -798,10 +736,7 @@ mod tests {
             assert!(waited < 30.0, "never touched down");
         }
         run(&mut v, 1.9);
-        assert!(
-            v.armed(),
-            "disarms COM_DISARM_LAND after touchdown, not before"
-        );
+        assert!(v.armed(), "disarms COM_DISARM_LAND after touchdown, not before");
         run(&mut v, 0.2);
         assert!(!v.armed());
     }
@@ -846,11 +781,7 @@ mod tests {
         stream(&mut v, away, 20.0, 20.0);
         assert_eq!(v.return_to_launch(), CommandResult::Accepted);
         run(&mut v, 8.0);
-        assert!(
-            v.position().up > 29.0,
-            "climbs to RTL_RETURN_ALT first: {:?}",
-            v.position()
-        );
+        assert!(v.position().up > 29.0, "climbs to RTL_RETURN_ALT first: {:?}", v.position());
         run(&mut v, 80.0);
         assert_eq!(v.landed_state(), LandedState::OnGround);
         assert!((v.position() - v.home()).horizontal_norm() < 0.5);
@@ -861,14 +792,8 @@ mod tests {
     #[test]
     fn manual_and_mission_modes_refused() {
         let mut v = vehicle();
-        assert!(matches!(
-            v.set_mode(FlightMode::Posctl),
-            CommandResult::Denied(_)
-        ));
-        assert!(matches!(
-            v.set_mode(FlightMode::AutoMission),
-            CommandResult::Denied(_)
-        ));
+        assert!(matches!(v.set_mode(FlightMode::Posctl), CommandResult::Denied(_)));
+        assert!(matches!(v.set_mode(FlightMode::AutoMission), CommandResult::Denied(_)));
     }
 
     #[test]
@@ -878,10 +803,7 @@ mod tests {
         run(&mut v, 0.1);
         assert_eq!(v.mode(), FlightMode::AutoLand);
         assert_eq!(v.battery_remaining_pct(), 0.0);
-        assert!(matches!(
-            v.set_mode(FlightMode::AutoLoiter),
-            CommandResult::Denied(_)
-        ));
+        assert!(matches!(v.set_mode(FlightMode::AutoLoiter), CommandResult::Denied(_)));
         run(&mut v, 20.0);
         run(&mut v, 3.0);
         assert!(!v.armed());
@@ -894,28 +816,19 @@ mod tests {
         let before = v.battery_remaining_pct();
         run(&mut v, 60.0);
         let drained = before - v.battery_remaining_pct();
-        assert!(
-            (drained - 5.0).abs() < 0.01,
-            "60 s of 1200 s endurance: {drained}"
-        );
+        assert!((drained - 5.0).abs() < 0.01, "60 s of 1200 s endurance: {drained}");
     }
 
     #[test]
     fn offboard_velocity_setpoint_is_clamped() {
         let mut v = airborne(10.0);
         for _ in 0..(1.5 / DT) as usize {
-            v.offboard_setpoint(
-                Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)),
-                Some(PI / 2.0),
-            );
+            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
             v.step(DT);
         }
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
         for _ in 0..(10.0 / DT) as usize {
-            v.offboard_setpoint(
-                Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)),
-                Some(PI / 2.0),
-            );
+            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
             v.step(DT);
         }
         assert!((v.velocity().east - 10.0).abs() < 1e-6);

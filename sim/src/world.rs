@@ -44,9 +44,7 @@ pub fn spawn_points(vehicles: usize, spacing: f64) -> Vec<Enu> {
     let cols = (vehicles as f64).sqrt().ceil().max(1.0) as usize;
     let rows = vehicles.div_ceil(cols);
     let centre = |i: usize, n: usize| (i as f64 - (n as f64 - 1.0) / 2.0) * spacing;
-    (0..vehicles)
-        .map(|i| Enu::new(centre(i % cols, cols), centre(i / cols, rows), 0.0))
-        .collect()
+    (0..vehicles).map(|i| Enu::new(centre(i % cols, cols), centre(i / cols, rows), 0.0)).collect()
 }
 
 pub(crate) struct World {
@@ -85,21 +83,15 @@ impl World {
         let mut battery_fails_at_s = vec![None; n];
         for fault in &config.faults {
             // Earliest wins if a fault is listed twice.
-            let earliest =
-                |slot: &mut Option<f64>, t: f64| *slot = Some(slot.map_or(t, |s: f64| s.min(t)));
+            let earliest = |slot: &mut Option<f64>, t: f64| *slot = Some(slot.map_or(t, |s: f64| s.min(t)));
             match *fault {
                 Fault::Silent { vehicle, at_s } => silent_s[vehicle].push((at_s, f64::INFINITY)),
                 Fault::Dropout { vehicle, at_s, for_s } => silent_s[vehicle].push((at_s, at_s + for_s)),
-                Fault::BatteryFailure { vehicle, at_s } => {
-                    earliest(&mut battery_fails_at_s[vehicle], at_s)
-                }
+                Fault::BatteryFailure { vehicle, at_s } => earliest(&mut battery_fails_at_s[vehicle], at_s),
                 Fault::PacketLoss { .. } | Fault::Latency { .. } => {} // applied by the link
             }
         }
-        let recorder = Recorder::new(
-            autopilots.iter().map(Autopilot::system_id),
-            config.track_rate_hz,
-        );
+        let recorder = Recorder::new(autopilots.iter().map(Autopilot::system_id), config.track_rate_hz);
         Self {
             autopilots,
             plane,
@@ -137,12 +129,7 @@ impl World {
             let observed: Vec<(Enu, bool)> = self
                 .autopilots
                 .iter()
-                .map(|ap| {
-                    (
-                        ap.vehicle().position(),
-                        ap.vehicle().landed_state().is_airborne(),
-                    )
-                })
+                .map(|ap| (ap.vehicle().position(), ap.vehicle().landed_state().is_airborne()))
                 .collect();
             self.recorder.observe(now, &observed);
             for i in 0..self.autopilots.len() {
@@ -157,12 +144,7 @@ impl World {
     }
 
     /// A message received for `vehicle`; returns its replies (none once the link is silent).
-    pub fn deliver(
-        &mut self,
-        vehicle: usize,
-        from: MavHeader,
-        msg: &MavMessage,
-    ) -> Vec<MavMessage> {
+    pub fn deliver(&mut self, vehicle: usize, from: MavHeader, msg: &MavMessage) -> Vec<MavMessage> {
         if self.is_silent(vehicle) {
             return Vec::new();
         }
@@ -217,22 +199,13 @@ mod tests {
             }
         }
         assert_eq!(spawn_points(1, 3.0), vec![Enu::ZERO]);
-        assert_eq!(
-            spawn_points(2, 3.0),
-            vec![Enu::new(-1.5, 0.0, 0.0), Enu::new(1.5, 0.0, 0.0)]
-        );
+        assert_eq!(spawn_points(2, 3.0), vec![Enu::new(-1.5, 0.0, 0.0), Enu::new(1.5, 0.0, 0.0)]);
     }
 
     #[test]
     fn silent_vehicle_stops_talking_and_listening_at_its_time() {
-        let config = SitlConfig {
-            vehicles: 2,
-            faults: vec![Fault::Silent {
-                vehicle: 1,
-                at_s: 2.0,
-            }],
-            ..Default::default()
-        };
+        let config =
+            SitlConfig { vehicles: 2, faults: vec![Fault::Silent { vehicle: 1, at_s: 2.0 }], ..Default::default() };
         let mut world = World::new(&config);
         let mut heartbeats = [0usize; 2];
         let mut count = |v: usize, m: &MavMessage| {
@@ -256,10 +229,13 @@ mod tests {
         };
         let mut world = World::new(&config);
         let mut heartbeats = 0;
-        world.advance_to(7.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));
+        world
+            .advance_to(7.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));
         assert_eq!(heartbeats, 3, "t = 0.02, 1, 2: silent from 2.5");
         assert!(world.is_silent(0));
-        world.advance_to(10.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));
+        world.advance_to(10.0, &mut |_, m: &MavMessage| {
+            heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_)))
+        });
         assert_eq!(heartbeats, 6, "and again at 8, 9, 10 once the dropout ended at 7.5");
         assert!(!world.is_silent(0));
     }

@@ -83,7 +83,8 @@ impl Others {
     /// `None` when too few agents can come.
     pub fn start(&mut self, sim: &Sim<'_>, me: AgentId, k: TaskId) -> Option<Seconds> {
         let own = sim.now() + sim.problem().travel(sim.agents()[me.0].node, k.0 + 1);
-        let rth = self.rth_arrival(sim, k, sim.problem().tasks[k.0].requirement - sim.tasks()[k.0].committed_count() - 1)?;
+        let rth =
+            self.rth_arrival(sim, k, sim.problem().tasks[k.0].requirement - sim.tasks()[k.0].committed_count() - 1)?;
         Some(own.max(committed_arrival(sim, k)).max(rth))
     }
 }

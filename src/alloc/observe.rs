@@ -26,9 +26,9 @@
 use super::estimate::{Others, INCOMPLETE_PENALTY};
 use super::fill::FillGuard;
 use super::problem::{Metres, Seconds, TaskId, TaskSpec};
-use crate::mission::Point;
 use super::sim::{AgentState, Sim};
 use crate::alloc::AgentId;
+use crate::mission::Point;
 
 pub const FEATURE_VERSION: u32 = 3;
 pub const TASK_FEATURES: usize = 6;

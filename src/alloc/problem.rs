@@ -78,13 +78,12 @@ pub struct Problem {
 impl Problem {
     pub fn new(depot: Point, tasks: Vec<TaskSpec>, agents: usize, speed: f64, max_wait: Option<Seconds>) -> Problem {
         let nodes: Vec<Point> = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos)).collect();
-        let travel = nodes
-            .iter()
-            .flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed))
-            .collect();
+        let travel = nodes.iter().flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed)).collect();
         let scale = Scale::of(depot, &tasks, speed);
         let visits = tasks.iter().fold(0usize, |n, t| n.saturating_add(t.requirement));
-        let max_events = EVENTS_FACTOR.saturating_mul(visits.saturating_add(agents).saturating_add(tasks.len())).saturating_add(10_000);
+        let max_events = EVENTS_FACTOR
+            .saturating_mul(visits.saturating_add(agents).saturating_add(tasks.len()))
+            .saturating_add(10_000);
         let mut problem = Problem { depot, tasks, agents, speed, max_wait, timeout: 0.0, max_events, travel, scale };
         problem.timeout = TIMEOUT_FACTOR * problem.serial_bound();
         problem
@@ -136,12 +135,8 @@ impl Problem {
     /// Lower bounds on any schedule's makespan: the farthest round trip plus its work, and the
     /// total agent-time of work shared by the whole fleet.
     pub fn makespan_lower_bound(&self) -> Seconds {
-        let trip = self
-            .tasks
-            .iter()
-            .enumerate()
-            .map(|(k, t)| 2.0 * self.travel(0, k + 1) + t.duration)
-            .fold(0.0, f64::max);
+        let trip =
+            self.tasks.iter().enumerate().map(|(k, t)| 2.0 * self.travel(0, k + 1) + t.duration).fold(0.0, f64::max);
         let work: f64 = self.tasks.iter().map(|t| t.requirement as f64 * t.duration).sum::<f64>() / self.agents as f64;
         trip.max(work)
     }

@@ -753,7 +753,11 @@ impl<'p> Sim<'p> {
         }
         let run = task.interruptions;
         self.push(until, EventKind::Finish(k, run));
-        self.emit(|s| SimEvent::Started { task: k, t: now, members: s.tasks[k.0].arrived.iter().map(|&(m, _)| m).collect() });
+        self.emit(|s| SimEvent::Started {
+            task: k,
+            t: now,
+            members: s.tasks[k.0].arrived.iter().map(|&(m, _)| m).collect(),
+        });
     }
 
     fn finish(&mut self, k: TaskId) {
@@ -1007,7 +1011,11 @@ mod tests {
     fn members_decide_in_arrival_order_before_index_order() {
         // Agent 2 reaches A at 3; agent 1 goes via B (0, 1) and reaches A at 1 + √10. After A,
         // agent 2 (arrived first) decides first and takes D; agent 1 then has nothing open.
-        let p = problem(3, vec![task(3.0, 0.0, 2, 1.0), task(0.0, 1.0, 1, 0.0), task(0.0, 7.0, 1, 0.0), task(0.0, 9.0, 1, 1.0)], None);
+        let p = problem(
+            3,
+            vec![task(3.0, 0.0, 2, 1.0), task(0.0, 1.0, 1, 0.0), task(0.0, 7.0, 1, 0.0), task(0.0, 9.0, 1, 1.0)],
+            None,
+        );
         let d = Choice::Task(TaskId(3));
         let mut script = Script::new(vec![(0, C), (1, B), (2, A), (1, A), (2, d)]);
         let out = Sim::new(&p, Mode::Independent).run(&mut script).unwrap();
@@ -1130,10 +1138,17 @@ mod tests {
         let lost = sim.lose(AgentId(1));
         assert_eq!(
             lost,
-            vec![Lost { agent: AgentId(1), t: 6.0 }, Interrupted { task: TaskId(0), t: 6.0, lost: AgentId(1) }, Reopened { task: TaskId(0), t: 6.0 }]
+            vec![
+                Lost { agent: AgentId(1), t: 6.0 },
+                Interrupted { task: TaskId(0), t: 6.0, lost: AgentId(1) },
+                Reopened { task: TaskId(0), t: 6.0 }
+            ]
         );
         let a = &sim.tasks()[0];
-        assert_eq!((a.start, a.committed.clone(), a.arrived.clone()), (None, vec![AgentId(0)], vec![(AgentId(0), 6.0)]));
+        assert_eq!(
+            (a.start, a.committed.clone(), a.arrived.clone()),
+            (None, vec![AgentId(0)], vec![(AgentId(0), 6.0)])
+        );
         assert!(sim.is_open(TaskId(0)));
         assert_eq!(sim.open_count(), 1);
         assert_eq!(sim.agents()[0].state, AgentState::Waiting { since: 6.0 });
@@ -1143,7 +1158,10 @@ mod tests {
         assert_eq!(sim.advance(8.0), vec![Finished { task: TaskId(1), t: 8.0 }]);
         assert_eq!(sim.next_turn(), Some(AgentId(2)));
         assert_eq!(sim.apply(AgentId(2), A).unwrap(), vec![Dispatched { agent: AgentId(2), to: A, t: 8.0 }]);
-        assert_eq!(sim.arrived(AgentId(2), 13.0), vec![Started { task: TaskId(0), t: 13.0, members: vec![AgentId(0), AgentId(2)] }]);
+        assert_eq!(
+            sim.arrived(AgentId(2), 13.0),
+            vec![Started { task: TaskId(0), t: 13.0, members: vec![AgentId(0), AgentId(2)] }]
+        );
         // The interrupted run's end (4 + 10) is void.
         assert_eq!(sim.advance(14.0), vec![]);
         assert_eq!(sim.tasks()[0].finish, None);
@@ -1152,7 +1170,10 @@ mod tests {
         assert_eq!(sim.next_turn(), None);
         assert_eq!(
             sim.take_events(),
-            vec![Dispatched { agent: AgentId(0), to: Choice::Depot, t: 23.0 }, Dispatched { agent: AgentId(2), to: Choice::Depot, t: 23.0 }]
+            vec![
+                Dispatched { agent: AgentId(0), to: Choice::Depot, t: 23.0 },
+                Dispatched { agent: AgentId(2), to: Choice::Depot, t: 23.0 }
+            ]
         );
         assert_eq!(sim.arrived(AgentId(0), 27.0), vec![Home { agent: AgentId(0), t: 27.0 }]);
         assert_eq!(sim.arrived(AgentId(2), 27.0), vec![Home { agent: AgentId(2), t: 27.0 }]);
@@ -1166,12 +1187,11 @@ mod tests {
         // Visits: B (0), A's first run (0, 0), A again: agent 0 waits 6 → 13, agent 2 none.
         close(out.average_waiting_time, 7.0 / 5.0);
         assert_eq!((predicted.makespan, predicted.tasks.clone()), (out.makespan, out.tasks.clone()));
-        let report = super::super::report::Report::new(&out, &["a".into(), "b".into()], super::super::report::RunInfo {
-            policy: "script".into(),
-            mode: "ia".into(),
-            seed: 0,
-            plan_time_ms: 0.0,
-        });
+        let report = super::super::report::Report::new(
+            &out,
+            &["a".into(), "b".into()],
+            super::super::report::RunInfo { policy: "script".into(), mode: "ia".into(), seed: 0, plan_time_ms: 0.0 },
+        );
         assert_eq!((report.tasks[0].members.clone(), report.interruptions), (vec![0, 2], 1));
     }
 
@@ -1192,7 +1212,10 @@ mod tests {
         sim.arrived(AgentId(1), 2.0);
         sim.advance(5.0);
         let lost = sim.lose(AgentId(0));
-        assert_eq!(lost[1..], [Interrupted { task: TaskId(0), t: 5.0, lost: AgentId(0) }, Reopened { task: TaskId(0), t: 5.0 }]);
+        assert_eq!(
+            lost[1..],
+            [Interrupted { task: TaskId(0), t: 5.0, lost: AgentId(0) }, Reopened { task: TaskId(0), t: 5.0 }]
+        );
         let a = &sim.tasks()[0];
         assert!(a.committed.is_empty() && a.arrived.is_empty() && a.start.is_none());
         assert!(sim.agents().iter().all(|a| !matches!(a.state, AgentState::Waiting { .. })));
@@ -1247,7 +1270,11 @@ mod tests {
         for p in [tiny_tau, crawl] {
             let started = std::time::Instant::now();
             let out = Sim::new(&p, Mode::Independent).run(&mut Stubborn).unwrap();
-            assert!(matches!(out.failure, Some(Failure::Timeout { events, .. }) if events == p.max_events), "{:?}", out.failure);
+            assert!(
+                matches!(out.failure, Some(Failure::Timeout { events, .. }) if events == p.max_events),
+                "{:?}",
+                out.failure
+            );
             assert!(started.elapsed() < std::time::Duration::from_secs(5), "{:?}", started.elapsed());
         }
     }

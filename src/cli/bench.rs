@@ -20,18 +20,17 @@ pub struct BenchArgs {
 
 pub fn bench(args: BenchArgs) -> CliResult {
     let table = paper_table();
-    let scenarios: Vec<_> = table
-        .scenarios
-        .iter()
-        .filter(|s| args.scenario == "all" || s.name == args.scenario)
-        .collect();
+    let scenarios: Vec<_> =
+        table.scenarios.iter().filter(|s| args.scenario == "all" || s.name == args.scenario).collect();
     if scenarios.is_empty() {
         let names: Vec<&str> = table.scenarios.iter().map(|s| s.name.as_str()).collect();
         return Err(input(anyhow::anyhow!("unknown scenario {:?} (known: all, {})", args.scenario, names.join(", "))));
     }
     let options = args.planner.options()?;
     let bar = ProgressBar::new((scenarios.len() * args.instances) as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {msg}  eta {eta}").expect("valid template"));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {msg}  eta {eta}").expect("valid template"),
+    );
     let mut rows: Vec<Row> = Vec::new();
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
@@ -52,9 +51,19 @@ pub fn bench(args: BenchArgs) -> CliResult {
                 (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
                 _ => "-".into(),
             };
-            println!("{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9}s", scenario.name, format!("paper {name}"), paper.success * 100.0, makespan, "", paper.time_s);
+            println!(
+                "{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9}s",
+                scenario.name,
+                format!("paper {name}"),
+                paper.success * 100.0,
+                makespan,
+                "",
+                paper.time_s
+            );
         }
-        let vs = row.vs_paper_best.map_or("-".into(), |v| format!("{:+.1}% vs {}", v * 100.0, paper_best(scenario).map_or("", |b| b.0)));
+        let vs = row
+            .vs_paper_best
+            .map_or("-".into(), |v| format!("{:+.1}% vs {}", v * 100.0, paper_best(scenario).map_or("", |b| b.0)));
         println!(
             "{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9.4}s {:>8.3}  {vs}",
             scenario.name,

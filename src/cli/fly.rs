@@ -135,9 +135,8 @@ pub(super) fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
         return Ok(Endpoint::UdpOut { remote });
     }
     let addr = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udp://")).unwrap_or(s);
-    let listen: SocketAddr = addr
-        .parse()
-        .map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected HOST:PORT to listen on ({e})")))?;
+    let listen: SocketAddr =
+        addr.parse().map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected HOST:PORT to listen on ({e})")))?;
     Ok(Endpoint::Udp { listen })
 }
 
@@ -265,7 +264,8 @@ fn summary(r: &ExecReport) -> String {
     let e = &r.executed;
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} s"));
     let done = e.tasks.iter().filter(|t| t.finish.is_some()).count();
-    let mut s = format!(
+    let mut s =
+        format!(
         "{}: {done}/{} tasks done, makespan {} (predicted {}, same decisions in the simulator {}), all landed at {}\n",
         if r.interrupted { "INTERRUPTED" } else if e.success { "mission complete" } else { "MISSION FAILED" },
         e.tasks.len(),

@@ -77,9 +77,8 @@ pub fn evaluate(args: EvaluateArgs) -> CliResult {
     let routes = Routes::parse(&text, &ids, mission.fleet.size).map_err(input)?;
     let started = std::time::Instant::now();
     let problem = routes.problem(&problem(&mission, args.timeout_s)?);
-    let outcome = Sim::new(&problem, Mode::Independent)
-        .run(&mut routes.policy())
-        .map_err(|e| CliError::Failed(e.into()))?;
+    let outcome =
+        Sim::new(&problem, Mode::Independent).run(&mut routes.policy()).map_err(|e| CliError::Failed(e.into()))?;
     let info = RunInfo {
         policy: "routes".into(),
         mode: "ia".into(),

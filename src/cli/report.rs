@@ -42,6 +42,11 @@ pub fn write_html(mission: &Mission, report: &impl Serialize, path: &Path) -> Re
 fn write(path: &Path, page: &str, started: Instant) -> Result<(), CliError> {
     std::fs::write(path, page)
         .map_err(|e| CliError::Failed(anyhow::anyhow!("cannot write --html {}: {e}", path.display())))?;
-    eprintln!("wrote {} ({} kB in {:.1} ms)", path.display(), page.len().div_ceil(1000), started.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "wrote {} ({} kB in {:.1} ms)",
+        path.display(),
+        page.len().div_ceil(1000),
+        started.elapsed().as_secs_f64() * 1e3
+    );
     Ok(())
 }

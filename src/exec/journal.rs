@@ -46,7 +46,10 @@ impl Header {
             Err(format!("the journal's flight was flown with {flag} {journal}, not {now}"))
         };
         if self.mission_hash != now.mission_hash {
-            return Err(format!("the journal is of another mission (hash {}, this mission's is {})", self.mission_hash, now.mission_hash));
+            return Err(format!(
+                "the journal is of another mission (hash {}, this mission's is {})",
+                self.mission_hash, now.mission_hash
+            ));
         }
         if self.policy != now.policy {
             return differs("--policy", &self.policy, &now.policy);
@@ -72,48 +75,94 @@ impl Header {
 pub enum Record {
     // The flight.
     /// The plan made before take-off.
-    Plan { predicted_makespan: Option<Seconds>, plan_time_ms: f64 },
+    Plan {
+        predicted_makespan: Option<Seconds>,
+        plan_time_ms: f64,
+    },
     /// Every vehicle hovers at its layer: mission time 0, at this wall-clock time.
-    Airborne { unix_ms: u64 },
+    Airborne {
+        unix_ms: u64,
+    },
     /// An executor took the flight over from this journal (`--resume`) at this wall-clock time.
-    Resumed { unix_ms: u64 },
+    Resumed {
+        unix_ms: u64,
+    },
     /// The flight is being aborted (a signal or a fatal error); every vehicle returns.
-    Abort { why: String },
+    Abort {
+        why: String,
+    },
     /// On the ground and disarmed (seen in telemetry), at the end of the flight.
-    Landed { vehicle: usize },
+    Landed {
+        vehicle: usize,
+    },
     /// The executor is done with this flight.
-    End { success: bool },
+    End {
+        success: bool,
+    },
 
     // Inputs of the live simulator.
     /// The simulator's clock moved to `t` (written only where it mattered: it fired events,
     /// or another input followed).
     Advance,
     /// The vehicle whose turn it was chose its next task, or home (`task: null`).
-    Decision { vehicle: usize, task: Option<String> },
+    Decision {
+        vehicle: usize,
+        task: Option<String>,
+    },
     /// Free vehicles were sent home: no task was open for them.
     NothingOpen,
     /// A vehicle reached its task's slot, or home (`task: null`).
-    Arrival { vehicle: usize, task: Option<String> },
+    Arrival {
+        vehicle: usize,
+        task: Option<String>,
+    },
     /// A vehicle is out of the mission (silent, out of OFFBOARD, down while the executor was).
-    Lost { vehicle: usize, why: String },
+    Lost {
+        vehicle: usize,
+        why: String,
+    },
     /// A lost vehicle is back: heard again, flying, taken back into OFFBOARD; or, with
     /// `from_home`, launched again from the ground (`--relaunch`).
-    Rejoined { vehicle: usize, from_home: bool },
+    Rejoined {
+        vehicle: usize,
+        from_home: bool,
+    },
 
     // Outputs of the live simulator.
     /// A vehicle set off for `task` (or home): its decision, or a leader's.
-    Dispatched { vehicle: usize, task: Option<String> },
-    Waiting { vehicle: usize, task: String },
-    Start { task: String, members: Vec<usize> },
-    Finish { task: String },
+    Dispatched {
+        vehicle: usize,
+        task: Option<String>,
+    },
+    Waiting {
+        vehicle: usize,
+        task: String,
+    },
+    Start {
+        task: String,
+        members: Vec<usize>,
+    },
+    Finish {
+        task: String,
+    },
     /// A member was lost while working: the task is not done and waits for a full coalition.
-    Interrupted { task: String, vehicle: usize },
+    Interrupted {
+        task: String,
+        vehicle: usize,
+    },
     /// A vehicle waited the longest wait and left the task.
-    Abandoned { vehicle: usize, task: String },
+    Abandoned {
+        vehicle: usize,
+        task: String,
+    },
     /// The task can take a commitment again.
-    Reopened { task: String },
+    Reopened {
+        task: String,
+    },
     /// A vehicle is over its home: done.
-    Home { vehicle: usize },
+    Home {
+        vehicle: usize,
+    },
 }
 
 impl Record {
@@ -274,7 +323,9 @@ impl JournalWriter {
         self.tx.take();
         match self.thread.take().map(|t| t.join()) {
             Some(Ok(Err(err))) => Err(JournalError::Io { path: self.path.clone(), err }),
-            Some(Err(_)) => Err(JournalError::Io { path: self.path.clone(), err: std::io::Error::other("journal thread panicked") }),
+            Some(Err(_)) => {
+                Err(JournalError::Io { path: self.path.clone(), err: std::io::Error::other("journal thread panicked") })
+            }
             _ => Ok(()),
         }
     }

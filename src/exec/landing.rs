@@ -156,7 +156,10 @@ mod tests {
     fn a_column_is_clear_of_what_is_above_it_or_beside_it() {
         let home = Enu::new(0.0, 0.0, 0.0);
         assert!(column_is_clear(home, 20.0, []));
-        assert!(column_is_clear(home, 20.0, [Enu::new(0.0, 0.0, 20.0), Enu::new(3.0, 0.0, 10.0)]), "above, or a neighbour's home");
+        assert!(
+            column_is_clear(home, 20.0, [Enu::new(0.0, 0.0, 20.0), Enu::new(3.0, 0.0, 10.0)]),
+            "above, or a neighbour's home"
+        );
         assert!(!column_is_clear(home, 20.0, [Enu::new(1.0, 1.0, 17.5)]), "below the top, within 2.5 m");
         assert!(!column_is_clear(home, 20.0, [Enu::new(2.4, 0.0, 5.0)]));
     }

@@ -77,7 +77,14 @@ pub struct LiveSim<'p> {
 impl<'p> LiveSim<'p> {
     /// A new flight; `ids` are the tasks' ids, for the records.
     pub fn new(problem: &'p Problem, mode: Mode, ids: Vec<String>, journal: Option<JournalWriter>) -> LiveSim<'p> {
-        LiveSim { sim: Sim::live(problem, mode), log: Vec::new(), entries: Vec::new(), journal, ids, pending_advance: None }
+        LiveSim {
+            sim: Sim::live(problem, mode),
+            log: Vec::new(),
+            entries: Vec::new(),
+            journal,
+            ids,
+            pending_advance: None,
+        }
     }
 
     /// The flight recorded in `entries` (a journal's, after its header), replayed; later
@@ -90,14 +97,17 @@ impl<'p> LiveSim<'p> {
         journal: Option<JournalWriter>,
     ) -> Result<LiveSim<'p>, ReplayError> {
         let mut live = LiveSim::new(problem, mode, ids, None);
-        let index: HashMap<String, TaskId> = live.ids.iter().enumerate().map(|(k, id)| (id.clone(), TaskId(k))).collect();
+        let index: HashMap<String, TaskId> =
+            live.ids.iter().enumerate().map(|(k, id)| (id.clone(), TaskId(k))).collect();
         // Events the replay caused that the journal has not shown yet: (time, record).
         let mut expected: VecDeque<(Seconds, Record)> = VecDeque::new();
         for (i, entry) in entries.into_iter().enumerate() {
             let line = i + 2; // after the header, 1-based
             let task = |id: &Option<String>| match id {
                 None => Ok(None),
-                Some(id) => index.get(id).copied().map(Some).ok_or_else(|| ReplayError::UnknownTask { line, id: id.clone() }),
+                Some(id) => {
+                    index.get(id).copied().map(Some).ok_or_else(|| ReplayError::UnknownTask { line, id: id.clone() })
+                }
             };
             let vehicle = |v: usize| match v < problem.agents {
                 true => Ok(AgentId(v)),
@@ -285,7 +295,13 @@ impl<'p> LiveSim<'p> {
     fn push(&mut self, t: Seconds, record: Record) {
         let entry = Entry { t, record };
         if let Some(e) = timeline_event(&entry) {
-            tracing::info!(t = format!("{:.1}", e.t), vehicle = e.vehicle, task = e.task.as_deref().unwrap_or(""), "{}", e.event);
+            tracing::info!(
+                t = format!("{:.1}", e.t),
+                vehicle = e.vehicle,
+                task = e.task.as_deref().unwrap_or(""),
+                "{}",
+                e.event
+            );
         }
         if let Some(journal) = &self.journal {
             journal.record(entry.t, entry.record.clone());
@@ -305,14 +321,20 @@ fn timeline_event(entry: &Entry) -> Option<TimelineEvent> {
         task: task.cloned(),
     };
     Some(match &entry.record {
-        Record::Dispatched { vehicle, task } => at(Some(*vehicle), if task.is_some() { "commit" } else { "go home" }, task.as_ref()),
-        Record::Arrival { vehicle, task } => at(Some(*vehicle), if task.is_some() { "arrived" } else { "home" }, task.as_ref()),
+        Record::Dispatched { vehicle, task } => {
+            at(Some(*vehicle), if task.is_some() { "commit" } else { "go home" }, task.as_ref())
+        }
+        Record::Arrival { vehicle, task } => {
+            at(Some(*vehicle), if task.is_some() { "arrived" } else { "home" }, task.as_ref())
+        }
         Record::Start { task, .. } => at(None, "start", Some(task)),
         Record::Finish { task } => at(None, "finish", Some(task)),
         Record::Interrupted { task, vehicle } => at(Some(*vehicle), "interrupted", Some(task)),
         Record::Abandoned { vehicle, task } => at(Some(*vehicle), "abandoned", Some(task)),
         Record::Lost { vehicle, why } => at(Some(*vehicle), why, None),
-        Record::Rejoined { vehicle, from_home } => at(Some(*vehicle), if *from_home { "relaunched" } else { "rejoined" }, None),
+        Record::Rejoined { vehicle, from_home } => {
+            at(Some(*vehicle), if *from_home { "relaunched" } else { "rejoined" }, None)
+        }
         Record::Abort { why } => at(None, &format!("abort: {why}"), None),
         Record::Resumed { .. } => at(None, "resumed", None),
         _ => return None,
@@ -371,8 +393,12 @@ mod tests {
     fn a_replayed_journal_gives_the_same_state_and_the_same_future() {
         let (problem, ids) = site_a();
         let mut flown = flown(&problem, &ids, &ROUNDS[..3]);
-        assert!(flown.entries().iter().any(|e| matches!(e.record, Record::Interrupted { .. } | Record::Reopened { .. })));
-        let mut resumed = LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), flown.entries().to_vec(), None).unwrap();
+        assert!(flown
+            .entries()
+            .iter()
+            .any(|e| matches!(e.record, Record::Interrupted { .. } | Record::Reopened { .. })));
+        let mut resumed =
+            LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), flown.entries().to_vec(), None).unwrap();
         assert_eq!(format!("{:?}", resumed.outcome()), format!("{:?}", flown.outcome()));
         assert_eq!(format!("{:?}", resumed.agents()), format!("{:?}", flown.agents()));
         fly_rounds(&mut flown, &ROUNDS[3..]);
@@ -400,7 +426,8 @@ mod tests {
     fn a_journal_that_does_not_replay_is_refused_naming_its_line() {
         let (problem, ids) = site_a();
         let flown = flown(&problem, &ids, &ROUNDS[..2]);
-        let resume = |entries: Vec<Entry>| LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), entries, None).err();
+        let resume =
+            |entries: Vec<Entry>| LiveSim::resume(&problem, Mode::LeaderFollower, ids.clone(), entries, None).err();
         // Another vehicle's decision.
         let mut entries = flown.entries().to_vec();
         let first = entries.iter().position(|e| matches!(e.record, Record::Decision { .. })).unwrap();

@@ -60,7 +60,10 @@ impl PlannerThread {
         Ok(PlannerThread { requests })
     }
 
-    fn ask<T>(&self, request: impl FnOnce(oneshot::Sender<T>) -> Request) -> Result<oneshot::Receiver<T>, PlannerStopped> {
+    fn ask<T>(
+        &self,
+        request: impl FnOnce(oneshot::Sender<T>) -> Request,
+    ) -> Result<oneshot::Receiver<T>, PlannerStopped> {
         let (reply, answer) = oneshot::channel();
         self.requests.send(request(reply)).map_err(|_| PlannerStopped("it does not take requests".into()))?;
         Ok(answer)
@@ -101,7 +104,9 @@ mod tests {
 
     #[tokio::test]
     async fn the_replica_plans_from_the_same_state() {
-        let mission = crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap();
+        let mission =
+            crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json"))
+                .unwrap();
         let problem = Problem::from_mission(&mission);
         let options = PlanOptions {
             planner: Planner::Greedy,

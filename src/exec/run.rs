@@ -32,8 +32,8 @@
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
 use super::fleet::{Enu, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
-use super::landing::{column_is_clear, Landing};
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
+use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
@@ -88,7 +88,11 @@ impl ExecOptions {
             replan_budget: Duration::from_millis(100),
             arrival_radius_m: 1.0,
             arrival_speed_mps: 0.5,
-            layers: Layers { base: super::safety::DEFAULT_ALTITUDE_M, spacing: 2.5, ceiling: super::safety::DEFAULT_CEILING_M },
+            layers: Layers {
+                base: super::safety::DEFAULT_ALTITUDE_M,
+                spacing: 2.5,
+                ceiling: super::safety::DEFAULT_CEILING_M,
+            },
             slot_spacing_m: 3.0,
             fence_margin_m: 30.0,
             tick_hz: 10.0,
@@ -521,7 +525,8 @@ impl<'m> Loop<'m> {
                     if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
                         // In flight, re-plans leave one core to the setpoint streams.
                         let threads = self.options.planner.threads.saturating_sub(1).max(1);
-                        let options = PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
+                        let options =
+                            PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
                         let replanned = self.planner.replan(&mut self.sim, &options).await?;
                         self.replan = Some((now, replanned.bias));
                     }
@@ -605,7 +610,8 @@ impl<'m> Loop<'m> {
                             // off (a failsafe that moved it) left its task.
                             let slot = self.slot_of(v, k);
                             let target = Enu { x: slot.x, y: slot.y, up: self.options.layers.altitude(v) };
-                            (distance3(status[v].position, target) <= self.options.arrival_radius_m).then(|| hold(slot, false, true))
+                            (distance3(status[v].position, target) <= self.options.arrival_radius_m)
+                                .then(|| hold(slot, false, true))
                         }
                         // Free, its decision still to come: it holds where it is.
                         _ => Some(hold(here, false, true)),
@@ -761,7 +767,8 @@ impl<'m> Loop<'m> {
             (0..self.problem.agents).filter(|&v| self.lost[v]).partition(|&v| watch.down_at_s(v).is_some());
         // The loop also ends with every vehicle home or lost while the simulator still runs
         // a task (its whole coalition lost): not done, so not a success.
-        let undone: Vec<&str> = (0..ids.len()).filter(|&k| self.sim.tasks()[k].finish.is_none()).map(|k| ids[k].as_str()).collect();
+        let undone: Vec<&str> =
+            (0..ids.len()).filter(|&k| self.sim.tasks()[k].finish.is_none()).map(|k| ids[k].as_str()).collect();
         let unfinished = (!ended_early && !undone.is_empty()).then(|| format!("tasks not done: {}", undone.join(", ")));
         let failure = failure.or(executed.failure.clone()).or(unfinished).map(|mut f| {
             if !lost_vehicles.is_empty() {

@@ -90,7 +90,8 @@ impl Geofence {
     /// layers' ceiling.
     pub fn around(mission: &Mission, margin: Metres, layers: &Layers) -> Geofence {
         let points = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos));
-        let (mut min, mut max) = (Point { x: f64::INFINITY, y: f64::INFINITY }, Point { x: f64::NEG_INFINITY, y: f64::NEG_INFINITY });
+        let (mut min, mut max) =
+            (Point { x: f64::INFINITY, y: f64::INFINITY }, Point { x: f64::NEG_INFINITY, y: f64::NEG_INFINITY });
         for p in points {
             min = Point { x: min.x.min(p.x), y: min.y.min(p.y) };
             max = Point { x: max.x.max(p.x), y: max.y.max(p.y) };
@@ -120,9 +121,9 @@ pub const SEPARATION_WARNING_M: Metres = 2.0;
 /// Every pair of `positions` (vehicle, position) with the distance between them.
 pub fn separations(positions: &[(usize, Target)]) -> impl Iterator<Item = (usize, usize, Metres)> + '_ {
     positions.iter().enumerate().flat_map(move |(i, (a, p))| {
-        positions[i + 1..].iter().map(move |(b, q)| {
-            (*a, *b, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt())
-        })
+        positions[i + 1..]
+            .iter()
+            .map(move |(b, q)| (*a, *b, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt()))
     })
 }
 
@@ -175,7 +176,8 @@ mod tests {
     fn separations_are_every_pair_once() {
         let p = |x, y, up| Target { x, y, up };
         assert_eq!(separations(&[(4, p(0.0, 0.0, 0.0))]).count(), 0);
-        let pairs: Vec<_> = separations(&[(0, p(0.0, 0.0, 0.0)), (3, p(3.0, 4.0, 0.0)), (7, p(3.0, 4.0, 2.0))]).collect();
+        let pairs: Vec<_> =
+            separations(&[(0, p(0.0, 0.0, 0.0)), (3, p(3.0, 4.0, 0.0)), (7, p(3.0, 4.0, 2.0))]).collect();
         assert_eq!(pairs, vec![(0, 3, 5.0), (0, 7, 29f64.sqrt()), (3, 7, 2.0)]);
     }
 }

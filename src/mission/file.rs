@@ -122,17 +122,14 @@ pub(super) fn deserialize(text: &str) -> Result<RawMission, MissionError> {
         let err = e.into_inner();
         match err.classify() {
             serde_json::error::Category::Data => match serde_json::from_str::<VersionProbe>(text) {
-                Ok(VersionProbe { version: Some(v) }) if v != VERSION => {
-                    MissionError::UnsupportedVersion { found: v }
-                }
+                Ok(VersionProbe { version: Some(v) }) if v != VERSION => MissionError::UnsupportedVersion { found: v },
                 _ => MissionError::Format { path, err },
             },
             _ => MissionError::Syntax { path, err },
         }
     })?;
     // Anything after the mission object, e.g. a second object pasted below the first.
-    de.end()
-        .map_err(|err| MissionError::Syntax { path: None, err })?;
+    de.end().map_err(|err| MissionError::Syntax { path: None, err })?;
     Ok(raw)
 }
 
@@ -164,10 +161,7 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
         None => None,
     };
     if raw.tasks.len() > MAX_TASKS {
-        return Err(invalid(
-            "tasks",
-            format!("{} tasks; at most {MAX_TASKS}", raw.tasks.len()),
-        ));
+        return Err(invalid("tasks", format!("{} tasks; at most {MAX_TASKS}", raw.tasks.len())));
     }
 
     let mut first_index: HashMap<&str, usize> = HashMap::new();
@@ -179,48 +173,24 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
         }
         text(&format!("{path}.id"), &t.id)?;
         if let Some(&first) = first_index.get(t.id.as_str()) {
-            return Err(MissionError::DuplicateTaskId {
-                id: t.id.clone(),
-                first,
-                second: i,
-            });
+            return Err(MissionError::DuplicateTaskId { id: t.id.clone(), first, second: i });
         }
         first_index.insert(&t.id, i);
         if t.requirement == 0 || t.requirement > fleet.size {
             return Err(invalid(
                 format!("{path}.requirement"),
-                format!(
-                    "requirement {} is outside 1..={} (fleet.size)",
-                    t.requirement, fleet.size
-                ),
+                format!("requirement {} is outside 1..={} (fleet.size)", t.requirement, fleet.size),
             ));
         }
         non_negative(&format!("{path}.duration_s"), t.duration_s)?;
         at_most(&format!("{path}.duration_s"), t.duration_s, MAX_DURATION_S, "s (24 h)")?;
-        let point = RawPoint {
-            x: t.x,
-            y: t.y,
-            lat: t.lat,
-            lon: t.lon,
-        };
+        let point = RawPoint { x: t.x, y: t.y, lat: t.lat, lon: t.lon };
         let pos = resolve_point(&path, &point, origin.as_ref())?;
         within_range(&path, pos, depot, "the depot")?;
-        tasks.push(Task {
-            id: t.id.clone(),
-            pos,
-            requirement: t.requirement,
-            duration_s: t.duration_s,
-        });
+        tasks.push(Task { id: t.id.clone(), pos, requirement: t.requirement, duration_s: t.duration_s });
     }
 
-    Ok(Mission {
-        name: raw.name,
-        origin,
-        fleet,
-        depot,
-        max_wait_s,
-        tasks,
-    })
+    Ok(Mission { name: raw.name, origin, fleet, depot, max_wait_s, tasks })
 }
 
 /// A [`Mission`] → raw structs, positions always as local x/y.
@@ -228,22 +198,9 @@ pub(super) fn to_raw(m: &Mission) -> RawMission {
     RawMission {
         version: VERSION.into(),
         name: m.name.clone(),
-        origin: m.origin.map(|o| RawOrigin {
-            lat: o.lat,
-            lon: o.lon,
-            alt_m: o.alt_m,
-        }),
-        fleet: RawFleet {
-            size: m.fleet.size,
-            speed_mps: m.fleet.speed_mps,
-            altitude_m: m.fleet.altitude_m,
-        },
-        depot: RawPoint {
-            x: Some(m.depot.x),
-            y: Some(m.depot.y),
-            lat: None,
-            lon: None,
-        },
+        origin: m.origin.map(|o| RawOrigin { lat: o.lat, lon: o.lon, alt_m: o.alt_m }),
+        fleet: RawFleet { size: m.fleet.size, speed_mps: m.fleet.speed_mps, altitude_m: m.fleet.altitude_m },
+        depot: RawPoint { x: Some(m.depot.x), y: Some(m.depot.y), lat: None, lon: None },
         max_wait_s: m.max_wait_s,
         tasks: m
             .tasks
@@ -267,16 +224,9 @@ fn validate_origin(o: &RawOrigin) -> Result<GeoOrigin, MissionError> {
     finite("origin.alt_m", o.alt_m)?;
     let (low, high) = ORIGIN_ALT_RANGE_M;
     if !(low..=high).contains(&o.alt_m) {
-        return Err(invalid(
-            "origin.alt_m",
-            format!("{} m is outside [{low}, {high}] m", num(o.alt_m)),
-        ));
+        return Err(invalid("origin.alt_m", format!("{} m is outside [{low}, {high}] m", num(o.alt_m))));
     }
-    Ok(GeoOrigin {
-        lat: o.lat,
-        lon: o.lon,
-        alt_m: o.alt_m,
-    })
+    Ok(GeoOrigin { lat: o.lat, lon: o.lon, alt_m: o.alt_m })
 }
 
 fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
@@ -286,10 +236,7 @@ fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
     if f.size > MAX_FLEET {
         return Err(invalid(
             "fleet.size",
-            format!(
-                "{} vehicles; at most {MAX_FLEET} (254 MAVLink system ids on each of 16 networks)",
-                f.size
-            ),
+            format!("{} vehicles; at most {MAX_FLEET} (254 MAVLink system ids on each of 16 networks)", f.size),
         ));
     }
     positive("fleet.speed_mps", f.speed_mps)?;
@@ -298,20 +245,12 @@ fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
         positive("fleet.altitude_m", alt)?;
         at_most("fleet.altitude_m", alt, MAX_ALTITUDE_M, "m (the ceiling)")?;
     }
-    Ok(Fleet {
-        size: f.size,
-        speed_mps: f.speed_mps,
-        altitude_m: f.altitude_m,
-    })
+    Ok(Fleet { size: f.size, speed_mps: f.speed_mps, altitude_m: f.altitude_m })
 }
 
 /// Exactly one of (x, y) or (lat, lon); lat/lon go through the origin's tangent plane, at the
 /// origin's altitude, and keep only east and north.
-fn resolve_point(
-    path: &str,
-    p: &RawPoint,
-    origin: Option<&GeoOrigin>,
-) -> Result<Point, MissionError> {
+fn resolve_point(path: &str, p: &RawPoint, origin: Option<&GeoOrigin>) -> Result<Point, MissionError> {
     match (p.x, p.y, p.lat, p.lon) {
         (Some(x), Some(y), None, None) => {
             finite(&format!("{path}.x"), x)?;
@@ -321,42 +260,24 @@ fn resolve_point(
         (None, None, Some(lat), Some(lon)) => {
             latitude(&format!("{path}.lat"), lat)?;
             longitude(&format!("{path}.lon"), lon)?;
-            let origin = origin.ok_or_else(|| {
-                invalid(
-                    path,
-                    "lat/lon given but the mission has no `origin` to convert them from",
-                )
-            })?;
+            let origin = origin
+                .ok_or_else(|| invalid(path, "lat/lon given but the mission has no `origin` to convert them from"))?;
             let enu = geodesy::geodetic_to_enu(origin, lat, lon, origin.alt_m);
             Ok(Point { x: enu.x, y: enu.y })
         }
-        (None, None, None, None) => Err(invalid(
-            path,
-            "no position: give x and y (local metres) or lat and lon (degrees)",
-        )),
-        (Some(_), None, None, None) => {
-            Err(invalid(format!("{path}.y"), "missing; x and y go together"))
+        (None, None, None, None) => {
+            Err(invalid(path, "no position: give x and y (local metres) or lat and lon (degrees)"))
         }
-        (None, Some(_), None, None) => {
-            Err(invalid(format!("{path}.x"), "missing; x and y go together"))
-        }
-        (None, None, Some(_), None) => Err(invalid(
-            format!("{path}.lon"),
-            "missing; lat and lon go together",
-        )),
-        (None, None, None, Some(_)) => Err(invalid(
-            format!("{path}.lat"),
-            "missing; lat and lon go together",
-        )),
+        (Some(_), None, None, None) => Err(invalid(format!("{path}.y"), "missing; x and y go together")),
+        (None, Some(_), None, None) => Err(invalid(format!("{path}.x"), "missing; x and y go together")),
+        (None, None, Some(_), None) => Err(invalid(format!("{path}.lon"), "missing; lat and lon go together")),
+        (None, None, None, Some(_)) => Err(invalid(format!("{path}.lat"), "missing; lat and lon go together")),
         _ => Err(invalid(path, "give either x/y or lat/lon, not both")),
     }
 }
 
 fn invalid(path: impl Into<String>, msg: impl Into<String>) -> MissionError {
-    MissionError::Invalid {
-        path: path.into(),
-        msg: msg.into(),
-    }
+    MissionError::Invalid { path: path.into(), msg: msg.into() }
 }
 
 // serde_json rejects numbers beyond f64's range itself, but the finite checks keep each
@@ -410,10 +331,7 @@ fn within_range(path: &str, p: Point, from: Point, what: &str) -> Result<(), Mis
     if d <= MAX_RANGE_M {
         Ok(())
     } else {
-        Err(invalid(
-            path,
-            format!("{} m from {what}; at most {MAX_RANGE_M} m", num(d.round())),
-        ))
+        Err(invalid(path, format!("{} m from {what}; at most {MAX_RANGE_M} m", num(d.round()))))
     }
 }
 
@@ -422,16 +340,10 @@ fn within_range(path: &str, p: Point, from: Point, what: &str) -> Result<(), Mis
 fn text(path: &str, s: &str) -> Result<(), MissionError> {
     let chars = s.chars().count();
     if chars > MAX_NAME_CHARS {
-        return Err(invalid(
-            path,
-            format!("{chars} characters; at most {MAX_NAME_CHARS}"),
-        ));
+        return Err(invalid(path, format!("{chars} characters; at most {MAX_NAME_CHARS}")));
     }
     if s.chars().any(char::is_control) {
-        return Err(invalid(
-            path,
-            format!("{s:?} contains control characters"),
-        ));
+        return Err(invalid(path, format!("{s:?} contains control characters")));
     }
     Ok(())
 }
@@ -440,10 +352,7 @@ fn latitude(path: &str, v: f64) -> Result<(), MissionError> {
     if (-90.0..=90.0).contains(&v) {
         Ok(())
     } else {
-        Err(invalid(
-            path,
-            format!("latitude {} is outside [-90, 90] degrees", num(v)),
-        ))
+        Err(invalid(path, format!("latitude {} is outside [-90, 90] degrees", num(v))))
     }
 }
 
@@ -451,9 +360,6 @@ fn longitude(path: &str, v: f64) -> Result<(), MissionError> {
     if (-180.0..=180.0).contains(&v) {
         Ok(())
     } else {
-        Err(invalid(
-            path,
-            format!("longitude {} is outside [-180, 180] degrees", num(v)),
-        ))
+        Err(invalid(path, format!("longitude {} is outside [-180, 180] degrees", num(v))))
     }
 }

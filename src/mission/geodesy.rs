@@ -33,11 +33,7 @@ fn geodetic_to_ecef(lat: f64, lon: f64, alt_m: f64) -> Vector3<f64> {
     let (sin_lon, cos_lon) = lon.to_radians().sin_cos();
     // Prime vertical radius of curvature.
     let n = A / (1.0 - E2 * sin_lat * sin_lat).sqrt();
-    Vector3::new(
-        (n + alt_m) * cos_lat * cos_lon,
-        (n + alt_m) * cos_lat * sin_lon,
-        (n * (1.0 - E2) + alt_m) * sin_lat,
-    )
+    Vector3::new((n + alt_m) * cos_lat * cos_lon, (n + alt_m) * cos_lat * sin_lon, (n * (1.0 - E2) + alt_m) * sin_lat)
 }
 
 fn ecef_to_geodetic(p: &Vector3<f64>) -> (f64, f64, f64) {
@@ -102,11 +98,7 @@ mod tests {
     #[test]
     fn a_thousandth_of_a_degree_east() {
         let enu = geodetic_to_enu(&HOME, HOME.lat, HOME.lon + 0.001, HOME.alt_m);
-        assert_close(
-            enu,
-            [75.495508337663, 0.000484939818762, -0.000445960294774],
-            1e-6,
-        );
+        assert_close(enu, [75.495508337663, 0.000484939818762, -0.000445960294774], 1e-6);
     }
 
     #[test]
@@ -117,11 +109,7 @@ mod tests {
 
     #[test]
     fn origin_maps_to_zero_and_back() {
-        assert_close(
-            geodetic_to_enu(&HOME, HOME.lat, HOME.lon, HOME.alt_m),
-            [0.0; 3],
-            1e-9,
-        );
+        assert_close(geodetic_to_enu(&HOME, HOME.lat, HOME.lon, HOME.alt_m), [0.0; 3], 1e-9);
         let (lat, lon, alt) = enu_to_geodetic(&HOME, &Vector3::zeros());
         assert!((lat - HOME.lat).abs() < 1e-12 && (lon - HOME.lon).abs() < 1e-12);
         assert!((alt - HOME.alt_m).abs() < 1e-6);
@@ -131,37 +119,17 @@ mod tests {
     fn round_trip_is_below_a_millimetre() {
         let origins = [
             HOME,
-            GeoOrigin {
-                lat: -33.8688,
-                lon: 151.2093,
-                alt_m: 0.0,
-            }, // southern/eastern hemisphere
-            GeoOrigin {
-                lat: 0.0,
-                lon: -179.9,
-                alt_m: -20.0,
-            }, // equator, near the antimeridian
-            GeoOrigin {
-                lat: 89.99,
-                lon: 0.0,
-                alt_m: 2800.0,
-            }, // next to the pole
+            GeoOrigin { lat: -33.8688, lon: 151.2093, alt_m: 0.0 }, // southern/eastern hemisphere
+            GeoOrigin { lat: 0.0, lon: -179.9, alt_m: -20.0 },      // equator, near the antimeridian
+            GeoOrigin { lat: 89.99, lon: 0.0, alt_m: 2800.0 },      // next to the pole
         ];
-        let offsets = [
-            [0.3, -0.7, 0.1],
-            [120.0, 40.0, 15.0],
-            [-950.0, 2300.0, -50.0],
-            [25_000.0, -40_000.0, 3000.0],
-        ];
+        let offsets = [[0.3, -0.7, 0.1], [120.0, 40.0, 15.0], [-950.0, 2300.0, -50.0], [25_000.0, -40_000.0, 3000.0]];
         for origin in &origins {
             for offset in offsets {
                 let enu = Vector3::from(offset);
                 let (lat, lon, alt) = enu_to_geodetic(origin, &enu);
                 let back = geodetic_to_enu(origin, lat, lon, alt);
-                assert!(
-                    (back - enu).norm() < 1e-3,
-                    "origin {origin:?}, enu {enu:?} came back as {back:?}"
-                );
+                assert!((back - enu).norm() < 1e-3, "origin {origin:?}, enu {enu:?} came back as {back:?}");
             }
         }
     }

@@ -87,17 +87,11 @@ pub enum MissionError {
     /// Not well-formed JSON, including numbers beyond f64's range. serde_json's message ends
     /// with the line and column; `path` is where in the mission the parser was, when known.
     #[error("JSON syntax error{}: {}", in_field(path), for_terminal(&err.to_string()))]
-    Syntax {
-        path: Option<String>,
-        err: serde_json::Error,
-    },
+    Syntax { path: Option<String>, err: serde_json::Error },
     /// Well-formed JSON that does not fit the format: a wrong type, a missing, unknown or
     /// repeated field. `path` is `None` for the top-level object.
     #[error("{}{}", field_prefix(path), for_terminal(&err.to_string()))]
-    Format {
-        path: Option<String>,
-        err: serde_json::Error,
-    },
+    Format { path: Option<String>, err: serde_json::Error },
     /// `version` is not one this build reads.
     #[error(
         "version: unsupported mission file version {}; this build reads version {}",
@@ -110,23 +104,15 @@ pub enum MissionError {
     Invalid { path: String, msg: String },
     /// Two tasks share an id; `first` and `second` are their indices in `tasks`.
     #[error("tasks[{second}].id: duplicate task id `{id}`, already used by tasks[{first}]")]
-    DuplicateTaskId {
-        id: String,
-        first: usize,
-        second: usize,
-    },
+    DuplicateTaskId { id: String, first: usize, second: usize },
 }
 
 fn in_field(path: &Option<String>) -> String {
-    path.as_ref()
-        .map(|p| format!(" in {}", for_terminal(p)))
-        .unwrap_or_default()
+    path.as_ref().map(|p| format!(" in {}", for_terminal(p))).unwrap_or_default()
 }
 
 fn field_prefix(path: &Option<String>) -> String {
-    path.as_ref()
-        .map(|p| format!("{}: ", for_terminal(p)))
-        .unwrap_or_default()
+    path.as_ref().map(|p| format!("{}: ", for_terminal(p))).unwrap_or_default()
 }
 
 /// Characters of file-derived text an error message shows; longer text keeps its head and
@@ -162,22 +148,14 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// Reads, parses and validates the mission file at `path`.
 pub fn load(path: &Path) -> Result<Mission, MissionError> {
     use std::io::Read;
-    let read_err = |err| MissionError::Read {
-        path: path.to_path_buf(),
-        err,
-    };
+    let read_err = |err| MissionError::Read { path: path.to_path_buf(), err };
     let file = std::fs::File::open(path).map_err(read_err)?;
     let mut text = String::new();
     // One byte more than allowed tells a file at the limit from one beyond it.
-    file.take(MAX_FILE_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(read_err)?;
+    file.take(MAX_FILE_BYTES + 1).read_to_string(&mut text).map_err(read_err)?;
     if text.len() as u64 > MAX_FILE_BYTES {
         let bytes = std::fs::metadata(path).map_or(text.len() as u64, |m| m.len());
-        return Err(MissionError::TooLarge {
-            path: path.to_path_buf(),
-            bytes,
-        });
+        return Err(MissionError::TooLarge { path: path.to_path_buf(), bytes });
     }
     parse(&text)
 }
@@ -191,8 +169,7 @@ impl Mission {
     /// The mission as a version-1 file, pretty-printed. Positions are written as local x/y
     /// (points read as lat/lon come out converted); [`parse`] reads it back to an equal mission.
     pub fn to_json_pretty(&self) -> String {
-        serde_json::to_string_pretty(&file::to_raw(self))
-            .expect("plain structs with string keys always serialize")
+        serde_json::to_string_pretty(&file::to_raw(self)).expect("plain structs with string keys always serialize")
     }
 }
 
@@ -226,9 +203,7 @@ mod tests {
     }
 
     fn example(name: &str) -> Mission {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("mission")
-            .join(name);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("mission").join(name);
         load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
     }
 
@@ -236,14 +211,7 @@ mod tests {
     fn valid_mission_parses() {
         let m = parse(&valid().to_string()).unwrap();
         assert_eq!(m.name.as_deref(), Some("valid"));
-        assert_eq!(
-            m.fleet,
-            Fleet {
-                size: 3,
-                speed_mps: 5.0,
-                altitude_m: Some(15.0)
-            }
-        );
+        assert_eq!(m.fleet, Fleet { size: 3, speed_mps: 5.0, altitude_m: Some(15.0) });
         assert_eq!(m.max_wait_s, Some(60.0));
         assert_eq!(m.tasks.len(), 3);
         assert_eq!(m.tasks[0].pos, Point { x: 120.0, y: 40.0 });
@@ -257,10 +225,7 @@ mod tests {
                 "depot": {"x": 0, "y": 0}, "tasks": []}"#,
         )
         .unwrap();
-        assert_eq!(
-            (m.name, m.origin, m.fleet.altitude_m, m.max_wait_s),
-            (None, None, None, None)
-        );
+        assert_eq!((m.name, m.origin, m.fleet.altitude_m, m.max_wait_s), (None, None, None, None));
         assert!(m.tasks.is_empty());
     }
 
@@ -271,33 +236,19 @@ mod tests {
         let enu = geodesy::geodetic_to_enu(&origin, 47.398, 8.546, origin.alt_m);
         assert_eq!(m.tasks[2].pos, Point { x: enu.x, y: enu.y });
         // 0.000258° north and 0.000406° east of the origin.
-        assert!(
-            (m.tasks[2].pos.x - 30.65).abs() < 0.01,
-            "{:?}",
-            m.tasks[2].pos
-        );
-        assert!(
-            (m.tasks[2].pos.y - 28.69).abs() < 0.01,
-            "{:?}",
-            m.tasks[2].pos
-        );
+        assert!((m.tasks[2].pos.x - 30.65).abs() < 0.01, "{:?}", m.tasks[2].pos);
+        assert!((m.tasks[2].pos.y - 28.69).abs() < 0.01, "{:?}", m.tasks[2].pos);
     }
 
     #[test]
     fn examples_load() {
         let site = example("site-a.json");
         assert_eq!((site.fleet.size, site.tasks.len()), (10, 20));
-        assert_eq!(
-            site.origin,
-            Some(GeoOrigin::PX4_SITL_HOME)
-        );
+        assert_eq!(site.origin, Some(GeoOrigin::PX4_SITL_HOME));
         let small = example("small.json");
         assert_eq!((small.fleet.size, small.tasks.len()), (3, 4));
         let paper = example("paper-n10-m20.json");
-        assert_eq!(
-            (paper.fleet.size, paper.tasks.len(), paper.fleet.speed_mps),
-            (10, 20, 0.2)
-        );
+        assert_eq!((paper.fleet.size, paper.tasks.len(), paper.fleet.speed_mps), (10, 20, 0.2));
         assert!(paper.tasks.iter().all(|t| (0.0..=1.0).contains(&t.pos.x)
             && (0.0..=1.0).contains(&t.pos.y)
             && (1..=5).contains(&t.requirement)
@@ -329,15 +280,9 @@ mod tests {
 
     #[test]
     fn version_is_required_and_must_be_1() {
-        assert_error(
-            |m| drop(m.as_object_mut().unwrap().remove("version")),
-            &["missing field `version`"],
-        );
+        assert_error(|m| drop(m.as_object_mut().unwrap().remove("version")), &["missing field `version`"]);
         for v in [json!(2), json!(0), json!("1"), json!(1.5)] {
-            assert_error(
-                |m| m["version"] = v.clone(),
-                &["version: unsupported", "reads version 1"],
-            );
+            assert_error(|m| m["version"] = v.clone(), &["version: unsupported", "reads version 1"]);
         }
     }
 
@@ -354,116 +299,53 @@ mod tests {
 
     #[test]
     fn unknown_fields_are_rejected_everywhere() {
-        assert_error(
-            |m| m["colour"] = json!("red"),
-            &["colour: unknown field `colour`"],
-        );
-        assert_error(
-            |m| m["origin"]["height"] = json!(1),
-            &["origin.height: unknown field"],
-        );
-        assert_error(
-            |m| m["fleet"]["kind"] = json!("quad"),
-            &["fleet.kind: unknown field"],
-        );
+        assert_error(|m| m["colour"] = json!("red"), &["colour: unknown field `colour`"]);
+        assert_error(|m| m["origin"]["height"] = json!(1), &["origin.height: unknown field"]);
+        assert_error(|m| m["fleet"]["kind"] = json!("quad"), &["fleet.kind: unknown field"]);
         assert_error(|m| m["depot"]["z"] = json!(0), &["depot.z: unknown field"]);
-        assert_error(
-            |m| m["tasks"][1]["prio"] = json!(1),
-            &["tasks[1].prio: unknown field"],
-        );
+        assert_error(|m| m["tasks"][1]["prio"] = json!(1), &["tasks[1].prio: unknown field"]);
     }
 
     #[test]
     fn missing_and_mistyped_fields_name_their_path() {
-        assert_error(
-            |m| drop(m.as_object_mut().unwrap().remove("fleet")),
-            &["missing field `fleet`"],
-        );
+        assert_error(|m| drop(m.as_object_mut().unwrap().remove("fleet")), &["missing field `fleet`"]);
         assert_error(
             |m| drop(m["tasks"][1].as_object_mut().unwrap().remove("duration_s")),
             &["tasks[1]: missing field `duration_s`"],
         );
-        assert_error(
-            |m| m["fleet"]["size"] = json!("ten"),
-            &["fleet.size: invalid type", "line 1 column"],
-        );
-        assert_error(
-            |m| m["tasks"][0]["requirement"] = json!(-1),
-            &["tasks[0].requirement: invalid value"],
-        );
-        assert_error(
-            |m| m["tasks"][0]["requirement"] = json!(2.5),
-            &["tasks[0].requirement: invalid type"],
-        );
-        assert_error(
-            |m| m["tasks"][2]["id"] = json!(3),
-            &["tasks[2].id: invalid type"],
-        );
+        assert_error(|m| m["fleet"]["size"] = json!("ten"), &["fleet.size: invalid type", "line 1 column"]);
+        assert_error(|m| m["tasks"][0]["requirement"] = json!(-1), &["tasks[0].requirement: invalid value"]);
+        assert_error(|m| m["tasks"][0]["requirement"] = json!(2.5), &["tasks[0].requirement: invalid type"]);
+        assert_error(|m| m["tasks"][2]["id"] = json!(3), &["tasks[2].id: invalid type"]);
     }
 
     #[test]
     fn duplicate_task_ids_name_the_id_and_both_indices() {
-        assert_error(
-            |m| m["tasks"][2]["id"] = json!("crate-1"),
-            &["tasks[2].id", "`crate-1`", "tasks[0]"],
-        );
+        assert_error(|m| m["tasks"][2]["id"] = json!("crate-1"), &["tasks[2].id", "`crate-1`", "tasks[0]"]);
     }
 
     #[test]
     fn empty_task_id_is_rejected() {
-        assert_error(
-            |m| m["tasks"][1]["id"] = json!(""),
-            &["tasks[1].id: task id is empty"],
-        );
-        assert_error(
-            |m| m["tasks"][1]["id"] = json!("  "),
-            &["tasks[1].id: task id is empty"],
-        );
+        assert_error(|m| m["tasks"][1]["id"] = json!(""), &["tasks[1].id: task id is empty"]);
+        assert_error(|m| m["tasks"][1]["id"] = json!("  "), &["tasks[1].id: task id is empty"]);
     }
 
     #[test]
     fn requirement_must_be_between_1_and_fleet_size() {
-        assert_error(
-            |m| m["tasks"][1]["requirement"] = json!(0),
-            &["tasks[1].requirement", "outside 1..=3"],
-        );
-        assert_error(
-            |m| m["tasks"][0]["requirement"] = json!(4),
-            &["tasks[0].requirement", "requirement 4"],
-        );
+        assert_error(|m| m["tasks"][1]["requirement"] = json!(0), &["tasks[1].requirement", "outside 1..=3"]);
+        assert_error(|m| m["tasks"][0]["requirement"] = json!(4), &["tasks[0].requirement", "requirement 4"]);
     }
 
     #[test]
     fn numbers_out_of_range_are_rejected() {
-        assert_error(
-            |m| m["tasks"][0]["duration_s"] = json!(-1.0),
-            &["tasks[0].duration_s: -1 must not be negative"],
-        );
+        assert_error(|m| m["tasks"][0]["duration_s"] = json!(-1.0), &["tasks[0].duration_s: -1 must not be negative"]);
         assert_error(|m| m["max_wait_s"] = json!(-5), &["max_wait_s"]);
-        assert_error(
-            |m| m["fleet"]["speed_mps"] = json!(0),
-            &["fleet.speed_mps", "greater than 0"],
-        );
-        assert_error(
-            |m| m["fleet"]["speed_mps"] = json!(-2.0),
-            &["fleet.speed_mps"],
-        );
-        assert_error(
-            |m| m["fleet"]["altitude_m"] = json!(0),
-            &["fleet.altitude_m"],
-        );
-        assert_error(
-            |m| m["fleet"]["size"] = json!(0),
-            &["fleet.size", "at least 1"],
-        );
-        assert_error(
-            |m| m["origin"]["lat"] = json!(91),
-            &["origin.lat", "outside [-90, 90]"],
-        );
-        assert_error(
-            |m| m["origin"]["lon"] = json!(-180.5),
-            &["origin.lon", "outside [-180, 180]"],
-        );
+        assert_error(|m| m["fleet"]["speed_mps"] = json!(0), &["fleet.speed_mps", "greater than 0"]);
+        assert_error(|m| m["fleet"]["speed_mps"] = json!(-2.0), &["fleet.speed_mps"]);
+        assert_error(|m| m["fleet"]["altitude_m"] = json!(0), &["fleet.altitude_m"]);
+        assert_error(|m| m["fleet"]["size"] = json!(0), &["fleet.size", "at least 1"]);
+        assert_error(|m| m["origin"]["lat"] = json!(91), &["origin.lat", "outside [-90, 90]"]);
+        assert_error(|m| m["origin"]["lon"] = json!(-180.5), &["origin.lon", "outside [-180, 180]"]);
         assert_error(|m| m["tasks"][2]["lat"] = json!(-90.1), &["tasks[2].lat"]);
         assert_error(|m| m["tasks"][2]["lon"] = json!(181), &["tasks[2].lon"]);
     }
@@ -544,14 +426,9 @@ mod tests {
     #[test]
     fn infinite_numbers_are_rejected_with_their_field() {
         // serde_json refuses numbers beyond f64's range instead of reading them as infinity.
-        let text = valid()
-            .to_string()
-            .replace("\"duration_s\":30.0", "\"duration_s\":1e999");
+        let text = valid().to_string().replace("\"duration_s\":30.0", "\"duration_s\":1e999");
         let msg = parse(&text).unwrap_err().to_string();
-        assert!(
-            msg.contains("tasks[0].duration_s") && msg.contains("number out of range"),
-            "{msg}"
-        );
+        assert!(msg.contains("tasks[0].duration_s") && msg.contains("number out of range"), "{msg}");
     }
 
     #[test]
@@ -564,10 +441,7 @@ mod tests {
 
     #[test]
     fn a_point_needs_exactly_one_of_x_y_and_lat_lon() {
-        assert_error(
-            |m| m["tasks"][0]["lat"] = json!(47.4),
-            &["tasks[0]: give either x/y or lat/lon, not both"],
-        );
+        assert_error(|m| m["tasks"][0]["lat"] = json!(47.4), &["tasks[0]: give either x/y or lat/lon, not both"]);
         assert_error(
             |m| m["depot"] = json!({"x": 0, "y": 0, "lat": 47.4, "lon": 8.5}),
             &["depot: give either x/y or lat/lon"],
@@ -575,14 +449,8 @@ mod tests {
         assert_error(|m| m["depot"] = json!({}), &["depot: no position"]);
         assert_error(|m| m["depot"] = json!({"x": 1.0}), &["depot.y: missing"]);
         assert_error(|m| m["depot"] = json!({"y": 1.0}), &["depot.x: missing"]);
-        assert_error(
-            |m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lon")),
-            &["tasks[2].lon: missing"],
-        );
-        assert_error(
-            |m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lat")),
-            &["tasks[2].lat: missing"],
-        );
+        assert_error(|m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lon")), &["tasks[2].lon: missing"]);
+        assert_error(|m| drop(m["tasks"][2].as_object_mut().unwrap().remove("lat")), &["tasks[2].lat: missing"]);
     }
 
     #[test]
@@ -590,17 +458,12 @@ mod tests {
         let path = Path::new("/nonexistent/swarm-exec/mission.json");
         let err = load(path).unwrap_err();
         assert!(matches!(err, MissionError::Read { .. }), "{err:?}");
-        assert!(
-            err.to_string()
-                .contains("/nonexistent/swarm-exec/mission.json"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("/nonexistent/swarm-exec/mission.json"), "{err}");
     }
 
     #[test]
     fn empty_file_is_reported_as_empty() {
-        let path =
-            std::env::temp_dir().join(format!("swarm-exec-empty-{}.json", std::process::id()));
+        let path = std::env::temp_dir().join(format!("swarm-exec-empty-{}.json", std::process::id()));
         std::fs::write(&path, "\n  \n").unwrap();
         let result = load(&path);
         std::fs::remove_file(&path).unwrap();
@@ -613,34 +476,20 @@ mod tests {
         // Line 3 lacks the comma after the fleet object.
         let text = "{\n  \"version\": 1,\n  \"fleet\": {\"size\": 1, \"speed_mps\": 1.0}\n  \"depot\": {}\n}";
         let err = parse(text).unwrap_err();
-        let MissionError::Syntax { err: json, .. } = &err else {
-            panic!("{err:?}")
-        };
+        let MissionError::Syntax { err: json, .. } = &err else { panic!("{err:?}") };
         assert_eq!((json.line(), json.column()), (4, 3));
         let msg = err.to_string();
-        assert!(
-            msg.starts_with("JSON syntax error") && msg.contains("line 4 column 3"),
-            "{msg}"
-        );
+        assert!(msg.starts_with("JSON syntax error") && msg.contains("line 4 column 3"), "{msg}");
 
         // A missing closing brace: the parser is inside tasks[0] but before any key.
         let unclosed = r#"{"version": 1, "fleet": {"size": 1, "speed_mps": 1.0}, "depot": {"x": 0, "y": 0},
             "tasks": [{"id": "a", "x": 0, "y": 0, "requirement": 1, "duration_s": 1.0, {"id": "b"}]}"#;
         let msg = parse(unclosed).unwrap_err().to_string();
-        assert!(
-            msg.starts_with("JSON syntax error in tasks[0]: key must be a string"),
-            "{msg}"
-        );
+        assert!(msg.starts_with("JSON syntax error in tasks[0]: key must be a string"), "{msg}");
 
         let truncated = parse("{\"version\": 1,").unwrap_err();
-        assert!(
-            truncated.to_string().contains("line 1 column 14"),
-            "{truncated}"
-        );
+        assert!(truncated.to_string().contains("line 1 column 14"), "{truncated}");
         let trailing = parse(&format!("{} {{}}", valid())).unwrap_err();
-        assert!(
-            trailing.to_string().contains("trailing characters"),
-            "{trailing}"
-        );
+        assert!(trailing.to_string().contains("trailing characters"), "{trailing}");
     }
 }

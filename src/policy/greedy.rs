@@ -81,8 +81,7 @@ impl Policy for Greedy {
             let committed = committed_arrival(sim, k);
             let bias = self.bias.get(k.0).copied().unwrap_or(0.0);
             let score_at = |start: Seconds| {
-                start + w.travel * travel + w.wait * (start - own)
-                    - w.work * spec.duration * spec.requirement as f64
+                start + w.travel * travel + w.wait * (start - own) - w.work * spec.duration * spec.requirement as f64
                     + w.need * scale * (spec.requirement - g - 1) as f64
                     + bias
             };

@@ -37,7 +37,8 @@ pub fn plan(
     threads: usize,
 ) -> anyhow::Result<Outcome> {
     let deadline = Instant::now() + sampling.budget;
-    let searcher = (threads > 1).then_some(SearchConfig { budget: sampling.budget, seed: sampling.seed ^ 1, threads: 1 });
+    let searcher =
+        (threads > 1).then_some(SearchConfig { budget: sampling.budget, seed: sampling.seed ^ 1, threads: 1 });
     std::thread::scope(|scope| {
         let from_start = searcher.as_ref().map(|config| scope.spawn(move || search(start, config).outcome));
         let refined = sample_then_search(start, sessions, sampling, deadline);

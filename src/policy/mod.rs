@@ -86,7 +86,9 @@ pub struct Plan {
 
 /// The loaded sessions of the learned policy that `options` plans with: one per sampling thread
 /// when sampling, one for greedy decoding, none for other planners. Loads them on first use.
-pub fn learned_sessions(options: &PlanOptions) -> anyhow::Result<Vec<std::sync::Arc<std::sync::Mutex<onnx::OnnxPolicy>>>> {
+pub fn learned_sessions(
+    options: &PlanOptions,
+) -> anyhow::Result<Vec<std::sync::Arc<std::sync::Mutex<onnx::OnnxPolicy>>>> {
     match options.planner {
         Planner::Onnx(path) => onnx::sessions(
             path,

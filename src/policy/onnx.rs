@@ -49,7 +49,10 @@ impl std::str::FromStr for Backend {
             "tract" => Ok(Backend::Tract),
             "onnxruntime" => match std::env::var_os("ORT_DYLIB_PATH") {
                 Some(path) if !path.is_empty() => Ok(Backend::OnnxRuntime(path.into())),
-                _ => Err("onnxruntime needs its library: give onnxruntime:PATH/TO/libonnxruntime.so or set ORT_DYLIB_PATH".into()),
+                _ => Err(
+                    "onnxruntime needs its library: give onnxruntime:PATH/TO/libonnxruntime.so or set ORT_DYLIB_PATH"
+                        .into(),
+                ),
             },
             other => match other.strip_prefix("onnxruntime:") {
                 Some(path) if !path.is_empty() => Ok(Backend::OnnxRuntime(path.into())),
@@ -87,7 +90,11 @@ impl OnnxPolicy {
         let onnxruntime = matches!(backend(), Backend::OnnxRuntime(_));
         let mut builder = Session::builder(&runtime(None)?)
             .map_err(|e| anyhow!("{e}"))?
-            .with_optimization_level(if onnxruntime { GraphOptimizationLevel::All } else { GraphOptimizationLevel::Level3 })
+            .with_optimization_level(if onnxruntime {
+                GraphOptimizationLevel::All
+            } else {
+                GraphOptimizationLevel::Level3
+            })
             .map_err(|e| anyhow!("{e}"))?;
         if onnxruntime {
             // One thread per session: planners run one session per thread themselves, and this
@@ -109,7 +116,13 @@ impl OnnxPolicy {
 
     /// Logits of `batch` observations of the same shape in one inference: the arrays are the
     /// observations' arrays one after the other; the result is `batch` rows of m + 1.
-    pub fn logits_batch(&mut self, batch: usize, tasks: &[f32], agents: &[f32], mask: &[f32]) -> anyhow::Result<Vec<f32>> {
+    pub fn logits_batch(
+        &mut self,
+        batch: usize,
+        tasks: &[f32],
+        agents: &[f32],
+        mask: &[f32],
+    ) -> anyhow::Result<Vec<f32>> {
         if batch == 0 || mask.len() % batch != 0 || agents.len() % (batch * AGENT_FEATURES) != 0 {
             bail!("observation arrays do not match the feature layout for a batch of {batch}");
         }
@@ -178,7 +191,9 @@ fn runtime(requested: Option<&Backend>) -> anyhow::Result<Environment> {
     match (runtime.as_ref(), requested) {
         (Some((_, env)), None) => return Ok(env.clone()),
         (Some((current, env)), Some(wanted)) if current == wanted => return Ok(env.clone()),
-        (Some((current, _)), Some(wanted)) => bail!("the ONNX backend is already {current}; cannot switch to {wanted} in one process"),
+        (Some((current, _)), Some(wanted)) => {
+            bail!("the ONNX backend is already {current}; cannot switch to {wanted} in one process")
+        }
         (None, _) => {}
     }
     let backend = requested.cloned().unwrap_or(Backend::Tract);
@@ -218,7 +233,10 @@ fn onnxruntime_api(path: &Path) -> anyhow::Result<ort::sys::OrtApi> {
         (version, ((*base).GetApi)(wanted))
     };
     if api.is_null() {
-        bail!("{}: ONNX Runtime {version} lacks API version {wanted} (ONNX Runtime >= 1.{wanted} is needed)", path.display());
+        bail!(
+            "{}: ONNX Runtime {version} lacks API version {wanted} (ONNX Runtime >= 1.{wanted} is needed)",
+            path.display()
+        );
     }
     tracing::info!("ONNX Runtime {version} from {}", path.display());
     // The API's functions live in the library: it stays loaded for the rest of the process.

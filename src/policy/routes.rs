@@ -41,9 +41,11 @@ impl Routes {
         let mut routes = vec![Vec::new(); fleet];
         for (agent, route) in file.routes.iter().enumerate() {
             for (i, id) in route.iter().enumerate() {
-                let &k = index
-                    .get(id.as_str())
-                    .ok_or_else(|| RoutesError::UnknownTask { agent, index: i, id: id.clone() })?;
+                let &k = index.get(id.as_str()).ok_or_else(|| RoutesError::UnknownTask {
+                    agent,
+                    index: i,
+                    id: id.clone(),
+                })?;
                 if routes[agent].contains(&TaskId(k)) {
                     return Err(RoutesError::Repeated { agent, id: id.clone() });
                 }

@@ -47,7 +47,11 @@ pub struct SampleResult {
 }
 
 /// Samples from `start` with one thread per session; the best outcome (lowest cost) wins.
-pub fn sample(start: &Sim<'_>, sessions: &[Arc<Mutex<OnnxPolicy>>], config: &SampleConfig) -> anyhow::Result<SampleResult> {
+pub fn sample(
+    start: &Sim<'_>,
+    sessions: &[Arc<Mutex<OnnxPolicy>>],
+    config: &SampleConfig,
+) -> anyhow::Result<SampleResult> {
     let deadline = Instant::now() + config.budget;
     let threads = sessions.len().max(1);
     let results: Vec<anyhow::Result<ThreadResult>> = std::thread::scope(|scope| {
@@ -194,7 +198,9 @@ impl Batch {
                 let (l, m) = (&logits[row * nodes..(row + 1) * nodes], &mask[row * nodes..(row + 1) * nodes]);
                 let node = if greedy && i == 0 { best_node(l, m) } else { sample_node(l, m, rng) };
                 let agent = turns[i].expect("active");
-                sims[i].apply(agent, node_choice(node)).context("the learned policy picks unmasked (open) nodes only")?;
+                sims[i]
+                    .apply(agent, node_choice(node))
+                    .context("the learned policy picks unmasked (open) nodes only")?;
                 records[i].push(node);
                 turns[i] = sims[i].next_decision();
             }

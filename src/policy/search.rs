@@ -34,16 +34,13 @@ pub fn search(start: &Sim<'_>, config: &SearchConfig) -> SearchResult {
     let deadline = Instant::now() + config.budget;
     let threads = config.threads.max(1);
     let results: Vec<SearchResult> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|i| scope.spawn(move || search_thread(start, config, i as u64, deadline)))
-            .collect();
+        let handles: Vec<_> =
+            (0..threads).map(|i| scope.spawn(move || search_thread(start, config, i as u64, deadline))).collect();
         handles.into_iter().map(|h| h.join().expect("search thread panicked")).collect()
     });
     let rollouts = results.iter().map(|r| r.rollouts).sum();
-    let best = results
-        .into_iter()
-        .min_by(|a, b| a.outcome.cost().total_cmp(&b.outcome.cost()))
-        .expect("at least one thread");
+    let best =
+        results.into_iter().min_by(|a, b| a.outcome.cost().total_cmp(&b.outcome.cost())).expect("at least one thread");
     SearchResult { rollouts, ..best }
 }
 

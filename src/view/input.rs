@@ -3,8 +3,8 @@
 //! mirrors of `alloc::report::Report` and `exec::run::ExecReport`, so the view depends on the
 //! file format, not on those types, and reads reports written by earlier runs.
 use super::ViewError;
-use crate::mission::Mission;
 use crate::exec::live::TimelineEvent;
+use crate::mission::Mission;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -55,21 +55,26 @@ impl ReportView {
     /// indices within the fleet. Errors name the field.
     pub fn parse(json: &str, mission: &Mission) -> Result<ReportView, ViewError> {
         let de = &mut serde_json::Deserializer::from_str(json);
-        let report: ReportView =
-            serde_path_to_error::deserialize(de).map_err(|e| ViewError::Json { path: e.path().to_string(), err: e.into_inner() })?;
+        let report: ReportView = serde_path_to_error::deserialize(de)
+            .map_err(|e| ViewError::Json { path: e.path().to_string(), err: e.into_inner() })?;
         if report.tasks.len() != mission.tasks.len() {
             return Err(ViewError::TaskCount { report: report.tasks.len(), mission: mission.tasks.len() });
         }
         let fleet = mission.fleet.size;
         for (k, (row, task)) in report.tasks.iter().zip(&mission.tasks).enumerate() {
             if row.id != task.id {
-                return Err(field(format!("tasks[{k}].id"), format!("{:?}, but the mission's task {k} is {:?}", row.id, task.id)));
+                return Err(field(
+                    format!("tasks[{k}].id"),
+                    format!("{:?}, but the mission's task {k} is {:?}", row.id, task.id),
+                ));
             }
             if let Some(i) = row.members.iter().position(|&v| v >= fleet) {
                 return Err(not_in_fleet(format!("tasks[{k}].members[{i}]"), row.members[i], fleet));
             }
         }
-        for (field, list) in [("lost_vehicles", &report.flight.lost_vehicles), ("landed_early", &report.flight.landed_early)] {
+        for (field, list) in
+            [("lost_vehicles", &report.flight.lost_vehicles), ("landed_early", &report.flight.landed_early)]
+        {
             if let Some(i) = list.iter().position(|&v| v >= fleet) {
                 return Err(not_in_fleet(format!("{field}[{i}]"), list[i], fleet));
             }
@@ -82,7 +87,9 @@ impl ReportView {
                 return Err(field(format!("timeline[{i}].task"), format!("{id:?} is not a task of the mission")));
             }
         }
-        if let Some((i, id)) = report.flight.unstaffed_tasks.iter().enumerate().find(|(_, id)| report.task_index(id).is_none()) {
+        if let Some((i, id)) =
+            report.flight.unstaffed_tasks.iter().enumerate().find(|(_, id)| report.task_index(id).is_none())
+        {
             return Err(field(format!("unstaffed_tasks[{i}]"), format!("{id:?} is not a task of the mission")));
         }
         Ok(report)

@@ -24,7 +24,8 @@ impl Frame {
     fn around(points: &[Point]) -> Frame {
         let fold = |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| points.iter().map(c).fold(init, f);
         let min = Point { x: fold(f64::min, f64::INFINITY, |p| p.x), y: fold(f64::min, f64::INFINITY, |p| p.y) };
-        let max = Point { x: fold(f64::max, f64::NEG_INFINITY, |p| p.x), y: fold(f64::max, f64::NEG_INFINITY, |p| p.y) };
+        let max =
+            Point { x: fold(f64::max, f64::NEG_INFINITY, |p| p.x), y: fold(f64::max, f64::NEG_INFINITY, |p| p.y) };
         let extent = (max.x - min.x).max(max.y - min.y);
         let px_per_m = if extent > 0.0 { (SIZE - MARGIN - LABELS) / extent } else { 1.0 };
         Frame { min, max_y: max.y, px_per_m }
@@ -54,7 +55,8 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
 
     let mut lines = Group::new().set("class", "routes");
     for (v, route) in routes.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
-        let stops = std::iter::once(mission.depot).chain(route.iter().map(|&k| mission.tasks[k].pos)).chain([mission.depot]);
+        let stops =
+            std::iter::once(mission.depot).chain(route.iter().map(|&k| mission.tasks[k].pos)).chain([mission.depot]);
         let pts: Vec<String> = stops.map(|p| frame.px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
         let ids: Vec<&str> = route.iter().map(|&k| mission.tasks[k].id.as_str()).collect();
         lines.append(

@@ -44,7 +44,11 @@ pub fn render(mission: &Mission, json: &str) -> Result<String, ViewError> {
         report: &report,
         routes: routes.0.iter().map(|r| r.iter().map(|k| k.0).collect()).collect(),
         simulated,
-        simulated_matches: outcome.tasks.iter().zip(&report.tasks).all(|(s, r)| same(s.start, r.start) && same(s.finish, r.finish)),
+        simulated_matches: outcome
+            .tasks
+            .iter()
+            .zip(&report.tasks)
+            .all(|(s, r)| same(s.start, r.start) && same(s.finish, r.finish)),
         travelled,
         executed,
     };

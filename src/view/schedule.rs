@@ -75,7 +75,8 @@ pub fn replay(problem: &Problem, routes: &Routes) -> Result<(Schedule, Outcome, 
         // A flight home that began and ended between two decisions was never seen travelling:
         // it left when the agent was freed (the finish of its last task).
         if agent.state == AgentState::Home && legs[a].last().is_none_or(|&(node, _)| node != 0) {
-            let (node, free) = legs[a].last().map_or((0, 0.0), |&(node, _)| (node, tasks[node - 1].finish.unwrap_or(end)));
+            let (node, free) =
+                legs[a].last().map_or((0, 0.0), |&(node, _)| (node, tasks[node - 1].finish.unwrap_or(end)));
             legs[a].push((0, free + fixed.travel(node, 0)));
         }
         let mut intervals = Vec::new();
@@ -98,11 +99,8 @@ pub fn replay(problem: &Problem, routes: &Routes) -> Result<(Schedule, Outcome, 
     }
     let outcome = sim.outcome();
     let travelled = sim.agents().iter().map(|a| a.travelled).collect();
-    let schedule = Schedule {
-        vehicles,
-        makespan: outcome.success().then_some(outcome.makespan),
-        lost: vec![None; fixed.agents],
-    };
+    let schedule =
+        Schedule { vehicles, makespan: outcome.success().then_some(outcome.makespan), lost: vec![None; fixed.agents] };
     Ok((schedule, outcome, travelled))
 }
 
@@ -177,7 +175,12 @@ fn close(report: &ReportView, v: usize, place: Place, t: Seconds, out: &mut Vec<
             match (row.start, row.finish) {
                 (Some(start), finish) if member && start <= t => {
                     out.push(Interval { activity: Activity::Wait, task: Some(task), from: since, to: start });
-                    out.push(Interval { activity: Activity::Work, task: Some(task), from: start, to: finish.unwrap_or(t).min(t) });
+                    out.push(Interval {
+                        activity: Activity::Work,
+                        task: Some(task),
+                        from: start,
+                        to: finish.unwrap_or(t).min(t),
+                    });
                 }
                 _ => out.push(Interval { activity: Activity::Wait, task: Some(task), from: since, to: t }),
             }

@@ -8,8 +8,8 @@
 //! - wild observations (features of ±10⁴) still give finite, clipped logits.
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
-use swarm_exec::alloc::observe::Observation;
 use std::path::{Path, PathBuf};
+use swarm_exec::alloc::observe::Observation;
 use swarm_exec::alloc::{Mode, Problem, Sim};
 use swarm_exec::bench::paper_table;
 use swarm_exec::policy::onnx::OnnxPolicy;

@@ -5,11 +5,7 @@ use clap::Parser;
 use swarm_sitl::SimArgs;
 
 #[derive(Parser)]
-#[command(
-    name = "swarm-sitl",
-    version,
-    about = "Kinematic multi-vehicle PX4 SITL stub (MAVLink 2 over UDP)"
-)]
+#[command(name = "swarm-sitl", version, about = "Kinematic multi-vehicle PX4 SITL stub (MAVLink 2 over UDP)")]
 struct Cli {
     #[command(flatten)]
     sim: SimArgs,

@@ -20,11 +20,7 @@ pub fn addr(port: u16) -> SocketAddr {
 }
 
 pub fn encode(msg: &MavMessage, sequence: u8) -> Vec<u8> {
-    let header = MavHeader {
-        system_id: GCS_SYSTEM_ID.into(),
-        component_id: GCS_COMPONENT_ID,
-        sequence,
-    };
+    let header = MavHeader { system_id: GCS_SYSTEM_ID.into(), component_id: GCS_COMPONENT_ID, sequence };
     let mut buf = Vec::new();
     mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, header, msg).unwrap();
     buf
@@ -44,12 +40,7 @@ impl Gcs {
     /// stub, bound without a remote, replies to whoever it hears from). Kept in `pending`.
     pub async fn connect(stub: SocketAddr) -> Gcs {
         let socket = UdpSocket::bind(addr(0)).await.unwrap();
-        let mut gcs = Gcs {
-            socket: Arc::new(socket),
-            stub,
-            seq: 0,
-            pending: Default::default(),
-        };
+        let mut gcs = Gcs { socket: Arc::new(socket), stub, seq: 0, pending: Default::default() };
         let deadline = Instant::now() + Duration::from_secs(30);
         loop {
             gcs.send(&gcs_heartbeat()).await;
@@ -63,10 +54,7 @@ impl Gcs {
 
     pub async fn send(&mut self, msg: &MavMessage) {
         self.seq = self.seq.wrapping_add(1);
-        self.socket
-            .send_to(&encode(msg, self.seq), self.stub)
-            .await
-            .unwrap();
+        self.socket.send_to(&encode(msg, self.seq), self.stub).await.unwrap();
     }
 
     /// Next frame, or `None` after `timeout` (wall time).
@@ -74,10 +62,7 @@ impl Gcs {
         let deadline = Instant::now() + timeout;
         let mut buf = vec![0u8; 65_536];
         while self.pending.is_empty() {
-            let (len, _) = tokio::time::timeout_at(deadline, self.socket.recv_from(&mut buf))
-                .await
-                .ok()?
-                .unwrap();
+            let (len, _) = tokio::time::timeout_at(deadline, self.socket.recv_from(&mut buf)).await.ok()?.unwrap();
             let mut reader = MavlinkReader::new(&buf[..len]);
             loop {
                 match reader.read_any_message::<MavMessage>() {
@@ -100,9 +85,7 @@ impl Gcs {
         let deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let Some((h, m)) = self.recv(left).await else {
-                panic!("timed out waiting for {what}")
-            };
+            let Some((h, m)) = self.recv(left).await else { panic!("timed out waiting for {what}") };
             if let Some(t) = f(&h, &m) {
                 return t;
             }
@@ -110,18 +93,10 @@ impl Gcs {
     }
 
     /// Sends a COMMAND_LONG and returns the result of its COMMAND_ACK.
-    pub async fn command(
-        &mut self,
-        target: u8,
-        command: MavCmd,
-        params: [f32; 7],
-        timeout: Duration,
-    ) -> MavResult {
+    pub async fn command(&mut self, target: u8, command: MavCmd, params: [f32; 7], timeout: Duration) -> MavResult {
         self.send(&command_long(target, command, params)).await;
         self.wait_for(timeout, &format!("ACK of {command:?}"), |h, m| match m {
-            MavMessage::COMMAND_ACK(a)
-                if a.command == command && h.system_id == u32::from(target) =>
-            {
+            MavMessage::COMMAND_ACK(a) if a.command == command && h.system_id == u32::from(target) => {
                 assert_eq!(a.target_system, GCS_SYSTEM_ID, "ACK goes to the sender");
                 assert_eq!(a.target_component, GCS_COMPONENT_ID);
                 Some(a.result)

@@ -18,10 +18,7 @@ impl Clock {
     /// Starts at mission time 0 now. `speedup` must be positive and finite (checked by
     /// [`super::FleetConfig`] validation).
     pub(crate) fn start(speedup: f64) -> Clock {
-        Clock {
-            start: Instant::now(),
-            speedup,
-        }
+        Clock { start: Instant::now(), speedup }
     }
 
     /// Mission seconds since the start.

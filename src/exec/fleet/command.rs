@@ -17,9 +17,7 @@ use super::error::FleetError;
 use super::link::AUTOPILOT_COMPONENT_ID;
 use super::vehicle::{system_id, Telemetry};
 use super::{lock, Shared};
-use mavlink::dialects::common::{
-    MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA,
-};
+use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA};
 use tokio::sync::broadcast::{self, error::RecvError};
 
 /// How long to wait for a COMMAND_ACK before resending (mission seconds).
@@ -66,72 +64,39 @@ pub(crate) async fn run(
         }
         let left = deadline - clock.now_s();
         if left <= 0.0 {
-            return Err(FleetError::Timeout {
-                vehicle,
-                system_id: sysid,
-                what: command.what,
-                timeout_s,
-            });
+            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: command.what, timeout_s });
         }
         // Subscribe before sending so that a fast ACK cannot be missed.
         let mut acks = shared.acks.subscribe();
-        shared
-            .link
-            .send(vehicle, &command_long(sysid, command, confirmation));
+        shared.link.send(vehicle, &command_long(sysid, command, confirmation));
         confirmation = confirmation.saturating_add(1);
-        let pause = match wait_ack(
-            shared,
-            (vehicle, command),
-            &mut acks,
-            &is_done,
-            ACK_TIMEOUT_S.min(left),
-            deadline,
-        )
-        .await
-        {
-            Reply::Done => return Ok(()),
-            Reply::Ack(MavResult::MAV_RESULT_ACCEPTED) => {
-                if shared
-                    .wait_until(CONFIRM_TIMEOUT_S.min(left), is_done)
-                    .await
-                {
-                    return Ok(());
+        let pause =
+            match wait_ack(shared, (vehicle, command), &mut acks, &is_done, ACK_TIMEOUT_S.min(left), deadline).await {
+                Reply::Done => return Ok(()),
+                Reply::Ack(MavResult::MAV_RESULT_ACCEPTED) => {
+                    if shared.wait_until(CONFIRM_TIMEOUT_S.min(left), is_done).await {
+                        return Ok(());
+                    }
+                    tracing::warn!(
+                        vehicle,
+                        system_id = sysid,
+                        "{}: accepted but not shown in telemetry; resending",
+                        command.what
+                    );
+                    0.0
                 }
-                tracing::warn!(
-                    vehicle,
-                    system_id = sysid,
-                    "{}: accepted but not shown in telemetry; resending",
-                    command.what
-                );
-                0.0
-            }
-            Reply::Ack(MavResult::MAV_RESULT_TEMPORARILY_REJECTED) => {
-                tracing::warn!(
-                    vehicle,
-                    system_id = sysid,
-                    "{}: temporarily rejected; retrying",
-                    command.what
-                );
-                RETRY_DELAY_S
-            }
-            Reply::Ack(result) => {
-                return Err(FleetError::Rejected {
-                    vehicle,
-                    system_id: sysid,
-                    what: command.what,
-                    result,
-                })
-            }
-            Reply::NoAck => {
-                tracing::warn!(
-                    vehicle,
-                    system_id = sysid,
-                    "{}: no ACK; resending",
-                    command.what
-                );
-                0.0
-            }
-        };
+                Reply::Ack(MavResult::MAV_RESULT_TEMPORARILY_REJECTED) => {
+                    tracing::warn!(vehicle, system_id = sysid, "{}: temporarily rejected; retrying", command.what);
+                    RETRY_DELAY_S
+                }
+                Reply::Ack(result) => {
+                    return Err(FleetError::Rejected { vehicle, system_id: sysid, what: command.what, result })
+                }
+                Reply::NoAck => {
+                    tracing::warn!(vehicle, system_id = sysid, "{}: no ACK; resending", command.what);
+                    0.0
+                }
+            };
         if pause > 0.0 && shared.wait_until(pause.min(left), is_done).await {
             return Ok(());
         }
@@ -206,16 +171,8 @@ mod tests {
             id: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         };
-        let MavMessage::COMMAND_LONG(c) = command_long(4, cmd, 2) else {
-            unreachable!()
-        };
-        assert_eq!(
-            (c.target_system, c.target_component, c.confirmation),
-            (4, 1, 2)
-        );
-        assert_eq!(
-            (c.command, c.param1),
-            (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-        );
+        let MavMessage::COMMAND_LONG(c) = command_long(4, cmd, 2) else { unreachable!() };
+        assert_eq!((c.target_system, c.target_component, c.confirmation), (4, 1, 2));
+        assert_eq!((c.command, c.param1), (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0));
     }
 }

@@ -22,10 +22,7 @@ pub enum FleetError {
         source: std::io::Error,
     },
     #[error("within {timeout_s} s (mission time) {} not report: {}", if missing.len() == 1 { "this vehicle did" } else { "these vehicles did" }, list_missing(missing))]
-    ConnectTimeout {
-        timeout_s: f64,
-        missing: Vec<Missing>,
-    },
+    ConnectTimeout { timeout_s: f64, missing: Vec<Missing> },
     #[error("within {timeout_s} s (mission time) no validly signed MAVLink came from {}: their signatures did not verify (do they hold the key of --signing-key?)", list_frames(vehicles))]
     BadSignatures {
         timeout_s: f64,
@@ -41,53 +38,24 @@ pub enum FleetError {
     #[error("there is no vehicle {vehicle}: the fleet has {vehicles}")]
     NoSuchVehicle { vehicle: usize, vehicles: usize },
     #[error("vehicle {vehicle} (sysid {system_id}): {what} refused with {result:?}")]
-    Rejected {
-        vehicle: usize,
-        system_id: u8,
-        what: &'static str,
-        result: MavResult,
-    },
+    Rejected { vehicle: usize, system_id: u8, what: &'static str, result: MavResult },
     #[error("vehicle {vehicle} (sysid {system_id}): {what} not done within {timeout_s:.0} s (mission time)")]
-    Timeout {
-        vehicle: usize,
-        system_id: u8,
-        what: &'static str,
-        timeout_s: f64,
-    },
-    #[error(
-        "vehicle {vehicle} (sysid {system_id}) is lost: no telemetry for more than {after_s} s"
-    )]
-    Lost {
-        vehicle: usize,
-        system_id: u8,
-        after_s: f64,
-    },
+    Timeout { vehicle: usize, system_id: u8, what: &'static str, timeout_s: f64 },
+    #[error("vehicle {vehicle} (sysid {system_id}) is lost: no telemetry for more than {after_s} s")]
+    Lost { vehicle: usize, system_id: u8, after_s: f64 },
     #[error("vehicle {vehicle} (sysid {system_id}): {what} aborted: {reason}")]
-    Aborted {
-        vehicle: usize,
-        system_id: u8,
-        what: &'static str,
-        reason: String,
-    },
+    Aborted { vehicle: usize, system_id: u8, what: &'static str, reason: String },
     /// A bug: a task of the fleet panicked.
     #[error("internal error: {0}")]
     Internal(String),
 }
 
 fn list_missing(missing: &[Missing]) -> String {
-    missing
-        .iter()
-        .map(|m| format!("sysid {} (no {})", m.system_id, m.what))
-        .collect::<Vec<_>>()
-        .join(", ")
+    missing.iter().map(|m| format!("sysid {} (no {})", m.system_id, m.what)).collect::<Vec<_>>().join(", ")
 }
 
 fn list_frames(vehicles: &[(u8, u64)]) -> String {
-    vehicles
-        .iter()
-        .map(|(sysid, bad)| format!("sysid {sysid} ({bad} frames)"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    vehicles.iter().map(|(sysid, bad)| format!("sysid {sysid} ({bad} frames)")).collect::<Vec<_>>().join(", ")
 }
 
 #[cfg(test)]
@@ -99,14 +67,8 @@ mod tests {
         let e = FleetError::ConnectTimeout {
             timeout_s: 30.0,
             missing: vec![
-                Missing {
-                    system_id: 3,
-                    what: "HEARTBEAT and GLOBAL_POSITION_INT",
-                },
-                Missing {
-                    system_id: 4,
-                    what: "GLOBAL_POSITION_INT",
-                },
+                Missing { system_id: 3, what: "HEARTBEAT and GLOBAL_POSITION_INT" },
+                Missing { system_id: 4, what: "GLOBAL_POSITION_INT" },
             ],
         };
         assert_eq!(

@@ -51,18 +51,8 @@ impl Enu {
 }
 
 /// Mission `(x, y)` of a MAVLink global position (degE7, mm AMSL).
-pub(crate) fn horizontal_from_global(
-    origin: &GeoOrigin,
-    lat_e7: i32,
-    lon_e7: i32,
-    alt_mm: i32,
-) -> (f64, f64) {
-    let enu = geodetic_to_enu(
-        origin,
-        f64::from(lat_e7) * 1e-7,
-        f64::from(lon_e7) * 1e-7,
-        f64::from(alt_mm) * 1e-3,
-    );
+pub(crate) fn horizontal_from_global(origin: &GeoOrigin, lat_e7: i32, lon_e7: i32, alt_mm: i32) -> (f64, f64) {
+    let enu = geodetic_to_enu(origin, f64::from(lat_e7) * 1e-7, f64::from(lon_e7) * 1e-7, f64::from(alt_mm) * 1e-3);
     (enu.x, enu.y)
 }
 
@@ -82,11 +72,7 @@ pub(crate) fn global_from_horizontal(origin: &GeoOrigin, x: f64, y: f64) -> Opti
 
 /// ENU m/s from GLOBAL_POSITION_INT's NED cm/s.
 pub(crate) fn velocity_from_ned_cm(vx_north: i16, vy_east: i16, vz_down: i16) -> Enu {
-    Enu::new(
-        f64::from(vy_east) * 0.01,
-        f64::from(vx_north) * 0.01,
-        -f64::from(vz_down) * 0.01,
-    )
+    Enu::new(f64::from(vy_east) * 0.01, f64::from(vx_north) * 0.01, -f64::from(vz_down) * 0.01)
 }
 
 #[cfg(test)]
@@ -101,15 +87,9 @@ mod tests {
             let (lat, lon) = global_from_horizontal(&HOME, x, y).unwrap();
             let (bx, by) = horizontal_from_global(&HOME, lat, lon, 498_000);
             // 1e-7 degree is about 1.1 cm of latitude and 0.75 cm of longitude here.
-            assert!(
-                (bx - x).abs() < 0.02 && (by - y).abs() < 0.02,
-                "({x}, {y}) came back as ({bx}, {by})"
-            );
+            assert!((bx - x).abs() < 0.02 && (by - y).abs() < 0.02, "({x}, {y}) came back as ({bx}, {by})");
         }
-        assert_eq!(
-            global_from_horizontal(&HOME, 0.0, 0.0),
-            Some((473_977_420, 85_455_940))
-        );
+        assert_eq!(global_from_horizontal(&HOME, 0.0, 0.0), Some((473_977_420, 85_455_940)));
     }
 
     #[test]
@@ -120,10 +100,7 @@ mod tests {
 
     #[test]
     fn ned_centimetres_become_enu_metres() {
-        assert_eq!(
-            velocity_from_ned_cm(100, -250, 50),
-            Enu::new(-2.5, 1.0, -0.5)
-        );
+        assert_eq!(velocity_from_ned_cm(100, -250, 50), Enu::new(-2.5, 1.0, -0.5));
     }
 
     #[test]

@@ -21,29 +21,20 @@ const VEHICLE: &str = "127.0.0.1:40001";
 const ATTACKER: &str = "127.0.0.1:40002";
 
 fn route(addr: &str) -> Route {
-    Route {
-        socket: 0,
-        addr: addr.parse().unwrap(),
-    }
+    Route { socket: 0, addr: addr.parse().unwrap() }
 }
 
 /// A link with one vehicle pinned at [`VEHICLE`] and its telemetry after one position at the
 /// origin; with `key`, both sides sign.
 fn pinned(key: Option<&SigningKey>) -> (Link, Telemetry, tokio::runtime::Runtime) {
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
     let link = runtime
         .block_on(Link::bind(
             &[Endpoint::Udp { listen: any }],
             LinkSetup {
                 vehicles: 1,
-                identity: Identity {
-                    system_id: 200,
-                    component_id: Identity::COMPONENT_ID,
-                },
+                identity: Identity { system_id: 200, component_id: Identity::COMPONENT_ID },
                 key,
                 fixed: &[],
                 lost_after_s: 2.0,
@@ -52,11 +43,7 @@ fn pinned(key: Option<&SigningKey>) -> (Link, Telemetry, tokio::runtime::Runtime
         ))
         .unwrap();
     let signer = key.map(|k| k.signer(0));
-    let header = MavHeader {
-        system_id: 1,
-        component_id: 1,
-        sequence: 0,
-    };
+    let header = MavHeader { system_id: 1, component_id: 1, sequence: 0 };
     let mut t = Telemetry::default();
     for msg in [
         MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
@@ -80,13 +67,7 @@ const PLAUSIBLE: Plausibility = Plausibility::for_fleet_speed(5.0);
 /// A CRC-valid MAVLink 2 frame of message `id` (an index into the dialect's ids) with `payload`
 /// (cut to the message's length), from `system_id`/`component_id`, flagged as signed with
 /// `signature` (13 bytes) when given.
-fn hostile_frame(
-    id: usize,
-    payload: &[u8],
-    system_id: u8,
-    component_id: u8,
-    signature: Option<&[u8]>,
-) -> Vec<u8> {
+fn hostile_frame(id: usize, payload: &[u8], system_id: u8, component_id: u8, signature: Option<&[u8]>) -> Vec<u8> {
     let ids = MavMessage::all_ids();
     let msg_id = ids[id % ids.len()];
     let full = MavMessage::default_message_from_id(msg_id).unwrap();

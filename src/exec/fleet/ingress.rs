@@ -82,12 +82,7 @@ impl Ingress {
                 slot.fixed = Some(addr);
             }
         }
-        Ingress {
-            signed,
-            lost_after_s,
-            speedup,
-            vehicles: v,
-        }
+        Ingress { signed, lost_after_s, speedup, vehicles: v }
     }
 
     pub fn route(&self, vehicle: usize) -> Option<Route> {
@@ -152,12 +147,7 @@ impl Ingress {
                 Verdict::Accept(index)
             }
             None if at_fixed => Verdict::Ignored,
-            Some(route)
-                if believed
-                    && heartbeat
-                    && v.fixed.is_none()
-                    && now_s - v.last_heard_s > lost_after_s =>
-            {
+            Some(route) if believed && heartbeat && v.fixed.is_none() && now_s - v.last_heard_s > lost_after_s => {
                 tracing::warn!(
                     vehicle = index,
                     system_id = system_id(index),
@@ -209,18 +199,11 @@ mod tests {
     use mavlink::dialects::common::{GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA};
 
     fn h(system_id: u32, component_id: u8) -> MavHeader {
-        MavHeader {
-            system_id,
-            component_id,
-            sequence: 0,
-        }
+        MavHeader { system_id, component_id, sequence: 0 }
     }
 
     fn at(port: u16) -> Route {
-        Route {
-            socket: 0,
-            addr: SocketAddr::from(([127, 0, 0, 1], port)),
-        }
+        Route { socket: 0, addr: SocketAddr::from(([127, 0, 0, 1], port)) }
     }
 
     fn hb() -> MavMessage {
@@ -275,7 +258,11 @@ mod tests {
     fn with_a_key_only_valid_signatures_are_believed() {
         let mut ing = Ingress::new(1, &[], true, 2.0, 1.0);
         use Signature::*;
-        assert_eq!(ing.judge(&h(1, 1), &hb(), Unsigned, at(5), 0.0), Verdict::Ignored, "an unsigned HEARTBEAT does not pin");
+        assert_eq!(
+            ing.judge(&h(1, 1), &hb(), Unsigned, at(5), 0.0),
+            Verdict::Ignored,
+            "an unsigned HEARTBEAT does not pin"
+        );
         assert_eq!(ing.judge(&h(1, 1), &hb(), Invalid, at(5), 0.0), Verdict::Ignored);
         assert_eq!(ing.bad_signatures(0), 1);
         assert_eq!(ing.judge(&h(1, 1), &hb(), Valid, at(5), 0.1), Verdict::Accept(0));

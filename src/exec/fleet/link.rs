@@ -116,9 +116,7 @@ pub(crate) async fn bind_endpoints(endpoints: &[Endpoint]) -> Result<(Vec<UdpSoc
                 SocketAddr::new(unspecified, 0)
             }
         };
-        let socket = UdpSocket::bind(listen)
-            .await
-            .map_err(|source| FleetError::Bind { addr: listen, source })?;
+        let socket = UdpSocket::bind(listen).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
         tracing::debug!(%listen, "listening");
         sockets.push(socket);
     }
@@ -238,33 +236,25 @@ impl Link {
         let mut out = Vec::new();
         let mut ingress = lock(&self.ingress);
         for frame in frames {
-            let (vehicle, alive_only) =
-                match ingress.judge(&frame.header, &frame.msg, frame.signature, from, now) {
-                    Verdict::Accept(v) => (v, false),
-                    Verdict::Alive(v) => (v, true),
-                    Verdict::Spoofed(_) => continue,
-                    Verdict::Ignored => {
-                        tracing::debug!(from = %from.addr, system_id = frame.header.system_id, component_id = frame.header.component_id, message = frame.msg.message_name(), "frame ignored");
-                        self.ignored.fetch_add(1, Ordering::Relaxed);
-                        continue;
-                    }
-                };
+            let (vehicle, alive_only) = match ingress.judge(&frame.header, &frame.msg, frame.signature, from, now) {
+                Verdict::Accept(v) => (v, false),
+                Verdict::Alive(v) => (v, true),
+                Verdict::Spoofed(_) => continue,
+                Verdict::Ignored => {
+                    tracing::debug!(from = %from.addr, system_id = frame.header.system_id, component_id = frame.header.component_id, message = frame.msg.message_name(), "frame ignored");
+                    self.ignored.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+            };
             self.received[vehicle].fetch_add(1, Ordering::Relaxed);
-            out.push(Received {
-                vehicle,
-                msg: frame.msg,
-                alive_only,
-            });
+            out.push(Received { vehicle, msg: frame.msg, alive_only });
         }
         out
     }
 
     /// (sent, received) messages of `vehicle`.
     pub fn counts(&self, vehicle: usize) -> (u64, u64) {
-        (
-            self.sent[vehicle].load(Ordering::Relaxed),
-            self.received[vehicle].load(Ordering::Relaxed),
-        )
+        (self.sent[vehicle].load(Ordering::Relaxed), self.received[vehicle].load(Ordering::Relaxed))
     }
 
     /// The frames claiming `vehicle` that were not believed.
@@ -288,30 +278,16 @@ mod tests {
     use mavlink::dialects::common::HEARTBEAT_DATA;
     use std::net::SocketAddr;
 
-    const US: Identity = Identity {
-        system_id: 200,
-        component_id: Identity::COMPONENT_ID,
-    };
+    const US: Identity = Identity { system_id: 200, component_id: Identity::COMPONENT_ID };
 
     fn frame(system_id: u8, component_id: u8, seq: u8) -> Vec<u8> {
-        let header = MavHeader {
-            system_id: system_id.into(),
-            component_id,
-            sequence: seq,
-        };
+        let header = MavHeader { system_id: system_id.into(), component_id, sequence: seq };
         signing::encode(header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()), None).unwrap()
     }
 
     async fn link(vehicles: usize, key: Option<&SigningKey>) -> Link {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-        let setup = LinkSetup {
-            vehicles,
-            identity: US,
-            key,
-            fixed: &[],
-            lost_after_s: 2.0,
-            clock: Clock::start(1.0),
-        };
+        let setup = LinkSetup { vehicles, identity: US, key, fixed: &[], lost_after_s: 2.0, clock: Clock::start(1.0) };
         Link::bind(&[Endpoint::Udp { listen: any }], setup).await.unwrap()
     }
 
@@ -326,18 +302,11 @@ mod tests {
         datagram.extend([0xFD, 9, 0]); // truncated
         let (frames, malformed) = signing::decode(&datagram, None);
         // The reader skips a frame with a bad CRC and resynchronises on the next one.
-        assert_eq!(
-            frames.iter().map(|f| f.header.sequence).collect::<Vec<_>>(),
-            [7, 9]
-        );
+        assert_eq!(frames.iter().map(|f| f.header.sequence).collect::<Vec<_>>(), [7, 9]);
         assert_eq!(malformed, 0);
         assert_eq!(signing::decode(b"no mavlink here", None).0.len(), 0);
         assert_eq!(signing::decode(b"no mavlink here", None).1, 1);
-        assert_eq!(
-            signing::decode(&[0xFD; 300], None).0.len(),
-            0,
-            "no panic on magic-only junk"
-        );
+        assert_eq!(signing::decode(&[0xFD; 300], None).0.len(), 0, "no panic on magic-only junk");
     }
 
     #[tokio::test]
@@ -345,18 +314,11 @@ mod tests {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
         let link = link(3, None).await;
         let port = link.sockets[0].local_addr().unwrap();
-        assert!(
-            !link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())),
-            "no route yet"
-        );
+        assert!(!link.send(0, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())), "no route yet");
         // Two "vehicles" behind different source sockets, talking to the one fleet socket.
-        let (a, b) = (
-            std::net::UdpSocket::bind(any).unwrap(),
-            std::net::UdpSocket::bind(any).unwrap(),
-        );
+        let (a, b) = (std::net::UdpSocket::bind(any).unwrap(), std::net::UdpSocket::bind(any).unwrap());
         a.send_to(&frame(1, 1, 0), port).unwrap();
-        b.send_to(&[frame(3, 1, 0), frame(7, 1, 0)].concat(), port)
-            .unwrap();
+        b.send_to(&[frame(3, 1, 0), frame(7, 1, 0)].concat(), port).unwrap();
         let mut buf = vec![0u8; 65_536];
         let first = link.recv(0, &mut buf).await;
         let second = link.recv(0, &mut buf).await;
@@ -373,8 +335,7 @@ mod tests {
         assert_eq!((link.refused(0).spoofed, link.refused(0).bad_signatures), (1, 0));
         assert_eq!(link.address(0), Some(a.local_addr().unwrap()));
         assert!(link.send(2, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
-        b.set_read_timeout(Some(std::time::Duration::from_secs(5)))
-            .unwrap();
+        b.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
         let mut got = [0u8; 512];
         let (len, _) = b.recv_from(&mut got).unwrap();
         let h = signing::decode(&got[..len], None).0[0].header;
@@ -387,17 +348,10 @@ mod tests {
         let key = SigningKey::generate();
         let link = link(1, Some(&key)).await;
         let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let from = Route {
-            socket: 0,
-            addr: vehicle.local_addr().unwrap(),
-        };
+        let from = Route { socket: 0, addr: vehicle.local_addr().unwrap() };
         let signer = key.signer(0);
         let signed = |seq| {
-            let header = MavHeader {
-                system_id: 1,
-                component_id: 1,
-                sequence: seq,
-            };
+            let header = MavHeader { system_id: 1, component_id: 1, sequence: seq };
             signing::encode(header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()), Some(&signer)).unwrap()
         };
         assert!(link.judge(&frame(1, 1, 0), from).is_empty(), "unsigned does not pin");

@@ -78,9 +78,9 @@ pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 use crate::mission::GeoOrigin;
 use command::Command;
 use link::{Identity, Link, LinkSetup, Received};
-use plausibility::Plausibility;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
+use plausibility::Plausibility;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -133,9 +133,7 @@ impl FleetConfig {
     pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
         // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
         let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
-            .map(|i| Endpoint::Udp {
-                listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)),
-            })
+            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
             .collect();
         FleetConfig {
             endpoints,
@@ -154,10 +152,7 @@ impl FleetConfig {
     pub fn validate(&self) -> Result<(), FleetError> {
         let bad = |msg: String| Err(FleetError::Config(msg));
         if !(1..=254).contains(&self.vehicles) {
-            return bad(format!(
-                "vehicles must be 1..=254 (system ids 1..=N), got {}",
-                self.vehicles
-            ));
+            return bad(format!("vehicles must be 1..=254 (system ids 1..=N), got {}", self.vehicles));
         }
         if self.endpoints.is_empty() {
             return bad("no endpoint to listen on".into());
@@ -166,10 +161,7 @@ impl FleetConfig {
             return bad(format!("speedup must be positive, got {}", self.speedup));
         }
         if !(self.setpoint_rate_hz.is_finite() && self.setpoint_rate_hz >= 10.0) {
-            return bad(format!(
-                "setpoint rate must be at least 10 Hz, got {}",
-                self.setpoint_rate_hz
-            ));
+            return bad(format!("setpoint rate must be at least 10 Hz, got {}", self.setpoint_rate_hz));
         }
         for (name, s) in [
             ("lost_after_s", self.lost_after_s),
@@ -274,15 +266,7 @@ pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 const LANDED_STATE_STREAM: Command = Command {
     what: "EXTENDED_SYS_STATE stream request",
     id: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-    params: [
-        EXTENDED_SYS_STATE_DATA::ID as f32,
-        200_000.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ],
+    params: [EXTENDED_SYS_STATE_DATA::ID as f32, 200_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
 };
 const REQUEST_HOME: Command = Command {
     what: "request of HOME_POSITION",
@@ -301,10 +285,7 @@ impl Fleet {
         let security = &config.security;
         let setup = LinkSetup {
             vehicles: config.vehicles,
-            identity: Identity {
-                system_id: security.system_id,
-                component_id: Identity::COMPONENT_ID,
-            },
+            identity: Identity { system_id: security.system_id, component_id: Identity::COMPONENT_ID },
             key: security.signing_key.as_ref(),
             fixed: &security.fixed_routes,
             lost_after_s: config.lost_after_s,
@@ -326,9 +307,8 @@ impl Fleet {
             acks,
             params: broadcast::channel(64).0,
         });
-        let mut tasks: Vec<JoinHandle<()>> = (0..shared.link.sockets())
-            .map(|socket| tokio::spawn(receive(shared.clone(), socket)))
-            .collect();
+        let mut tasks: Vec<JoinHandle<()>> =
+            (0..shared.link.sockets()).map(|socket| tokio::spawn(receive(shared.clone(), socket))).collect();
         tasks.push(tokio::spawn(heartbeat(shared.clone())));
         tasks.push(tokio::spawn(watch_lost(shared.clone())));
         let streams = match stream::StreamThread::start(shared.clone()) {
@@ -339,10 +319,7 @@ impl Fleet {
             }
         };
         // From here on, an early return drops `fleet` and so stops the tasks.
-        let fleet = Fleet {
-            shared,
-            _tasks: Arc::new(Tasks { tasks, _streams: streams }),
-        };
+        let fleet = Fleet { shared, _tasks: Arc::new(Tasks { tasks, _streams: streams }) };
         fleet.shared.wait_connected().await?;
         let mut all = JoinSet::new();
         for v in 0..fleet.vehicles() {
@@ -370,27 +347,15 @@ impl Fleet {
             return;
         };
         if !target.is_finite() {
-            tracing::warn!(
-                vehicle,
-                ?target,
-                "set_target: target is not finite; ignored"
-            );
+            tracing::warn!(vehicle, ?target, "set_target: target is not finite; ignored");
             return;
         }
         let flying = {
             let t = lock(&slot.telemetry);
-            t.armed
-                || !matches!(
-                    t.landed_state,
-                    LandedState::OnGround | LandedState::Undefined
-                )
+            t.armed || !matches!(t.landed_state, LandedState::OnGround | LandedState::Undefined)
         };
         if !flying {
-            tracing::debug!(
-                vehicle,
-                system_id = system_id(vehicle),
-                "set_target: vehicle is not flying; ignored"
-            );
+            tracing::debug!(vehicle, system_id = system_id(vehicle), "set_target: vehicle is not flying; ignored");
             return;
         }
         lock(&slot.stream).set_target(target);
@@ -416,9 +381,7 @@ impl Fleet {
     pub fn lost(&self) -> Vec<usize> {
         let s = &self.shared;
         let now = s.clock.now_s();
-        (0..s.vehicles.len())
-            .filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.lost_after_s(now)))
-            .collect()
+        (0..s.vehicles.len()).filter(|&v| lock(&s.vehicles[v].telemetry).is_lost(now, s.lost_after_s(now))).collect()
     }
 
     pub fn stats(&self) -> FleetStats {
@@ -443,13 +406,9 @@ impl Fleet {
                 }
             })
             .collect();
-        FleetStats {
-            vehicles,
-            ignored_frames: s.link.ignored(),
-        }
+        FleetStats { vehicles, ignored_frames: s.link.ignored() }
     }
 }
-
 
 impl Shared {
     fn telemetry(&self, vehicle: usize) -> Telemetry {
@@ -475,19 +434,12 @@ impl Shared {
         if vehicle < self.vehicles.len() {
             Ok(())
         } else {
-            Err(FleetError::NoSuchVehicle {
-                vehicle,
-                vehicles: self.vehicles.len(),
-            })
+            Err(FleetError::NoSuchVehicle { vehicle, vehicles: self.vehicles.len() })
         }
     }
 
     fn lost_error(&self, vehicle: usize) -> FleetError {
-        FleetError::Lost {
-            vehicle,
-            system_id: system_id(vehicle),
-            after_s: self.config.lost_after_s,
-        }
+        FleetError::Lost { vehicle, system_id: system_id(vehicle), after_s: self.config.lost_after_s }
     }
 
     /// Waits up to `timeout_s` for `f` to hold, re-checking on every change; false on timeout.
@@ -513,12 +465,7 @@ impl Shared {
     }
 
     /// [`Shared::wait_until`] on one vehicle's telemetry and lost flag.
-    async fn wait_vehicle(
-        &self,
-        vehicle: usize,
-        timeout_s: f64,
-        f: impl Fn(&Telemetry, bool) -> bool,
-    ) -> bool {
+    async fn wait_vehicle(&self, vehicle: usize, timeout_s: f64, f: impl Fn(&Telemetry, bool) -> bool) -> bool {
         self.wait_until(timeout_s, || {
             let t = lock(&self.vehicles[vehicle].telemetry);
             f(&t, self.is_lost(&t))
@@ -530,11 +477,7 @@ impl Shared {
     fn on_message(&self, received: Received) {
         let now = self.clock.now_s();
         self.last_received_s.store(now.to_bits(), Ordering::Relaxed);
-        let Received {
-            vehicle,
-            msg,
-            alive_only,
-        } = received;
+        let Received { vehicle, msg, alive_only } = received;
         if alive_only {
             lock(&self.vehicles[vehicle].telemetry).last_heard_s = Some(now);
             self.notify.notify_waiters();
@@ -544,8 +487,7 @@ impl Shared {
         match &msg {
             // Ours only: QGC or MAVSDK on the same vehicle get their own ACKs.
             MavMessage::COMMAND_ACK(ack)
-                if ack.target_system == us.system_id
-                    && ack.target_component == us.component_id =>
+                if ack.target_system == us.system_id && ack.target_component == us.component_id =>
             {
                 // No receiver (no command waiting) is fine.
                 let _ = self.acks.send((vehicle, ack.clone()));
@@ -584,27 +526,15 @@ impl Shared {
             }
         }
         if before.0.is_some() && before.1 != after.1 {
-            tracing::info!(
-                vehicle,
-                system_id = sysid,
-                "{}",
-                if after.1 { "armed" } else { "disarmed" }
-            );
+            tracing::info!(vehicle, system_id = sysid, "{}", if after.1 { "armed" } else { "disarmed" });
         }
         self.notify.notify_waiters();
     }
 
     async fn wait_connected(&self) -> Result<(), FleetError> {
         let ready = |t: &Telemetry| t.has_heartbeat() && t.position.is_some();
-        let all_ready = || {
-            self.vehicles
-                .iter()
-                .all(|slot| ready(&lock(&slot.telemetry)))
-        };
-        if !self
-            .wait_until(self.config.connect_timeout_s, all_ready)
-            .await
-        {
+        let all_ready = || self.vehicles.iter().all(|slot| ready(&lock(&slot.telemetry)));
+        if !self.wait_until(self.config.connect_timeout_s, all_ready).await {
             let missing = self
                 .vehicles
                 .iter()
@@ -617,20 +547,14 @@ impl Shared {
                         (false, true) => "HEARTBEAT",
                         (true, false) => "GLOBAL_POSITION_INT",
                     };
-                    Some(Missing {
-                        system_id: system_id(v),
-                        what,
-                    })
+                    Some(Missing { system_id: system_id(v), what })
                 })
                 .collect();
             return Err(self.connect_error(missing));
         }
         for v in 0..self.vehicles.len() {
             let t = self.telemetry(v);
-            let addr = self
-                .link
-                .address(v)
-                .map_or_else(|| "?".to_string(), |a| a.to_string());
+            let addr = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
             let mode = t.mode().map_or_else(String::new, |m| m.to_string());
             tracing::info!(vehicle = v, system_id = system_id(v), %addr, %mode, "connected");
             if !t.is_px4 {
@@ -679,14 +603,7 @@ impl Shared {
                 TELEMETRY_REQUEST_TIMEOUT_S,
             )
             .await,
-            command::run(
-                self,
-                vehicle,
-                REQUEST_HOME,
-                |t| t.home.is_some(),
-                TELEMETRY_REQUEST_TIMEOUT_S,
-            )
-            .await,
+            command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), TELEMETRY_REQUEST_TIMEOUT_S).await,
         ];
         for e in requests.into_iter().filter_map(Result::err) {
             tracing::warn!("{e}");
@@ -727,20 +644,13 @@ async fn watch_lost(shared: Arc<Shared>) {
         for (v, slot) in shared.vehicles.iter().enumerate() {
             let (lost, silent_s) = {
                 let t = lock(&slot.telemetry);
-                (
-                    t.is_lost(now, lost_after_s),
-                    t.last_heard_s.map_or(0.0, |h| now - h),
-                )
+                (t.is_lost(now, lost_after_s), t.last_heard_s.map_or(0.0, |h| now - h))
             };
             if lost != was_lost[v] {
                 was_lost[v] = lost;
                 changed = true;
                 if lost {
-                    tracing::warn!(
-                        vehicle = v,
-                        system_id = system_id(v),
-                        "lost: no telemetry for {silent_s:.1} s"
-                    );
+                    tracing::warn!(vehicle = v, system_id = system_id(v), "lost: no telemetry for {silent_s:.1} s");
                 } else {
                     tracing::info!(vehicle = v, system_id = system_id(v), "heard again");
                 }
@@ -761,43 +671,17 @@ mod tests {
     #[test]
     fn px4_sitl_layout_and_validation() {
         let c = FleetConfig::px4_sitl(3, ORIGIN);
-        assert_eq!(
-            c.endpoints[2],
-            Endpoint::Udp {
-                listen: "0.0.0.0:14542".parse().unwrap()
-            }
-        );
+        assert_eq!(c.endpoints[2], Endpoint::Udp { listen: "0.0.0.0:14542".parse().unwrap() });
         c.validate().unwrap();
         for bad in [
-            FleetConfig {
-                vehicles: 0,
-                ..c.clone()
-            },
-            FleetConfig {
-                vehicles: 255,
-                ..c.clone()
-            },
-            FleetConfig {
-                endpoints: vec![],
-                ..c.clone()
-            },
-            FleetConfig {
-                speedup: 0.0,
-                ..c.clone()
-            },
-            FleetConfig {
-                setpoint_rate_hz: 5.0,
-                ..c.clone()
-            },
-            FleetConfig {
-                lost_after_s: f64::NAN,
-                ..c.clone()
-            },
+            FleetConfig { vehicles: 0, ..c.clone() },
+            FleetConfig { vehicles: 255, ..c.clone() },
+            FleetConfig { endpoints: vec![], ..c.clone() },
+            FleetConfig { speedup: 0.0, ..c.clone() },
+            FleetConfig { setpoint_rate_hz: 5.0, ..c.clone() },
+            FleetConfig { lost_after_s: f64::NAN, ..c.clone() },
         ] {
-            assert!(
-                matches!(bad.validate(), Err(FleetError::Config(_))),
-                "{bad:?}"
-            );
+            assert!(matches!(bad.validate(), Err(FleetError::Config(_))), "{bad:?}");
         }
     }
 

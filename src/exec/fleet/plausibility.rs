@@ -24,17 +24,12 @@ pub(crate) struct Plausibility {
 
 impl Plausibility {
     pub const fn for_fleet_speed(fleet_speed_mps: f64) -> Plausibility {
-        Plausibility {
-            max_speed_mps: 3.0 * fleet_speed_mps + PX4_MAX_SPEED_MPS,
-        }
+        Plausibility { max_speed_mps: 3.0 * fleet_speed_mps + PX4_MAX_SPEED_MPS }
     }
 
     /// Whether `p`, received at `now_s`, can follow `last` (position and mission time).
     pub fn position(&self, last: Option<(Enu, f64)>, p: Enu, now_s: f64) -> bool {
-        p.is_finite()
-            && last.is_none_or(|(q, t)| {
-                p.distance(q) <= self.max_speed_mps * (now_s - t).max(0.0) + SLACK_M
-            })
+        p.is_finite() && last.is_none_or(|(q, t)| p.distance(q) <= self.max_speed_mps * (now_s - t).max(0.0) + SLACK_M)
     }
 
     /// Whether `home` can replace the known `old` one.

@@ -52,15 +52,9 @@ impl Fleet {
     pub async fn take_off(&self, altitudes_m: &[f64]) -> Result<(), FleetError> {
         let n = self.vehicles();
         if altitudes_m.len() != n {
-            return Err(FleetError::Config(format!(
-                "{} take-off altitudes for {n} vehicles",
-                altitudes_m.len()
-            )));
+            return Err(FleetError::Config(format!("{} take-off altitudes for {n} vehicles", altitudes_m.len())));
         }
-        if let Some(bad) = altitudes_m
-            .iter()
-            .find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M))
-        {
+        if let Some(bad) = altitudes_m.iter().find(|a| !(a.is_finite() && **a >= MIN_TAKEOFF_ALTITUDE_M)) {
             return Err(FleetError::Config(format!(
                 "take-off altitude {bad} m: must be at least {MIN_TAKEOFF_ALTITUDE_M} m"
             )));
@@ -162,11 +156,9 @@ impl Fleet {
         }
         while let Some(joined) = all.join_next().await {
             match joined {
-                Ok((v, Ok(()))) => tracing::info!(
-                    vehicle = v,
-                    system_id = system_id(v),
-                    "returned: landed and disarmed"
-                ),
+                Ok((v, Ok(()))) => {
+                    tracing::info!(vehicle = v, system_id = system_id(v), "returned: landed and disarmed")
+                }
                 Ok((_, Err(e))) => tracing::warn!("return failed: {e}"),
                 Err(e) => tracing::error!("return task failed: {e}"),
             }
@@ -178,11 +170,7 @@ impl Fleet {
 async fn first_error(mut all: JoinSet<Result<(), FleetError>>) -> Result<(), FleetError> {
     let mut first = None;
     while let Some(joined) = all.join_next().await {
-        let result = joined.unwrap_or_else(|e| {
-            Err(FleetError::Internal(format!(
-                "a vehicle's task failed: {e}"
-            )))
-        });
+        let result = joined.unwrap_or_else(|e| Err(FleetError::Internal(format!("a vehicle's task failed: {e}"))));
         if let Err(e) = result {
             if first.is_none() {
                 first = Some(e);
@@ -221,11 +209,7 @@ const LAND: Command = Command {
     id: MavCmd::MAV_CMD_NAV_LAND,
     params: [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
 };
-const RTL: Command = Command {
-    what: "RTL",
-    id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    params: [0.0; 7],
-};
+const RTL: Command = Command { what: "RTL", id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, params: [0.0; 7] };
 
 impl Shared {
     async fn take_off_one(&self, vehicle: usize, altitude: f64) -> Result<(), FleetError> {
@@ -239,9 +223,7 @@ impl Shared {
         let target = Enu::new(p.x, p.y, altitude);
         for attempt in 1..=TAKEOFF_ATTEMPTS {
             lock(&slot.stream).set_target(target);
-            let streamed = || {
-                lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S
-            };
+            let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
             if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
                 return Err(if self.is_lost(&self.telemetry(vehicle)) {
                     self.lost_error(vehicle)
@@ -254,22 +236,9 @@ impl Shared {
                     }
                 });
             }
-            command::run(
-                self,
-                vehicle,
-                arm_command(true),
-                |t| t.armed,
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
-            command::run(
-                self,
-                vehicle,
-                OFFBOARD,
-                |t| t.mode() == Some(FlightMode::Offboard),
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
+            command::run(self, vehicle, arm_command(true), |t| t.armed, COMMAND_TIMEOUT_S).await?;
+            command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S)
+                .await?;
             if self.telemetry(vehicle).armed {
                 break;
             }
@@ -278,38 +247,20 @@ impl Shared {
                     vehicle,
                     system_id: sysid,
                     what: "take-off",
-                    reason: format!(
-                        "disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"
-                    ),
+                    reason: format!("disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"),
                 });
             }
-            tracing::warn!(
-                vehicle,
-                system_id = sysid,
-                "disarmed before climbing; arming again"
-            );
+            tracing::warn!(vehicle, system_id = sysid, "disarmed before climbing; arming again");
         }
-        tracing::info!(
-            vehicle,
-            system_id = sysid,
-            "OFFBOARD: climbing to {altitude} m"
-        );
+        tracing::info!(vehicle, system_id = sysid, "OFFBOARD: climbing to {altitude} m");
         let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
-        let reached = |t: &Telemetry| {
-            t.position
-                .is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M)
-        };
+        let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M);
         self.wait_vehicle(vehicle, timeout_s, |t, lost| {
             reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
         })
         .await;
         let t = self.telemetry(vehicle);
-        let aborted = |reason: String| FleetError::Aborted {
-            vehicle,
-            system_id: sysid,
-            what: "take-off",
-            reason,
-        };
+        let aborted = |reason: String| FleetError::Aborted { vehicle, system_id: sysid, what: "take-off", reason };
         if reached(&t) {
             Ok(())
         } else if self.is_lost(&t) {
@@ -319,12 +270,7 @@ impl Shared {
         } else if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
             Err(aborted(format!("PX4 switched to {mode} during the climb")))
         } else {
-            Err(FleetError::Timeout {
-                vehicle,
-                system_id: sysid,
-                what: "climb to take-off altitude",
-                timeout_s,
-            })
+            Err(FleetError::Timeout { vehicle, system_id: sysid, what: "climb to take-off altitude", timeout_s })
         }
     }
 
@@ -387,7 +333,11 @@ impl Shared {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(vehicle, system_id = sysid, "left OFFBOARD on the way home ({mode}): returning with RTL instead");
+            tracing::warn!(
+                vehicle,
+                system_id = sysid,
+                "left OFFBOARD on the way home ({mode}): returning with RTL instead"
+            );
             return self.return_one(vehicle).await.map(|()| AtHome::Down);
         }
         if !centred(&t) {
@@ -423,55 +373,31 @@ impl Shared {
         let sysid = system_id(vehicle);
         let t = self.telemetry(vehicle);
         if t.landed_state == LandedState::OnGround && t.armed {
-            command::run(
-                self,
-                vehicle,
-                arm_command(false),
-                |t| !t.armed,
-                COMMAND_TIMEOUT_S,
-            )
-            .await?;
+            command::run(self, vehicle, arm_command(false), |t| !t.armed, COMMAND_TIMEOUT_S).await?;
         } else {
             let returning = |t: &Telemetry| {
-                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand))
-                    || t.landed_and_disarmed()
+                matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand)) || t.landed_and_disarmed()
             };
             if let Err(e) = command::run(self, vehicle, RTL, returning, COMMAND_TIMEOUT_S).await {
                 tracing::warn!(vehicle, system_id = sysid, "{e}; landing where it is");
-                let landing = |t: &Telemetry| {
-                    t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed()
-                };
+                let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
                 command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
             }
         }
         lock(&self.vehicles[vehicle].stream).stop();
-        self.wait_down(vehicle, self.config.return_timeout_s, "return")
-            .await
+        self.wait_down(vehicle, self.config.return_timeout_s, "return").await
     }
 
     /// Waits until `vehicle` is on the ground and disarmed.
-    async fn wait_down(
-        &self,
-        vehicle: usize,
-        timeout_s: f64,
-        what: &'static str,
-    ) -> Result<(), FleetError> {
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
-            t.landed_and_disarmed() || lost
-        })
-        .await;
+    async fn wait_down(&self, vehicle: usize, timeout_s: f64, what: &'static str) -> Result<(), FleetError> {
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| t.landed_and_disarmed() || lost).await;
         let t = self.telemetry(vehicle);
         if t.landed_and_disarmed() {
             Ok(())
         } else if self.is_lost(&t) {
             Err(self.lost_error(vehicle))
         } else {
-            Err(FleetError::Timeout {
-                vehicle,
-                system_id: system_id(vehicle),
-                what,
-                timeout_s,
-            })
+            Err(FleetError::Timeout { vehicle, system_id: system_id(vehicle), what, timeout_s })
         }
     }
 }

@@ -45,10 +45,7 @@ impl Security {
             return bad(format!("system id must be 1..=254, got {}", self.system_id));
         }
         if usize::from(self.system_id) <= vehicles {
-            return bad(format!(
-                "system id {} is a vehicle's (vehicles are 1..={vehicles})",
-                self.system_id
-            ));
+            return bad(format!("system id {} is a vehicle's (vehicles are 1..={vehicles})", self.system_id));
         }
         if let Some((v, addr)) = self.fixed_routes.iter().find(|(v, _)| *v >= vehicles) {
             return bad(format!("address {addr} for vehicle {v}: the fleet has {vehicles}"));

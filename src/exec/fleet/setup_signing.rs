@@ -19,8 +19,8 @@ use mavlink::MavHeader;
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::net::UdpSocket;
 use swarm_sitl::signing::{self, Signature, SigningKey};
+use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
 /// How often the HEARTBEAT and the pending SETUP_SIGNINGs are sent again (UDP may drop them).

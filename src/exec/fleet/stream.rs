@@ -19,9 +19,7 @@ use super::link::AUTOPILOT_COMPONENT_ID;
 use super::vehicle::system_id;
 use super::{lock, Shared};
 use crate::mission::GeoOrigin;
-use mavlink::dialects::common::{
-    MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
-};
+use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -122,32 +120,25 @@ impl RateMeter {
 
 /// The setpoint message for `target`, or `None` if it has no global position.
 #[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
-pub(crate) fn setpoint(
-    vehicle: usize,
-    origin: &GeoOrigin,
-    target: Enu,
-    time_boot_ms: u32,
-) -> Option<MavMessage> {
+pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, target: Enu, time_boot_ms: u32) -> Option<MavMessage> {
     let (lat_int, lon_int) = global_from_horizontal(origin, target.x, target.y)?;
     if !target.up.is_finite() {
         return None;
     }
-    Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(
-        SET_POSITION_TARGET_GLOBAL_INT_DATA {
-            time_boot_ms,
-            lat_int,
-            lon_int,
-            alt: target.up as f32,
-            type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
-            target_system: system_id(vehicle),
-            target_component: AUTOPILOT_COMPONENT_ID,
-            // Altitude relative to home: independent of each vehicle's AMSL estimate and local
-            // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
-            // but it is the one PX4's receiver handles for this message.
-            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-            ..Default::default()
-        },
-    ))
+    Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
+        time_boot_ms,
+        lat_int,
+        lon_int,
+        alt: target.up as f32,
+        type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
+        target_system: system_id(vehicle),
+        target_component: AUTOPILOT_COMPONENT_ID,
+        // Altitude relative to home: independent of each vehicle's AMSL estimate and local
+        // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
+        // but it is the one PX4's receiver handles for this message.
+        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ..Default::default()
+    }))
 }
 
 /// The setpoint thread; it stops (within one setpoint period) when this is dropped.
@@ -198,21 +189,13 @@ fn tick(shared: &Shared, vehicle: usize) {
     let slot = &shared.vehicles[vehicle];
     let (lost, armed, landed_and_disarmed) = {
         let t = lock(&slot.telemetry);
-        (
-            t.is_lost(now, shared.lost_after_s(now)),
-            t.armed,
-            t.landed_and_disarmed(),
-        )
+        (t.is_lost(now, shared.lost_after_s(now)), t.armed, t.landed_and_disarmed())
     };
     let mut stream = lock(&slot.stream);
     let Some(target) = stream.target else { return };
     stream.armed_seen |= armed;
     if stream.armed_seen && landed_and_disarmed {
-        tracing::info!(
-            vehicle,
-            system_id = system_id(vehicle),
-            "landed and disarmed: setpoint stream stopped"
-        );
+        tracing::info!(vehicle, system_id = system_id(vehicle), "landed and disarmed: setpoint stream stopped");
         stream.stop();
         return;
     }
@@ -223,11 +206,7 @@ fn tick(shared: &Shared, vehicle: usize) {
         return;
     }
     let Some(msg) = setpoint(vehicle, &shared.config.origin, target, (now * 1e3) as u32) else {
-        tracing::warn!(
-            vehicle,
-            ?target,
-            "target has no global position; stream stopped"
-        );
+        tracing::warn!(vehicle, ?target, "target has no global position; stream stopped");
         stream.stop();
         return;
     };
@@ -244,8 +223,7 @@ mod tests {
 
     #[test]
     fn setpoint_is_global_relative_position_only() {
-        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) =
-            setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234)
+        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234)
         else {
             panic!("no setpoint")
         };
@@ -254,10 +232,7 @@ mod tests {
         let frame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
         assert_eq!(sp.coordinate_frame, frame);
         assert_eq!(sp.type_mask.bits(), 0b0000_1101_1111_1000);
-        assert_eq!(
-            (sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms),
-            (473_977_420, 85_455_940, 12.5, 1234)
-        );
+        assert_eq!((sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms), (473_977_420, 85_455_940, 12.5, 1234));
         assert!(setpoint(0, &ORIGIN, Enu::new(0.0, 0.0, f64::NAN), 0).is_none());
     }
 
@@ -268,11 +243,7 @@ mod tests {
         s.set_target(Enu::new(1.0, 2.0, 3.0));
         s.streaming_since_s = Some(4.0);
         s.set_target(Enu::new(5.0, 2.0, 3.0));
-        assert_eq!(
-            s.streamed_for_s(5.5),
-            1.5,
-            "a new target does not restart a running stream"
-        );
+        assert_eq!(s.streamed_for_s(5.5), 1.5, "a new target does not restart a running stream");
         for i in 0..=40 {
             s.record_sent(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s, then one late setpoint
         }

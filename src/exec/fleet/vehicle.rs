@@ -197,21 +197,13 @@ impl Telemetry {
 
     /// Takes in one message from the vehicle's autopilot, received at `now_s`; positions and
     /// homes only if `plausible` says they can be.
-    pub fn apply(
-        &mut self,
-        msg: &MavMessage,
-        now_s: f64,
-        origin: &GeoOrigin,
-        plausible: &Plausibility,
-    ) {
+    pub fn apply(&mut self, msg: &MavMessage, now_s: f64, origin: &GeoOrigin, plausible: &Plausibility) {
         self.last_heard_s = Some(now_s);
         match msg {
             MavMessage::HEARTBEAT(hb) => {
                 self.custom_mode = Some(hb.custom_mode);
                 self.is_px4 = hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4;
-                self.armed = hb
-                    .base_mode
-                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.armed = hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
                 let position = on_globe(p.lat, p.lon).then(|| {
@@ -230,8 +222,7 @@ impl Telemetry {
             }
             MavMessage::HOME_POSITION(h) => {
                 let home = on_globe(h.latitude, h.longitude).then(|| {
-                    let (x, y) =
-                        horizontal_from_global(origin, h.latitude, h.longitude, h.altitude);
+                    let (x, y) = horizontal_from_global(origin, h.latitude, h.longitude, h.altitude);
                     Enu::new(x, y, 0.0)
                 });
                 match home.filter(|&q| plausible.home(self.home, q)) {
@@ -294,42 +285,18 @@ mod tests {
     #[test]
     fn custom_mode_decodes_px4_modes() {
         let px4 = |main: u32, sub: u32| (main << 16) | (sub << 24);
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(6, 0)),
-            FlightMode::Offboard
-        );
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(4, 3)),
-            FlightMode::AutoLoiter
-        );
+        assert_eq!(FlightMode::from_custom_mode(px4(6, 0)), FlightMode::Offboard);
+        assert_eq!(FlightMode::from_custom_mode(px4(4, 3)), FlightMode::AutoLoiter);
         assert_eq!(FlightMode::from_custom_mode(px4(4, 5)), FlightMode::AutoRtl);
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(4, 6)),
-            FlightMode::AutoLand
-        );
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(4, 2)),
-            FlightMode::AutoTakeoff
-        );
+        assert_eq!(FlightMode::from_custom_mode(px4(4, 6)), FlightMode::AutoLand);
+        assert_eq!(FlightMode::from_custom_mode(px4(4, 2)), FlightMode::AutoTakeoff);
         assert_eq!(FlightMode::from_custom_mode(px4(3, 0)), FlightMode::Posctl);
         // The sub mode only matters for AUTO.
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(6, 9)),
-            FlightMode::Offboard
-        );
-        assert_eq!(
-            FlightMode::from_custom_mode(px4(4, 7)),
-            FlightMode::Other { main: 4, sub: 7 }
-        );
-        assert_eq!(
-            FlightMode::from_custom_mode(0),
-            FlightMode::Other { main: 0, sub: 0 }
-        );
+        assert_eq!(FlightMode::from_custom_mode(px4(6, 9)), FlightMode::Offboard);
+        assert_eq!(FlightMode::from_custom_mode(px4(4, 7)), FlightMode::Other { main: 4, sub: 7 });
+        assert_eq!(FlightMode::from_custom_mode(0), FlightMode::Other { main: 0, sub: 0 });
         assert_eq!(FlightMode::AutoLand.to_string(), "AUTO.LAND");
-        assert_eq!(
-            FlightMode::Other { main: 4, sub: 7 }.to_string(),
-            "mode 4.7"
-        );
+        assert_eq!(FlightMode::Other { main: 4, sub: 7 }.to_string(), "mode 4.7");
     }
 
     fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
@@ -370,28 +337,17 @@ mod tests {
         };
         t.apply(&ext(MavLandedState::MAV_LANDED_STATE_IN_AIR), 0.0, &ORIGIN, &P);
         assert_eq!(t.landed_state, LandedState::InAir);
-        t.apply(
-            &ext(MavLandedState::MAV_LANDED_STATE_ON_GROUND),
-            0.0,
-            &ORIGIN,
-            &P,
-        );
+        t.apply(&ext(MavLandedState::MAV_LANDED_STATE_ON_GROUND), 0.0, &ORIGIN, &P);
         assert!(t.landed_and_disarmed());
         t.apply(
-            &MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-                battery_remaining: -1,
-                ..Default::default()
-            }),
+            &MavMessage::SYS_STATUS(SYS_STATUS_DATA { battery_remaining: -1, ..Default::default() }),
             0.0,
             &ORIGIN,
             &P,
         );
         assert_eq!(t.battery_pct, None, "-1 is unknown");
         t.apply(
-            &MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-                battery_remaining: 87,
-                ..Default::default()
-            }),
+            &MavMessage::SYS_STATUS(SYS_STATUS_DATA { battery_remaining: 87, ..Default::default() }),
             0.0,
             &ORIGIN,
             &P,
@@ -419,10 +375,7 @@ mod tests {
             &P,
         );
         let p = t.position.unwrap();
-        assert!(
-            p.x.abs() < 1e-3 && (p.y - 111.187).abs() < 0.01 && p.up == 10.0,
-            "{p:?}"
-        );
+        assert!(p.x.abs() < 1e-3 && (p.y - 111.187).abs() < 0.01 && p.up == 10.0, "{p:?}");
         assert_eq!(t.velocity, Enu::new(4.0, 3.0, 1.0));
         t.apply(
             &MavMessage::HOME_POSITION(HOME_POSITION_DATA {
@@ -438,21 +391,14 @@ mod tests {
         let home = t.home.unwrap();
         assert!(home.x.abs() < 1e-6 && home.y.abs() < 1e-6 && home.up == 0.0);
         let s = t.status(2, 4.0, 2.0);
-        assert_eq!(
-            (s.vehicle, s.system_id, s.last_heard_s, s.lost),
-            (2, 3, 3.5, false)
-        );
+        assert_eq!((s.vehicle, s.system_id, s.last_heard_s, s.lost), (2, 3, 3.5, false));
     }
 
     #[test]
     fn jumps_of_position_and_home_are_rejected_and_counted() {
         let mut t = Telemetry::default();
         let at = |lat| {
-            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-                lat,
-                lon: 85_455_940,
-                ..Default::default()
-            })
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA { lat, lon: 85_455_940, ..Default::default() })
         };
         t.apply(&at(473_977_420), 1.0, &ORIGIN, &P);
         // 111 m north 0.1 s later: 1100 m/s.
@@ -464,11 +410,7 @@ mod tests {
         t.apply(&at(473_987_420), 11.0, &ORIGIN, &P);
         assert!((t.position.unwrap().y - 111.19).abs() < 0.1, "{:?}", t.position);
         let home = |latitude| {
-            MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-                latitude,
-                longitude: 85_455_940,
-                ..Default::default()
-            })
+            MavMessage::HOME_POSITION(HOME_POSITION_DATA { latitude, longitude: 85_455_940, ..Default::default() })
         };
         t.apply(&home(473_977_420), 12.0, &ORIGIN, &P);
         t.apply(&home(473_987_420), 13.0, &ORIGIN, &P);
@@ -479,10 +421,7 @@ mod tests {
     #[test]
     fn lost_only_after_having_been_heard() {
         let mut t = Telemetry::default();
-        assert!(
-            !t.is_lost(100.0, 2.0),
-            "never heard is not lost (connect reports that)"
-        );
+        assert!(!t.is_lost(100.0, 2.0), "never heard is not lost (connect reports that)");
         t.apply(&heartbeat(0, false), 10.0, &ORIGIN, &P);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));
