@@ -17,6 +17,7 @@
 //! - `stream`: the setpoint streams, on a thread of their own;
 //! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
 //! - `procedure`: take-off, the flight home, landing and RTL;
+//! - `config`: what the fleet connects to, and the checks of it;
 //! - `clock`, `error`.
 //!
 //! Tasks (stopped when the last clone of the [`Fleet`] is dropped): one receiver per socket,
@@ -52,6 +53,7 @@
 
 mod clock;
 mod command;
+mod config;
 mod error;
 mod frame;
 #[cfg(test)]
@@ -67,6 +69,7 @@ mod stream;
 mod vehicle;
 
 pub use clock::Clock;
+pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
 pub use param::{SpeedupError, SpeedupMismatch, SIM_SPEEDUP};
@@ -75,13 +78,11 @@ pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use vehicle::{FlightMode, LandedState, VehicleStatus};
 
-use crate::mission::GeoOrigin;
 use command::Command;
 use link::{Identity, Link, LinkSetup, Received};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use plausibility::Plausibility;
-use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use stream::StreamState;
@@ -92,95 +93,6 @@ use vehicle::{system_id, Telemetry};
 /// Deadline of the requests for missing telemetry at connect.
 const TELEMETRY_REQUEST_TIMEOUT_S: f64 = 5.0;
 const HEARTBEAT_PERIOD_S: f64 = 1.0;
-/// PX4 SITL instance `i` sends to UDP port 14540 + i.
-const PX4_SITL_BASE_PORT: u16 = 14540;
-/// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
-pub const PX4_SITL_MAX_VEHICLES: usize = 40;
-
-/// Where the fleet listens.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Endpoint {
-    /// A UDP socket bound to `listen`; any number of vehicles may talk to it.
-    Udp { listen: SocketAddr },
-    /// A UDP socket on an ephemeral port that speaks first, sending the executor's HEARTBEAT to
-    /// `remote` (MAVSDK's `udpout://`): PX4 and the stub reply to whoever they hear from.
-    UdpOut { remote: SocketAddr },
-}
-
-#[derive(Debug, Clone)]
-pub struct FleetConfig {
-    pub endpoints: Vec<Endpoint>,
-    /// Expected vehicles: system ids 1..=vehicles (vehicle index + 1), at most 254.
-    pub vehicles: usize,
-    /// Origin of the mission frame.
-    pub origin: GeoOrigin,
-    /// Mission time = wall time × speedup.
-    pub speedup: f64,
-    /// Setpoints per mission second, ≥ 10.
-    pub setpoint_rate_hz: f64,
-    /// Telemetry silence after which a vehicle is lost.
-    pub lost_after_s: f64,
-    /// How long [`Fleet::connect`] waits for every vehicle's HEARTBEAT and position.
-    pub connect_timeout_s: f64,
-    /// How long a return (RTL) may take until the vehicle is down and disarmed.
-    pub return_timeout_s: f64,
-    /// Identity, signing, fixed routes, plausibility limits.
-    pub security: Security,
-}
-
-impl FleetConfig {
-    /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
-    pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
-        // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
-        let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
-            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
-            .collect();
-        FleetConfig {
-            endpoints,
-            vehicles,
-            origin,
-            speedup: 1.0,
-            setpoint_rate_hz: 20.0,
-            lost_after_s: 2.0,
-            connect_timeout_s: 30.0,
-            return_timeout_s: 600.0,
-            security: Security::default(),
-        }
-    }
-
-    /// Checks every field ([`Fleet::connect`] does too).
-    pub fn validate(&self) -> Result<(), FleetError> {
-        let bad = |msg: String| Err(FleetError::Config(msg));
-        if !(1..=254).contains(&self.vehicles) {
-            return bad(format!("vehicles must be 1..=254 (system ids 1..=N), got {}", self.vehicles));
-        }
-        if self.endpoints.is_empty() {
-            return bad("no endpoint to listen on".into());
-        }
-        if !(self.speedup.is_finite() && self.speedup > 0.0) {
-            return bad(format!("speedup must be positive, got {}", self.speedup));
-        }
-        if !(self.setpoint_rate_hz.is_finite() && self.setpoint_rate_hz >= 10.0) {
-            return bad(format!("setpoint rate must be at least 10 Hz, got {}", self.setpoint_rate_hz));
-        }
-        for (name, s) in [
-            ("lost_after_s", self.lost_after_s),
-            ("connect_timeout_s", self.connect_timeout_s),
-            ("return_timeout_s", self.return_timeout_s),
-        ] {
-            if !(s.is_finite() && s > 0.0) {
-                return bad(format!("{name} must be positive, got {s}"));
-            }
-        }
-        self.security.validate(self.vehicles)?;
-        let o = self.origin;
-        if !(o.lat.abs() <= 90.0 && o.lon.abs() <= 180.0 && o.alt_m.is_finite()) {
-            return bad(format!("origin {o:?} is not a valid position"));
-        }
-        Ok(())
-    }
-}
-
 /// Link statistics of one vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkStats {
@@ -665,6 +577,7 @@ async fn watch_lost(shared: Arc<Shared>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::GeoOrigin;
 
     const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
