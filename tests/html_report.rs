@@ -95,26 +95,14 @@ fn report_command_draws_a_saved_report_and_names_what_does_not_fit() {
     let saved = dir.join("plan.json");
     std::fs::write(&saved, report.to_string()).unwrap();
     let html = dir.join("again.html");
-    let out = swarm(&[
-        "report",
-        saved.to_str().unwrap(),
-        "--mission",
-        &example("site-a.json"),
-        "--html",
-        html.to_str().unwrap(),
-    ]);
-    ok(&out);
+    let draw_for = |mission: &str| {
+        swarm(&["report", saved.to_str().unwrap(), "--mission", &example(mission), "--html", html.to_str().unwrap()])
+    };
+    ok(&draw_for("site-a.json"));
     assert_every_task_and_vehicle(&std::fs::read_to_string(&html).unwrap(), 20, 10, &["plan"]);
 
     // The report of another mission: exit 2, naming the field.
-    let out = swarm(&[
-        "report",
-        saved.to_str().unwrap(),
-        "--mission",
-        &example("small.json"),
-        "--html",
-        html.to_str().unwrap(),
-    ]);
+    let out = draw_for("small.json");
     assert_eq!(out.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("20 tasks but the mission has 4"),

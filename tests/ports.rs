@@ -73,12 +73,7 @@ fn speedup_20_against_a_sim_at_10_is_exit_2_before_arming() {
 fn a_sim_at_10x_in_its_own_process_is_flown_at_10x() {
     let sim = Sim::start(&["--vehicles", "3", "--speedup", "10"]);
     let report = std::env::temp_dir().join(format!("swarm-exec-ports-10x-{}.json", std::process::id()));
-    let out = swarm()
-        .args(["--mission", &mission_path("small.json"), "--speedup", "10", "--policy", "greedy"])
-        .args(["--connect", &sim.connect(), "--report"])
-        .arg(&report)
-        .output()
-        .unwrap();
+    let out = sim.flight("small.json", &report).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}\n{}", String::from_utf8_lossy(&out.stdout), stderr(&out));
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     std::fs::remove_file(&report).unwrap();

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{mission_path, read_json, scratch, stderr, swarm, Sim};
+use common::{read_json, scratch, stderr, Sim};
 
 #[test]
 fn a_vehicle_silent_for_5_s_comes_back_and_rejoins() {
@@ -25,12 +25,7 @@ fn a_vehicle_silent_for_5_s_comes_back_and_rejoins() {
         record.to_str().unwrap(),
     ]);
     let report = dir.join("report.json");
-    let out = swarm()
-        .args(["--mission", &mission_path("site-a.json"), "--speedup", "10", "--policy", "greedy"])
-        .args(["--connect", &sim.connect(), "--report"])
-        .arg(&report)
-        .output()
-        .unwrap();
+    let out = sim.flight("site-a.json", &report).output().unwrap();
     sim.stop();
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let r = read_json(&report);

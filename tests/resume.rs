@@ -22,11 +22,7 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn executor(sim: &Sim, dir: &Path, extra: &[&str]) -> Child {
-    swarm()
-        .args(["--mission", &mission_path("site-a.json"), "--speedup", "10", "--policy", "greedy"])
-        .args(["--connect", &sim.connect()])
-        .arg("--report")
-        .arg(dir.join("report.json"))
+    sim.flight("site-a.json", &dir.join("report.json"))
         .args(extra)
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(dir.join(format!("executor-{}.log", extra.len()))).unwrap())

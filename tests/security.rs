@@ -578,23 +578,7 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     assert!(stderr(&out).contains("never heard from system ids 1, 2, 3"), "{}", stderr(&out));
     // The executor with the key flies them; everything it believed was signed.
     let report = dir.join("report.json");
-    let out = swarm()
-        .args([
-            "--mission",
-            &common::mission_path("small.json"),
-            "--speedup",
-            "10",
-            "--policy",
-            "greedy",
-            "--connect",
-            &sim.connect(),
-        ])
-        .arg("--signing-key")
-        .arg(&key)
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .unwrap();
+    let out = sim.flight("small.json", &report).arg("--signing-key").arg(&key).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let r = read_json(&report);
     assert_eq!(r["success"], true);

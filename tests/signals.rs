@@ -84,21 +84,7 @@ fn a_second_signal_hurries_the_landing_and_everyone_still_lands() {
 fn the_stub_killed_mid_flight_still_writes_the_report() {
     let mut sim = common::Sim::start(&["--vehicles", "10", "--speedup", "10"]);
     let path = scratch("stub-killed").join("report.json");
-    let mut executor = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
-        .args([
-            "--mission",
-            &site_a(),
-            "--speedup",
-            "10",
-            "--policy",
-            "greedy",
-            "--connect",
-            &sim.connect(),
-            "--report",
-        ])
-        .arg(&path)
-        .spawn()
-        .unwrap();
+    let mut executor = sim.flight("site-a.json", &path).spawn().unwrap();
     std::thread::sleep(Duration::from_secs(10));
     assert!(executor.try_wait().unwrap().is_none(), "the executor is flying");
     sim.child.kill().unwrap();

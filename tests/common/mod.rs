@@ -75,6 +75,17 @@ impl Sim {
         format!("udpout://127.0.0.1:{}", self.port)
     }
 
+    /// The executor flying the example `mission` against this stub with the greedy policy at
+    /// 10× (the speedup every test starts its stub with), its report to `report`.
+    pub fn flight(&self, mission: &str, report: &std::path::Path) -> Command {
+        let mut command = swarm();
+        command
+            .args(["--mission", &mission_path(mission), "--speedup", "10", "--policy", "greedy"])
+            .args(["--connect", &self.connect(), "--report"])
+            .arg(report);
+        command
+    }
+
     /// Stops the stub as Ctrl-C does, so that it writes its `--record`.
     pub fn stop(mut self) {
         let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
