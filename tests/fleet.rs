@@ -4,7 +4,7 @@
 //! no test binds a fixed port; each runs at 10× speed.
 
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
+use swarm_exec::exec::fleet::{Carrot, Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
 use swarm_exec::mission::GeoOrigin;
 use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
 
@@ -35,6 +35,7 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
         origin: GeoOrigin { lat: o.lat_deg, lon: o.lon_deg, alt_m: o.alt_m },
         speedup: K,
         setpoint_rate_hz: 20.0,
+        cruise_speed_mps: 5.0,
         lost_after_s: 2.0,
         connect_timeout_s: 10.0,
         return_timeout_s: 300.0,
@@ -91,12 +92,34 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
         fleet.take_off(&altitudes).await.unwrap();
         assert_airborne_at(&fleet, &altitudes);
 
+        // Legs of 40-50 m at 5 m/s, as the flight loop gives them: the setpoints carry the
+        // carrot's velocity and acceleration, so the stub (PX4's position control) keeps within
+        // 1 m of it all the way, by its own ground truth, and arrives when the carrot does.
         let targets: Vec<(usize, Enu)> =
-            (0..3).map(|v| (v, Enu::new(-30.0 + 30.0 * v as f64, 20.0, altitudes[v]))).collect();
-        for &(v, t) in &targets {
-            fleet.set_target(v, t);
+            (0..3).map(|v| (v, Enu::new(-30.0 + 30.0 * v as f64, 40.0, altitudes[v]))).collect();
+        let depart = fleet.clock().now_s() + 1.0;
+        let legs: Vec<Carrot> = targets
+            .iter()
+            .map(|&(v, t)| {
+                let p = fleet.status()[v].position;
+                Carrot::leg(Enu::new(p.x, p.y, altitudes[v]), t, depart, 5.0)
+            })
+            .collect();
+        for (&(v, _), &leg) in targets.iter().zip(&legs) {
+            fleet.set_target(v, leg);
         }
-        arrive(&fleet, &targets, 60.0).await;
+        let arrive_s = depart + 50.0_f64.hypot(40.0) / 5.0;
+        let mut worst: f64 = 0.0;
+        while fleet.clock().now_s() < arrive_s {
+            let (now, states) = (fleet.clock().now_s(), sitl.snapshot());
+            for (state, leg) in states.iter().zip(&legs) {
+                let (p, carrot) = (state.position_enu_m, leg.at(now).position);
+                worst = worst.max(Enu::new(p.east, p.north, p.up).horizontal_distance(carrot));
+            }
+            fleet.clock().sleep(0.2).await;
+        }
+        assert!(worst < 1.0, "{worst} m behind the carrot");
+        arrive(&fleet, &targets, 1.0).await;
         // The stub's ground truth agrees (its spherical projection differs from WGS-84 by
         // ~0.3 % east-west: 9 cm at 30 m).
         for (state, &(_, t)) in sitl.snapshot().iter().zip(&targets) {
@@ -156,7 +179,7 @@ async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
 
         let targets = [(0, Enu::new(20.0, 0.0, 10.0)), (1, Enu::new(-20.0, 0.0, 13.0))];
         for (v, t) in targets {
-            fleet.set_target(v, t);
+            fleet.set_target(v, Carrot::fixed(t));
         }
         arrive(&fleet, &targets, 40.0).await;
         let (a, b) = tokio::join!(fleet.land_at_home(0), fleet.land_at_home(1));
@@ -176,7 +199,7 @@ async fn return_all_mid_flight_lands_everyone_at_home() {
         let (sitl, fleet) = fly(3, vec![]).await;
         fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
         for v in 0..3 {
-            fleet.set_target(v, Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64));
+            fleet.set_target(v, Carrot::fixed(Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64)));
         }
         fleet.clock().sleep(2.0).await;
         assert!(fleet.status().iter().all(|s| s.velocity.norm() > 1.0), "mid-flight");
@@ -220,7 +243,7 @@ async fn twenty_percent_packet_loss_is_retried_through() {
         assert_airborne_at(&fleet, &[10.0, 13.0]);
         let targets = [(0, Enu::new(25.0, 10.0, 10.0)), (1, Enu::new(-25.0, 10.0, 13.0))];
         for (v, t) in targets {
-            fleet.set_target(v, t);
+            fleet.set_target(v, Carrot::fixed(t));
         }
         arrive(&fleet, &targets, 40.0).await;
         let (a, b) = tokio::join!(fleet.land_at_home(0), fleet.land_at_home(1));

@@ -250,7 +250,7 @@ impl Autopilot {
                 .all(|v| v.is_finite())
                 .then(|| origin + Enu::from_ned(sp.x.into(), sp.y.into(), sp.z.into()))
         };
-        self.apply_setpoint(sp.type_mask, position, [sp.vx, sp.vy, sp.vz], sp.yaw);
+        self.apply_setpoint(sp.type_mask, position, [sp.vx, sp.vy, sp.vz], [sp.afx, sp.afy, sp.afz], sp.yaw);
     }
 
     // MAV_FRAME_*_INT are deprecated synonyms of the plain frames that clients still send.
@@ -275,18 +275,22 @@ impl Autopilot {
                 ))
             })
         };
-        self.apply_setpoint(sp.type_mask, position, [sp.vx, sp.vy, sp.vz], sp.yaw);
+        self.apply_setpoint(sp.type_mask, position, [sp.vx, sp.vy, sp.vz], [sp.afx, sp.afy, sp.afz], sp.yaw);
     }
 
     /// Interprets the type mask the way PX4's mavlink receiver does for the cases the stub
-    /// models: a full position setpoint (x, y, z used), else a full velocity setpoint; yaw when
-    /// not ignored. Anything else (acceleration/force only, partial axes) and non-finite
-    /// values are dropped, and then do not count towards the offboard stream.
+    /// models (`handle_message_set_position_target_*` in src/modules/mavlink/mavlink_receiver.cpp):
+    /// a full position setpoint (x, y, z used), else a full velocity setpoint; each velocity
+    /// and acceleration axis not ignored is feed-forward (acceleration unless FORCE_SET, which
+    /// the stub does not model); yaw when not ignored. Anything else (acceleration/force only,
+    /// partial position or velocity) and non-finite values are dropped, and then do not count
+    /// towards the offboard stream.
     fn apply_setpoint(
         &mut self,
         mask: PositionTargetTypemask,
         position: impl FnOnce() -> Option<Enu>,
         velocity_ned: [f32; 3],
+        acceleration_ned: [f32; 3],
         yaw: f32,
     ) {
         use PositionTargetTypemask as M;
@@ -296,16 +300,45 @@ impl Autopilot {
         let velocity_ignored = M::POSITION_TARGET_TYPEMASK_VX_IGNORE
             | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
             | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE;
-        let setpoint = if !mask.intersects(position_ignored) {
-            position().map(Setpoint::Position)
-        } else if !mask.intersects(velocity_ignored) {
-            let [n, e, d] = velocity_ned;
-            velocity_ned
-                .iter()
-                .all(|v| v.is_finite())
-                .then(|| Setpoint::Velocity(Enu::from_ned(n.into(), e.into(), d.into())))
+        // An ignored axis adds nothing (PX4 sets it NaN); a used one must be finite.
+        let axes = |values: [f32; 3], ignore: [M; 3]| -> Option<Enu> {
+            let used = |i: usize| {
+                if mask.contains(ignore[i]) {
+                    Some(0.0)
+                } else {
+                    values[i].is_finite().then_some(f64::from(values[i]))
+                }
+            };
+            Some(Enu::from_ned(used(0)?, used(1)?, used(2)?))
+        };
+        let velocity = axes(
+            velocity_ned,
+            [
+                M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
+                M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
+                M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+            ],
+        );
+        let acceleration = if mask.contains(M::POSITION_TARGET_TYPEMASK_FORCE_SET) {
+            Some(Enu::ZERO)
         } else {
-            None
+            axes(
+                acceleration_ned,
+                [
+                    M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+                ],
+            )
+        };
+        let setpoint = match (velocity, acceleration) {
+            (Some(velocity), Some(acceleration)) if !mask.intersects(position_ignored) => {
+                position().map(|at| Setpoint { position: Some(at), velocity, acceleration })
+            }
+            (Some(velocity), Some(acceleration)) if !mask.intersects(velocity_ignored) => {
+                Some(Setpoint { position: None, velocity, acceleration })
+            }
+            _ => None,
         };
         let Some(setpoint) = setpoint else {
             tracing::debug!(system_id = self.system_id, ?mask, "setpoint type not supported or not finite, dropped");
@@ -494,6 +527,43 @@ mod tests {
             ap.vehicle_mut().step(DT);
         }
         assert!(ap.vehicle().position().distance(target) < 0.05, "{:?}", ap.vehicle().position());
+    }
+
+    /// Streams a target moving north at 4 m/s in LOCAL_NED with `type_mask` (the velocity
+    /// fields always carry the target's velocity) for 20 s; how far behind the vehicle ends.
+    fn lag_with_mask(type_mask: u16) -> f64 {
+        let mut ap = autopilot();
+        ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_NAV_TAKEOFF, [f32::NAN; 7]));
+        run(&mut ap, 5.0);
+        let setpoint = |t: f64| {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: (4.0 * t) as f32,
+                z: -2.5,
+                vx: 4.0,
+                type_mask: PositionTargetTypemask::from_bits_retain(type_mask),
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            })
+        };
+        ap.handle(GCS, &setpoint(0.0));
+        let offboard = long(1, 1, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(ack(&ap.handle(GCS, &offboard)).result, MavResult::MAV_RESULT_ACCEPTED);
+        for i in 0..1000 {
+            ap.handle(GCS, &setpoint(f64::from(i) * DT));
+            ap.vehicle_mut().step(DT);
+        }
+        80.0 - (ap.vehicle().position() - ap.vehicle().home()).north
+    }
+
+    #[test]
+    fn velocity_feed_forward_is_used_unless_the_type_mask_ignores_it() {
+        let position_only = lag_with_mask(0x0DF8);
+        assert!((position_only - 4.0 / 0.95).abs() < 0.1, "PX4's P loop trails by v/MPC_XY_P: {position_only}");
+        let with_velocity = lag_with_mask(0x0DC0);
+        assert!(with_velocity.abs() < 0.1, "feed-forward tracks: {with_velocity}");
     }
 
     #[test]

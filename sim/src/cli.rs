@@ -94,7 +94,7 @@ pub struct SimArgs {
     #[arg(long, default_value_t = 3.0)]
     pub spawn_spacing_m: f64,
     /// Horizontal speed limit, MPC_XY_VEL_MAX (m/s).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 12.0)]
     pub max_h_speed: f64,
     /// Armed time from full to empty battery (sim s).
     #[arg(long, default_value_t = 1200.0)]

@@ -171,10 +171,21 @@ pub struct VehicleParams {
     pub max_up_speed_mps: f64,
     /// MPC_Z_VEL_MAX_DN.
     pub max_down_speed_mps: f64,
-    /// MPC_ACC_HOR.
+    /// MPC_ACC_HOR: the auto modes' horizontal acceleration.
     pub max_h_accel_mps2: f64,
-    /// MPC_ACC_UP_MAX / MPC_ACC_DOWN_MAX (one value for both directions).
+    /// MPC_ACC_UP_MAX / MPC_ACC_DOWN_MAX (one value for both directions); in OFFBOARD it stands
+    /// for the thrust limits.
     pub max_v_accel_mps2: f64,
+    /// MPC_XY_P: OFFBOARD's horizontal position gain, (m/s)/m.
+    pub xy_pos_gain: f64,
+    /// MPC_Z_P: OFFBOARD's vertical position gain, (m/s)/m.
+    pub z_pos_gain: f64,
+    /// MPC_XY_VEL_P_ACC: OFFBOARD's horizontal velocity gain, (m/s²)/(m/s).
+    pub xy_vel_gain: f64,
+    /// MPC_Z_VEL_P_ACC: OFFBOARD's vertical velocity gain, (m/s²)/(m/s).
+    pub z_vel_gain: f64,
+    /// MPC_TILTMAX_AIR (degrees): bounds OFFBOARD's horizontal acceleration to g·tan(tilt).
+    pub max_tilt_deg: f64,
     /// MPC_LAND_SPEED: descent rate of AUTO.LAND and the last RTL phase.
     pub land_speed_mps: f64,
     /// MPC_YAWRAUTO_MAX (deg/s): how fast the heading follows a yaw setpoint.
@@ -212,11 +223,16 @@ pub struct VehicleParams {
 impl Default for VehicleParams {
     fn default() -> Self {
         Self {
-            max_h_speed_mps: 10.0,
+            max_h_speed_mps: 12.0,
             max_up_speed_mps: 3.0,
             max_down_speed_mps: 1.5,
             max_h_accel_mps2: 3.0,
             max_v_accel_mps2: 3.0,
+            xy_pos_gain: 0.95,
+            z_pos_gain: 1.0,
+            xy_vel_gain: 1.8,
+            z_vel_gain: 4.0,
+            max_tilt_deg: 45.0,
             land_speed_mps: 0.7,
             max_yaw_rate_dps: 45.0,
             takeoff_alt_m: 2.5,
@@ -241,6 +257,10 @@ impl VehicleParams {
             ("max_down_speed_mps", self.max_down_speed_mps),
             ("max_h_accel_mps2", self.max_h_accel_mps2),
             ("max_v_accel_mps2", self.max_v_accel_mps2),
+            ("xy_pos_gain", self.xy_pos_gain),
+            ("z_pos_gain", self.z_pos_gain),
+            ("xy_vel_gain", self.xy_vel_gain),
+            ("z_vel_gain", self.z_vel_gain),
             ("land_speed_mps", self.land_speed_mps),
             ("max_yaw_rate_dps", self.max_yaw_rate_dps),
             ("takeoff_alt_m", self.takeoff_alt_m),
@@ -264,6 +284,12 @@ impl VehicleParams {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(config_error(&format!("vehicle.{name}"), format!("must be >= 0, got {v}")));
             }
+        }
+        if !(self.max_tilt_deg > 0.0 && self.max_tilt_deg < 90.0) {
+            return Err(config_error(
+                "vehicle.max_tilt_deg",
+                format!("must be between 0 and 90, got {}", self.max_tilt_deg),
+            ));
         }
         Ok(())
     }

@@ -1,11 +1,24 @@
-//! Point-mass kinematics with PX4-like speed and acceleration limits.
+//! Point-mass kinematics under PX4's two kinds of position control.
 //!
-//! Owns `PointMass` and the tracking law that stands in for PX4's position controller: the
-//! desired velocity points at the target with a square-root braking profile
-//! (`v = sqrt(2·a·d)`, so the vehicle can always stop in time), capped by the speed limits;
-//! the actual velocity moves towards it by at most `a·dt` per step. Horizontal and vertical
-//! motion are limited separately, as PX4's MPC_XY_* and MPC_Z_* parameters do.
-//! The ground is the plane `up = 0`.
+//! Owns `PointMass` and its two control laws:
+//! - [`PointMass::track`], OFFBOARD: PX4's multicopter position controller as it takes an
+//!   offboard setpoint (`src/modules/mc_pos_control/PositionControl/PositionControl.cpp`). A
+//!   P loop on position (MPC_XY_P, MPC_Z_P) plus the setpoint's velocity feed-forward gives
+//!   the velocity setpoint, limited by MPC_XY_VEL_MAX (the position term first, as
+//!   `ControlMath::constrainXY` does) and MPC_Z_VEL_MAX_UP/DN; a P loop on velocity
+//!   (MPC_XY_VEL_P_ACC, MPC_Z_VEL_P_ACC) plus the acceleration feed-forward gives the
+//!   acceleration, limited by the tilt (MPC_TILTMAX_AIR) horizontally and by the thrust
+//!   (here the vertical acceleration limit) vertically. So a vehicle given only a moving
+//!   position trails it by `speed / MPC_XY_P`, as PX4 does, and one given the velocity too
+//!   tracks it. PX4's velocity integrator and derivative are left out: they cancel drag and
+//!   wind, which a point mass does not have.
+//! - [`PointMass::step`], the auto modes (take-off, hold, RTL, land): the desired velocity
+//!   points at the target with a square-root braking profile (`v = sqrt(2·a·d)`, so the
+//!   vehicle can always stop in time, as PX4's auto-mode trajectories do), capped by the speed
+//!   limits; the velocity moves towards it by at most `a·dt` per step (MPC_ACC_HOR).
+//!
+//! Horizontal and vertical motion are limited separately, as PX4's MPC_XY_* and MPC_Z_*
+//! parameters do. The ground is the plane `up = 0`.
 
 use crate::config::VehicleParams;
 use crate::geo::Enu;
@@ -40,6 +53,28 @@ pub(crate) struct MotionTarget {
 impl MotionTarget {
     pub fn position(p: Enu) -> Self {
         Self { horizontal: Horizontal::Position { east: p.east, north: p.north }, vertical: Vertical::Position(p.up) }
+    }
+}
+
+/// An offboard setpoint as PX4's position controller takes it: the position to hold (`None`
+/// under velocity control) with velocity and acceleration feed-forward, zero on the axes the
+/// type mask ignores (PX4 leaves those NaN, which adds nothing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setpoint {
+    pub position: Option<Enu>,
+    pub velocity: Enu,
+    pub acceleration: Enu,
+}
+
+impl Setpoint {
+    /// Hold `at`, no feed-forward.
+    pub fn position(at: Enu) -> Self {
+        Self { position: Some(at), velocity: Enu::ZERO, acceleration: Enu::ZERO }
+    }
+
+    /// Fly at `velocity`.
+    pub fn velocity(velocity: Enu) -> Self {
+        Self { position: None, velocity, acceleration: Enu::ZERO }
     }
 }
 
@@ -97,6 +132,32 @@ impl PointMass {
         self.integrate(dt);
     }
 
+    /// Advances one step of `dt` seconds under PX4's offboard position control (module docs).
+    pub fn track(&mut self, sp: &Setpoint, p: &VehicleParams, dt: f64) {
+        let from_position = sp.position.map_or(Enu::ZERO, |at| {
+            let error = at - self.position;
+            Enu::new(p.xy_pos_gain * error.east, p.xy_pos_gain * error.north, p.z_pos_gain * error.up)
+        });
+        let (east, north) = constrain_xy(
+            (from_position.east, from_position.north),
+            (sp.velocity.east, sp.velocity.north),
+            p.max_h_speed_mps,
+        );
+        let up = (from_position.up + sp.velocity.up).clamp(-p.max_down_speed_mps, p.max_up_speed_mps);
+        let error = Enu::new(east, north, up) - self.velocity;
+        let mut accel = sp.acceleration
+            + Enu::new(p.xy_vel_gain * error.east, p.xy_vel_gain * error.north, p.z_vel_gain * error.up);
+        let h_limit = GRAVITY_MPS2 * p.max_tilt_deg.to_radians().tan();
+        let h = accel.horizontal_norm();
+        if h > h_limit {
+            accel.east *= h_limit / h;
+            accel.north *= h_limit / h;
+        }
+        accel.up = accel.up.clamp(-p.max_v_accel_mps2, p.max_v_accel_mps2);
+        self.velocity = self.velocity + accel * dt;
+        self.integrate(dt);
+    }
+
     /// Unpowered: falls under gravity, keeping its horizontal velocity, until the ground.
     pub fn fall(&mut self, dt: f64) {
         self.velocity.up -= GRAVITY_MPS2 * dt;
@@ -112,6 +173,27 @@ impl PointMass {
                 self.velocity = Enu::ZERO;
             }
         }
+    }
+}
+
+/// `v0 + v1` limited to `max`, giving up `v1` before `v0` (PX4's `ControlMath::constrainXY`,
+/// src/modules/mc_pos_control/PositionControl/ControlMath.cpp): the position term of the
+/// velocity setpoint keeps its share, the feed-forward gets what is left.
+fn constrain_xy(v0: (f64, f64), v1: (f64, f64), max: f64) -> (f64, f64) {
+    let norm = |(x, y): (f64, f64)| x.hypot(y);
+    let sum = (v0.0 + v1.0, v0.1 + v1.1);
+    let n0 = norm(v0);
+    if norm(sum) <= max {
+        sum
+    } else if n0 >= max {
+        (v0.0 / n0 * max, v0.1 / n0 * max)
+    } else {
+        // v0 + s·u1 on the circle of radius `max`, u1 the feed-forward's direction.
+        let n1 = norm(v1);
+        let u1 = (v1.0 / n1, v1.1 / n1);
+        let m = u1.0 * v0.0 + u1.1 * v0.1;
+        let s = -m + (m * m - (n0 * n0 - max * max)).sqrt();
+        (v0.0 + u1.0 * s, v0.1 + u1.1 * s)
     }
 }
 
@@ -169,6 +251,72 @@ mod tests {
             assert!(body.velocity.up >= -p.max_down_speed_mps - 1e-9);
         }
         assert!(body.position.up.abs() < 1e-6);
+    }
+
+    /// Follows a carrot moving east at `speed` for 60 s (after 1 s at rest); the distance
+    /// behind it at the end. `feed_forward`: the setpoint carries the carrot's velocity.
+    fn lag_behind_a_carrot(speed: f64, feed_forward: bool) -> f64 {
+        let p = VehicleParams::default();
+        let mut body = PointMass::at_rest(Enu::new(0.0, 0.0, 20.0));
+        let steps = (61.0 / DT) as usize;
+        for i in 1..=steps {
+            let t = (i as f64 * DT - 1.0).max(0.0);
+            let velocity = if t > 0.0 && feed_forward { Enu::new(speed, 0.0, 0.0) } else { Enu::ZERO };
+            let sp = Setpoint { position: Some(Enu::new(speed * t, 0.0, 20.0)), velocity, acceleration: Enu::ZERO };
+            body.track(&sp, &p, DT);
+        }
+        speed * 60.0 - body.position.east
+    }
+
+    #[test]
+    fn offboard_position_alone_lags_by_speed_over_the_gain_as_px4() {
+        let gain = VehicleParams::default().xy_pos_gain;
+        for speed in [3.0, 6.0] {
+            let lag = lag_behind_a_carrot(speed, false);
+            // Within one step's travel: the discrete loop's own lag.
+            assert!(
+                (lag - speed / gain).abs() <= speed * DT + 1e-9,
+                "{speed} m/s: {lag} m behind, PX4: {}",
+                speed / gain
+            );
+        }
+    }
+
+    #[test]
+    fn offboard_velocity_feed_forward_tracks_the_carrot() {
+        for speed in [3.0, 6.0] {
+            let lag = lag_behind_a_carrot(speed, true);
+            assert!(lag.abs() <= speed * DT + 1e-9, "{speed} m/s: {lag} m behind");
+        }
+    }
+
+    #[test]
+    fn offboard_step_respects_speed_tilt_and_climb_limits() {
+        let p = VehicleParams::default();
+        let mut body = PointMass::at_rest(Enu::new(0.0, 0.0, 10.0));
+        let sp = Setpoint::position(Enu::new(300.0, 0.0, 40.0));
+        let tilt_accel = GRAVITY_MPS2 * p.max_tilt_deg.to_radians().tan();
+        let (mut max_h, mut max_up) = (0.0_f64, 0.0_f64);
+        for _ in 0..(90.0 / DT) as usize {
+            let before = body.velocity;
+            body.track(&sp, &p, DT);
+            let dv = body.velocity - before;
+            assert!(dv.horizontal_norm() <= tilt_accel * DT + 1e-9);
+            assert!(dv.up.abs() <= p.max_v_accel_mps2 * DT + 1e-9);
+            max_h = max_h.max(body.velocity.horizontal_norm());
+            max_up = max_up.max(body.velocity.up);
+        }
+        assert!(max_h <= p.max_h_speed_mps + 0.05 && max_h > p.max_h_speed_mps - 0.05, "{max_h}");
+        assert!(max_up <= p.max_up_speed_mps + 0.05, "{max_up}");
+        assert!(body.position.distance(Enu::new(300.0, 0.0, 40.0)) < 0.01, "{:?}", body.position);
+    }
+
+    #[test]
+    fn feed_forward_gives_way_to_the_position_term_at_the_speed_limit() {
+        assert_eq!(constrain_xy((3.0, 0.0), (4.0, 0.0), 12.0), (7.0, 0.0), "within the limit: the sum");
+        assert_eq!(constrain_xy((15.0, 0.0), (0.0, 5.0), 12.0), (12.0, 0.0), "position term alone over it");
+        let (x, y) = constrain_xy((6.0, 0.0), (0.0, 20.0), 10.0);
+        assert!((x - 6.0).abs() < 1e-12 && (x.hypot(y) - 10.0).abs() < 1e-12, "({x}, {y})");
     }
 
     #[test]

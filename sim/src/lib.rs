@@ -2,7 +2,9 @@
 //!
 //! Stands in for N PX4 SITL instances: each vehicle speaks MAVLink 2 (common dialect) over
 //! real UDP, behaves like PX4's commander/navigator for arming, modes, offboard control and
-//! failsafes, and flies as a point mass with PX4's speed and acceleration limits. It is
+//! failsafes, and flies as a point mass under PX4's multicopter position control (OFFBOARD:
+//! its P loops with velocity and acceleration feed-forward; auto modes: a braking profile
+//! under PX4's speed and acceleration limits, [`kinematics`]). It is
 //! meant for the executor's `--dry-run`, for tests, and as `swarm-exec sim`.
 //!
 //! ## Network

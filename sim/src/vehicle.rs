@@ -25,6 +25,7 @@
 
 use crate::config::{OffboardLossAction, VehicleParams};
 use crate::geo::Enu;
+pub use crate::kinematics::Setpoint;
 use crate::kinematics::{stopping_point, Horizontal, MotionTarget, PointMass, Vertical};
 use crate::mode::{FlightMode, LandedState};
 use std::f64::consts::{PI, TAU};
@@ -48,15 +49,14 @@ pub enum CommandResult {
     Denied(&'static str),
 }
 
-/// An offboard setpoint in the common ENU frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Setpoint {
-    Position(Enu),
-    Velocity(Enu),
-}
-
 /// Heading in radians, compass convention (0 = north, clockwise), as MAVLink's yaw.
 pub type HeadingRad = f64;
+
+/// The position controller's input: PX4 runs its auto modes and OFFBOARD differently.
+enum Control {
+    Auto(MotionTarget),
+    Offboard(Setpoint),
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Guidance {
@@ -387,8 +387,10 @@ impl Vehicle {
         self.check_failsafes(now);
 
         if self.armed {
-            let target = self.motion_target();
-            self.body.step(&target, &self.params, dt);
+            match self.control() {
+                Control::Auto(target) => self.body.step(&target, &self.params, dt),
+                Control::Offboard(setpoint) => self.body.track(&setpoint, &self.params, dt),
+            }
             self.turn(dt);
         } else if !self.on_ground {
             self.body.fall(dt);
@@ -442,35 +444,31 @@ impl Vehicle {
         }
     }
 
-    fn motion_target(&mut self) -> MotionTarget {
+    /// What the position controller does now: an auto mode's target, or the offboard setpoint.
+    fn control(&mut self) -> Control {
         let p = self.body.position;
+        let auto = Control::Auto;
         match self.guidance {
-            Guidance::Ground => MotionTarget::position(Enu::new(p.east, p.north, 0.0)),
-            Guidance::Hold(at) => MotionTarget::position(at),
-            Guidance::Takeoff { east, north, up } => MotionTarget::position(Enu::new(east, north, up)),
-            Guidance::RtlClimb { up } => MotionTarget {
+            Guidance::Ground => auto(MotionTarget::position(Enu::new(p.east, p.north, 0.0))),
+            Guidance::Hold(at) => auto(MotionTarget::position(at)),
+            Guidance::Takeoff { east, north, up } => auto(MotionTarget::position(Enu::new(east, north, up))),
+            Guidance::RtlClimb { up } => auto(MotionTarget {
                 horizontal: Horizontal::Velocity { east: 0.0, north: 0.0 },
                 vertical: Vertical::Position(up),
-            },
-            Guidance::RtlReturn { up } => MotionTarget::position(Enu::new(self.home.east, self.home.north, up)),
-            Guidance::Descend { east, north } => MotionTarget {
+            }),
+            Guidance::RtlReturn { up } => auto(MotionTarget::position(Enu::new(self.home.east, self.home.north, up))),
+            Guidance::Descend { east, north } => auto(MotionTarget {
                 horizontal: Horizontal::Position { east, north },
                 vertical: Vertical::Velocity(-self.params.land_speed_mps),
-            },
+            }),
             Guidance::Offboard => match self.offboard.latest {
-                Some((sp, heading)) => {
+                Some((setpoint, heading)) => {
                     if heading.is_some() {
                         self.target_heading = heading;
                     }
-                    match sp {
-                        Setpoint::Position(at) => MotionTarget::position(at),
-                        Setpoint::Velocity(v) => MotionTarget {
-                            horizontal: Horizontal::Velocity { east: v.east, north: v.north },
-                            vertical: Vertical::Velocity(v.up),
-                        },
-                    }
+                    Control::Offboard(setpoint)
                 }
-                None => MotionTarget::position(p),
+                None => Control::Offboard(Setpoint::position(p)),
             },
         }
     }
@@ -543,7 +541,7 @@ mod tests {
         let every = (1.0 / hz / DT).round() as usize;
         for i in 0..(seconds / DT).round() as usize {
             if i % every == 0 {
-                v.offboard_setpoint(Setpoint::Position(at), None);
+                v.offboard_setpoint(Setpoint::position(at), None);
             }
             v.step(DT);
         }
@@ -646,13 +644,13 @@ mod tests {
         let mut v = airborne(10.0);
         let at = Enu::new(10.0, 10.0, 10.0);
         assert!(matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)), "no setpoint yet");
-        v.offboard_setpoint(Setpoint::Position(at), None);
+        v.offboard_setpoint(Setpoint::position(at), None);
         run(&mut v, 1.02);
         assert!(
             matches!(v.set_mode(FlightMode::Offboard), CommandResult::TemporarilyRejected(_)),
             "the setpoint is older than COM_OF_LOSS_T"
         );
-        v.offboard_setpoint(Setpoint::Position(at), None);
+        v.offboard_setpoint(Setpoint::position(at), None);
         run(&mut v, 0.5);
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
         assert_eq!(v.mode(), FlightMode::Offboard);
@@ -823,16 +821,16 @@ mod tests {
     fn offboard_velocity_setpoint_is_clamped() {
         let mut v = airborne(10.0);
         for _ in 0..(1.5 / DT) as usize {
-            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
+            v.offboard_setpoint(Setpoint::velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
             v.step(DT);
         }
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
         for _ in 0..(10.0 / DT) as usize {
-            v.offboard_setpoint(Setpoint::Velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
+            v.offboard_setpoint(Setpoint::velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
             v.step(DT);
         }
-        assert!((v.velocity().east - 10.0).abs() < 1e-6);
-        assert!((v.velocity().up - 3.0).abs() < 1e-6);
+        assert!((v.velocity().east - v.params().max_h_speed_mps).abs() < 1e-6, "{:?}", v.velocity());
+        assert!((v.velocity().up - v.params().max_up_speed_mps).abs() < 1e-6);
         assert!((v.heading() - PI / 2.0).abs() < 1e-6, "turned east");
     }
 }

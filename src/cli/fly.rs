@@ -229,6 +229,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             )));
         }
         config.speedup = speedup;
+        config.cruise_speed_mps = mission.fleet.speed_mps;
         config.lost_after_s = lost_after_s;
         config.security = Security {
             system_id: args.system_id,

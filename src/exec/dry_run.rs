@@ -76,8 +76,12 @@ pub async fn dry_run(
     let mut stub_sockets: Vec<SocketAddr> = sitl.endpoints().iter().map(|e| e.local).collect();
     stub_sockets.dedup();
     let endpoints = stub_sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect();
-    let mut config =
-        FleetConfig { endpoints, speedup: dry.speedup, ..FleetConfig::px4_sitl(mission.fleet.size, origin) };
+    let mut config = FleetConfig {
+        endpoints,
+        speedup: dry.speedup,
+        cruise_speed_mps: mission.fleet.speed_mps,
+        ..FleetConfig::px4_sitl(mission.fleet.size, origin)
+    };
     config.security.signing_key = dry.signing_key.clone();
     let result = async {
         let fleet = Fleet::connect(config).await?;

@@ -9,10 +9,11 @@
 //! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
 //! 3. lets every free vehicle decide, in the simulator's order, with the chosen policy on the
 //!    live state (a budgeted planner first re-plans from that state on the planner thread);
-//! 4. flies each travelling vehicle's setpoint along the straight leg at the fleet speed (a
-//!    carrot moving at v, so PX4's own speed limits do not change the schedule), at its own
-//!    altitude layer, checked against the geofence; a vehicle sent home flies to its home and
-//!    hovers there.
+//! 4. gives each travelling vehicle its straight leg as a [`Carrot`] that takes the
+//!    simulator's travel time (distance / fleet speed, so PX4's own speed limits do not change
+//!    the schedule), at its own altitude layer, checked against the geofence; the setpoints
+//!    carry the carrot's velocity and acceleration, so the vehicle keeps up with it. A vehicle
+//!    sent home flies to its home and hovers there.
 //!
 //! The loop ends when every vehicle is home or lost (or the simulator says nothing more can
 //! happen; timers of tasks nobody waits for do not keep it alive), on a fatal error, or on
@@ -30,7 +31,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
-use super::fleet::{Enu, Fleet, FleetError, FlightMode, VehicleStatus};
+use super::fleet::{Carrot, Enu, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
@@ -39,7 +40,7 @@ use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use crate::alloc::report::{Report, RunInfo};
-use crate::alloc::{distance, AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
+use crate::alloc::{AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
@@ -470,7 +471,7 @@ impl<'m> Loop<'m> {
                 self.decide(now).await?;
             }
             self.dispatch_new_legs(now);
-            self.steer(now)?;
+            self.steer()?;
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
                 progress(&self.sim, now);
@@ -708,24 +709,20 @@ impl<'m> Loop<'m> {
         self.fleet.status()[v].home.map_or(self.mission.depot, |h| Point { x: h.x, y: h.y })
     }
 
-    /// Moves every travelling vehicle's carrot along its leg (a vehicle home hovers there).
-    fn steer(&mut self, now: Seconds) -> Result<(), OutsideFence> {
-        let speed = self.problem.speed;
+    /// Gives every vehicle its leg's carrot (a vehicle home hovers there; waiting and working
+    /// vehicles hold at their slot, the leg's end), both ends checked against the geofence,
+    /// which is a box: the straight leg between them stays inside.
+    fn steer(&mut self) -> Result<(), OutsideFence> {
         for v in 0..self.problem.agents {
             let Some(leg) = self.legs[v] else { continue };
             if self.lost[v] {
                 continue;
             }
-            let length = distance(leg.from, leg.to);
-            let f = if length > 0.0 { ((now - leg.depart) * speed / length).clamp(0.0, 1.0) } else { 1.0 };
-            let target = Target {
-                x: leg.from.x + (leg.to.x - leg.from.x) * f,
-                y: leg.from.y + (leg.to.y - leg.from.y) * f,
-                up: self.options.layers.altitude(v),
-            };
-            // Waiting and working vehicles hold at their slot: the carrot stays at the leg's end.
-            let target = self.fence.check(target)?;
-            self.fleet.set_target(v, Enu { x: target.x, y: target.y, up: target.up });
+            let up = self.options.layers.altitude(v);
+            let end = |p: Point| self.fence.check(Target { x: p.x, y: p.y, up }).map(|t| Enu::new(t.x, t.y, t.up));
+            // The fleet's clock runs from its connection, mission time from `t0`.
+            let carrot = Carrot::leg(end(leg.from)?, end(leg.to)?, self.t0 + leg.depart, self.problem.speed);
+            self.fleet.set_target(v, carrot);
         }
         Ok(())
     }

@@ -32,6 +32,8 @@ pub struct FleetConfig {
     pub speedup: f64,
     /// Setpoints per mission second, ≥ 10.
     pub setpoint_rate_hz: f64,
+    /// Speed of the flights home ([`super::Fleet::fly_home`]), m/s: the mission's fleet speed.
+    pub cruise_speed_mps: f64,
     /// Telemetry silence after which a vehicle is lost.
     pub lost_after_s: f64,
     /// How long [`super::Fleet::connect`] waits for every vehicle's HEARTBEAT and position.
@@ -55,6 +57,8 @@ impl FleetConfig {
             origin,
             speedup: 1.0,
             setpoint_rate_hz: 20.0,
+            // PX4's MPC_XY_CRUISE default.
+            cruise_speed_mps: 5.0,
             lost_after_s: 2.0,
             connect_timeout_s: 30.0,
             return_timeout_s: 600.0,
@@ -78,6 +82,7 @@ impl FleetConfig {
             return bad(format!("setpoint rate must be at least 10 Hz, got {}", self.setpoint_rate_hz));
         }
         for (name, s) in [
+            ("cruise_speed_mps", self.cruise_speed_mps),
             ("lost_after_s", self.lost_after_s),
             ("connect_timeout_s", self.connect_timeout_s),
             ("return_timeout_s", self.return_timeout_s),

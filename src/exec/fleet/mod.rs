@@ -51,6 +51,7 @@
 //! - **return_all**: NAV_RETURN_TO_LAUNCH to every vehicle not landed (NAV_LAND if RTL is
 //!   refused, disarm if still on the ground), then waits until they are down and disarmed.
 
+mod carrot;
 mod clock;
 mod command;
 mod config;
@@ -68,6 +69,7 @@ mod setup_signing;
 mod stream;
 mod vehicle;
 
+pub use carrot::Carrot;
 pub use clock::Clock;
 pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
@@ -250,10 +252,10 @@ impl Fleet {
         self.shared.vehicles.len()
     }
 
-    /// From the next setpoint on, `vehicle` flies to `target`. Non-blocking. Ignored (and
+    /// From the next setpoint on, `vehicle` follows `target`. Non-blocking. Ignored (and
     /// logged) for an unknown vehicle, a non-finite target, or a vehicle not flying (take-off
     /// starts the stream; a landed vehicle stays down).
-    pub fn set_target(&self, vehicle: usize, target: Enu) {
+    pub fn set_target(&self, vehicle: usize, target: Carrot) {
         let Some(slot) = self.shared.vehicles.get(vehicle) else {
             tracing::warn!(vehicle, "set_target: no such vehicle");
             return;

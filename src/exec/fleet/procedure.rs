@@ -8,6 +8,7 @@
 //! vehicle is (NAV_LAND with NaN coordinates, navigator's land mode), so the centring decides
 //! where it touches down.
 
+use super::carrot::Carrot;
 use super::command::{self, Command};
 use super::vehicle::{main_mode, system_id, Telemetry};
 use super::{lock, Enu, Fleet, FleetError, FlightMode, LandedState, Shared, REQUEST_HOME};
@@ -220,7 +221,7 @@ impl Shared {
         }
         let p = t.position.unwrap_or_default(); // known since connect
         let slot = &self.vehicles[vehicle];
-        let target = Enu::new(p.x, p.y, altitude);
+        let target = Carrot::fixed(Enu::new(p.x, p.y, altitude));
         for attempt in 1..=TAKEOFF_ATTEMPTS {
             lock(&slot.stream).set_target(target);
             let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
@@ -279,7 +280,7 @@ impl Shared {
         let flying = t.armed && t.landed_state == LandedState::InAir && t.mode() != Some(FlightMode::AutoLand);
         let Some(position) = t.position.filter(|_| flying && !self.is_lost(&t)) else { return Ok(false) };
         let slot = &self.vehicles[vehicle];
-        lock(&slot.stream).set_target(position);
+        lock(&slot.stream).set_target(Carrot::fixed(position));
         let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
         // Streamed first even if still in OFFBOARD: its offboard-loss failsafe may be about to
         // fire for the gap the crash left, and OFFBOARD counts only once it is past.
@@ -319,8 +320,11 @@ impl Shared {
             }
         };
         let position = t.position.unwrap_or_default();
-        let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.up);
-        lock(&slot.stream).set_target(Enu::new(home.x, home.y, transit_up));
+        let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.end().up);
+        let from = Enu::new(position.x, position.y, transit_up);
+        let leg =
+            Carrot::leg(from, Enu::new(home.x, home.y, transit_up), self.clock.now_s(), self.config.cruise_speed_mps);
+        lock(&slot.stream).set_target(leg);
         let centred = |t: &Telemetry| {
             t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_CENTRE_M)
                 && t.velocity.norm() <= HOME_SPEED_MPS

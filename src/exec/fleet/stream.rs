@@ -3,9 +3,10 @@
 //! runtime whose one ticker sends every vehicle's setpoint), so that the flight loop, a dry
 //! run's stub or a burst of telemetry on the main runtime never delays them.
 //!
-//! Owns [`StreamState`] (the target, since when it has been streaming without a gap, the
-//! achieved rate, the largest interval between two setpoints), the thread and the message
-//! builder [`setpoint`].
+//! Owns [`StreamState`] (the [`Carrot`] it follows, since when it has been streaming without a
+//! gap, the achieved rate, the largest interval between two setpoints), the thread and the
+//! message builder [`setpoint`]: each setpoint is the carrot's position, velocity and
+//! acceleration at the moment it is sent.
 //!
 //! Why a stream: PX4 enters OFFBOARD only while setpoints are arriving, and leaves it (its
 //! offboard-loss failsafe, COM_OF_LOSS_T) when they stop, so the current target is resent at a
@@ -14,7 +15,8 @@
 //! the vehicle the executor can no longer watch), and a stream stops by itself once its
 //! vehicle, having been armed, is on the ground and disarmed.
 
-use super::frame::{global_from_horizontal, Enu};
+use super::carrot::{Carrot, Motion};
+use super::frame::global_from_horizontal;
 use super::link::AUTOPILOT_COMPONENT_ID;
 use super::vehicle::system_id;
 use super::{lock, Shared};
@@ -23,14 +25,15 @@ use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SE
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-/// Position only: velocity, acceleration, yaw and yaw rate ignored (0b0000_1101_1111_1000).
-const POSITION_ONLY: u16 = 0x0DF8;
+/// Position with velocity and acceleration feed-forward; yaw and yaw rate ignored
+/// (0b0000_1100_0000_0000).
+const POSITION_VELOCITY_ACCELERATION: u16 = 0x0C00;
 /// Window over which the achieved setpoint rate is measured (mission seconds).
 const RATE_WINDOW_S: f64 = 1.0;
 
 #[derive(Debug, Clone, Default)]
 pub(crate) struct StreamState {
-    target: Option<Enu>,
+    target: Option<Carrot>,
     /// Mission time of the first setpoint sent in the current gap-free run.
     streaming_since_s: Option<f64>,
     /// The vehicle was seen armed during this stream (so on-ground-and-disarmed means landed).
@@ -44,8 +47,8 @@ pub(crate) struct StreamState {
 }
 
 impl StreamState {
-    /// Flies to `target` from the next setpoint on; starts the stream if it was stopped.
-    pub fn set_target(&mut self, target: Enu) {
+    /// Follows `target` from the next setpoint on; starts the stream if it was stopped.
+    pub fn set_target(&mut self, target: Carrot) {
         if self.target.is_none() {
             self.streaming_since_s = None;
             self.armed_seen = false;
@@ -59,7 +62,7 @@ impl StreamState {
         self.last_sent_s = None;
     }
 
-    pub fn target(&self) -> Option<Enu> {
+    pub fn target(&self) -> Option<Carrot> {
         self.target
     }
 
@@ -118,19 +121,27 @@ impl RateMeter {
     }
 }
 
-/// The setpoint message for `target`, or `None` if it has no global position.
+/// The setpoint message for the carrot's `motion`, or `None` if it has no global position.
+/// Velocity and acceleration are NED, as the message wants them.
 #[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
-pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, target: Enu, time_boot_ms: u32) -> Option<MavMessage> {
-    let (lat_int, lon_int) = global_from_horizontal(origin, target.x, target.y)?;
-    if !target.up.is_finite() {
+pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, motion: Motion, time_boot_ms: u32) -> Option<MavMessage> {
+    let Motion { position, velocity: v, acceleration: a } = motion;
+    let (lat_int, lon_int) = global_from_horizontal(origin, position.x, position.y)?;
+    if !(position.up.is_finite() && v.is_finite() && a.is_finite()) {
         return None;
     }
     Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
         time_boot_ms,
         lat_int,
         lon_int,
-        alt: target.up as f32,
-        type_mask: PositionTargetTypemask::from_bits_retain(POSITION_ONLY),
+        alt: position.up as f32,
+        vx: v.y as f32,
+        vy: v.x as f32,
+        vz: -v.up as f32,
+        afx: a.y as f32,
+        afy: a.x as f32,
+        afz: -a.up as f32,
+        type_mask: PositionTargetTypemask::from_bits_retain(POSITION_VELOCITY_ACCELERATION),
         target_system: system_id(vehicle),
         target_component: AUTOPILOT_COMPONENT_ID,
         // Altitude relative to home: independent of each vehicle's AMSL estimate and local
@@ -205,7 +216,7 @@ fn tick(shared: &Shared, vehicle: usize) {
         stream.last_sent_s = None;
         return;
     }
-    let Some(msg) = setpoint(vehicle, &shared.config.origin, target, (now * 1e3) as u32) else {
+    let Some(msg) = setpoint(vehicle, &shared.config.origin, target.at(now), (now * 1e3) as u32) else {
         tracing::warn!(vehicle, ?target, "target has no global position; stream stopped");
         stream.stop();
         return;
@@ -218,31 +229,39 @@ fn tick(shared: &Shared, vehicle: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::exec::fleet::Enu;
 
     const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 
     #[test]
-    fn setpoint_is_global_relative_position_only() {
-        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, Enu::new(0.0, 0.0, 12.5), 1234)
-        else {
+    fn setpoint_is_global_relative_with_ned_feed_forward() {
+        let motion = Motion {
+            position: Enu::new(0.0, 0.0, 12.5),
+            velocity: Enu::new(4.0, 3.0, 0.5),
+            acceleration: Enu::new(-1.0, 2.0, 0.0),
+        };
+        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, motion, 1234) else {
             panic!("no setpoint")
         };
         assert_eq!((sp.target_system, sp.target_component), (3, 1));
         #[allow(deprecated)]
         let frame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
         assert_eq!(sp.coordinate_frame, frame);
-        assert_eq!(sp.type_mask.bits(), 0b0000_1101_1111_1000);
+        assert_eq!(sp.type_mask.bits(), 0b0000_1100_0000_0000, "yaw and yaw rate ignored, the rest used");
         assert_eq!((sp.lat_int, sp.lon_int, sp.alt, sp.time_boot_ms), (473_977_420, 85_455_940, 12.5, 1234));
-        assert!(setpoint(0, &ORIGIN, Enu::new(0.0, 0.0, f64::NAN), 0).is_none());
+        assert_eq!((sp.vx, sp.vy, sp.vz), (3.0, 4.0, -0.5), "north, east, down");
+        assert_eq!((sp.afx, sp.afy, sp.afz), (2.0, -1.0, 0.0));
+        let nan = Motion { position: Enu::new(0.0, 0.0, f64::NAN), ..motion };
+        assert!(setpoint(0, &ORIGIN, nan, 0).is_none());
     }
 
     #[test]
     fn state_restarts_and_measures_its_rate() {
         let mut s = StreamState::default();
         assert_eq!(s.streamed_for_s(5.0), 0.0);
-        s.set_target(Enu::new(1.0, 2.0, 3.0));
+        s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
         s.streaming_since_s = Some(4.0);
-        s.set_target(Enu::new(5.0, 2.0, 3.0));
+        s.set_target(Carrot::fixed(Enu::new(5.0, 2.0, 3.0)));
         assert_eq!(s.streamed_for_s(5.5), 1.5, "a new target does not restart a running stream");
         for i in 0..=40 {
             s.record_sent(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s, then one late setpoint
@@ -253,7 +272,7 @@ mod tests {
         assert_eq!(s.rate_hz(9.0), 0.0, "stalled");
         s.stop();
         assert_eq!((s.target(), s.streamed_for_s(10.0)), (None, 0.0));
-        s.set_target(Enu::new(1.0, 2.0, 3.0));
+        s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
         s.record_sent(20.0);
         assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "a stopped stream's pause is no gap");
     }
