@@ -132,6 +132,10 @@ pub struct SimArgs {
     /// sign everything, act only on validly signed frames and unsigned HEARTBEAT/RADIO_STATUS.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// Also stream every vehicle's telemetry to a ground station at HOST:PORT, as PX4 SITL does
+    /// to 14550 (e.g. 127.0.0.1:14550 for QGroundControl); its commands are handled as PX4 would.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub gcs: Option<std::net::SocketAddr>,
 }
 
 /// The flag that sets a [`SitlConfig`] field (as [`SitlError::Config`] names it), if one does.
@@ -191,6 +195,7 @@ impl SimArgs {
                 ..VehicleParams::default()
             },
             seed: self.seed,
+            gcs: self.gcs,
             signing_key: match &self.signing_key {
                 Some(path) => Some(
                     crate::signing::SigningKey::from_file(path)
@@ -257,6 +262,9 @@ pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
     for e in handle.endpoints() {
         let remote = e.remote.map_or("the first client heard".to_string(), |r| r.to_string());
         println!("vehicle {} sysid {}: listening {} sending to {remote}", e.index, e.system_id, e.local);
+    }
+    if let Some(gcs) = handle.config().gcs {
+        println!("ground station link: sending every vehicle's telemetry to {gcs}");
     }
     println!("swarm-sitl ready: {} vehicle(s), speedup {}", handle.endpoints().len(), handle.clock().speedup());
     let clock = handle.clock();

@@ -7,7 +7,7 @@
 use crate::error::SitlError;
 use crate::geo::GeoPoint;
 use crate::mode::FlightMode;
-use std::net::{IpAddr, Ipv4Addr};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 /// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on one ephemeral
 /// port that waits for a client ([`Ports::EPHEMERAL`]), at PX4 SITL's default home, in real time.
@@ -41,6 +41,10 @@ pub struct SitlConfig {
     /// MAVLink 2 signing (see [`crate::link`]): sign everything sent, act only on validly
     /// signed frames (and unsigned HEARTBEAT / RADIO_STATUS), as PX4 with a key does.
     pub signing_key: Option<crate::signing::SigningKey>,
+    /// A ground station's address, as PX4 SITL's GCS link (each instance also streams to UDP
+    /// 14550): every vehicle's telemetry goes there too, from a socket of its own, and what
+    /// arrives from it is handled as from any client (its replies go back to it). Off: `None`.
+    pub gcs: Option<SocketAddr>,
 }
 
 impl Default for SitlConfig {
@@ -59,6 +63,7 @@ impl Default for SitlConfig {
             faults: Vec::new(),
             seed: 0,
             signing_key: None,
+            gcs: None,
         }
     }
 }

@@ -179,7 +179,7 @@ async fn run_world(
             }
             Some(m) = inbound.recv() => {
                 for reply in lock(&world).deliver(m.vehicle, m.header, &m.msg) {
-                    outbound.send(m.vehicle, &reply);
+                    outbound.reply(m.link, m.vehicle, &reply);
                 }
             }
             _ = stop.changed() => break,

@@ -22,6 +22,12 @@
 //! one only validly signed (what [`admitted`] lets through). PX4 also writes the key to its SD
 //! card; the stub keeps it for the life of the process.
 //!
+//! The GCS link ([`SitlConfig::gcs`]), as PX4 SITL's link to a ground station on 14550: one
+//! more socket, sending every vehicle's telemetry to the ground station (and moving its reply
+//! address as the others do); what arrives there is dispatched by target system and handled
+//! like anything else, and the replies go back on the link the message came in on. Link
+//! faults model the executor's radio; the GCS link has none.
+//!
 //! Loss is decided per MAVLink message by a ChaCha8 RNG seeded with the config seed, one
 //! stream per vehicle and direction, so a run is reproducible for a given seed and traffic.
 //! Latency is in sim seconds, turned into wall time with the speedup; a constant delay keeps
@@ -55,10 +61,20 @@ pub struct VehicleEndpoint {
     pub remote: Option<SocketAddr>,
 }
 
+/// Which link a message came in on, so its replies go back there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Link {
+    /// The vehicle's radio socket (the executor's, or any client's).
+    Radio,
+    /// The ground station's ([`SitlConfig::gcs`]).
+    Gcs,
+}
+
 /// A decoded message for one vehicle.
 #[derive(Debug, Clone)]
 pub(crate) struct Inbound {
     pub vehicle: usize,
+    pub link: Link,
     pub header: MavHeader,
     pub msg: MavMessage,
 }
@@ -191,6 +207,7 @@ fn admitted(frame: &signing::Frame, signed_link: bool) -> (bool, bool) {
 /// The bound sockets, before the tasks start.
 pub(crate) struct Network {
     sockets: Vec<Arc<Socket>>,
+    gcs: Option<Arc<Socket>>,
     /// Socket index of each vehicle.
     socket_of: Vec<usize>,
     quality: Vec<LinkQuality>,
@@ -224,6 +241,17 @@ impl Network {
                 signer: Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id)))),
             }));
         }
+        let gcs = match config.gcs {
+            Some(gcs) => {
+                let listen = addr(0);
+                let socket =
+                    UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
+                let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
+                let signer = Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id))));
+                Some(Arc::new(Socket { socket, link_id, peer: Mutex::new(Some(gcs)), signer }))
+            }
+            None => None,
+        };
         let socket_of: Vec<usize> = (0..n).map(|i| if shared { 0 } else { i }).collect();
         let endpoints = (0..n)
             .map(|i| {
@@ -236,7 +264,7 @@ impl Network {
                 }
             })
             .collect();
-        Ok(Network { sockets, socket_of, quality: link_qualities(config), endpoints })
+        Ok(Network { sockets, gcs, socket_of, quality: link_qualities(config), endpoints })
     }
 
     pub fn endpoints(&self) -> &[VehicleEndpoint] {
@@ -268,10 +296,17 @@ impl Network {
                 .collect();
             let receiver = Receiver {
                 socket: socket.clone(),
+                link: Link::Radio,
                 shared: matches!(config.ports, Ports::Shared { .. }),
                 paths,
                 to_world: to_world.clone(),
             };
+            receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
+        }
+        if let Some(gcs) = &self.gcs {
+            let paths = (0..n).map(|v| (v, Path::new(config.seed, 0, 0.0, None))).collect();
+            let receiver =
+                Receiver { socket: gcs.clone(), link: Link::Gcs, shared: true, paths, to_world: to_world.clone() };
             receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
         }
         let paths = (0..n)
@@ -284,8 +319,14 @@ impl Network {
             })
             .collect();
         let system_ids = self.endpoints.iter().map(|e| e.system_id).collect();
-        let outbound =
-            Outbound { sockets: self.sockets, socket_of: self.socket_of, system_ids, paths, sequence: vec![0; n] };
+        let outbound = Outbound {
+            sockets: self.sockets,
+            gcs: self.gcs,
+            socket_of: self.socket_of,
+            system_ids,
+            paths,
+            sequence: vec![0; n],
+        };
         (outbound, receivers)
     }
 }
@@ -293,6 +334,7 @@ impl Network {
 /// The sending side, owned by the world loop.
 pub(crate) struct Outbound {
     sockets: Vec<Arc<Socket>>,
+    gcs: Option<Arc<Socket>>,
     socket_of: Vec<usize>,
     system_ids: Vec<u8>,
     paths: Vec<Path<Vec<u8>>>,
@@ -300,11 +342,34 @@ pub(crate) struct Outbound {
 }
 
 impl Outbound {
-    /// Sends `msg` as vehicle `vehicle` (subject to its link's loss and latency).
+    /// Sends telemetry `msg` as vehicle `vehicle`: on its radio (subject to its link's loss
+    /// and latency) and to the ground station.
     pub fn send(&mut self, vehicle: usize, msg: &MavMessage) {
+        let seq = self.next_sequence(vehicle);
+        self.radio(vehicle, seq, msg);
+        if let Some(gcs) = &self.gcs {
+            send_on(gcs, self.system_ids[vehicle], seq, msg);
+        }
+    }
+
+    /// Sends `msg` as vehicle `vehicle` back on the link that asked for it.
+    pub fn reply(&mut self, link: Link, vehicle: usize, msg: &MavMessage) {
+        let seq = self.next_sequence(vehicle);
+        match (link, &self.gcs) {
+            (Link::Gcs, Some(gcs)) => send_on(gcs, self.system_ids[vehicle], seq, msg),
+            _ => self.radio(vehicle, seq, msg),
+        }
+    }
+
+    /// The sequence number of the vehicle's next message; it advances even for lost packets,
+    /// so the receiver can see the loss.
+    fn next_sequence(&mut self, vehicle: usize) -> u8 {
         let seq = self.sequence[vehicle];
-        // The sequence advances even for lost packets, so the receiver can see the loss.
         self.sequence[vehicle] = seq.wrapping_add(1);
+        seq
+    }
+
+    fn radio(&mut self, vehicle: usize, seq: u8, msg: &MavMessage) {
         let path = &mut self.paths[vehicle];
         if path.lost() {
             return;
@@ -320,8 +385,16 @@ impl Outbound {
     }
 }
 
+/// Encodes `msg` for `socket` (its signing) and sends it there at once.
+fn send_on(socket: &Socket, system_id: u8, seq: u8, msg: &MavMessage) {
+    if let Some(bytes) = encode(system_id, seq, msg, socket.signer().as_deref()) {
+        socket.send(&bytes);
+    }
+}
+
 struct Receiver {
     socket: Arc<Socket>,
+    link: Link,
     shared: bool,
     /// (vehicle index, inbound path) of the vehicles on this socket.
     paths: Vec<(usize, Path<Inbound>)>,
@@ -377,7 +450,7 @@ impl Receiver {
                 if path.lost() {
                     continue;
                 }
-                let inbound = Inbound { vehicle: *vehicle, header, msg: msg.clone() };
+                let inbound = Inbound { vehicle: *vehicle, link: self.link, header, msg: msg.clone() };
                 match &path.delay {
                     Some(line) => line.push(inbound),
                     None => {

@@ -47,6 +47,11 @@ pub struct FlyArgs {
     /// a vehicle lands, as PX4's battery failsafe does.
     #[arg(long, value_name = "S", requires = "dry_run", default_value_t = swarm_sitl::VehicleParams::default().battery_endurance_s)]
     pub battery_endurance_s: f64,
+    /// With --dry-run: the stub also streams every vehicle's telemetry to a ground station at
+    /// HOST:PORT (QGroundControl listens on 127.0.0.1:14550), as PX4 SITL does, and handles its
+    /// commands as PX4 would: an RTL or LAND sent from there takes that vehicle out of the mission.
+    #[arg(long, value_name = "HOST:PORT", requires = "dry_run")]
+    pub gcs: Option<std::net::SocketAddr>,
     /// Time acceleration shared with the stub (dry runs; 1 for real vehicles).
     #[arg(long, default_value_t = 1.0)]
     pub speedup: f64,
@@ -210,7 +215,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     let report = if args.dry_run {
         let battery_endurance_s = positive("battery-endurance-s", args.battery_endurance_s)?;
-        let dry = DryRun { speedup, signing_key, battery_endurance_s, ..DryRun::default() };
+        let dry = DryRun { speedup, signing_key, battery_endurance_s, gcs: args.gcs, ..DryRun::default() };
         runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r)
     } else {
         if mission.origin.is_none() {

@@ -27,6 +27,9 @@ pub struct DryRun {
     /// The stub's battery: armed time from full to empty (mission s); at its emergency level
     /// the vehicle lands, as PX4's battery failsafe does.
     pub battery_endurance_s: f64,
+    /// A ground station the stub also streams every vehicle's telemetry to and takes commands
+    /// from, as PX4 SITL's link to 14550 ([`SitlConfig::gcs`]).
+    pub gcs: Option<std::net::SocketAddr>,
 }
 
 impl Default for DryRun {
@@ -38,6 +41,7 @@ impl Default for DryRun {
             seed: 0,
             signing_key: None,
             battery_endurance_s: VehicleParams::default().battery_endurance_s,
+            gcs: None,
         }
     }
 }
@@ -67,6 +71,7 @@ pub async fn dry_run(
         faults: dry.faults.clone(),
         seed: dry.seed,
         signing_key: dry.signing_key.clone(),
+        gcs: dry.gcs,
         vehicle: VehicleParams { battery_endurance_s: dry.battery_endurance_s, ..VehicleParams::default() },
         ..SitlConfig::default()
     })

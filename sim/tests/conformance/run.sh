@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Conformance of the swarm-sitl stub with real clients: MAVSDK (PX4's reference SDK) flies two
-# vehicles, pymavlink cross-checks message fields. Creates/uses a venv, builds the stub, runs
-# both scripts; exits non-zero if anything fails.
+# vehicles, pymavlink cross-checks message fields, and pymavlink as a ground station watches a
+# dry run and calls one vehicle back (gcs_check.py). Creates/uses a venv, builds the stub (and
+# the executor if the test suite has not), runs the scripts; exits non-zero if anything fails.
 #
 # Environment (all optional):
 #   SITL_VENV              venv directory (default: sim/tests/conformance/.venv)
@@ -32,6 +33,11 @@ for k in ${SITL_MAVSDK_SPEEDUPS:-1 4}; do
 done
 echo "== pymavlink $("$venv/bin/python" -c 'from importlib.metadata import version; print(version("pymavlink"))')"
 "$venv/bin/python" "$here/pymavlink_check.py" --stub "$stub" || status=1
+executor="$target_dir/release/swarm-exec"
+# `cargo test --release` (the README's test command, before this script) builds it.
+[[ -x "$executor" ]] || (cd "$repo" && cargo build --quiet --release --bin swarm-exec)
+echo "== pymavlink as the ground station of a dry run"
+"$venv/bin/python" "$here/gcs_check.py" --executor "$executor" --mission "$repo/mission/site-a.json" --vehicles 10 || status=1
 
 if [[ $status -eq 0 ]]; then echo "conformance: all passed"; else echo "conformance: FAILED"; fi
 exit $status
