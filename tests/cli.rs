@@ -131,3 +131,41 @@ fn bench_prints_our_rows_beside_the_papers() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("paper CTAS-D 300s") && text.contains("greedy (ia)"), "{text}");
 }
+
+/// `plan --geojson` writes a FeatureCollection that reads back as its mission: planning the
+/// GeoJSON gives the same plan as the JSON mission it came from.
+#[test]
+fn the_same_mission_as_geojson_gives_the_same_plan() {
+    for mission in ["site-a.json", "small.json"] {
+        let geojson = std::env::temp_dir().join(format!("swarm-exec-cli-{}-{mission}.geojson", std::process::id()));
+        let path = geojson.display().to_string();
+        let from_json =
+            swarm(&["plan", "--mission", &example(mission), "--policy", "greedy", "--json", "--geojson", &path]);
+        assert_eq!(from_json.status.code(), Some(0), "{}", String::from_utf8_lossy(&from_json.stderr));
+        let collection: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&geojson).unwrap()).unwrap();
+        assert_eq!(collection["type"], "FeatureCollection");
+        let features = collection["features"].as_array().unwrap();
+        let routes = features.iter().filter(|f| f["properties"]["role"] == "route").count();
+        let (a, b) = (json(&from_json), json(&swarm(&["plan", "--mission", &path, "--policy", "greedy", "--json"])));
+        let moving = a["routes"].as_array().unwrap().iter().filter(|r| !r.as_array().unwrap().is_empty()).count();
+        assert_eq!(routes, moving, "one LineString per vehicle that leaves the depot");
+        assert_eq!(a["routes"], b["routes"], "{mission}");
+        assert_eq!(a["tasks"].as_array().unwrap().len(), b["tasks"].as_array().unwrap().len());
+        let (ma, mb) = (a["makespan"].as_f64().unwrap(), b["makespan"].as_f64().unwrap());
+        assert!((ma - mb).abs() < 1e-6, "{mission}: {ma} vs {mb}");
+        let _ = std::fs::remove_file(&geojson);
+    }
+}
+
+#[test]
+fn a_bad_geojson_mission_is_exit_2_naming_the_feature_and_property() {
+    let text = r#"{"type": "FeatureCollection", "properties": {"fleet": {"size": 2, "speed_mps": 5}},
+        "features": [
+            {"type": "Feature", "geometry": {"type": "Point", "coordinates": [8.5456, 47.3977]}, "properties": {"role": "depot"}},
+            {"type": "Feature", "geometry": {"type": "Point", "coordinates": [8.546, 47.398]}, "properties": {"requirement": 3, "duration_s": 10}}
+        ]}"#;
+    let out = swarm(&["plan", "--mission", &temp("bad.geojson", text)]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("features[1].properties.requirement"), "{stderr}");
+}

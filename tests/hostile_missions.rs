@@ -31,8 +31,64 @@ fn tasks(n: usize) -> Value {
 }
 
 /// (file name, contents, text stderr must contain: the field, or what is wrong).
+/// A GeoJSON mission: a depot and `tasks` (features) around PX4 SITL's default home.
+fn geojson(tasks: Vec<Value>) -> Vec<u8> {
+    let depot = json!({"type": "Feature", "geometry": {"type": "Point", "coordinates": [8.545594, 47.397742]}, "properties": {"role": "depot"}});
+    let features: Vec<Value> = std::iter::once(depot).chain(tasks).collect();
+    let properties = json!({"fleet": {"size": 3, "speed_mps": 5.0}});
+    json!({"type": "FeatureCollection", "properties": properties, "features": features}).to_string().into_bytes()
+}
+
+fn geo_task(geometry: Value, properties: Value) -> Value {
+    json!({"type": "Feature", "geometry": geometry, "properties": properties})
+}
+
+fn point() -> Value {
+    json!({"type": "Point", "coordinates": [8.546, 47.398]})
+}
+
 fn cases() -> Vec<(&'static str, Vec<u8>, &'static str)> {
+    let task = json!({"requirement": 1, "duration_s": 5});
     vec![
+        (
+            "geojson-ansi-id",
+            geojson(vec![geo_task(point(), json!({"id": "\u{1b}[2J", "requirement": 1, "duration_s": 5}))]),
+            "features[1].properties.id",
+        ),
+        (
+            "geojson-requirement",
+            geojson(vec![geo_task(point(), json!({"requirement": 4, "duration_s": 5}))]),
+            "features[1].properties.requirement",
+        ),
+        (
+            "geojson-polygon",
+            geojson(vec![geo_task(
+                json!({"type": "Polygon", "coordinates": [[[8.5, 47.3], [8.6, 47.3], [8.5, 47.4], [8.5, 47.3]]]}),
+                task.clone(),
+            )]),
+            "features[1].geometry: a Polygon",
+        ),
+        (
+            "geojson-huge-point",
+            geojson(vec![geo_task(json!({"type": "Point", "coordinates": vec![8.5; 1 << 20]}), task.clone())]),
+            "features[1].geometry.coordinates",
+        ),
+        (
+            "geojson-far",
+            geojson(vec![geo_task(json!({"type": "Point", "coordinates": [9.9, 47.4]}), task.clone())]),
+            "features[1]: ",
+        ),
+        ("geojson-100000", geojson(vec![geo_task(point(), task.clone()); 100_000]), "features: 100000 tasks"),
+        (
+            "geojson-deep",
+            format!(
+                "{{\"type\": \"FeatureCollection\", \"features\": {}{}}}",
+                "[".repeat(100_000),
+                "]".repeat(100_000)
+            )
+            .into_bytes(),
+            "not a GeoJSON FeatureCollection",
+        ),
         ("far-task", changed(|m| m["tasks"][0]["x"] = json!(1_000_000.0)), "tasks[0]: 1000000 m from the depot"),
         ("far-lat-lon", changed(|m| m["tasks"][2]["lat"] = json!(56.4)), "tasks[2]: "),
         ("far-depot", changed(|m| m["depot"] = json!({"x": 500_000.0, "y": 500_000.0})), "depot: 707107 m"),

@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
-use swarm_exec::exec::dry_run::{dry_run, origin_of, DryRun};
+use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
@@ -17,7 +17,7 @@ use swarm_sitl::SigningKey;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct FlyArgs {
-    /// The mission file to fly.
+    /// The mission file to fly (version-1 JSON, or a GeoJSON FeatureCollection).
     #[arg(long)]
     pub mission: Option<PathBuf>,
     /// UDP endpoint for vehicles, repeatable: `HOST:PORT` / `udpin://HOST:PORT` to listen on,
@@ -224,7 +224,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
                 path.display()
             )));
         }
-        let mut config = FleetConfig::px4_sitl(mission.fleet.size, origin_of(&mission));
+        let mut config = FleetConfig::px4_sitl(mission.fleet.size, mission.frame_origin());
         if !args.connect.is_empty() {
             config.endpoints = args.connect.iter().map(|s| parse_endpoint(s)).collect::<Result<_, _>>()?;
         } else if mission.fleet.size > PX4_SITL_MAX_VEHICLES {

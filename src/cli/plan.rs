@@ -11,6 +11,7 @@ use swarm_exec::policy::routes::Routes;
 
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
+    /// The mission file (version-1 JSON, or a GeoJSON FeatureCollection).
     #[arg(long)]
     pub mission: PathBuf,
     #[command(flatten)]
@@ -24,6 +25,10 @@ pub struct PlanArgs {
     /// Also write the plan as a self-contained HTML page (map, Gantt chart) here.
     #[arg(long)]
     pub html: Option<PathBuf>,
+    /// Also write the plan as GeoJSON here (depot, tasks with their coalitions and times, one
+    /// route per vehicle) for QGIS or geojson.io; it reads back as the mission.
+    #[arg(long)]
+    pub geojson: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -65,6 +70,11 @@ pub fn plan(args: PlanArgs) -> CliResult {
     let report = Report::new(&result.outcome, &ids, info);
     if let Some(path) = &args.html {
         super::report::write_html(&mission, &report, path)?;
+    }
+    if let Some(path) = &args.geojson {
+        std::fs::write(path, swarm_exec::view::geojson::plan(&mission, &report))
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("cannot write --geojson {}: {e}", path.display())))?;
+        eprintln!("wrote {}", path.display());
     }
     emit(&report, mission.name.as_deref(), problem.agents, args.json)
 }

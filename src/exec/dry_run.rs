@@ -9,7 +9,7 @@
 use super::fleet::{Endpoint, Fleet, FleetConfig};
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
-use crate::mission::{geodesy, GeoOrigin, Mission};
+use crate::mission::{geodesy, Mission};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
 
@@ -46,11 +46,6 @@ impl Default for DryRun {
     }
 }
 
-/// The mission's origin, or PX4 SITL's default home.
-pub fn origin_of(mission: &Mission) -> GeoOrigin {
-    mission.origin.unwrap_or(GeoOrigin::PX4_SITL_HOME)
-}
-
 /// Starts the stub with the mission's fleet around its depot, flies the mission, stops the stub.
 /// The report's `min_separation_m` is the stub's own record (every physics step), the truth.
 pub async fn dry_run(
@@ -59,7 +54,7 @@ pub async fn dry_run(
     dry: &DryRun,
     shutdown: impl Into<Interrupts>,
 ) -> Result<(ExecReport, SitlRecord), ExecError> {
-    let origin = origin_of(mission);
+    let origin = mission.frame_origin();
     let (lat, lon, alt_m) =
         geodesy::enu_to_geodetic(&origin, &nalgebra::Vector3::new(mission.depot.x, mission.depot.y, 0.0));
     let sitl = swarm_sitl::start(SitlConfig {

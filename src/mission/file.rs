@@ -114,23 +114,37 @@ pub(super) fn deserialize(text: &str) -> Result<RawMission, MissionError> {
         return Err(MissionError::Empty);
     }
     let de = &mut serde_json::Deserializer::from_str(text);
-    let raw = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
-        // serde_path_to_error writes the root as "." and a not-yet-known key as "?".
-        let path = e.path().to_string();
-        let path = path.trim_end_matches(".?");
-        let path = (path != "." && path != "?").then(|| path.to_string());
-        let err = e.into_inner();
-        match err.classify() {
-            serde_json::error::Category::Data => match serde_json::from_str::<VersionProbe>(text) {
-                Ok(VersionProbe { version: Some(v) }) if v != VERSION => MissionError::UnsupportedVersion { found: v },
-                _ => MissionError::Format { path, err },
-            },
-            _ => MissionError::Syntax { path, err },
-        }
-    })?;
+    let raw = serde_path_to_error::deserialize(&mut *de)
+        .map_err(|e| located(e, || serde_json::from_str::<VersionProbe>(text).ok()))?;
     // Anything after the mission object, e.g. a second object pasted below the first.
     de.end().map_err(|err| MissionError::Syntax { path: None, err })?;
     Ok(raw)
+}
+
+/// A version-1 mission built as a JSON value (from a GeoJSON collection) → raw structs.
+pub(super) fn from_value(value: serde_json::Value) -> Result<RawMission, MissionError> {
+    let probe = serde_json::from_value::<VersionProbe>(value.clone()).ok();
+    serde_path_to_error::deserialize(value).map_err(|e| located(e, || probe))
+}
+
+/// A serde error with the path where it happened; a data error in a file of another version is
+/// reported as the version.
+fn located(
+    e: serde_path_to_error::Error<serde_json::Error>,
+    probe: impl FnOnce() -> Option<VersionProbe>,
+) -> MissionError {
+    // serde_path_to_error writes the root as "." and a not-yet-known key as "?".
+    let path = e.path().to_string();
+    let path = path.trim_end_matches(".?");
+    let path = (path != "." && path != "?").then(|| path.to_string());
+    let err = e.into_inner();
+    match err.classify() {
+        serde_json::error::Category::Data => match probe() {
+            Some(VersionProbe { version: Some(v) }) if v != VERSION => MissionError::UnsupportedVersion { found: v },
+            _ => MissionError::Format { path, err },
+        },
+        _ => MissionError::Syntax { path, err },
+    }
 }
 
 /// Raw structs → a [`Mission`]: checks every rule of the format and resolves lat/lon points.

@@ -3,7 +3,8 @@
 //! This module owns the in-memory [`Mission`] (every position already in local metres), the
 //! errors of reading one ([`MissionError`]), and the entry points [`load`], [`parse`] and
 //! [`Mission::to_json_pretty`]. The version-1 JSON file format and its validation live in
-//! `file`; the conversion between lat/lon and local metres in [`geodesy`]. The format is
+//! `file`; GeoJSON missions (a FeatureCollection read as that format) in [`self::geojson`]; the
+//! conversion between lat/lon and local metres in [`geodesy`]. The format is
 //! documented in `mission/schema.json`; `mission/*.json` are example missions:
 //!
 //! - `site-a.json`: a realistic site around PX4 SITL's default home, 10 vehicles, 20 tasks.
@@ -21,6 +22,7 @@ use std::path::{Path, PathBuf};
 
 mod file;
 pub mod geodesy;
+pub mod geojson;
 
 /// A point in the mission's local frame: metres, `x` east and `y` north of the origin (ENU).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -160,12 +162,22 @@ pub fn load(path: &Path) -> Result<Mission, MissionError> {
     parse(&text)
 }
 
-/// Parses and validates a mission from version-1 JSON text.
+/// Parses and validates a mission from version-1 JSON text, or from a GeoJSON FeatureCollection
+/// ([`self::geojson`]).
 pub fn parse(text: &str) -> Result<Mission, MissionError> {
+    if self::geojson::is_feature_collection(text) {
+        return self::geojson::parse(text);
+    }
     file::validate(file::deserialize(text)?)
 }
 
 impl Mission {
+    /// The geodetic anchor of the mission frame: its origin, or PX4 SITL's default home (where a
+    /// dry run flies a mission that names none).
+    pub fn frame_origin(&self) -> GeoOrigin {
+        self.origin.unwrap_or(GeoOrigin::PX4_SITL_HOME)
+    }
+
     /// The mission as a version-1 file, pretty-printed. Positions are written as local x/y
     /// (points read as lat/lon come out converted); [`parse`] reads it back to an equal mission.
     pub fn to_json_pretty(&self) -> String {

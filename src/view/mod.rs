@@ -7,7 +7,10 @@
 //! - [`map`]: the mission-frame map (SVG).
 //! - [`gantt`]: the Gantt chart (SVG).
 //! - [`page`]: the page around them (maud), with the summary and the tables.
+//!
+//! Beside the page, [`geojson`] writes a plan as GeoJSON for GIS tools (`plan --geojson`).
 pub mod gantt;
+pub mod geojson;
 pub mod input;
 pub mod map;
 pub mod page;
