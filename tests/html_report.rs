@@ -1,5 +1,7 @@
 //! The HTML report (`--html`, `swarm-exec report`): what the file holds, that it needs nothing
 //! from the network, and that a real browser (headless chromium, when installed) renders it.
+mod common;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -253,31 +255,9 @@ fn dry_run_writes_the_html_after_the_report() {
     assert!(page.matches("class=\"bar work\"").count() >= 2 * (2 + 3 + 1 + 1), "a work bar per member, in both charts");
 }
 
-/// The browser on PATH, if any: Debian's `chromium`, or `chromium-browser` elsewhere.
-fn chromium() -> Option<PathBuf> {
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .flat_map(|dir| ["chromium", "chromium-browser"].map(|name| dir.join(name)))
-        .find(|p| p.is_file())
-}
-
-/// Runs the browser headless on `page`, killed after two minutes (coreutils' `timeout`) so a
-/// browser that hangs fails the test instead of stalling CI.
-fn headless(browser: &Path, profile: &Path, args: &[&str], page: &Path) -> Output {
-    Command::new("timeout")
-        .arg("120")
-        .arg(browser)
-        .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1400,1000"])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(args)
-        .arg(format!("file://{}", page.display()))
-        .output()
-        .expect("chromium runs")
-}
-
 #[test]
 fn chromium_renders_the_page() {
-    let Some(browser) = chromium() else {
+    let Some(browser) = common::chromium() else {
         // Straight to stderr, past the test harness's capture, so the skip shows in the log.
         let _ = writeln!(
             std::io::stderr(),
@@ -288,7 +268,7 @@ fn chromium_renders_the_page() {
     let dir = scratch("browser");
     let (html, _) = plan_site_a(&dir);
     let profile = dir.join("profile");
-    let dom = headless(&browser, &profile, &["--dump-dom"], &html);
+    let dom = common::headless(&browser, &profile, &["--dump-dom"], &format!("file://{}", html.display()));
     ok(&dom);
     // The DOM as the browser parsed it (inline SVG included) holds every task and vehicle.
     let dom = String::from_utf8_lossy(&dom.stdout);
@@ -296,21 +276,14 @@ fn chromium_renders_the_page() {
     assert!(dom.contains("<svg") && dom.contains("</html>"));
 
     let shot = dir.join("shot.png");
-    let out = headless(&browser, &profile, &[&format!("--screenshot={}", shot.display())], &html);
+    let out = common::headless(
+        &browser,
+        &profile,
+        &[&format!("--screenshot={}", shot.display())],
+        &format!("file://{}", html.display()),
+    );
     ok(&out);
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).expect("a screenshot")));
-    let mut reader = decoder.read_info().unwrap();
-    let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut pixels).unwrap();
-    assert_eq!((info.width, info.height), (1400, 1000));
-    let channels = info.color_type.samples();
-    let pixels = &pixels[..info.buffer_size()];
-    let colours: std::collections::HashSet<&[u8]> = pixels.chunks(channels).map(|p| &p[..3]).collect();
-    let inked = pixels.chunks(channels).filter(|p| p[..3].iter().any(|&c| c < 235)).count();
-    let share = inked as f64 / (info.width * info.height) as f64;
-    // A blank or error page has a handful of colours and hardly any ink.
-    assert!(colours.len() > 200, "only {} distinct colours", colours.len());
-    assert!(share > 0.03, "only {:.1} % of the pixels are not near white", share * 100.0);
+    common::assert_not_blank(&shot, 0.03);
     if let Some(out) = std::env::var_os("SWARM_EXEC_SCREENSHOT") {
         std::fs::copy(&shot, out).unwrap();
     }

@@ -373,7 +373,7 @@ fn with_keys_a_spoofer_without_the_key_changes_nothing() {
     assert_eq!(f.setpoints_to_attacker, 0);
     assert!(r.spoofed_frames[1] > 0, "{:?}", r.spoofed_frames);
     assert!(r.lost_vehicles.is_empty(), "a vehicle was taken: {:?}", r.timeline);
-    assert!(r.executed.success && !r.interrupted);
+    assert!(r.executed.success && !r.interrupted, "{:?}", r.executed.failure);
     for (i, v) in f.sitl.snapshot().iter().enumerate() {
         assert_eq!(v.landed_state, LandedState::OnGround, "vehicle {i}");
         assert!(!v.armed, "vehicle {i} still armed");
@@ -579,7 +579,7 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     // The executor with the key flies them; everything it believed was signed.
     let report = dir.join("report.json");
     let out = sim.flight("small.json", &report).arg("--signing-key").arg(&key).output().unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(out.status.code(), Some(0), "{}\n{}", String::from_utf8_lossy(&out.stdout), stderr(&out));
     let r = read_json(&report);
     assert_eq!(r["success"], true);
     assert_eq!(r["spoofed_frames"], serde_json::json!([0, 0, 0]));

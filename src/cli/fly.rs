@@ -11,6 +11,7 @@ use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
+use swarm_exec::exec::serve::serve;
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_sitl::SigningKey;
@@ -52,6 +53,11 @@ pub struct FlyArgs {
     /// commands as PX4 would: an RTL or LAND sent from there takes that vehicle out of the mission.
     #[arg(long, value_name = "HOST:PORT", requires = "dry_run")]
     pub gcs: Option<std::net::SocketAddr>,
+    /// Serve a live view of the flight at ADDR (e.g. 127.0.0.1:8080; port 0 picks a free one):
+    /// a page with every vehicle and task, updated 4 times a second. Loopback unless you
+    /// mean otherwise: anyone who can reach ADDR sees the mission.
+    #[arg(long, value_name = "ADDR")]
+    pub serve: Option<std::net::SocketAddr>,
     /// Time acceleration shared with the stub (dry runs; 1 for real vehicles).
     #[arg(long, default_value_t = 1.0)]
     pub speedup: f64,
@@ -182,6 +188,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             }
         },
         journal: JournalOptions::default(),
+        live: None,
     };
     options.journal = match &args.resume {
         // A dry run's stub ends with it, so nothing could resume it: a journal only if asked.
@@ -204,6 +211,13 @@ pub fn fly(args: FlyArgs) -> CliResult {
     args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
+    if let Some(addr) = args.serve {
+        let (bound, feed) = runtime
+            .block_on(serve(addr, mission.clone()))
+            .map_err(|e| input(anyhow::anyhow!("--serve {addr}: cannot listen: {e}")))?;
+        eprintln!("live view: http://{bound}/");
+        options.live = Some(feed);
+    }
     // From here on SIGINT, SIGTERM and SIGHUP abort the flight instead of killing the process.
     let interrupts = {
         let _inside = runtime.enter();

@@ -13,6 +13,7 @@
 //! - [`journal`]: the flight journal's format, writer and reader (append-only JSON lines, one
 //!   fsync per entry).
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
+//! - [`serve`]: the live view's HTTP server (`--serve`), fed one frame per loop tick.
 //!
 //! Threads besides the async runtime: the setpoint streams (raised priority), the planner
 //! (lowered), the journal writer; [`set_thread_niceness`] sets the first two.
@@ -26,6 +27,7 @@ pub mod monitor;
 pub mod planner;
 pub mod run;
 pub mod safety;
+pub mod serve;
 
 /// Sets the calling thread's niceness (Linux: per thread; threads it spawns inherit it).
 /// Raising priority (below 0) needs CAP_SYS_NICE or root; callers log a refusal and go on.

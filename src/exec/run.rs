@@ -39,12 +39,14 @@ use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
+use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
 use crate::policy::{PlanOptions, Planner, Policy};
+use crate::view::live::{Frame as LiveFrame, LiveTask, LiveVehicle};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -66,6 +68,8 @@ pub struct ExecOptions {
     /// Fly these fixed routes instead of deciding (the `evaluate` format).
     pub routes: Option<Routes>,
     pub journal: JournalOptions,
+    /// The live view's feed (`--serve`): one frame per tick, and the landing's.
+    pub live: Option<LiveFeed>,
 }
 
 /// The flight journal (`super::journal`): where it goes, and the flight it continues.
@@ -99,6 +103,7 @@ impl ExecOptions {
             tick_hz: 10.0,
             routes: None,
             journal: JournalOptions::default(),
+            live: None,
         }
     }
 
@@ -371,7 +376,26 @@ pub async fn execute(
             failure = Some(e.to_string());
         }
     }
+    // The landing on the live view: the mission's last state, the vehicles as they come down.
+    let landing_view = options.live.clone().map(|feed| {
+        let (fleet, mut frame) = (fleet.clone(), run.live_frame(&fleet.status(), run.now()));
+        frame.over = true;
+        tokio::spawn(async move {
+            loop {
+                for (live, s) in frame.vehicles.iter_mut().zip(fleet.status()) {
+                    (live.x, live.y, live.up, live.mode) =
+                        (s.position.x, s.position.y, s.position.up, s.mode.to_string());
+                    live.doing = if s.landed && !s.armed { "down" } else { "landing" }.into();
+                }
+                feed.publish(frame.clone());
+                tokio::time::sleep(super::serve::PERIOD).await;
+            }
+        })
+    });
     interrupts_seen = bring_down(fleet, &mut interrupts, interrupts_seen).await;
+    if let Some(task) = landing_view {
+        task.abort();
+    }
     let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
     let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor);
     let watch = monitor.watch(fleet);
@@ -472,6 +496,9 @@ impl<'m> Loop<'m> {
             }
             self.dispatch_new_legs(now);
             self.steer()?;
+            if let Some(feed) = &self.options.live {
+                feed.publish(self.live_frame(&status, now));
+            }
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
                 progress(&self.sim, now);
@@ -694,6 +721,49 @@ impl<'m> Loop<'m> {
                 Ok(Err(e)) => tracing::warn!(vehicle = v, "not rejoined: {e}"),
                 Err(e) => tracing::error!(vehicle = v, "not rejoined: its take-back task failed: {e}"),
             }
+        }
+    }
+
+    /// The mission now, for the live view.
+    fn live_frame(&self, status: &[VehicleStatus], now: Seconds) -> LiveFrame {
+        let tasks = self.sim.tasks();
+        let state = |k: usize| match (&tasks[k].start, &tasks[k].finish) {
+            (_, Some(_)) => "done",
+            (Some(_), None) => "working",
+            _ if !tasks[k].committed.is_empty() => "committed",
+            _ => "open",
+        };
+        LiveFrame {
+            t: now,
+            done: tasks.iter().filter(|t| t.finish.is_some()).count(),
+            tasks: (0..tasks.len())
+                .map(|k| LiveTask {
+                    state: state(k),
+                    committed: tasks[k].committed.len(),
+                    arrived: tasks[k].arrived.len(),
+                })
+                .collect(),
+            vehicles: status
+                .iter()
+                .zip(self.sim.agents())
+                .map(|(s, a)| LiveVehicle {
+                    system_id: s.system_id,
+                    x: s.position.x,
+                    y: s.position.y,
+                    up: s.position.up,
+                    mode: s.mode.to_string(),
+                    doing: match a.state {
+                        AgentState::Free => "deciding",
+                        AgentState::Travelling { .. } => "travelling",
+                        AgentState::Waiting { .. } => "waiting",
+                        AgentState::Working { .. } => "working",
+                        AgentState::Home => "home",
+                        AgentState::Lost => "lost",
+                    }
+                    .into(),
+                })
+                .collect(),
+            over: false,
         }
     }
 

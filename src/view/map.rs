@@ -8,19 +8,25 @@ use svg::node::element::{Circle, Element, Group, Line, Polyline, Rectangle, Text
 use svg::Node;
 
 /// Drawing width and height of the map, px.
-const SIZE: f64 = 640.0;
-const MARGIN: f64 = 30.0;
+pub(super) const SIZE: f64 = 640.0;
+pub(super) const MARGIN: f64 = 30.0;
 /// Room on the right for the labels of the easternmost tasks, px.
 const LABELS: f64 = 80.0;
 
 /// Mission frame to drawing: x east to the right, y north up.
-struct Frame {
-    min: Point,
-    max_y: f64,
-    px_per_m: f64,
+pub(super) struct Frame {
+    pub min: Point,
+    pub max_y: f64,
+    pub px_per_m: f64,
 }
 
 impl Frame {
+    /// The frame that fits the depot and every task of `mission`.
+    pub fn of(mission: &Mission) -> Frame {
+        let points: Vec<Point> = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos)).collect();
+        Frame::around(&points)
+    }
+
     fn around(points: &[Point]) -> Frame {
         let fold = |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| points.iter().map(c).fold(init, f);
         let min = Point { x: fold(f64::min, f64::INFINITY, |p| p.x), y: fold(f64::min, f64::INFINITY, |p| p.y) };
@@ -31,19 +37,18 @@ impl Frame {
         Frame { min, max_y: max.y, px_per_m }
     }
 
-    fn px(&self, p: Point) -> (f64, f64) {
+    pub fn px(&self, p: Point) -> (f64, f64) {
         (MARGIN + (p.x - self.min.x) * self.px_per_m, MARGIN + (self.max_y - p.y) * self.px_per_m)
     }
 }
 
 /// The radius of a task needing `requirement` vehicles: the area grows with it.
-fn radius(requirement: usize) -> f64 {
+pub(super) fn radius(requirement: usize) -> f64 {
     4.0 + 3.0 * (requirement as f64).sqrt()
 }
 
 pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> String {
-    let points: Vec<Point> = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos)).collect();
-    let frame = Frame::around(&points);
+    let frame = Frame::of(mission);
     let n = mission.fleet.size;
     let mut svg = Element::new("svg");
     svg.assign("viewBox", format!("0 0 {SIZE} {SIZE}"));
@@ -117,7 +122,7 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
 }
 
 /// A bar of a round length near a fifth of the drawing, bottom left.
-fn scale_bar(frame: &Frame) -> Group {
+pub(super) fn scale_bar(frame: &Frame) -> Group {
     let metres = nice_step((SIZE - MARGIN - LABELS) / frame.px_per_m / 5.0);
     let length = metres * frame.px_per_m;
     let (x, y) = (MARGIN, SIZE - 14.0);

@@ -8,10 +8,12 @@
 //! - [`gantt`]: the Gantt chart (SVG).
 //! - [`page`]: the page around them (maud), with the summary and the tables.
 //!
-//! Beside the page, [`geojson`] writes a plan as GeoJSON for GIS tools (`plan --geojson`).
+//! Beside the page, [`geojson`] writes a plan as GeoJSON for GIS tools (`plan --geojson`), and
+//! [`live`] is the page of a flight as it happens (`--serve`).
 pub mod gantt;
 pub mod geojson;
 pub mod input;
+pub mod live;
 pub mod map;
 pub mod page;
 pub mod schedule;

@@ -26,7 +26,7 @@ pub struct View<'a> {
     pub executed: Option<Schedule>,
 }
 
-const CSS: &str = r#"
+pub(super) const CSS: &str = r#"
 body { font: 14px/1.4 system-ui, sans-serif; margin: 16px 24px; color: #222; background: #fff; }
 h1 { font-size: 22px; margin: 0 0 4px; } h2 { font-size: 17px; margin: 22px 0 8px; }
 .sub { color: #666; margin-bottom: 12px; }

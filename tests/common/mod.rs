@@ -1,5 +1,5 @@
-//! What the process-level tests share: the binary, mission paths, scratch directories, and a
-//! `swarm-exec sim` process on an ephemeral port.
+//! What the process-level tests share: the binary, mission paths, scratch directories, a
+//! `swarm-exec sim` process on an ephemeral port, and headless chromium.
 #![allow(dead_code)] // each test binary uses its own part
 
 use std::io::{BufRead, BufReader};
@@ -98,4 +98,43 @@ impl Drop for Sim {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// The browser on PATH, if any: Debian's `chromium`, or `chromium-browser` elsewhere.
+pub fn chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .flat_map(|dir| ["chromium", "chromium-browser"].map(|name| dir.join(name)))
+        .find(|p| p.is_file())
+}
+
+/// Runs the browser headless on `url`, killed after two minutes (coreutils' `timeout`) so a
+/// browser that hangs fails the test instead of stalling CI.
+pub fn headless(browser: &std::path::Path, profile: &std::path::Path, args: &[&str], url: &str) -> Output {
+    Command::new("timeout")
+        .arg("120")
+        .arg(browser)
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1400,1000"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(args)
+        .arg(url)
+        .output()
+        .expect("chromium runs")
+}
+
+/// The 1400 × 1000 screenshot at `shot` shows a page: many colours and at least `min_ink` of the
+/// pixels not near white, where a blank or error page has a handful of colours and hardly any ink.
+pub fn assert_not_blank(shot: &std::path::Path, min_ink: f64) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(shot).expect("a screenshot")));
+    let mut reader = decoder.read_info().unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut pixels).unwrap();
+    assert_eq!((info.width, info.height), (1400, 1000));
+    let channels = info.color_type.samples();
+    let pixels = &pixels[..info.buffer_size()];
+    let colours: std::collections::HashSet<&[u8]> = pixels.chunks(channels).map(|p| &p[..3]).collect();
+    let inked = pixels.chunks(channels).filter(|p| p[..3].iter().any(|&c| c < 235)).count();
+    let share = inked as f64 / (info.width * info.height) as f64;
+    assert!(colours.len() > 200, "only {} distinct colours", colours.len());
+    assert!(share > min_ink, "only {:.1} % of the pixels are not near white", share * 100.0);
 }
