@@ -8,13 +8,13 @@
 //! vehicle tables, and a short inline script that applies each frame to them; it draws the
 //! frame current when it was requested first, so it shows the flight even before the first
 //! event. No external asset, as the report.
-use super::map::{radius, scale_bar, Frame as MapFrame, MARGIN, SIZE};
+use super::map::{canvas, depot, scale_bar, task_marker, Frame as MapFrame, MARGIN};
 use super::page::CSS;
 use super::{task_colour, vehicle_colour};
 use crate::mission::Mission;
 use maud::{html, PreEscaped, DOCTYPE};
 use serde::Serialize;
-use svg::node::element::{Circle, Element, Group, Rectangle, Text, Title};
+use svg::node::element::{Circle, Group, Title};
 use svg::Node;
 
 /// The mission at one instant.
@@ -142,32 +142,12 @@ pub fn page(mission: &Mission, first: &Frame) -> String {
 /// The map with the depot, the tasks and a marker per vehicle (ids `task-K`, `vehicle-V`).
 fn map_svg(mission: &Mission, frame: &MapFrame, first: &Frame) -> String {
     let n = mission.fleet.size;
-    let mut svg = Element::new("svg");
-    svg.assign("viewBox", format!("0 0 {SIZE} {SIZE}"));
-    svg.assign("width", SIZE);
-    svg.assign("height", SIZE);
-    svg.assign("class", "map");
-    svg.append(Rectangle::new().set("width", SIZE).set("height", SIZE).set("class", "map-bg"));
-    let (dx, dy) = frame.px(mission.depot);
-    svg.append(
-        Group::new()
-            .set("id", "depot")
-            .set("class", "depot")
-            .add(Rectangle::new().set("x", dx - 7.0).set("y", dy - 7.0).set("width", 14).set("height", 14))
-            .add(Text::new("depot").set("x", dx + 10.0).set("y", dy + 4.0)),
-    );
+    let mut svg = canvas();
+    svg.append(depot(frame, mission));
     let mut tasks = Group::new().set("class", "tasks");
     for (k, task) in mission.tasks.iter().enumerate() {
-        let (x, y) = frame.px(task.pos);
-        let r = radius(task.requirement);
-        tasks.append(
-            Group::new()
-                .set("id", format!("task-{k}"))
-                .set("class", "task open")
-                .add(Circle::new().set("cx", x).set("cy", y).set("r", r).set("fill", task_colour(k)))
-                .add(Text::new(task.id.clone()).set("x", x + r + 2.0).set("y", y + 4.0))
-                .add(Title::new(format!("{}: needs {} for {:.1} s", task.id, task.requirement, task.duration_s))),
-        );
+        let hover = format!("{}: needs {} for {:.1} s", task.id, task.requirement, task.duration_s);
+        tasks.append(task_marker(frame, k, task, "task open", hover));
     }
     svg.append(tasks);
     let mut vehicles = Group::new().set("class", "vehicles");

@@ -3,12 +3,12 @@
 //! each vehicle's route in its own colour.
 use super::input::ReportView;
 use super::{nice_step, seconds, task_colour, vehicle_colour};
-use crate::mission::{Mission, Point};
+use crate::mission::{Mission, Point, Task};
 use svg::node::element::{Circle, Element, Group, Line, Polyline, Rectangle, Text, Title};
 use svg::Node;
 
 /// Drawing width and height of the map, px.
-pub(super) const SIZE: f64 = 640.0;
+const SIZE: f64 = 640.0;
 pub(super) const MARGIN: f64 = 30.0;
 /// Room on the right for the labels of the easternmost tasks, px.
 const LABELS: f64 = 80.0;
@@ -43,20 +43,14 @@ impl Frame {
 }
 
 /// The radius of a task needing `requirement` vehicles: the area grows with it.
-pub(super) fn radius(requirement: usize) -> f64 {
+fn radius(requirement: usize) -> f64 {
     4.0 + 3.0 * (requirement as f64).sqrt()
 }
 
 pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> String {
     let frame = Frame::of(mission);
     let n = mission.fleet.size;
-    let mut svg = Element::new("svg");
-    svg.assign("viewBox", format!("0 0 {SIZE} {SIZE}"));
-    svg.assign("width", SIZE);
-    svg.assign("height", SIZE);
-    svg.assign("class", "map");
-    svg.assign("role", "img");
-    svg.append(Rectangle::new().set("width", SIZE).set("height", SIZE).set("class", "map-bg"));
+    let mut svg = canvas();
 
     let mut lines = Group::new().set("class", "routes");
     for (v, route) in routes.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
@@ -75,20 +69,10 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
     }
     svg.append(lines);
 
-    let (dx, dy) = frame.px(mission.depot);
-    svg.append(
-        Group::new()
-            .set("id", "depot")
-            .set("class", "depot")
-            .add(Rectangle::new().set("x", dx - 7.0).set("y", dy - 7.0).set("width", 14).set("height", 14))
-            .add(Text::new("depot").set("x", dx + 10.0).set("y", dy + 4.0))
-            .add(Title::new(format!("depot at ({:.1}, {:.1}) m", mission.depot.x, mission.depot.y))),
-    );
+    svg.append(depot(&frame, mission));
 
     let mut tasks = Group::new().set("class", "tasks");
     for (k, (task, row)) in mission.tasks.iter().zip(&report.tasks).enumerate() {
-        let (x, y) = frame.px(task.pos);
-        let r = radius(task.requirement);
         let coalition: Vec<String> = row.members.iter().map(|m| m.to_string()).collect();
         let hover = format!(
             "{}: needs {} for {:.1} s at ({:.1}, {:.1}) m; coalition [{}]; start {}, finish {}",
@@ -101,14 +85,8 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
             seconds(row.start),
             seconds(row.finish)
         );
-        tasks.append(
-            Group::new()
-                .set("id", format!("task-{k}"))
-                .set("class", if row.finish.is_some() { "task done" } else { "task undone" })
-                .add(Circle::new().set("cx", x).set("cy", y).set("r", r).set("fill", task_colour(k)))
-                .add(Text::new(task.id.clone()).set("x", x + r + 2.0).set("y", y + 4.0))
-                .add(Title::new(hover)),
-        );
+        let class = if row.finish.is_some() { "task done" } else { "task undone" };
+        tasks.append(task_marker(&frame, k, task, class, hover));
     }
     svg.append(tasks);
     svg.append(scale_bar(&frame));
@@ -119,6 +97,42 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
             .add(Text::new("N").set("x", SIZE - 24.0).set("y", 54)),
     );
     svg.to_string()
+}
+
+/// The map's drawing: an empty square with its background.
+pub(super) fn canvas() -> Element {
+    let mut svg = Element::new("svg");
+    svg.assign("viewBox", format!("0 0 {SIZE} {SIZE}"));
+    svg.assign("width", SIZE);
+    svg.assign("height", SIZE);
+    svg.assign("class", "map");
+    svg.assign("role", "img");
+    svg.append(Rectangle::new().set("width", SIZE).set("height", SIZE).set("class", "map-bg"));
+    svg
+}
+
+/// The depot: a black square, labelled (id `depot`).
+pub(super) fn depot(frame: &Frame, mission: &Mission) -> Group {
+    let (dx, dy) = frame.px(mission.depot);
+    Group::new()
+        .set("id", "depot")
+        .set("class", "depot")
+        .add(Rectangle::new().set("x", dx - 7.0).set("y", dy - 7.0).set("width", 14).set("height", 14))
+        .add(Text::new("depot").set("x", dx + 10.0).set("y", dy + 4.0))
+        .add(Title::new(format!("depot at ({:.1}, {:.1}) m", mission.depot.x, mission.depot.y)))
+}
+
+/// Task `k`: a circle sized by its requirement, in the task's colour, labelled with its id
+/// (id `task-K`), `hover` on hover.
+pub(super) fn task_marker(frame: &Frame, k: usize, task: &Task, class: &str, hover: String) -> Group {
+    let (x, y) = frame.px(task.pos);
+    let r = radius(task.requirement);
+    Group::new()
+        .set("id", format!("task-{k}"))
+        .set("class", class)
+        .add(Circle::new().set("cx", x).set("cy", y).set("r", r).set("fill", task_colour(k)))
+        .add(Text::new(task.id.clone()).set("x", x + r + 2.0).set("y", y + 4.0))
+        .add(Title::new(hover))
 }
 
 /// A bar of a round length near a fifth of the drawing, bottom left.
