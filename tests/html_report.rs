@@ -253,6 +253,16 @@ fn dry_run_writes_the_html_after_the_report() {
     let events = r["timeline"].as_array().unwrap().len();
     assert!(page.contains(&format!("{events} events")));
     assert!(page.matches("class=\"bar work\"").count() >= 2 * (2 + 3 + 1 + 1), "a work bar per member, in both charts");
+    // The flown tracks from telemetry, and where two vehicles came closest.
+    let tracks = r["tracks"].as_array().unwrap();
+    assert_eq!(tracks.len(), 3);
+    for (v, track) in tracks.iter().enumerate() {
+        assert!(track.as_array().unwrap().len() > 10, "vehicle {v}: {track}");
+        assert!(page.contains(&format!("id=\"track-{v}\"")), "no track for vehicle {v}");
+    }
+    let closest = &r["closest_approach"];
+    assert!(closest["distance_m"].as_f64().unwrap() >= 2.0, "{closest}");
+    assert!(page.contains("id=\"closest-approach\"") && page.contains("closest approach: vehicles"));
 }
 
 #[test]

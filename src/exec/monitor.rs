@@ -1,8 +1,10 @@
 //! The executor's watch over fleet telemetry for the whole flight (take-off, mission, abort,
-//! landing), independent of the flight loop: the closest approach of two airborne vehicles
-//! (a pair closer than [`SEPARATION_WARNING_M`] is logged when it happens, at most once per
-//! pair every [`WARNING_INTERVAL_S`]), and when each vehicle came down (first seen on the
-//! ground and disarmed after it had been armed).
+//! landing), independent of the flight loop: the closest approach of two airborne vehicles,
+//! which and where (a pair closer than [`SEPARATION_WARNING_M`] is logged when it happens, at
+//! most once per pair every [`WARNING_INTERVAL_S`]), when each vehicle came down (first seen on
+//! the ground and disarmed after it had been armed), and each vehicle's track (a point when it
+//! has moved [`TRACK_STEP_M`] since the last one, at most one per [`TRACK_PERIOD_S`], and at
+//! least one per [`TRACK_QUIET_S`]).
 //!
 //! [`Watch`] is the pure state, fed snapshots; [`Monitor`] samples the fleet into it from a
 //! background task that ends with the monitor.
@@ -16,11 +18,37 @@ use std::sync::{Arc, Mutex};
 const SAMPLE_PERIOD_S: f64 = 0.05;
 /// A pair's separation warning repeats at most this often, mission seconds.
 pub const WARNING_INTERVAL_S: f64 = 5.0;
+/// A track point every this many metres of movement...
+pub const TRACK_STEP_M: f64 = 2.0;
+/// ... at most once per this many mission seconds...
+pub const TRACK_PERIOD_S: f64 = 1.0;
+/// ... and at least once per this many, moving or not.
+pub const TRACK_QUIET_S: f64 = 30.0;
+
+/// The closest two airborne vehicles came, seen in telemetry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Closest {
+    pub distance_m: f64,
+    /// Clock time.
+    pub at_s: Seconds,
+    /// Vehicle indices, lower first.
+    pub vehicles: [usize; 2],
+    /// Midway between them.
+    pub position: Target,
+}
+
+/// One point of a track: clock time and position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    pub at_s: Seconds,
+    pub position: Target,
+}
 
 /// What the telemetry showed so far.
 #[derive(Debug, Clone, Default)]
 pub struct Watch {
-    min_separation_m: Option<f64>,
+    closest: Option<Closest>,
+    tracks: Vec<Vec<TrackPoint>>,
     armed_seen: Vec<bool>,
     /// Per vehicle, the clock time it came down (None while it has not, or flies again).
     down_at_s: Vec<Option<Seconds>>,
@@ -34,6 +62,22 @@ impl Watch {
     pub fn observe(&mut self, now_s: Seconds, status: &[VehicleStatus]) -> Vec<(usize, usize, f64)> {
         self.armed_seen.resize(status.len(), false);
         self.down_at_s.resize(status.len(), None);
+        self.tracks.resize(status.len(), Vec::new());
+        for s in status.iter().filter(|s| !s.lost && s.armed) {
+            let here = Target { x: s.position.x, y: s.position.y, up: s.position.up };
+            let track = &mut self.tracks[s.vehicle];
+            let due = track.last().is_none_or(|last| {
+                let moved = ((here.x - last.position.x).powi(2)
+                    + (here.y - last.position.y).powi(2)
+                    + (here.up - last.position.up).powi(2))
+                .sqrt();
+                let since = now_s - last.at_s;
+                (moved >= TRACK_STEP_M && since >= TRACK_PERIOD_S) || since >= TRACK_QUIET_S
+            });
+            if due {
+                track.push(TrackPoint { at_s: now_s, position: here });
+            }
+        }
         for (v, s) in status.iter().enumerate() {
             self.armed_seen[v] |= s.armed;
             if s.armed {
@@ -49,8 +93,15 @@ impl Watch {
             .map(|s| (s.vehicle, Target { x: s.position.x, y: s.position.y, up: s.position.up }))
             .collect();
         let mut warnings = Vec::new();
+        let at = |v: usize| airborne.iter().find(|(u, _)| *u == v).map(|(_, p)| *p);
         for (a, b, d) in separations(&airborne) {
-            self.min_separation_m = Some(self.min_separation_m.map_or(d, |m| m.min(d)));
+            if self.closest.is_none_or(|c| d < c.distance_m) {
+                if let (Some(p), Some(q)) = (at(a), at(b)) {
+                    let position = Target { x: (p.x + q.x) / 2.0, y: (p.y + q.y) / 2.0, up: (p.up + q.up) / 2.0 };
+                    self.closest =
+                        Some(Closest { distance_m: d, at_s: now_s, vehicles: [a.min(b), a.max(b)], position });
+                }
+            }
             if d < SEPARATION_WARNING_M {
                 let last = self.warned_at_s.get(&(a, b));
                 if last.is_none_or(|t| now_s - t >= WARNING_INTERVAL_S) {
@@ -70,7 +121,17 @@ impl Watch {
 
     /// Closest approach of two airborne vehicles so far.
     pub fn min_separation_m(&self) -> Option<f64> {
-        self.min_separation_m
+        self.closest.map(|c| c.distance_m)
+    }
+
+    /// Which two vehicles came closest, when and where.
+    pub fn closest(&self) -> Option<Closest> {
+        self.closest
+    }
+
+    /// Vehicle `v`'s track so far.
+    pub fn track(&self, v: usize) -> &[TrackPoint] {
+        self.tracks.get(v).map_or(&[], Vec::as_slice)
     }
 
     /// Clock time at which vehicle `v` came down, if it has flown and is down now.
@@ -144,6 +205,26 @@ mod tests {
             lost: false,
             home: None,
         }
+    }
+
+    #[test]
+    fn the_closest_pair_and_the_tracks_are_kept() {
+        let mut w = Watch::default();
+        w.observe(0.0, &[vehicle(0, 0.0, 10.0, true), vehicle(1, 8.0, 10.0, true), vehicle(2, 30.0, 10.0, true)]);
+        w.observe(1.0, &[vehicle(0, 1.0, 10.0, true), vehicle(1, 4.0, 10.0, true), vehicle(2, 30.0, 10.0, true)]);
+        w.observe(2.0, &[vehicle(0, 5.0, 10.0, true), vehicle(1, 4.0, 15.0, true), vehicle(2, 30.0, 10.0, true)]);
+        let c = w.closest().unwrap();
+        assert_eq!((c.distance_m, c.at_s, c.vehicles), (3.0, 1.0, [0, 1]));
+        assert_eq!((c.position.x, c.position.up), (2.5, 10.0), "midway");
+        // Vehicle 0 moved 1 m (no point), then 4 m; vehicle 2 stood still (only its first point).
+        let xs = |w: &Watch, v: usize| w.track(v).iter().map(|p| (p.at_s, p.position.x)).collect::<Vec<_>>();
+        assert_eq!(xs(&w, 0), [(0.0, 0.0), (2.0, 5.0)]);
+        assert_eq!(xs(&w, 2), [(0.0, 30.0)]);
+        w.observe(
+            TRACK_QUIET_S,
+            &[vehicle(0, 5.0, 10.0, true), vehicle(1, 4.0, 15.0, true), vehicle(2, 30.0, 10.0, true)],
+        );
+        assert_eq!(xs(&w, 2), [(0.0, 30.0), (TRACK_QUIET_S, 30.0)], "a point per quiet period");
     }
 
     #[test]

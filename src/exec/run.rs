@@ -149,6 +149,11 @@ pub struct ExecReport {
     /// Closest approach of two airborne vehicles seen in telemetry, over the whole flight
     /// (take-off to the last landing); in a dry run the stub's own record.
     pub min_separation_m: Option<f64>,
+    /// Which two vehicles came closest in telemetry, when (mission s) and where (midway).
+    pub closest_approach: Option<ClosestApproach>,
+    /// Per vehicle, its track in telemetry: `[t, x, y, up]` (mission s, m), a point per 2 m
+    /// moved (at most 1 s apart) and at least one per 30 s, from take-off to landing.
+    pub tracks: Vec<Vec<[f64; 4]>>,
     /// Vehicles that left the mission (silent, or out of OFFBOARD) and were not seen down
     /// afterwards: where they are is not known.
     pub lost_vehicles: Vec<usize>,
@@ -194,6 +199,18 @@ pub enum ExecError {
     Journal(#[from] JournalError),
     #[error("cannot resume: {0}")]
     Replay(#[from] ReplayError),
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ClosestApproach {
+    pub distance_m: f64,
+    /// Mission time.
+    pub t: Seconds,
+    /// Vehicle indices, lower first.
+    pub vehicles: [usize; 2],
+    pub x: f64,
+    pub y: f64,
+    pub up: f64,
 }
 
 /// Why the flight loop stopped before the mission's end.
@@ -862,6 +879,23 @@ impl<'m> Loop<'m> {
             replayed_makespan,
             timeline: self.sim.timeline(),
             min_separation_m: watch.min_separation_m(),
+            closest_approach: watch.closest().map(|c| ClosestApproach {
+                distance_m: c.distance_m,
+                t: c.at_s - self.t0,
+                vehicles: c.vehicles,
+                x: c.position.x,
+                y: c.position.y,
+                up: c.position.up,
+            }),
+            tracks: (0..self.problem.agents)
+                .map(|v| {
+                    watch
+                        .track(v)
+                        .iter()
+                        .map(|p| [p.at_s - self.t0, p.position.x, p.position.y, p.position.up])
+                        .collect()
+                })
+                .collect(),
             lost_vehicles,
             landed_early,
             unstaffed_tasks,

@@ -39,6 +39,10 @@ pub struct Flight {
     pub predicted_makespan: Option<f64>,
     pub replayed_makespan: Option<f64>,
     pub min_separation_m: Option<f64>,
+    pub closest_approach: Option<ClosestView>,
+    /// Per vehicle, `[t, x, y, up]` points.
+    #[serde(default)]
+    pub tracks: Vec<Vec<[f64; 4]>>,
     #[serde(default)]
     pub lost_vehicles: Vec<usize>,
     #[serde(default)]
@@ -48,6 +52,16 @@ pub struct Flight {
     pub all_landed_s: Option<f64>,
     #[serde(default)]
     pub interrupted: bool,
+}
+
+/// Which two vehicles came closest, when and where.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub struct ClosestView {
+    pub distance_m: f64,
+    pub t: f64,
+    pub vehicles: [usize; 2],
+    pub x: f64,
+    pub y: f64,
 }
 
 impl ReportView {
@@ -70,6 +84,17 @@ impl ReportView {
             }
             if let Some(i) = row.members.iter().position(|&v| v >= fleet) {
                 return Err(not_in_fleet(format!("tasks[{k}].members[{i}]"), row.members[i], fleet));
+            }
+        }
+        if report.flight.tracks.len() > fleet {
+            return Err(field(
+                "tracks".into(),
+                format!("{} tracks for a fleet of {fleet}", report.flight.tracks.len()),
+            ));
+        }
+        if let Some(c) = &report.flight.closest_approach {
+            if let Some(i) = c.vehicles.iter().position(|&v| v >= fleet) {
+                return Err(not_in_fleet(format!("closest_approach.vehicles[{i}]"), c.vehicles[i], fleet));
             }
         }
         for (field, list) in

@@ -1,6 +1,7 @@
 //! The map: the mission frame in metres, north up, with a scale bar; the depot, each task as a
-//! circle sized by its requirement and labelled with its id (coalition and times on hover), and
-//! each vehicle's route in its own colour.
+//! circle sized by its requirement and labelled with its id (coalition and times on hover),
+//! each vehicle's route in its own colour and, for flights, its track from telemetry (dashed)
+//! and a ring where two vehicles came closest.
 use super::input::ReportView;
 use super::{nice_step, seconds, task_colour, vehicle_colour};
 use crate::mission::{Mission, Point, Task};
@@ -68,6 +69,35 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
         );
     }
     svg.append(lines);
+
+    // Flights: where each vehicle went (telemetry), and where two came closest.
+    let mut tracks = Group::new().set("class", "tracks");
+    for (v, track) in report.flight.tracks.iter().enumerate().filter(|(_, t)| t.len() > 1) {
+        let pts: Vec<String> =
+            track.iter().map(|&[_, x, y, _]| frame.px(Point { x, y })).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        tracks.append(
+            Polyline::new()
+                .set("points", pts.join(" "))
+                .set("id", format!("track-{v}"))
+                .set("class", "track")
+                .set("stroke", vehicle_colour(v, n))
+                .add(Title::new(format!("vehicle {v}: flown ({} points from telemetry)", track.len()))),
+        );
+    }
+    svg.append(tracks);
+    if let Some(c) = report.flight.closest_approach {
+        let (x, y) = frame.px(Point { x: c.x, y: c.y });
+        svg.append(
+            Group::new()
+                .set("id", "closest-approach")
+                .set("class", "closest")
+                .add(Circle::new().set("cx", x).set("cy", y).set("r", 9))
+                .add(Title::new(format!(
+                    "closest approach: vehicles {} and {}, {:.2} m apart at {:.1} s",
+                    c.vehicles[0], c.vehicles[1], c.distance_m, c.t
+                ))),
+        );
+    }
 
     svg.append(depot(&frame, mission));
 

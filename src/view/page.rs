@@ -43,6 +43,8 @@ th { background: #f4f4f4; position: sticky; top: 0; } td.l, th.l { text-align: l
 svg text { font: 11px system-ui, sans-serif; fill: #222; }
 .map-bg { fill: #fbfbf8; stroke: #ccc; }
 .route { fill: none; stroke-width: 2; stroke-opacity: .75; stroke-linejoin: round; }
+.track { fill: none; stroke-width: 1.2; stroke-dasharray: 4 3; stroke-opacity: .9; }
+.closest circle { fill: none; stroke: #b00020; stroke-width: 2.5; }
 .task circle { stroke: #333; stroke-width: 1; } .task.undone circle { stroke: #b00020; stroke-width: 2.5; stroke-dasharray: 3 2; }
 .depot rect { fill: #222; } .depot text { font-weight: bold; }
 .scale-bar line, .north line { stroke: #222; stroke-width: 2; } .north text { font-weight: bold; }
@@ -114,6 +116,9 @@ fn summary(view: &View<'_>) -> Markup {
                 (figure("simulator on the flown routes", seconds(f.replayed_makespan)))
                 (figure("all landed", seconds(f.all_landed_s)))
                 (figure("minimum separation", f.min_separation_m.map_or("–".into(), |d| format!("{d:.2} m"))))
+                @if let Some(c) = f.closest_approach {
+                    (figure("closest pair (telemetry)", format!("{} & {} at {:.1} s", c.vehicles[0], c.vehicles[1], c.t)))
+                }
                 (figure("lost vehicles", f.lost_vehicles.len().to_string()))
                 (figure("landed early", f.landed_early.len().to_string()))
                 (figure("unstaffed tasks", f.unstaffed_tasks.len().to_string()))
