@@ -52,12 +52,12 @@ pub struct FlyArgs {
     /// HOST:PORT (QGroundControl listens on 127.0.0.1:14550), as PX4 SITL does, and handles its
     /// commands as PX4 would: an RTL or LAND sent from there takes that vehicle out of the mission.
     #[arg(long, value_name = "HOST:PORT", requires = "dry_run")]
-    pub gcs: Option<std::net::SocketAddr>,
-    /// Serve a live view of the flight at ADDR (e.g. 127.0.0.1:8080; port 0 picks a free one):
-    /// a page with every vehicle and task, updated 4 times a second. Loopback unless you
-    /// mean otherwise: anyone who can reach ADDR sees the mission.
-    #[arg(long, value_name = "ADDR")]
-    pub serve: Option<std::net::SocketAddr>,
+    pub gcs: Option<SocketAddr>,
+    /// Serve a live view of the flight at ADDR (HOST:PORT, or a PORT on loopback, e.g. 8080;
+    /// port 0 picks a free one): a page with every vehicle and task, updated 4 times a second.
+    /// Anyone who can reach ADDR sees the mission, so another host than loopback is warned about.
+    #[arg(long, value_name = "ADDR", value_parser = parse_serve)]
+    pub serve: Option<SocketAddr>,
     /// Time acceleration shared with the stub (dry runs; 1 for real vehicles).
     #[arg(long, default_value_t = 1.0)]
     pub speedup: f64,
@@ -125,6 +125,14 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
         Ok(v)
     } else {
         Err(input(anyhow::anyhow!("--{name} must be a positive number, got {v}")))
+    }
+}
+
+/// `--serve`: HOST:PORT, or a bare PORT on loopback.
+fn parse_serve(s: &str) -> Result<SocketAddr, String> {
+    match s.parse::<u16>() {
+        Ok(port) => Ok(SocketAddr::from((std::net::Ipv4Addr::LOCALHOST, port))),
+        Err(_) => s.parse().map_err(|e| format!("expected HOST:PORT or a port ({e})")),
     }
 }
 
@@ -314,4 +322,16 @@ pub fn sim(args: swarm_sitl::SimArgs) -> CliResult {
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     runtime.block_on(swarm_sitl::run_cli(args)).map_err(CliError::Failed)?;
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serve_takes_an_address_or_a_loopback_port() {
+        assert_eq!(parse_serve("8080"), Ok("127.0.0.1:8080".parse().unwrap()));
+        assert_eq!(parse_serve("0.0.0.0:9000"), Ok("0.0.0.0:9000".parse().unwrap()));
+        assert!(parse_serve("localhost").unwrap_err().contains("HOST:PORT or a port"));
+    }
 }
