@@ -198,15 +198,13 @@ struct Flight {
 
 /// Builds an attacker's frames from the spoofed state and a sequence number.
 type Attack = fn(&[MavMessage; 2], u8) -> Vec<Vec<u8>>;
+/// Frames for the vehicle itself, built from a sequence number.
+type DirectAttack = fn(u8) -> Vec<Vec<u8>>;
 
 /// Flies the mission with an attacker that starts after preflight and fakes vehicle 1 at the
 /// task `mid`, its first, with frames built by `attack` and sent to the executor; and, with
 /// `direct`, frames sent to vehicle 1 itself. With `key`, both sides sign.
-fn fly_attacked_with(
-    attack: Attack,
-    key: Option<swarm_sitl::SigningKey>,
-    direct: Option<fn(u8) -> Vec<Vec<u8>>>,
-) -> Flight {
+fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct: Option<DirectAttack>) -> Flight {
     trace();
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async {

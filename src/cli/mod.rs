@@ -6,7 +6,7 @@ mod plan;
 mod report;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::ExitCode;
 use swarm_exec::alloc::Mode;
 use swarm_exec::mission::{self, Mission};
@@ -152,7 +152,7 @@ impl PlannerArgs {
     }
 }
 
-pub fn load_mission(path: &PathBuf) -> Result<Mission, CliError> {
+pub fn load_mission(path: &Path) -> Result<Mission, CliError> {
     mission::load(path).map_err(|e| input(anyhow::Error::new(e).context(format!("mission {}", path.display()))))
 }
 

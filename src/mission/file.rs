@@ -160,7 +160,7 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
     let depot = resolve_point("depot", &raw.depot, origin.as_ref())?;
     within_range("depot", depot, Point { x: 0.0, y: 0.0 }, "the local frame's origin")?;
     let max_wait_s = match raw.max_wait_s {
-        Some(w) if w == 0.0 => None,
+        Some(0.0) => None,
         Some(w) => {
             positive("max_wait_s", w)?;
             at_most("max_wait_s", w, MAX_DURATION_S, "s (24 h)")?;

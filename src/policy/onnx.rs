@@ -123,7 +123,7 @@ impl OnnxPolicy {
         agents: &[f32],
         mask: &[f32],
     ) -> anyhow::Result<Vec<f32>> {
-        if batch == 0 || mask.len() % batch != 0 || agents.len() % (batch * AGENT_FEATURES) != 0 {
+        if batch == 0 || !mask.len().is_multiple_of(batch) || !agents.len().is_multiple_of(batch * AGENT_FEATURES) {
             bail!("observation arrays do not match the feature layout for a batch of {batch}");
         }
         let nodes = mask.len() / batch;

@@ -134,7 +134,7 @@ mod tests {
         /// acceleration that match its positions, and is at the end after length / speed.
         #[test]
         fn the_profile_is_continuous_and_consistent(
-            length in 0.5..2000.0_f64, heading in 0.0..6.28_f64, speed in 1.0..15.0_f64, depart in 0.0..100.0_f64,
+            length in 0.5..2000.0_f64, heading in 0.0..std::f64::consts::TAU, speed in 1.0..15.0_f64, depart in 0.0..100.0_f64,
         ) {
             let from = Enu::new(10.0, -20.0, 15.0);
             let to = Enu::new(10.0 + length * heading.cos(), -20.0 + length * heading.sin(), 15.0);

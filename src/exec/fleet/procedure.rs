@@ -114,7 +114,7 @@ impl Fleet {
     pub async fn relaunch(&self, vehicle: usize, altitude_m: f64) -> Result<(), FleetError> {
         self.shared.check_index(vehicle)?;
         let t = self.shared.telemetry(vehicle);
-        if !(t.landed_state == LandedState::OnGround && !t.armed) {
+        if t.landed_state != LandedState::OnGround || t.armed {
             return Err(FleetError::Aborted {
                 vehicle,
                 system_id: system_id(vehicle),
