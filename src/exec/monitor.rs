@@ -67,10 +67,7 @@ impl Watch {
             let here = Target { x: s.position.x, y: s.position.y, up: s.position.up };
             let track = &mut self.tracks[s.vehicle];
             let due = track.last().is_none_or(|last| {
-                let moved = ((here.x - last.position.x).powi(2)
-                    + (here.y - last.position.y).powi(2)
-                    + (here.up - last.position.up).powi(2))
-                .sqrt();
+                let moved = here.distance(last.position);
                 let since = now_s - last.at_s;
                 (moved >= TRACK_STEP_M && since >= TRACK_PERIOD_S) || since >= TRACK_QUIET_S
             });

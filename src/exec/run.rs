@@ -549,9 +549,9 @@ impl<'m> Loop<'m> {
                 horizontal(s.position, leg.to) <= self.options.arrival_radius_m
             } else {
                 let target = Enu { x: leg.to.x, y: leg.to.y, up: self.options.layers.altitude(v) };
-                distance3(s.position, target) <= self.options.arrival_radius_m
+                s.position.distance(target) <= self.options.arrival_radius_m
             };
-            let slow = speed(s.velocity) <= self.options.arrival_speed_mps;
+            let slow = s.velocity.norm() <= self.options.arrival_speed_mps;
             // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
             if there && slow && s.mode == FlightMode::Offboard {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
@@ -655,7 +655,7 @@ impl<'m> Loop<'m> {
                             // off (a failsafe that moved it) left its task.
                             let slot = self.slot_of(v, k);
                             let target = Enu { x: slot.x, y: slot.y, up: self.options.layers.altitude(v) };
-                            (distance3(status[v].position, target) <= self.options.arrival_radius_m)
+                            (status[v].position.distance(target) <= self.options.arrival_radius_m)
                                 .then(|| hold(slot, false, true))
                         }
                         // Free, its decision still to come: it holds where it is.
@@ -924,12 +924,4 @@ fn progress(sim: &Sim<'_>, now: Seconds) {
 
 fn horizontal(p: Enu, q: Point) -> f64 {
     (p.x - q.x).hypot(p.y - q.y)
-}
-
-fn distance3(p: Enu, q: Enu) -> f64 {
-    ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt()
-}
-
-fn speed(v: Enu) -> f64 {
-    (v.x * v.x + v.y * v.y + v.up * v.up).sqrt()
 }

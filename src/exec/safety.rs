@@ -15,6 +15,13 @@ pub struct Target {
     pub up: Metres,
 }
 
+impl Target {
+    /// Straight-line (3-D) distance.
+    pub fn distance(self, other: Target) -> Metres {
+        ((self.x - other.x).powi(2) + (self.y - other.y).powi(2) + (self.up - other.up).powi(2)).sqrt()
+    }
+}
+
 /// Default transit altitude of the lowest layer when the mission names none.
 pub const DEFAULT_ALTITUDE_M: Metres = 15.0;
 /// Default ceiling: 120 m above the ground, the usual legal limit for drones (EU open
@@ -120,11 +127,10 @@ pub const SEPARATION_WARNING_M: Metres = 2.0;
 
 /// Every pair of `positions` (vehicle, position) with the distance between them.
 pub fn separations(positions: &[(usize, Target)]) -> impl Iterator<Item = (usize, usize, Metres)> + '_ {
-    positions.iter().enumerate().flat_map(move |(i, (a, p))| {
-        positions[i + 1..]
-            .iter()
-            .map(move |(b, q)| (*a, *b, ((p.x - q.x).powi(2) + (p.y - q.y).powi(2) + (p.up - q.up).powi(2)).sqrt()))
-    })
+    positions
+        .iter()
+        .enumerate()
+        .flat_map(move |(i, (a, p))| positions[i + 1..].iter().map(move |(b, q)| (*a, *b, p.distance(*q))))
 }
 
 #[cfg(test)]

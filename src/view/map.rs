@@ -41,6 +41,11 @@ impl Frame {
     pub fn px(&self, p: Point) -> (f64, f64) {
         (MARGIN + (p.x - self.min.x) * self.px_per_m, MARGIN + (self.max_y - p.y) * self.px_per_m)
     }
+
+    /// An SVG `points` list of the drawing positions of `points`.
+    fn points(&self, points: impl Iterator<Item = Point>) -> String {
+        points.map(|p| self.px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ")
+    }
 }
 
 /// The radius of a task needing `requirement` vehicles: the area grows with it.
@@ -57,11 +62,10 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
     for (v, route) in routes.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
         let stops =
             std::iter::once(mission.depot).chain(route.iter().map(|&k| mission.tasks[k].pos)).chain([mission.depot]);
-        let pts: Vec<String> = stops.map(|p| frame.px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
         let ids: Vec<&str> = route.iter().map(|&k| mission.tasks[k].id.as_str()).collect();
         lines.append(
             Polyline::new()
-                .set("points", pts.join(" "))
+                .set("points", frame.points(stops))
                 .set("id", format!("route-{v}"))
                 .set("class", "route")
                 .set("stroke", vehicle_colour(v, n))
@@ -73,11 +77,9 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
     // Flights: where each vehicle went (telemetry), and where two came closest.
     let mut tracks = Group::new().set("class", "tracks");
     for (v, track) in report.flight.tracks.iter().enumerate().filter(|(_, t)| t.len() > 1) {
-        let pts: Vec<String> =
-            track.iter().map(|&[_, x, y, _]| frame.px(Point { x, y })).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
         tracks.append(
             Polyline::new()
-                .set("points", pts.join(" "))
+                .set("points", frame.points(track.iter().map(|&[_, x, y, _]| Point { x, y })))
                 .set("id", format!("track-{v}"))
                 .set("class", "track")
                 .set("stroke", vehicle_colour(v, n))
