@@ -77,6 +77,32 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
 }
 
 #[test]
+fn ten_vehicles_sharing_two_levels_keep_their_separation_and_finish() {
+    let _turn = one_at_a_time();
+    let mission = site_a();
+    let mut options = options(Planner::Greedy);
+    // Levels at 15 and 17.5 m only: five vehicles to a level, every flight cleared.
+    options.layers.ceiling = 17.5;
+    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (report, record) =
+        runtime.block_on(dry_run(&mission, &options, &dry, std::future::pending())).expect("the dry run flies");
+    let r = &report.executed;
+    assert!(r.success, "{:?}", r.failure);
+    for (t, spec) in r.tasks.iter().zip(&mission.tasks) {
+        assert_eq!(t.members.len(), spec.requirement, "task {} coalition", t.id);
+    }
+    all_landed_and_disarmed(&record, &[]);
+    let separation = report.min_separation_m.unwrap();
+    assert!(separation >= 2.0, "min separation {separation} m");
+    let highest = report.tracks.iter().flatten().map(|p| p[3]).fold(0.0, f64::max);
+    assert!(highest <= 17.5 + 0.5, "flew at {highest} m, above the ceiling");
+    let (executed, replayed) = (r.makespan.unwrap(), report.replayed_makespan.unwrap());
+    eprintln!("holds {:?}, executed {executed:.1} s, simulated {replayed:.1} s", report.holds);
+    assert!(executed <= replayed + report.holds.total_s + 0.05 * replayed, "{executed} s vs {replayed} s");
+}
+
+#[test]
 fn a_vehicle_lost_mid_mission_releases_its_work() {
     let _turn = one_at_a_time();
     let mission = site_a();

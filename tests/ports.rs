@@ -27,18 +27,17 @@ fn more_than_40_vehicles_on_px4_ports_is_exit_2_pointing_to_a_shared_port() {
 }
 
 #[test]
-fn layers_above_the_ceiling_are_exit_2_before_anything_flies() {
-    // 44 vehicles: the 44th layer would be at 15 + 43 × 2.5 = 122.5 m.
+fn no_level_under_the_ceiling_or_slots_inside_the_separation_are_exit_2_before_anything_flies() {
     let started = Instant::now();
-    let out = swarm().args(["--mission", &site_a_with(44), "--dry-run", "--speedup", "10"]).output().unwrap();
+    let out = swarm().args(["--mission", &site_a_with(44), "--dry-run", "--ceiling-m", "10"]).output().unwrap();
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("122.5 m") && err.contains("--ceiling-m 120"), "{err}");
+    assert!(err.contains("fleet.altitude_m 15") && err.contains("--ceiling-m 10"), "{err}");
+    let out = swarm().args(["--mission", &site_a_with(44), "--dry-run", "--slot-spacing-m", "2"]).output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--slot-spacing-m must be at least 2.8 m"), "{err}");
     assert!(started.elapsed() < Duration::from_secs(5));
-    // A higher ceiling (or fewer layers) is the operator's call.
-    let out =
-        swarm().args(["--mission", &site_a_with(44), "--ceiling-m", "100", "--layer-spacing-m", "2"]).output().unwrap();
-    assert!(stderr(&out).contains("101.0 m") && stderr(&out).contains("--ceiling-m 100"), "{}", stderr(&out));
 }
 
 #[test]

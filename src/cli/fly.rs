@@ -10,6 +10,7 @@ use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security, PX4_SITL_M
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
+use swarm_exec::exec::airspace::SEPARATION;
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
 use swarm_exec::policy::routes::Routes;
@@ -91,14 +92,14 @@ pub struct FlyArgs {
     /// ... and slower than this, m/s.
     #[arg(long, default_value_t = 0.5)]
     pub arrival_speed_mps: f64,
-    /// Vertical distance between the vehicles' transit altitude layers, m.
+    /// Vertical distance between the altitude levels the fleet shares, m.
     #[arg(long, default_value_t = 2.5)]
     pub layer_spacing_m: f64,
-    /// No altitude layer and no setpoint above this, m above the depot's ground (a fleet whose
-    /// layers do not fit under it is refused).
+    /// No altitude level and no setpoint above this, m above the depot's ground.
     #[arg(long, default_value_t = swarm_exec::exec::safety::DEFAULT_CEILING_M)]
     pub ceiling_m: f64,
-    /// Distance between neighbouring members of a coalition at a task, m.
+    /// Distance between neighbouring members of a coalition at a task, m (at least the
+    /// separation, 2.8 m).
     #[arg(long, default_value_t = 3.0)]
     pub slot_spacing_m: f64,
     /// Geofence: the mission's extent plus this margin, m.
@@ -125,6 +126,14 @@ fn positive(name: &str, v: f64) -> Result<f64, CliError> {
         Ok(v)
     } else {
         Err(input(anyhow::anyhow!("--{name} must be a positive number, got {v}")))
+    }
+}
+
+/// Neighbours in a coalition closer than the separation would never be cleared to their slots.
+fn at_least(name: &str, v: f64, min: f64) -> Result<f64, CliError> {
+    match v.is_finite() && v >= min {
+        true => Ok(v),
+        false => Err(input(anyhow::anyhow!("--{name} must be at least {min} m (the separation), got {v}"))),
     }
 }
 
@@ -183,7 +192,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
             spacing: positive("layer-spacing-m", args.layer_spacing_m)?,
             ceiling: positive("ceiling-m", args.ceiling_m)?,
         },
-        slot_spacing_m: positive("slot-spacing-m", args.slot_spacing_m)?,
+        slot_spacing_m: at_least("slot-spacing-m", args.slot_spacing_m, SEPARATION.horizontal_m)?,
         fence_margin_m: positive("fence-margin-m", args.fence_margin_m)?,
         tick_hz: 10.0,
         routes: match &args.routes {
@@ -214,8 +223,8 @@ pub fn fly(args: FlyArgs) -> CliResult {
             JournalOptions { path: Some(file.clone()), resume: Some(entries), relaunch: args.relaunch }
         }
     };
-    // Layers above the ceiling are bad input, refused before anything connects.
-    options.layers.check(mission.fleet.size).map_err(input)?;
+    // A base above the ceiling is bad input, refused before anything connects.
+    options.layers.check().map_err(input)?;
     args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
@@ -309,7 +318,10 @@ fn summary(r: &ExecReport) -> String {
         r.landed_early,
         r.unstaffed_tasks
     );
-    s += &format!("largest setpoint gap {:.0} ms\n", r.max_setpoint_gap_ms);
+    s += &format!(
+        "largest setpoint gap {:.0} ms   separation holds {} ({:.1} s in all, longest {:.1} s)\n",
+        r.max_setpoint_gap_ms, r.holds.count, r.holds.total_s, r.holds.max_s
+    );
     if let Some(f) = &e.failure {
         s += &format!("failure: {f}\n");
     }

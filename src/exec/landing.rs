@@ -1,14 +1,16 @@
 //! Bringing the whole fleet down, at the normal end of a mission and on every abort alike,
-//! without a descent through a layer that another vehicle still uses.
+//! with every flight home and every descent cleared by the [`Airspace`].
 //!
-//! Every vehicle not yet down flies home at its own transit layer and hovers centred over
-//! its home ([`Fleet::fly_home`]); the descents start once no vehicle is on its way home any
-//! more, so nobody crosses a column in which another one descends. Each vehicle's flight home
-//! has its own time-out: one that does not make it (or has left OFFBOARD) goes RTL and no
-//! longer holds the others. [`Landing::hurry`] (a second interrupt) lets a hovering vehicle
-//! descend at once when no airborne vehicle that is not landing itself is within
-//! [`CLEAR_RADIUS_M`] horizontally below it.
-use super::fleet::{AtHome, Enu, Fleet, FleetError};
+//! Every vehicle not yet down finishes the flight it is on, then flies home on a flight the
+//! airspace clears (waiting, hovering, while none is) and hovers centred over its home
+//! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
+//! nobody crosses a column in which another one descends. Each vehicle's flight home has its
+//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. [`Landing::hurry`]
+//! (a second interrupt) lets a hovering vehicle descend at once when no airborne vehicle that
+//! is not landing itself is within [`CLEAR_RADIUS_M`] horizontally below it.
+use super::airspace::{Airspace, Holds, HOLD_STEP_S};
+use super::fleet::{AtHome, Carrot, Enu, Fleet, FleetError};
+use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
 use tokio::sync::Notify;
 
@@ -17,6 +19,16 @@ use tokio::sync::Notify;
 pub const CLEAR_RADIUS_M: f64 = 2.5;
 /// How often a hovering vehicle re-checks whether it may descend, mission seconds.
 const RECHECK_S: f64 = 0.1;
+
+/// How a vehicle's flight home was cleared.
+enum Home {
+    Cleared(Carrot),
+    /// Its home (or where it is) is not known, or it is down or lost: [`Fleet::fly_home`]
+    /// flies it straight home or finds it down.
+    Unknown,
+    /// Nothing cleared for [`STUCK_S`]: it lands where it is.
+    Blocked,
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -32,6 +44,7 @@ enum Phase {
 struct State {
     phase: Vec<Phase>,
     hurried: bool,
+    airspace: Airspace,
 }
 
 /// One coordinated landing of a fleet; cheap to clone (clones share it).
@@ -39,14 +52,24 @@ struct State {
 pub struct Landing {
     state: Arc<Mutex<State>>,
     changed: Arc<Notify>,
+    speed_mps: f64,
 }
 
 impl Landing {
-    pub fn new(vehicles: usize) -> Landing {
+    /// The landing of the vehicles of `airspace` (with their reservations so far), flying home
+    /// at `speed_mps`.
+    pub fn new(airspace: Airspace, speed_mps: f64) -> Landing {
+        let phase = vec![Phase::Flying; airspace.vehicles()];
         Landing {
-            state: Arc::new(Mutex::new(State { phase: vec![Phase::Flying; vehicles], hurried: false })),
+            state: Arc::new(Mutex::new(State { phase, hurried: false, airspace })),
             changed: Arc::new(Notify::new()),
+            speed_mps,
         }
+    }
+
+    /// What separation cost, the mission's flights and the landing's together.
+    pub fn holds(&self) -> Holds {
+        self.state().airspace.holds()
     }
 
     fn state(&self) -> MutexGuard<'_, State> {
@@ -89,7 +112,54 @@ impl Landing {
     }
 
     async fn one(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
-        match fleet.fly_home(v).await {
+        let result = match self.clear_home(fleet, v).await {
+            Home::Cleared(flight) => self.home_and_down(fleet, v, Some(flight)).await,
+            Home::Unknown => self.home_and_down(fleet, v, None).await,
+            Home::Blocked => {
+                tracing::warn!(vehicle = v, "no flight home cleared for {STUCK_S} s: landing where it is");
+                self.down(fleet, v).await
+            }
+        };
+        if fleet.status()[v].landed {
+            self.state().airspace.leave(v);
+        }
+        result
+    }
+
+    /// `v`'s flight home once the airspace clears one.
+    async fn clear_home(&self, fleet: &Fleet, v: usize) -> Home {
+        let since = fleet.clock().now_s();
+        loop {
+            let status = fleet.status().swap_remove(v);
+            let Some(home) = status.home else { return Home::Unknown };
+            if status.landed || status.lost {
+                return Home::Unknown;
+            }
+            let now = fleet.clock().now_s();
+            let cleared = {
+                let mut state = self.state();
+                let air = &mut state.airspace;
+                if air.reservation(v).is_none() {
+                    // Not in the airspace yet (the take-off failed): from where it is.
+                    air.hover(v, status.position, now);
+                }
+                let from = air.reservation(v).expect("just reserved").rest();
+                let duration = from.horizontal_distance(home) / self.speed_mps;
+                air.clear(v, crate::mission::Point { x: home.x, y: home.y }, now, duration)
+            };
+            if let Some(flight) = cleared {
+                return Home::Cleared(flight);
+            }
+            if now - since > STUCK_S {
+                return Home::Blocked;
+            }
+            tracing::debug!(vehicle = v, "no clearance home yet: hovering");
+            fleet.clock().sleep(HOLD_STEP_S).await;
+        }
+    }
+
+    async fn home_and_down(&self, fleet: &Fleet, v: usize, cleared: Option<Carrot>) -> Result<(), FleetError> {
+        match fleet.fly_home(v, cleared).await {
             Ok(AtHome::Down) => return Ok(()),
             Ok(AtHome::Hovering) => self.set(v, Phase::Hovering),
             Err(e @ FleetError::Lost { .. }) => return Err(e),
@@ -99,6 +169,11 @@ impl Landing {
                 return fleet.return_one(v).await.map_err(|_| e);
             }
         }
+        self.down(fleet, v).await
+    }
+
+    /// Lands `v` where it hovers, once it may descend.
+    async fn down(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
         self.wait_turn(fleet, v).await;
         self.set(v, Phase::Done);
         match fleet.land(v).await {
@@ -121,8 +196,9 @@ impl Landing {
                 let s = self.state();
                 (s.phase.clone(), s.hurried)
             };
-            let nobody_flying = phase.iter().enumerate().all(|(u, p)| u == v || *p != Phase::Flying);
-            if nobody_flying || (hurried && column_clear(fleet, v, &phase)) {
+            let now = fleet.clock().now_s();
+            let force = hurried && column_clear(fleet, v, &phase);
+            if self.state().airspace.descend(v, now, force) {
                 return;
             }
             tokio::select! {

@@ -6,10 +6,12 @@
 //!   landing, report).
 //! - [`live`]: the live simulator the loop drives, its record, and its replay from a journal.
 //! - [`planner`]: the planner thread (the plan before take-off, every re-plan).
-//! - [`landing`]: the whole fleet down without a descent through an occupied layer.
+//! - [`airspace`]: every vehicle's reserved trajectory, and the clearance of each flight
+//!   against them (levels, holds), so that no two vehicles meet.
+//! - [`landing`]: the whole fleet home and down, every flight home and descent cleared.
 //! - [`monitor`]: separation and landings from telemetry, for the whole flight.
 //! - [`interrupt`]: SIGINT, SIGTERM and SIGHUP as abort requests.
-//! - [`safety`]: altitude layers, coalition slots, geofence, separation.
+//! - [`safety`]: altitude levels, coalition slots, geofence, separation.
 //! - [`journal`]: the flight journal's format, writer and reader (append-only JSON lines, one
 //!   fsync per entry).
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
@@ -17,6 +19,7 @@
 //!
 //! Threads besides the async runtime: the setpoint streams (raised priority), the planner
 //! (lowered), the journal writer; [`set_thread_niceness`] sets the first two.
+pub mod airspace;
 pub mod dry_run;
 pub mod fleet;
 pub mod interrupt;

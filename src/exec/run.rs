@@ -38,6 +38,7 @@ use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
+use super::airspace::{Airspace, Holds, HOLD_STEP_S};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
@@ -174,6 +175,8 @@ pub struct ExecReport {
     /// Largest interval between two setpoints sent to one vehicle (mission ms), any vehicle:
     /// what PX4's 1 s offboard-loss time-out sees of the executor's scheduling.
     pub max_setpoint_gap_ms: f64,
+    /// What separation cost the schedule: flights held before the airspace cleared them.
+    pub holds: Holds,
     /// Per vehicle: frames claiming it that were not from it (another address; with signing, a
     /// bad or missing signature), dropped.
     pub spoofed_frames: Vec<u64>,
@@ -199,6 +202,8 @@ pub enum ExecError {
     Journal(#[from] JournalError),
     #[error("cannot resume: {0}")]
     Replay(#[from] ReplayError),
+    #[error("vehicle {vehicle}: no flight to {x:.1}, {y:.1} cleared for {waited_s:.0} s (the airspace is blocked)")]
+    NoClearance { vehicle: usize, x: f64, y: f64, waited_s: Seconds },
 }
 
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -226,13 +231,36 @@ impl<E: Into<ExecError>> From<E> for Stop {
 }
 
 /// A leg: where a vehicle flies now, from where and since when.
+/// How long a leg may wait for its clearance before the flight ends: far longer than any
+/// flight the airspace holds it for (mission s).
+pub const STUCK_S: Seconds = 120.0;
+
 #[derive(Debug, Clone, Copy)]
 struct Leg {
-    from: Point,
     to: Point,
-    depart: Seconds,
     home: bool,
+    /// Its flight once the airspace cleared it; until then the vehicle hovers where it is.
+    flight: Option<Carrot>,
+    /// Not cleared yet: when to ask the airspace again, and since when it has been asked
+    /// (mission time).
+    retry: Seconds,
+    asked_since: Option<Seconds>,
     arrived: bool,
+    /// Home, and parked below the levels (or on its way there).
+    parked: bool,
+}
+
+impl Leg {
+    /// A leg to `to`, still to be cleared.
+    fn to(to: Point, home: bool) -> Leg {
+        Leg { to, home, flight: None, retry: f64::NEG_INFINITY, asked_since: None, arrived: false, parked: false }
+    }
+
+    /// Already there: hovering at `at`.
+    fn there(at: Enu, home: bool) -> Leg {
+        let to = Point { x: at.x, y: at.y };
+        Leg { to, home, flight: Some(Carrot::fixed(at)), retry: 0.0, asked_since: None, arrived: true, parked: false }
+    }
 }
 
 struct Loop<'m> {
@@ -241,6 +269,7 @@ struct Loop<'m> {
     options: &'m ExecOptions,
     fleet: &'m Fleet,
     fence: Geofence,
+    airspace: Airspace,
     legs: Vec<Option<Leg>>,
     /// Out of the mission (silent, out of OFFBOARD, down while the executor was not running).
     lost: Vec<bool>,
@@ -284,7 +313,7 @@ pub async fn execute(
     interrupts: impl Into<Interrupts>,
 ) -> Result<ExecReport, ExecError> {
     let mut interrupts = interrupts.into();
-    options.layers.check(mission.fleet.size)?;
+    options.layers.check()?;
     // Separation and landings are watched from before the take-off to after the last landing.
     let monitor = Monitor::start(fleet);
     let base = Problem::from_mission(mission);
@@ -348,7 +377,7 @@ pub async fn execute(
             (sim, predicted, plan_time_ms, None, airborne)
         }
     };
-    let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.altitude(v)).collect();
+    let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.take_off(v)).collect();
     let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
     let mut lost = vec![false; problem.agents];
     for e in sim.entries() {
@@ -362,6 +391,7 @@ pub async fn execute(
         options,
         fleet,
         fence,
+        airspace: Airspace::new(problem.agents, &options.layers),
         legs: vec![None; problem.agents],
         lost,
         silent: vec![false; problem.agents],
@@ -409,12 +439,14 @@ pub async fn execute(
             }
         })
     });
-    interrupts_seen = bring_down(fleet, &mut interrupts, interrupts_seen).await;
+    let landing = Landing::new(run.airspace.clone(), problem.speed);
+    interrupts_seen = bring_down(fleet, &landing, &mut interrupts, interrupts_seen).await;
+    let holds = landing.holds();
     if let Some(task) = landing_view {
         task.abort();
     }
     let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
-    let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor);
+    let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor, holds);
     let watch = monitor.watch(fleet);
     for v in 0..problem.agents {
         if let Some(t) = watch.down_at_s(v) {
@@ -429,8 +461,7 @@ pub async fn execute(
 /// The landing of the whole fleet ([`Landing`]) under further interrupts (`seen` so far):
 /// the first only marks the mission interrupted, the second hurries the landing, the third
 /// sends every vehicle RTL, the fourth stops waiting for them. Returns the interrupts seen.
-async fn bring_down(fleet: &Fleet, interrupts: &mut Interrupts, mut seen: usize) -> usize {
-    let landing = Landing::new(fleet.vehicles());
+async fn bring_down(fleet: &Fleet, landing: &Landing, interrupts: &mut Interrupts, mut seen: usize) -> usize {
     {
         // Dropped before the RTL below: that aborts the landing's own tasks.
         let down = landing.run(fleet);
@@ -477,6 +508,10 @@ impl<'m> Loop<'m> {
             None => {
                 self.fleet.take_off(altitudes).await?;
                 self.t0 = self.fleet.clock().now_s();
+                for (v, &up) in altitudes.iter().enumerate() {
+                    let home = self.home_of(v);
+                    self.airspace.hover(v, Enu::new(home.x, home.y, up), self.t0);
+                }
                 self.sim.record(0.0, Record::Airborne { unix_ms: unix_ms() });
             }
             Some(airborne_ms) => {
@@ -511,7 +546,8 @@ impl<'m> Loop<'m> {
                 }
                 self.decide(now).await?;
             }
-            self.dispatch_new_legs(now);
+            self.dispatch_new_legs();
+            self.clear_flights(now)?;
             self.steer()?;
             if let Some(feed) = &self.options.live {
                 feed.publish(self.live_frame(&status, now));
@@ -540,16 +576,16 @@ impl<'m> Loop<'m> {
 
     fn detect_arrivals(&mut self, status: &[VehicleStatus], now: Seconds) {
         for (v, s) in status.iter().enumerate() {
-            let Some(leg) = self.legs[v] else { continue };
+            let Some(Leg { flight: Some(flight), .. }) = self.legs[v] else { continue };
+            let leg = self.legs[v].expect("matched");
             if leg.arrived || self.lost[v] || !matches!(self.sim.agents()[v].state, AgentState::Travelling { .. }) {
                 continue;
             }
             let there = if leg.home {
-                // Home: over its home point at its layer (the problem's arrival); landing follows.
+                // Home: over its home point (the problem's arrival); landing follows.
                 horizontal(s.position, leg.to) <= self.options.arrival_radius_m
             } else {
-                let target = Enu { x: leg.to.x, y: leg.to.y, up: self.options.layers.altitude(v) };
-                s.position.distance(target) <= self.options.arrival_radius_m
+                s.position.distance(flight.end()) <= self.options.arrival_radius_m
             };
             let slow = s.velocity.norm() <= self.options.arrival_speed_mps;
             // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
@@ -600,22 +636,52 @@ impl<'m> Loop<'m> {
         Ok(())
     }
 
-    /// Gives every vehicle that set off (a decision, or sent along) its leg, from where its
-    /// last leg ended.
-    fn dispatch_new_legs(&mut self, now: Seconds) {
+    /// Gives every vehicle that set off (a decision, or sent along) its leg, to be cleared.
+    fn dispatch_new_legs(&mut self) {
         for v in 0..self.problem.agents {
             let agent = &self.sim.agents()[v];
             let travelling = matches!(agent.state, AgentState::Travelling { .. });
             if !travelling || self.lost[v] || self.legs[v].is_some_and(|l| !l.arrived) {
                 continue;
             }
-            let (to, home) = match agent.task {
-                Some(k) => (self.slot_of(v, k), false),
-                None => (self.home_of(v), true),
+            let leg = match agent.task {
+                Some(k) => Leg::to(self.slot_of(v, k), false),
+                None => Leg::to(self.home_of(v), true),
             };
-            let from = self.legs[v].map_or_else(|| self.home_of(v), |l| l.to);
-            self.legs[v] = Some(Leg { from, to, depart: now, home, arrived: false });
+            self.legs[v] = Some(leg);
         }
+    }
+
+    /// Asks the airspace to clear every leg that is not yet (at most once per hold step
+    /// each): from where its vehicle's last flight ends, in the simulator's travel time; and
+    /// parks every vehicle that arrived home below the levels, out of everyone's way until the
+    /// landing. A leg refused for [`STUCK_S`] ends the flight (the fleet lands).
+    fn clear_flights(&mut self, now: Seconds) -> Result<(), ExecError> {
+        for v in 0..self.problem.agents {
+            let Some(leg) = self.legs[v] else { continue };
+            let park = (leg.home && leg.arrived && !leg.parked).then_some(self.airspace.park()).flatten();
+            if (leg.flight.is_some() && park.is_none()) || self.lost[v] || leg.retry > now {
+                continue;
+            }
+            let flight = match park {
+                Some(up) => self.airspace.clear_vertical(v, up, self.t0 + now),
+                None => {
+                    let Some(from) = self.airspace.reservation(v).map(|r| r.rest()) else { continue };
+                    let duration = horizontal(from, leg.to) / self.problem.speed;
+                    self.airspace.clear(v, leg.to, self.t0 + now, duration)
+                }
+            };
+            let leg = match flight {
+                Some(_) => Leg { flight: flight.or(leg.flight), parked: park.is_some(), asked_since: None, ..leg },
+                None => Leg { retry: now + HOLD_STEP_S, asked_since: leg.asked_since.or(Some(now)), ..leg },
+            };
+            // Parking is only tidiness: a vehicle home may hover there until the landing.
+            if let Some(since) = leg.asked_since.filter(|since| now - since > STUCK_S && park.is_none()) {
+                return Err(ExecError::NoClearance { vehicle: v, x: leg.to.x, y: leg.to.y, waited_s: now - since });
+            }
+            self.legs[v] = Some(leg);
+        }
+        Ok(())
     }
 
     /// Resuming: takes every flying vehicle back into OFFBOARD and gives it a leg from where
@@ -632,9 +698,7 @@ impl<'m> Loop<'m> {
             if self.lost[v] || state == AgentState::Lost {
                 continue;
             }
-            let here = Point { x: status[v].position.x, y: status[v].position.y };
-            let home = self.home_of(v);
-            let hold = |to: Point, home: bool, arrived: bool| Leg { from: here, to, depart: now, home, arrived };
+            let here = status[v].position;
             let why = match taken {
                 Err(e) => Some(format!("lost: not taken back into OFFBOARD ({e})")),
                 // Done and down (or landing) at home: nothing lost.
@@ -646,20 +710,22 @@ impl<'m> Loop<'m> {
                     Some("lost: down or landing when the flight was resumed".to_string())
                 }
                 Ok(true) => {
+                    for u in self.airspace.hover(v, here, self.t0 + now) {
+                        tracing::warn!(vehicle = v, "taken back within the separation of vehicle {u}'s reservation");
+                    }
                     let leg = match (state, task) {
-                        (AgentState::Home, _) => Some(hold(home, true, true)),
-                        (AgentState::Travelling { .. }, None) => Some(hold(home, true, false)),
-                        (AgentState::Travelling { .. }, Some(k)) => Some(hold(self.slot_of(v, k), false, false)),
+                        (AgentState::Home, _) => Some(Leg::there(here, true)),
+                        (AgentState::Travelling { .. }, None) => Some(Leg::to(self.home_of(v), true)),
+                        (AgentState::Travelling { .. }, Some(k)) => Some(Leg::to(self.slot_of(v, k), false)),
                         (AgentState::Waiting { .. } | AgentState::Working { .. }, Some(k)) => {
                             // Credited only while the coalition is really there: one that drifted
-                            // off (a failsafe that moved it) left its task.
-                            let slot = self.slot_of(v, k);
-                            let target = Enu { x: slot.x, y: slot.y, up: self.options.layers.altitude(v) };
-                            (status[v].position.distance(target) <= self.options.arrival_radius_m)
-                                .then(|| hold(slot, false, true))
+                            // off (a failsafe that moved it) left its task. Its level is not
+                            // journaled, so only the horizontal distance tells.
+                            (horizontal(here, self.slot_of(v, k)) <= self.options.arrival_radius_m)
+                                .then(|| Leg::there(here, false))
                         }
                         // Free, its decision still to come: it holds where it is.
-                        _ => Some(hold(here, false, true)),
+                        _ => Some(Leg::there(here, false)),
                     };
                     self.legs[v] = leg;
                     leg.is_none().then(|| "lost: no longer at its task when the flight was resumed".to_string())
@@ -681,7 +747,7 @@ impl<'m> Loop<'m> {
         let mut all = tokio::task::JoinSet::new();
         let status = self.fleet.status();
         for v in vehicles {
-            let (fleet, altitude) = (self.fleet.clone(), self.options.layers.altitude(v));
+            let (fleet, altitude) = (self.fleet.clone(), self.options.layers.take_off(v));
             let airborne = status.iter().filter(|s| s.vehicle != v && !s.lost && !s.landed).map(|s| s.position);
             if !column_is_clear(status[v].position, altitude, airborne) {
                 tracing::warn!(vehicle = v, "not relaunched: a vehicle hovers over its home below its layer");
@@ -704,8 +770,12 @@ impl<'m> Loop<'m> {
         self.sim.advance(now);
         for v in launched_ok {
             let home = self.home_of(v);
+            let at = Enu::new(home.x, home.y, self.options.layers.take_off(v));
+            for u in self.airspace.hover(v, at, self.t0 + now) {
+                tracing::warn!(vehicle = v, "relaunched within the separation of vehicle {u}'s reservation");
+            }
             self.lost[v] = false;
-            self.legs[v] = Some(Leg { from: home, to: home, depart: now, home: false, arrived: true });
+            self.legs[v] = Some(Leg::there(at, false));
             self.sim.rejoin(AgentId(v), now, true);
         }
     }
@@ -730,8 +800,11 @@ impl<'m> Loop<'m> {
             match taken {
                 Ok(Ok(true)) if !self.fleet.status()[v].lost => {
                     self.lost[v] = false;
-                    let here = Point { x: s.position.x, y: s.position.y };
-                    self.legs[v] = Some(Leg { from: here, to: here, depart: now, home: false, arrived: true });
+                    let here = self.fleet.status()[v].position;
+                    for u in self.airspace.hover(v, here, self.t0 + now) {
+                        tracing::warn!(vehicle = v, "rejoined within the separation of vehicle {u}'s reservation");
+                    }
+                    self.legs[v] = Some(Leg::there(here, false));
                     self.sim.rejoin(AgentId(v), now, false);
                 }
                 Ok(Ok(_)) => tracing::warn!(vehicle = v, "not rejoined: no longer flying or heard"),
@@ -796,20 +869,20 @@ impl<'m> Loop<'m> {
         self.fleet.status()[v].home.map_or(self.mission.depot, |h| Point { x: h.x, y: h.y })
     }
 
-    /// Gives every vehicle its leg's carrot (a vehicle home hovers there; waiting and working
-    /// vehicles hold at their slot, the leg's end), both ends checked against the geofence,
-    /// which is a box: the straight leg between them stays inside.
+    /// Gives every vehicle its cleared flight (a vehicle home hovers there; waiting and
+    /// working vehicles hold at their slot, the flight's end; one whose flight is not cleared
+    /// yet keeps hovering where its last one ended), both ends checked against the geofence,
+    /// which is a box: the straight flight between them stays inside.
     fn steer(&mut self) -> Result<(), OutsideFence> {
         for v in 0..self.problem.agents {
-            let Some(leg) = self.legs[v] else { continue };
+            let Some(Leg { flight: Some(flight), .. }) = self.legs[v] else { continue };
             if self.lost[v] {
                 continue;
             }
-            let up = self.options.layers.altitude(v);
-            let end = |p: Point| self.fence.check(Target { x: p.x, y: p.y, up }).map(|t| Enu::new(t.x, t.y, t.up));
-            // The fleet's clock runs from its connection, mission time from `t0`.
-            let carrot = Carrot::leg(end(leg.from)?, end(leg.to)?, self.t0 + leg.depart, self.problem.speed);
-            self.fleet.set_target(v, carrot);
+            for p in [flight.start(), flight.end()] {
+                self.fence.check(Target { x: p.x, y: p.y, up: p.up })?;
+            }
+            self.fleet.set_target(v, flight);
         }
         Ok(())
     }
@@ -823,6 +896,7 @@ impl<'m> Loop<'m> {
         failure: Option<String>,
         vehicles_landed: usize,
         monitor: &Monitor,
+        holds: Holds,
     ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
@@ -903,6 +977,7 @@ impl<'m> Loop<'m> {
             vehicles_landed,
             setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
             max_setpoint_gap_ms: max_gap_s * 1e3,
+            holds,
             spoofed_frames: self.fleet.stats().vehicles.iter().map(|l| l.spoofed).collect(),
             interrupted,
         }

@@ -1,6 +1,6 @@
 //! Separation and containment rules of the executor, pure and unit-tested:
-//! - every vehicle flies at its own transit altitude layer, so two vehicles in transit are
-//!   always at least one layer spacing apart vertically;
+//! - the altitude levels under the ceiling, shared by the fleet (the flights between them
+//!   are cleared by [`super::airspace`]);
 //! - a coalition's members hover at distinct slots on a circle around the task point;
 //! - a geofence, the mission's extent plus a margin, refuses setpoints outside it;
 //! - the distances between vehicles, and the one below which a pair is a warning.
@@ -37,27 +37,42 @@ pub struct Layers {
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{vehicles} vehicles need altitude layers up to {top:.1} m (fleet.altitude_m {base} m + {} × --layer-spacing-m {spacing} m), above --ceiling-m {ceiling} m: fly fewer vehicles, or lower the layer spacing or the base altitude", .vehicles - 1)]
+#[error("fleet.altitude_m {base} m is above --ceiling-m {ceiling} m: no altitude level fits under the ceiling")]
 pub struct AboveCeiling {
-    pub vehicles: usize,
-    pub top: Metres,
     pub base: Metres,
-    pub spacing: Metres,
     pub ceiling: Metres,
 }
 
 impl Layers {
-    /// Vehicle `i` flies at `base + i × spacing`.
-    pub fn altitude(&self, vehicle: usize) -> Metres {
-        self.base + vehicle as f64 * self.spacing
+    /// How many levels fit between the base and the ceiling.
+    pub fn count(&self) -> usize {
+        match self.base <= self.ceiling {
+            true => ((self.ceiling - self.base) / self.spacing + 1e-9).floor() as usize + 1,
+            false => 0,
+        }
     }
 
-    /// Whether the layers of `vehicles` vehicles fit under the ceiling.
-    pub fn check(&self, vehicles: usize) -> Result<(), AboveCeiling> {
-        let top = self.altitude(vehicles.saturating_sub(1));
-        match top <= self.ceiling {
+    /// Level `k` is at `base + k × spacing`.
+    pub fn level(&self, k: usize) -> Metres {
+        self.base + k as f64 * self.spacing
+    }
+
+    /// The highest level.
+    pub fn top(&self) -> Metres {
+        self.level(self.count().saturating_sub(1))
+    }
+
+    /// Vehicle `i` takes off to level `i` (modulo the levels: above that many vehicles, they
+    /// share levels, which [`super::airspace`] keeps separated).
+    pub fn take_off(&self, vehicle: usize) -> Metres {
+        self.level(vehicle % self.count().max(1))
+    }
+
+    /// Whether there is a level under the ceiling at all.
+    pub fn check(&self) -> Result<(), AboveCeiling> {
+        match self.count() > 0 {
             true => Ok(()),
-            false => Err(AboveCeiling { vehicles, top, base: self.base, spacing: self.spacing, ceiling: self.ceiling }),
+            false => Err(AboveCeiling { base: self.base, ceiling: self.ceiling }),
         }
     }
 }
@@ -106,7 +121,7 @@ impl Geofence {
         Geofence {
             min: Point { x: min.x - margin, y: min.y - margin },
             max: Point { x: max.x + margin, y: max.y + margin },
-            ceiling: (layers.altitude(mission.fleet.size.saturating_sub(1)) + margin).min(layers.ceiling),
+            ceiling: (layers.top() + margin).min(layers.ceiling),
         }
     }
 
@@ -156,26 +171,27 @@ mod tests {
     #[test]
     fn layers_and_fence() {
         let layers = Layers { base: 15.0, spacing: 2.5, ceiling: DEFAULT_CEILING_M };
-        assert_eq!(layers.altitude(0), 15.0);
-        assert_eq!(layers.altitude(4), 25.0);
-        assert!(layers.check(43).is_ok(), "the 43rd layer is at 120 m");
-        let above = layers.check(44).unwrap_err();
-        assert_eq!(above.top, 122.5);
-        assert!(above.to_string().contains("--ceiling-m 120"), "{above}");
+        assert_eq!((layers.count(), layers.level(4), layers.top()), (43, 25.0, 120.0), "15 to 120 m");
+        assert_eq!((layers.take_off(0), layers.take_off(42), layers.take_off(43)), (15.0, 120.0, 15.0));
+        assert_eq!(Layers { ceiling: 16.0, ..layers }.count(), 1);
+        assert!(layers.check().is_ok());
+        let above = Layers { ceiling: 14.0, ..layers }.check().unwrap_err();
+        assert!(above.to_string().contains("--ceiling-m 14") && above.to_string().contains("fleet.altitude_m 15"), "{above}");
         let mission = crate::mission::parse(
             r#"{"version": 1, "fleet": {"size": 7, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
                 "tasks": [{"id": "a", "x": 100, "y": 50, "requirement": 1, "duration_s": 1}]}"#,
         )
         .unwrap();
-        // Layers 15 to 30 m: the fence ends 20 m above the top one.
-        let fence = Geofence::around(&mission, 20.0, &layers);
-        assert!(fence.check(Target { x: 110.0, y: -15.0, up: 40.0 }).is_ok());
+        // Levels 15 to 30 m: the fence ends 20 m above the top one ...
+        let low = Layers { ceiling: 30.0, ..layers };
+        let fence = Geofence::around(&mission, 20.0, &Layers { ceiling: 30.0, ..layers });
+        assert!(fence.check(Target { x: 110.0, y: -15.0, up: 30.0 }).is_ok());
         assert!(fence.check(Target { x: 121.0, y: 0.0, up: 10.0 }).is_err());
-        assert!(fence.check(Target { x: 0.0, y: 0.0, up: 51.0 }).is_err());
+        assert!(fence.check(Target { x: 0.0, y: 0.0, up: 31.0 }).is_err(), "the ceiling");
         assert!(fence.check(Target { x: 0.0, y: 0.0, up: -1.0 }).is_err());
         // ... but never above the ceiling.
-        let low = Layers { ceiling: 35.0, ..layers };
-        assert!(Geofence::around(&mission, 20.0, &low).check(Target { x: 0.0, y: 0.0, up: 36.0 }).is_err());
+        assert_eq!(Geofence::around(&mission, 20.0, &low).ceiling, 30.0);
+        assert_eq!(Geofence::around(&mission, 20.0, &layers).ceiling, 120.0);
     }
 
     #[test]

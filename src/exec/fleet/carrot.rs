@@ -45,11 +45,16 @@ impl Carrot {
     /// The straight leg from `from` to `to`, leaving at `depart_s` and arriving when a vehicle
     /// at `speed_mps` would (the simulator's travel time).
     pub fn leg(from: Enu, to: Enu, depart_s: f64, speed_mps: f64) -> Carrot {
-        let length = from.distance(to);
-        if !(length > 0.0 && speed_mps > 0.0) {
+        Carrot::timed(from, to, depart_s, from.distance(to) / speed_mps)
+    }
+
+    /// A leg from `from` to `to` that departs at `depart_s` and takes `duration_s`: the same
+    /// profile as [`Carrot::leg`] at the speed that takes that long.
+    pub fn timed(from: Enu, to: Enu, depart_s: f64, duration_s: f64) -> Carrot {
+        let (length, duration) = (from.distance(to), duration_s);
+        if !(length > 0.0 && duration > 0.0 && duration.is_finite()) {
             return Carrot::fixed(to);
         }
-        let duration = length / speed_mps;
         let (accel_mps2, cruise_mps) = if ACCEL_MPS2 * duration * duration >= 4.0 * length {
             // length = cruise · (duration − cruise / accel): the smaller root.
             let a = ACCEL_MPS2;
@@ -62,8 +67,27 @@ impl Carrot {
         Carrot { from, to, depart_s, arrive_s: depart_s + duration, accel_mps2, cruise_mps }
     }
 
+    pub fn start(&self) -> Enu {
+        self.from
+    }
+
     pub fn end(&self) -> Enu {
         self.to
+    }
+
+    /// When it leaves its start (fleet clock, s).
+    pub fn depart_s(&self) -> f64 {
+        self.depart_s
+    }
+
+    /// When it rests at its end (fleet clock, s).
+    pub fn arrive_s(&self) -> f64 {
+        self.arrive_s
+    }
+
+    /// Its highest speed, m/s.
+    pub fn top_speed(&self) -> f64 {
+        self.cruise_mps
     }
 
     pub fn is_finite(&self) -> bool {

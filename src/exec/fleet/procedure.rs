@@ -68,12 +68,13 @@ impl Fleet {
         first_error(all).await
     }
 
-    /// Flies `vehicle` home at its transit altitude (its current setpoint's) and waits until
-    /// it hovers centred over home (see [`AtHome`]). A vehicle outside OFFBOARD is brought
-    /// down with RTL instead.
-    pub async fn fly_home(&self, vehicle: usize) -> Result<AtHome, FleetError> {
+    /// Flies `vehicle` home and waits until it hovers centred over home (see [`AtHome`]): on
+    /// `cleared`, a flight home that departs when its current target comes to rest (it keeps
+    /// that target until then); without one, straight home from where it is at its current
+    /// setpoint's altitude. A vehicle outside OFFBOARD is brought down with RTL instead.
+    pub async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
         self.shared.check_index(vehicle)?;
-        self.shared.fly_home(vehicle).await
+        self.shared.fly_home(vehicle, cleared).await
     }
 
     /// Lands `vehicle` where it is (after [`Fleet::fly_home`]) and waits until it is down and
@@ -93,7 +94,7 @@ impl Fleet {
     /// One vehicle's whole way home: [`Fleet::fly_home`], then [`Fleet::land`]. A fleet lands
     /// through `crate::exec::landing`, which keeps descents out of occupied layers.
     pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
-        if self.fly_home(vehicle).await? == AtHome::Hovering {
+        if self.fly_home(vehicle, None).await? == AtHome::Hovering {
             self.land(vehicle).await?;
         }
         Ok(())
@@ -297,7 +298,7 @@ impl Shared {
         Ok(true)
     }
 
-    async fn fly_home(&self, vehicle: usize) -> Result<AtHome, FleetError> {
+    async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
         let sysid = system_id(vehicle);
         let slot = &self.vehicles[vehicle];
         let t = self.telemetry(vehicle);
@@ -320,16 +321,24 @@ impl Shared {
             }
         };
         let position = t.position.unwrap_or_default();
-        let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.end().up);
-        let from = Enu::new(position.x, position.y, transit_up);
-        let leg =
-            Carrot::leg(from, Enu::new(home.x, home.y, transit_up), self.clock.now_s(), self.config.cruise_speed_mps);
+        let leg = match cleared {
+            Some(leg) => {
+                self.clock.sleep_until(leg.depart_s()).await;
+                leg
+            }
+            None => {
+                let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.end().up);
+                let from = Enu::new(position.x, position.y, transit_up);
+                let home = Enu::new(home.x, home.y, transit_up);
+                Carrot::leg(from, home, self.clock.now_s(), self.config.cruise_speed_mps)
+            }
+        };
         lock(&slot.stream).set_target(leg);
         let centred = |t: &Telemetry| {
             t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_CENTRE_M)
                 && t.velocity.norm() <= HOME_SPEED_MPS
         };
-        let timeout_s = position.horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
+        let timeout_s = leg.start().horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
         self.wait_vehicle(vehicle, timeout_s, |t, lost| centred(t) || lost || t.mode() != Some(FlightMode::Offboard))
             .await;
         let t = self.telemetry(vehicle);
