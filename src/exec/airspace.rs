@@ -26,8 +26,9 @@
 //!
 //! Separation is a cylinder, as in air traffic control: two vehicles are separated when they are
 //! at least [`Separation::horizontal_m`] apart horizontally or [`Separation::vertical_m`]
-//! vertically. The check samples both trajectories every [`SAMPLE_S`] and demands the
-//! separation plus the distance the two can close between samples.
+//! vertically. The check steps along both trajectories as far as neither gap can close at
+//! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
+//! can close in that time), so far-apart pairs cost a few steps.
 use super::fleet::{Carrot, Enu};
 use super::safety::Layers;
 use crate::alloc::Seconds;
@@ -112,14 +113,26 @@ impl Reservation {
     }
 }
 
-/// Whether `p` keeps `sep` (grown by the horizontal and vertical `margin`) from `q`, or from
-/// the whole column below `q`.
-fn apart(p: Enu, q: Enu, column: bool, sep: Separation, margin: (f64, f64)) -> bool {
-    let vertical = match column {
-        true => (p.up - q.up).max(0.0),
-        false => (p.up - q.up).abs(),
+/// By how much `a` and `b` exceed the separation at time `t`, horizontally and vertically
+/// (negative: closer than it in that direction). A column is everything below its top.
+fn gaps(a: &Reservation, b: &Reservation, t: f64, sep: Separation) -> (f64, f64) {
+    let (p, q) = (a.at(t), b.at(t));
+    let vertical = match (a, b) {
+        (Reservation::Column(_), Reservation::Column(_)) => f64::NEG_INFINITY,
+        (Reservation::Column(_), _) => q.up - p.up,
+        (_, Reservation::Column(_)) => p.up - q.up,
+        _ => (p.up - q.up).abs(),
     };
-    p.horizontal_distance(q) >= sep.horizontal_m + margin.0 || vertical >= sep.vertical_m + margin.1
+    (p.horizontal_distance(q) - sep.horizontal_m, vertical - sep.vertical_m)
+}
+
+/// How long a `gap` that closes at most at `rate` stays open.
+fn open_for(gap: f64, rate: f64) -> f64 {
+    match (gap >= 0.0, rate > 0.0) {
+        (false, _) => f64::NEG_INFINITY,
+        (true, true) => gap / rate,
+        (true, false) => f64::INFINITY,
+    }
 }
 
 /// How much separation cost so far: holds and the flights that found no clearance.
@@ -248,6 +261,9 @@ impl Airspace {
                 let flight = Reservation::Flight(carrot);
                 if (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &flight, u, start + hold)) {
                     self.reserved[vehicle] = Some(flight);
+                    if std::env::var_os("AIRSPACE_DEBUG").is_some() {
+                        eprintln!("CLEARED v{vehicle} {carrot:?}");
+                    }
                     if hold > 0.0 {
                         self.holds.count += 1;
                         self.holds.total_s += hold;
@@ -309,21 +325,27 @@ impl Airspace {
         {
             return true;
         }
-        let column = matches!(theirs, Reservation::Column(_));
-        let mine_column = matches!(mine, Reservation::Column(_));
-        let check = |t: f64, margin: (f64, f64)| match mine_column {
-            true => apart(theirs.at(t), mine.at(t), true, sep, margin),
-            false => apart(mine.at(t), theirs.at(t), column, sep, margin),
-        };
         // Once both rest, nothing changes any more.
         let rest = mine.rests_from().max(theirs.rests_from()).max(from_s);
-        if !check(rest, (0.0, 0.0)) {
+        let (h, v) = gaps(mine, &theirs, rest, sep);
+        if h < 0.0 && v < 0.0 {
             return false;
         }
+        // Before: from each moment, step as far as neither can close the larger gap, and at
+        // least half a sample; each gap must leave room for that half sample.
         let ((mh, mv), (th, tv)) = (mine.top_speeds(), theirs.top_speeds());
-        let margin = ((mh + th) * SAMPLE_S / 2.0, (mv + tv) * SAMPLE_S / 2.0);
-        let samples = ((rest - from_s) / SAMPLE_S).ceil() as usize;
-        (0..samples).all(|i| check(from_s + i as f64 * SAMPLE_S, margin))
+        let (rate_h, rate_v) = (mh + th, mv + tv);
+        let min_step = SAMPLE_S / 2.0;
+        let mut t = from_s;
+        while t < rest {
+            let (h, v) = gaps(mine, &theirs, t, sep);
+            let step = open_for(h, rate_h).max(open_for(v, rate_v));
+            if step < min_step {
+                return false;
+            }
+            t += step;
+        }
+        true
     }
 }
 

@@ -663,14 +663,20 @@ impl<'m> Loop<'m> {
             if (leg.flight.is_some() && park.is_none()) || self.lost[v] || leg.retry > now {
                 continue;
             }
+            // Departing one tick from the clock's now, not the tick's: clearing many flights
+            // takes time, and a carrot that departed in the past is one the vehicle chases.
+            let depart_s = self.fleet.clock().now_s() + 1.0 / self.options.tick_hz;
             let flight = match park {
-                Some(up) => self.airspace.clear_vertical(v, up, self.t0 + now),
+                Some(up) => self.airspace.clear_vertical(v, up, depart_s),
                 None => {
                     let Some(from) = self.airspace.reservation(v).map(|r| r.rest()) else { continue };
                     let duration = horizontal(from, leg.to) / self.problem.speed;
-                    self.airspace.clear(v, leg.to, self.t0 + now, duration)
+                    self.airspace.clear(v, leg.to, depart_s, duration)
                 }
             };
+            if let Some(flight) = flight {
+                self.send(v, flight)?;
+            }
             let leg = match flight {
                 Some(_) => Leg { flight: flight.or(leg.flight), parked: park.is_some(), asked_since: None, ..leg },
                 None => Leg { retry: now + HOLD_STEP_S, asked_since: leg.asked_since.or(Some(now)), ..leg },
@@ -879,11 +885,17 @@ impl<'m> Loop<'m> {
             if self.lost[v] {
                 continue;
             }
-            for p in [flight.start(), flight.end()] {
-                self.fence.check(Target { x: p.x, y: p.y, up: p.up })?;
-            }
-            self.fleet.set_target(v, flight);
+            self.send(v, flight)?;
         }
+        Ok(())
+    }
+
+    /// Gives vehicle `v` its flight, both ends checked against the geofence.
+    fn send(&self, v: usize, flight: Carrot) -> Result<(), OutsideFence> {
+        for p in [flight.start(), flight.end()] {
+            self.fence.check(Target { x: p.x, y: p.y, up: p.up })?;
+        }
+        self.fleet.set_target(v, flight);
         Ok(())
     }
 
