@@ -19,9 +19,10 @@
 //! 2. the current altitude;
 //! 3. the other levels, nearest first;
 //!
-//! each departing at once, then after holds of [`HOLD_STEP_S`], 2 × [`HOLD_STEP_S`] … up to
-//! [`MAX_HOLD_S`]. A flight that none of them clears is asked for again later (the caller
-//! decides when); the vehicle hovers meanwhile. The holds are what separation costs the
+//! each departing at once, then after the holds of [`HOLDS_S`], up to [`MAX_HOLD_S`]; while
+//! it holds, a vehicle may also climb or descend in place to a level and fly the leg there. A
+//! flight that none of them clears is asked for again [`RETRY_S`] later; the vehicle hovers
+//! meanwhile. The holds are what separation costs the
 //! schedule, and [`Airspace::holds`] counts them.
 //!
 //! Separation is a cylinder, as in air traffic control: two vehicles are separated when they are
@@ -29,7 +30,7 @@
 //! vertically. The check steps along both trajectories as far as neither gap can close at
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
-use super::fleet::{Carrot, Enu};
+use super::fleet::{Carrot, Enu, Motion};
 use super::safety::Layers;
 use crate::alloc::Seconds;
 use crate::mission::Point;
@@ -44,10 +45,12 @@ pub const SEPARATION: Separation = Separation { horizontal_m: 2.8, vertical_m: 2
 pub const MAX_LEVEL_CHANGE_MPS: f64 = 1.0;
 /// Heading bands of the semicircular rule (four: the quadrantal rule).
 pub const HEADING_BANDS: usize = 4;
-/// Holds grow in these steps, s.
-pub const HOLD_STEP_S: Seconds = 1.0;
-/// The longest hold tried for one clearance, s.
-pub const MAX_HOLD_S: Seconds = 30.0;
+/// The holds tried for one clearance, s: fine at first, coarser later.
+pub const HOLDS_S: [Seconds; 12] = [0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 25.0, 30.0];
+/// The longest of them.
+pub const MAX_HOLD_S: Seconds = HOLDS_S[HOLDS_S.len() - 1];
+/// A flight refused is asked for again this much later, s.
+pub const RETRY_S: Seconds = 1.0;
 /// Trajectories are compared this often, s.
 pub const SAMPLE_S: Seconds = 0.05;
 
@@ -60,63 +63,106 @@ pub struct Separation {
 /// What a vehicle will do from now on (fleet clock).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Reservation {
-    /// Hovers at the carrot's start until it departs, follows it, hovers at its end.
-    Flight(Carrot),
+    /// Hovers at the start of `now` until it departs, follows it, then `next` if any (which
+    /// departs once `now` rests), and hovers where the last one ends.
+    Flight { now: Carrot, next: Option<Carrot> },
     /// Descends through the column below this point (and stays in it until it is down).
     Column(Enu),
 }
 
 impl Reservation {
+    fn hover(at: Enu) -> Reservation {
+        Reservation::Flight { now: Carrot::fixed(at), next: None }
+    }
+
+    /// Its flights, in order.
+    fn flights(&self) -> impl Iterator<Item = &Carrot> {
+        let (now, next) = match self {
+            Reservation::Flight { now, next } => (Some(now), next.as_ref()),
+            Reservation::Column(_) => (None, None),
+        };
+        now.into_iter().chain(next)
+    }
+
+    /// Its last flight (`None`: a column).
+    fn last(&self) -> Option<&Carrot> {
+        self.flights().last()
+    }
+
     /// Where it comes to rest.
     pub fn rest(&self) -> Enu {
         match self {
-            Reservation::Flight(c) => c.end(),
+            Reservation::Flight { .. } => self.last().expect("a flight").end(),
             Reservation::Column(top) => *top,
         }
     }
 
     fn at(&self, t: f64) -> Enu {
+        self.motion(t).position
+    }
+
+    fn motion(&self, t: f64) -> Motion {
         match self {
-            Reservation::Flight(c) => c.at(t).position,
-            Reservation::Column(top) => *top,
+            Reservation::Flight { next: Some(next), .. } if t >= next.depart_s() => next.at(t),
+            Reservation::Flight { now, .. } => now.at(t),
+            Reservation::Column(top) => Motion { position: *top, velocity: Enu::default(), acceleration: Enu::default() },
         }
     }
 
     /// From when on it stays where it is.
     fn rests_from(&self) -> f64 {
-        match self {
-            Reservation::Flight(c) => c.arrive_s(),
-            Reservation::Column(_) => f64::NEG_INFINITY,
-        }
+        self.last().map_or(f64::NEG_INFINITY, |c| c.arrive_s())
     }
 
-    /// Its highest (horizontal, vertical) speeds.
-    fn top_speeds(&self) -> (f64, f64) {
-        match self {
-            Reservation::Flight(c) => {
-                let (a, b) = (c.start(), c.end());
-                let (h, v) = (a.horizontal_distance(b), (a.up - b.up).abs());
-                let length = h.hypot(v).max(f64::MIN_POSITIVE);
-                (c.top_speed() * h / length, c.top_speed() * v / length)
-            }
-            Reservation::Column(_) => (0.0, 0.0),
-        }
+    /// Its highest (horizontal, vertical) speeds and accelerations.
+    fn limits(&self) -> ((f64, f64), (f64, f64)) {
+        let max = |(a, b): (f64, f64), (c, d): (f64, f64)| (a.max(c), b.max(d));
+        self.flights().fold(((0.0, 0.0), (0.0, 0.0)), |(speeds, accels), c| {
+            (max(speeds, c.top_speeds()), max(accels, c.top_accelerations()))
+        })
     }
 
-    /// The box it occupies, (min, max).
-    fn extent(&self) -> (Enu, Enu) {
-        let (a, b) = match self {
-            Reservation::Flight(c) => (c.start(), c.end()),
-            Reservation::Column(top) => (*top, Enu { up: 0.0, ..*top }),
+    /// The box it occupies.
+    fn extent(&self) -> Box3 {
+        let points: Vec<Enu> = match self {
+            Reservation::Flight { .. } => self.flights().flat_map(|c| c.points()).collect(),
+            Reservation::Column(top) => vec![*top, Enu { up: 0.0, ..*top }],
         };
-        (Enu::new(a.x.min(b.x), a.y.min(b.y), a.up.min(b.up)), Enu::new(a.x.max(b.x), a.y.max(b.y), a.up.max(b.up)))
+        points.iter().fold(Box3 { lo: points[0], hi: points[0] }, |b, &p| b.union(Box3 { lo: p, hi: p }))
+    }
+}
+
+/// An axis-aligned box.
+#[derive(Debug, Clone, Copy)]
+struct Box3 {
+    lo: Enu,
+    hi: Enu,
+}
+
+impl Box3 {
+    fn union(self, o: Box3) -> Box3 {
+        Box3 {
+            lo: Enu::new(self.lo.x.min(o.lo.x), self.lo.y.min(o.lo.y), self.lo.up.min(o.lo.up)),
+            hi: Enu::new(self.hi.x.max(o.hi.x), self.hi.y.max(o.hi.y), self.hi.up.max(o.hi.up)),
+        }
+    }
+
+    /// Whether the two come within `sep` of each other.
+    fn within(self, o: Box3, sep: Separation) -> bool {
+        let meet = |lo_a: f64, hi_a: f64, lo_b: f64, hi_b: f64, gap: f64| lo_a <= hi_b + gap && lo_b <= hi_a + gap;
+        meet(self.lo.x, self.hi.x, o.lo.x, o.hi.x, sep.horizontal_m)
+            && meet(self.lo.y, self.hi.y, o.lo.y, o.hi.y, sep.horizontal_m)
+            && meet(self.lo.up, self.hi.up, o.lo.up, o.hi.up, sep.vertical_m)
     }
 }
 
 /// By how much `a` and `b` exceed the separation at time `t`, horizontally and vertically
 /// (negative: closer than it in that direction). A column is everything below its top.
 fn gaps(a: &Reservation, b: &Reservation, t: f64, sep: Separation) -> (f64, f64) {
-    let (p, q) = (a.at(t), b.at(t));
+    gaps_between(a, a.at(t), b, b.at(t), sep)
+}
+
+fn gaps_between(a: &Reservation, p: Enu, b: &Reservation, q: Enu, sep: Separation) -> (f64, f64) {
     let vertical = match (a, b) {
         (Reservation::Column(_), Reservation::Column(_)) => f64::NEG_INFINITY,
         (Reservation::Column(_), _) => q.up - p.up,
@@ -126,13 +172,19 @@ fn gaps(a: &Reservation, b: &Reservation, t: f64, sep: Separation) -> (f64, f64)
     (p.horizontal_distance(q) - sep.horizontal_m, vertical - sep.vertical_m)
 }
 
-/// How long a `gap` that closes at most at `rate` stays open.
-fn open_for(gap: f64, rate: f64) -> f64 {
-    match (gap >= 0.0, rate > 0.0) {
-        (false, _) => f64::NEG_INFINITY,
-        (true, true) => gap / rate,
-        (true, false) => f64::INFINITY,
+/// How long a `gap` stays open that closes now at `speed` at most, at most `top` ever, and whose
+/// closing speed grows by `accel` at most.
+fn open_for(gap: f64, speed: f64, accel: f64, top: f64) -> f64 {
+    if gap < 0.0 {
+        return f64::NEG_INFINITY;
     }
+    let by_top = if top > 0.0 { gap / top } else { f64::INFINITY };
+    let by_accel = match (accel > 0.0, speed > 0.0) {
+        (true, _) => (-speed + (speed * speed + 2.0 * accel * gap).sqrt()) / accel,
+        (false, true) => gap / speed,
+        (false, false) => f64::INFINITY,
+    };
+    by_top.max(by_accel)
 }
 
 /// How much separation cost so far: holds and the flights that found no clearance.
@@ -189,7 +241,7 @@ impl Airspace {
     /// a cleared flight this is not checked first: the vehicle is there already. Returns the
     /// vehicles whose reservations it conflicts with, for the caller to warn about.
     pub fn hover(&mut self, vehicle: usize, at: Enu, now_s: f64) -> Vec<usize> {
-        let hover = Reservation::Flight(Carrot::fixed(at));
+        let hover = Reservation::hover(at);
         self.reserved[vehicle] = Some(hover);
         (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &hover, u, now_s)).collect()
     }
@@ -222,10 +274,21 @@ impl Airspace {
     pub fn clear(&mut self, vehicle: usize, to: Point, now_s: f64, duration_s: Seconds) -> Option<Carrot> {
         let (from, start) = self.resting(vehicle, now_s)?;
         let altitudes = self.candidates(from, to, duration_s);
+        let (levels, _) = self.levels_by_preference(from, to);
         let flights = |depart: f64| {
-            altitudes.iter().map(move |&up| Carrot::timed(from, Enu::new(to.x, to.y, up), depart, duration_s))
+            let hold = depart - start;
+            let direct = altitudes.iter().map(move |&up| Carrot::timed(from, Enu::new(to.x, to.y, up), depart, duration_s));
+            // Holding, it may climb or descend in place to any level it reaches meanwhile.
+            let in_place = levels.iter().filter(move |up| (*up - from.up).abs() <= MAX_LEVEL_CHANGE_MPS * hold).filter_map(
+                move |&up| {
+                    let corner = Enu { up, ..from };
+                    let climb = Carrot::timed(from, corner, start, (up - from.up).abs() / MAX_LEVEL_CHANGE_MPS);
+                    climb.then(Carrot::timed(corner, Enu::new(to.x, to.y, up), depart, duration_s))
+                },
+            );
+            direct.chain(in_place)
         };
-        self.first_clear(vehicle, start, flights)
+        self.first_clear(vehicle, now_s, start, flights)
     }
 
     /// A climb or descent of `vehicle` where its reservation comes to rest, to `up`, at
@@ -234,36 +297,51 @@ impl Airspace {
         let (from, start) = self.resting(vehicle, now_s)?;
         let duration = (from.up - up).abs() / MAX_LEVEL_CHANGE_MPS;
         let flights = |depart: f64| std::iter::once(Carrot::timed(from, Enu { up, ..from }, depart, duration));
-        self.first_clear(vehicle, start, flights)
+        self.first_clear(vehicle, now_s, start, flights)
     }
 
     /// Where `vehicle`'s reservation comes to rest, and from when on (at the earliest
     /// `now_s`); `None` when it has none or descends.
     fn resting(&self, vehicle: usize, now_s: f64) -> Option<(Enu, f64)> {
-        match self.reserved[vehicle]? {
-            Reservation::Flight(c) => Some((c.end(), now_s.max(c.arrive_s()))),
-            Reservation::Column(_) => None,
-        }
+        let last = self.reserved[vehicle]?.last().copied()?;
+        Some((last.end(), now_s.max(last.arrive_s())))
     }
 
     /// The first of `flights(depart)` that is clear, for departures from `start` on in hold
     /// steps, reserved; counts the hold or the refusal.
+    /// The flight under way at `now_s` stays in the reservation, the new one after it; while
+    /// two are (one cleared after another), nothing more is cleared.
     fn first_clear<I: Iterator<Item = Carrot>>(
         &mut self,
         vehicle: usize,
+        now_s: f64,
         start: f64,
         flights: impl Fn(f64) -> I,
     ) -> Option<Carrot> {
-        let steps = (MAX_HOLD_S / HOLD_STEP_S).round() as usize;
-        for step in 0..=steps {
-            let hold = step as f64 * HOLD_STEP_S;
+        if let Some(Reservation::Flight { now, next: Some(_) }) = self.reserved[vehicle] {
+            if now.arrive_s() > now_s {
+                return None;
+            }
+        }
+        let under_way = self.reserved[vehicle].and_then(|r| r.last().copied());
+        // Every candidate stays in the box of its start, its end and the levels: only the
+        // reservations that reach into that box can conflict.
+        let reach = flights(start + MAX_HOLD_S)
+            .chain(flights(start))
+            .map(|c| Reservation::Flight { now: c, next: None }.extent())
+            .reduce(Box3::union)?;
+        let near: Vec<usize> =
+            (0..self.reserved.len()).filter(|&u| u != vehicle && self.boxes_meet(reach, u)).collect();
+        for hold in HOLDS_S {
             for carrot in flights(start + hold) {
-                let flight = Reservation::Flight(carrot);
-                if (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &flight, u, start + hold)) {
+                let flight = match under_way {
+                    Some(now) => Reservation::Flight { now, next: Some(carrot) },
+                    None => Reservation::Flight { now: carrot, next: None },
+                };
+                // From its departure on: before, it rests where its reservation already did.
+                let from_s = carrot.depart_s();
+                if near.iter().all(|&u| self.clear_of(vehicle, &flight, u, from_s)) {
                     self.reserved[vehicle] = Some(flight);
-                    if std::env::var_os("AIRSPACE_DEBUG").is_some() {
-                        eprintln!("CLEARED v{vehicle} {carrot:?}");
-                    }
                     if hold > 0.0 {
                         self.holds.count += 1;
                         self.holds.total_s += hold;
@@ -274,13 +352,6 @@ impl Airspace {
             }
         }
         self.holds.refused += 1;
-        if std::env::var_os("AIRSPACE_DEBUG").is_some() {
-            for carrot in flights(start) {
-                let flight = Reservation::Flight(carrot);
-                let blockers: Vec<_> = (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &flight, u, start)).map(|u| (u, self.reserved[u])).collect();
-                eprintln!("REFUSED v{vehicle} {carrot:?}: {blockers:?}");
-            }
-        }
         None
     }
 
@@ -292,54 +363,61 @@ impl Airspace {
     /// of preference of the module docs.
     fn candidates(&self, from: Enu, to: Point, duration_s: Seconds) -> Vec<f64> {
         let reach = MAX_LEVEL_CHANGE_MPS * duration_s.max(0.0) + 1e-9;
+        let reachable = |up: &f64| (up - from.up).abs() <= reach;
+        let (levels, band) = self.levels_by_preference(from, to);
+        let mut order: Vec<f64> = levels[..band].iter().copied().filter(reachable).collect();
+        if !order.iter().any(|up| (up - from.up).abs() < 1e-9) {
+            order.push(from.up);
+        }
+        order.extend(levels[band..].iter().copied().filter(reachable));
+        order
+    }
+
+    /// Every level, in the order of preference of the module docs for a flight from `from` to
+    /// `to`: those of the heading band, nearest `from` first, then the others, nearest first;
+    /// and how many are in the band.
+    fn levels_by_preference(&self, from: Enu, to: Point) -> (Vec<f64>, usize) {
         let heading = (to.y - from.y).atan2(to.x - from.x).rem_euclid(std::f64::consts::TAU);
         let band = ((heading / std::f64::consts::TAU * HEADING_BANDS as f64) as usize).min(HEADING_BANDS - 1);
         let moves = from.horizontal_distance(Enu::new(to.x, to.y, from.up)) > 0.0;
-        let mut by_distance: Vec<(usize, f64)> =
-            self.levels.iter().copied().enumerate().filter(|(_, up)| (up - from.up).abs() <= reach).collect();
-        by_distance.sort_by(|a, b| (a.1 - from.up).abs().total_cmp(&(b.1 - from.up).abs()));
-        let in_band = |k: usize| moves && k % HEADING_BANDS == band;
-        let mut order: Vec<f64> = by_distance.iter().filter(|(k, _)| in_band(*k)).map(|(_, up)| *up).collect();
-        order.push(from.up);
-        order.extend(by_distance.iter().filter(|(k, _)| !in_band(*k)).map(|(_, up)| *up));
-        let mut seen = Vec::with_capacity(order.len());
-        order.retain(|up| {
-            let new = !seen.iter().any(|s: &f64| (s - up).abs() < 1e-9);
-            seen.push(*up);
-            new
-        });
-        order
+        let mut levels: Vec<(bool, f64)> =
+            self.levels.iter().enumerate().map(|(k, &up)| (!(moves && k % HEADING_BANDS == band), up)).collect();
+        levels.sort_by(|a, b| a.0.cmp(&b.0).then((a.1 - from.up).abs().total_cmp(&(b.1 - from.up).abs())));
+        let band = levels.iter().take_while(|(other, _)| !other).count();
+        (levels.into_iter().map(|(_, up)| up).collect(), band)
     }
 
     /// Whether `mine` (`vehicle`'s, from `from_s` on) keeps the separation from `other`'s
     /// reservation at every moment.
+    /// Whether `other`'s reservation reaches within the separation of `mine`.
+    fn boxes_meet(&self, mine: Box3, other: usize) -> bool {
+        self.reserved[other].is_some_and(|theirs| mine.within(theirs.extent(), self.separation))
+    }
+
     fn clear_of(&self, vehicle: usize, mine: &Reservation, other: usize, from_s: f64) -> bool {
-        let Some(theirs) = self.reserved[other] else { return true };
         debug_assert_ne!(vehicle, other);
-        let sep = self.separation;
-        let ((a0, a1), (b0, b1)) = (mine.extent(), theirs.extent());
-        let disjoint = |lo_a: f64, hi_a: f64, lo_b: f64, hi_b: f64, gap: f64| lo_a > hi_b + gap || lo_b > hi_a + gap;
-        if disjoint(a0.x, a1.x, b0.x, b1.x, sep.horizontal_m)
-            || disjoint(a0.y, a1.y, b0.y, b1.y, sep.horizontal_m)
-            || disjoint(a0.up, a1.up, b0.up, b1.up, sep.vertical_m)
-        {
+        if !self.boxes_meet(mine.extent(), other) {
             return true;
         }
+        let theirs = self.reserved[other].expect("its box met mine");
+        let sep = self.separation;
         // Once both rest, nothing changes any more.
         let rest = mine.rests_from().max(theirs.rests_from()).max(from_s);
         let (h, v) = gaps(mine, &theirs, rest, sep);
         if h < 0.0 && v < 0.0 {
             return false;
         }
-        // Before: from each moment, step as far as neither can close the larger gap, and at
-        // least half a sample; each gap must leave room for that half sample.
-        let ((mh, mv), (th, tv)) = (mine.top_speeds(), theirs.top_speeds());
-        let (rate_h, rate_v) = (mh + th, mv + tv);
+        // Before: from each moment, step as far as neither can close the larger gap (at their
+        // speeds then, their accelerations and top speeds), and at least half a sample.
+        let (((mh, mv), (mah, mav)), ((th, tv), (tah, tav))) = (mine.limits(), theirs.limits());
         let min_step = SAMPLE_S / 2.0;
         let mut t = from_s;
         while t < rest {
-            let (h, v) = gaps(mine, &theirs, t, sep);
-            let step = open_for(h, rate_h).max(open_for(v, rate_v));
+            let (a, b) = (mine.motion(t), theirs.motion(t));
+            let (h, v) = gaps_between(mine, a.position, &theirs, b.position, sep);
+            let speed_h = a.velocity.x.hypot(a.velocity.y) + b.velocity.x.hypot(b.velocity.y);
+            let speed_v = a.velocity.up.abs() + b.velocity.up.abs();
+            let step = open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv));
             if step < min_step {
                 return false;
             }
@@ -405,7 +483,7 @@ mod tests {
         // One level only: the way is blocked for as long as vehicle 0 hovers there.
         assert_eq!(air.clear(1, Point { x: 100.0, y: 0.0 }, 0.0, 20.0), None);
         assert_eq!(air.holds().refused, 1);
-        assert_eq!(air.reservation(1), Some(Reservation::Flight(Carrot::fixed(Enu::new(0.0, 0.0, 15.0)))));
+        assert_eq!(air.reservation(1), Some(Reservation::hover(Enu::new(0.0, 0.0, 15.0))));
         // With levels above, it climbs over.
         let mut air = Airspace::new(2, &layers());
         air.hover(0, Enu::new(50.0, 0.0, 15.0), 0.0);
@@ -435,11 +513,14 @@ mod tests {
         assert!(crossing.end().up < 28.0, "it passes below vehicle 0: {crossing:?}");
         assert!(!air.descend(0, 0.0, false), "vehicle 1 passes under it");
         assert!(air.descend(0, 20.0, false), "once it has passed");
-        // Nobody is cleared through the column now: it cannot climb over it in 20 s.
+        // Nobody is cleared through the column now: climbing on the way, it would not be over
+        // the column's top in time, so it holds, climbs in place, then flies over.
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 30.0);
-        assert_eq!(air.clear(1, Point { x: 50.0, y: 0.0 }, 30.0, 20.0), None);
-        air.leave(0);
-        assert!(air.clear(1, Point { x: 50.0, y: 0.0 }, 30.0, 20.0).is_some(), "once it is down");
+        let over = air.clear(1, Point { x: 50.0, y: 0.0 }, 30.0, 20.0).unwrap();
+        // The first hold long enough to climb above 32.4 m is 20 s: to 35 m, its band's level.
+        assert!(over.depart_s() == 30.0 && over.points().nth(1).unwrap() == Enu::new(-50.0, 0.0, 35.0), "{over:?}");
+        assert_eq!(over.end(), Enu::new(50.0, 0.0, 35.0));
+        assert!(air.holds().count == 1 && air.holds().total_s == 20.0, "{:?}", air.holds());
     }
 
     #[test]
@@ -454,7 +535,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(32))]
+        #![proptest_config(ProptestConfig::with_cases(64))]
         /// Whatever flights are asked for, in whatever order, from homes on the stub's 3 m
         /// grid, the reservations never come within the separation of each other.
         #[test]

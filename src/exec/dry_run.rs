@@ -83,6 +83,10 @@ pub async fn dry_run(
         ..FleetConfig::px4_sitl(mission.fleet.size, origin)
     };
     config.security.signing_key = dry.signing_key.clone();
+    // The executor's own system id stays above the fleet's (a dry run of 200 vehicles or more).
+    if let Ok(above) = u8::try_from(mission.fleet.size + 1) {
+        config.security.system_id = config.security.system_id.max(above);
+    }
     let result = async {
         let fleet = Fleet::connect(config).await?;
         execute(mission, &fleet, options, shutdown).await

@@ -8,7 +8,7 @@
 //! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. [`Landing::hurry`]
 //! (a second interrupt) lets a hovering vehicle descend at once when no airborne vehicle that
 //! is not landing itself is within [`CLEAR_RADIUS_M`] horizontally below it.
-use super::airspace::{Airspace, Holds, HOLD_STEP_S};
+use super::airspace::{Airspace, Holds, RETRY_S};
 use super::fleet::{AtHome, Carrot, Enu, Fleet, FleetError};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -154,7 +154,7 @@ impl Landing {
                 return Home::Blocked;
             }
             tracing::debug!(vehicle = v, "no clearance home yet: hovering");
-            fleet.clock().sleep(HOLD_STEP_S).await;
+            fleet.clock().sleep(RETRY_S).await;
         }
     }
 

@@ -38,7 +38,7 @@ use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
-use super::airspace::{Airspace, Holds, HOLD_STEP_S};
+use super::airspace::{Airspace, Holds, RETRY_S};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
@@ -234,6 +234,8 @@ impl<E: Into<ExecError>> From<E> for Stop {
 /// How long a leg may wait for its clearance before the flight ends: far longer than any
 /// flight the airspace holds it for (mission s).
 pub const STUCK_S: Seconds = 120.0;
+/// Wall time a tick may spend on clearances.
+const CLEARING_BUDGET: Duration = Duration::from_millis(10);
 
 #[derive(Debug, Clone, Copy)]
 struct Leg {
@@ -270,6 +272,8 @@ struct Loop<'m> {
     fleet: &'m Fleet,
     fence: Geofence,
     airspace: Airspace,
+    /// Where the next tick's clearances start.
+    next_to_clear: usize,
     legs: Vec<Option<Leg>>,
     /// Out of the mission (silent, out of OFFBOARD, down while the executor was not running).
     lost: Vec<bool>,
@@ -392,6 +396,7 @@ pub async fn execute(
         fleet,
         fence,
         airspace: Airspace::new(problem.agents, &options.layers),
+        next_to_clear: 0,
         legs: vec![None; problem.agents],
         lost,
         silent: vec![false; problem.agents],
@@ -655,9 +660,17 @@ impl<'m> Loop<'m> {
     /// Asks the airspace to clear every leg that is not yet (at most once per hold step
     /// each): from where its vehicle's last flight ends, in the simulator's travel time; and
     /// parks every vehicle that arrived home below the levels, out of everyone's way until the
-    /// landing. A leg refused for [`STUCK_S`] ends the flight (the fleet lands).
+    /// landing. A leg refused for [`STUCK_S`] ends the flight (the fleet lands). At most
+    /// [`CLEARING_BUDGET`] of wall time per tick, starting where the last tick stopped, so
+    /// that the loop (and, in a dry run, the stub beside it) keeps its pace.
     fn clear_flights(&mut self, now: Seconds) -> Result<(), ExecError> {
-        for v in 0..self.problem.agents {
+        let started = Instant::now();
+        let n = self.problem.agents;
+        for v in (0..n).map(|i| (self.next_to_clear + i) % n) {
+            if started.elapsed() > CLEARING_BUDGET {
+                self.next_to_clear = v;
+                break;
+            }
             let Some(leg) = self.legs[v] else { continue };
             let park = (leg.home && leg.arrived && !leg.parked).then_some(self.airspace.park()).flatten();
             if (leg.flight.is_some() && park.is_none()) || self.lost[v] || leg.retry > now {
@@ -679,7 +692,7 @@ impl<'m> Loop<'m> {
             }
             let leg = match flight {
                 Some(_) => Leg { flight: flight.or(leg.flight), parked: park.is_some(), asked_since: None, ..leg },
-                None => Leg { retry: now + HOLD_STEP_S, asked_since: leg.asked_since.or(Some(now)), ..leg },
+                None => Leg { retry: now + RETRY_S, asked_since: leg.asked_since.or(Some(now)), ..leg },
             };
             // Parking is only tidiness: a vehicle home may hover there until the landing.
             if let Some(since) = leg.asked_since.filter(|since| now - since > STUCK_S && park.is_none()) {

@@ -8,18 +8,32 @@
 //! `PositionControl.cpp`), so the vehicle flies the leg on the simulator's schedule: a
 //! position alone would leave it `speed / MPC_XY_P` behind (about 5 m at 5 m/s) and settling
 //! for seconds at every arrival. A leg too short for the ramps at [`ACCEL_MPS2`] (under
-//! `4 v² / a`, 33 m at 5 m/s) speeds up and slows down harder, still within `T`.
+//! `4 v² / a`, 33 m at 5 m/s) speeds up and slows down harder, still within `T`, but never
+//! harder than [`MAX_ACCEL_MPS2`]: a leg shorter than `MAX_ACCEL_MPS2 · T² / 4` (8.3 m in the
+//! 1.7 s the simulator gives it at 5 m/s) takes longer than `T` instead, so that the vehicle
+//! can follow it (and the airspace's clearance holds).
 
 use super::frame::Enu;
 
 /// The carrot's acceleration on its ramps, m/s²: PX4's MPC_ACC_HOR default, well inside what
 /// an offboard multicopter can follow (its tilt limit allows about g).
 pub const ACCEL_MPS2: f64 = 3.0;
+/// The hardest ramp of a short leg, m/s²: PX4's MPC_ACC_HOR_MAX default (5) and a little more,
+/// well inside the 45° tilt limit (about g) that the feed-forward acceleration saturates at.
+pub const MAX_ACCEL_MPS2: f64 = 6.0;
 
-/// Where the setpoints go: from `from` (resting there until `depart_s`) to `to` (resting there
-/// from `arrive_s` on), mission time. A fixed target goes nowhere.
+/// Where the setpoints go: a straight leg, or two one after the other (a climb in place, then
+/// the leg: [`Carrot::then`]). A fixed target goes nowhere.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Carrot {
+    first: Segment,
+    then: Option<Segment>,
+}
+
+/// From `from` (resting there until `depart_s`) to `to` (resting there from `arrive_s` on),
+/// fleet clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
     from: Enu,
     to: Enu,
     depart_s: f64,
@@ -39,7 +53,8 @@ pub struct Motion {
 
 impl Carrot {
     pub fn fixed(at: Enu) -> Carrot {
-        Carrot { from: at, to: at, depart_s: 0.0, arrive_s: 0.0, accel_mps2: 0.0, cruise_mps: 0.0 }
+        let rest = Segment { from: at, to: at, depart_s: 0.0, arrive_s: 0.0, accel_mps2: 0.0, cruise_mps: 0.0 };
+        Carrot { first: rest, then: None }
     }
 
     /// The straight leg from `from` to `to`, leaving at `depart_s` and arriving when a vehicle
@@ -51,10 +66,11 @@ impl Carrot {
     /// A leg from `from` to `to` that departs at `depart_s` and takes `duration_s`: the same
     /// profile as [`Carrot::leg`] at the speed that takes that long.
     pub fn timed(from: Enu, to: Enu, depart_s: f64, duration_s: f64) -> Carrot {
-        let (length, duration) = (from.distance(to), duration_s);
-        if !(length > 0.0 && duration > 0.0 && duration.is_finite()) {
+        let length = from.distance(to);
+        if !(length > 0.0 && duration_s > 0.0 && duration_s.is_finite()) {
             return Carrot::fixed(to);
         }
+        let duration = duration_s.max(2.0 * (length / MAX_ACCEL_MPS2).sqrt());
         let (accel_mps2, cruise_mps) = if ACCEL_MPS2 * duration * duration >= 4.0 * length {
             // length = cruise · (duration − cruise / accel): the smaller root.
             let a = ACCEL_MPS2;
@@ -64,38 +80,86 @@ impl Carrot {
             let a = 4.0 * length / (duration * duration);
             (a, a * duration / 2.0)
         };
-        Carrot { from, to, depart_s, arrive_s: depart_s + duration, accel_mps2, cruise_mps }
+        let leg = Segment { from, to, depart_s, arrive_s: depart_s + duration, accel_mps2, cruise_mps };
+        Carrot { first: leg, then: None }
+    }
+
+    /// This one-leg carrot, then the one-leg carrot `next` from where this one ends, departing
+    /// once this one rests (`None` otherwise).
+    pub fn then(self, next: Carrot) -> Option<Carrot> {
+        let fits = self.then.is_none()
+            && next.then.is_none()
+            && next.first.from == self.first.to
+            && next.first.depart_s >= self.first.arrive_s;
+        fits.then_some(Carrot { first: self.first, then: Some(next.first) })
+    }
+
+    fn last(&self) -> &Segment {
+        self.then.as_ref().unwrap_or(&self.first)
+    }
+
+    fn segments(&self) -> impl Iterator<Item = &Segment> {
+        std::iter::once(&self.first).chain(&self.then)
     }
 
     pub fn start(&self) -> Enu {
-        self.from
+        self.first.from
     }
 
     pub fn end(&self) -> Enu {
-        self.to
+        self.last().to
+    }
+
+    /// Every point where it changes direction: start, the corner (two legs), end.
+    pub fn points(&self) -> impl Iterator<Item = Enu> + '_ {
+        std::iter::once(self.first.from).chain(self.segments().map(|s| s.to))
     }
 
     /// When it leaves its start (fleet clock, s).
     pub fn depart_s(&self) -> f64 {
-        self.depart_s
+        self.first.depart_s
     }
 
     /// When it rests at its end (fleet clock, s).
     pub fn arrive_s(&self) -> f64 {
-        self.arrive_s
+        self.last().arrive_s
     }
 
-    /// Its highest speed, m/s.
-    pub fn top_speed(&self) -> f64 {
-        self.cruise_mps
+    /// Its highest horizontal and vertical speeds, m/s.
+    pub fn top_speeds(&self) -> (f64, f64) {
+        self.components(|s| s.cruise_mps)
+    }
+
+    /// Its highest horizontal and vertical accelerations, m/s².
+    pub fn top_accelerations(&self) -> (f64, f64) {
+        self.components(|s| s.accel_mps2)
+    }
+
+    /// The largest horizontal and vertical components of `along` (a magnitude along a segment)
+    /// over the segments.
+    fn components(&self, along: fn(&Segment) -> f64) -> (f64, f64) {
+        self.segments().fold((0.0, 0.0), |(h, v), s| {
+            let (dh, dv) = (s.from.horizontal_distance(s.to), (s.from.up - s.to.up).abs());
+            let length = dh.hypot(dv).max(f64::MIN_POSITIVE);
+            (h.max(along(s) * dh / length), v.max(along(s) * dv / length))
+        })
     }
 
     pub fn is_finite(&self) -> bool {
-        self.from.is_finite() && self.to.is_finite() && self.depart_s.is_finite() && self.arrive_s.is_finite()
+        self.segments().all(|s| s.from.is_finite() && s.to.is_finite() && s.depart_s.is_finite() && s.arrive_s.is_finite())
     }
 
     /// Where the carrot is, how fast it moves and how it accelerates at mission time `t`.
     pub fn at(&self, t: f64) -> Motion {
+        match &self.then {
+            Some(second) if t >= second.depart_s => second.at(t),
+            _ => self.first.at(t),
+        }
+    }
+}
+
+impl Segment {
+    fn at(&self, t: f64) -> Motion {
         let rest = |position| Motion { position, velocity: Enu::default(), acceleration: Enu::default() };
         if t <= self.depart_s || self.arrive_s <= self.depart_s {
             return rest(if self.arrive_s <= self.depart_s { self.to } else { self.from });
@@ -155,7 +219,8 @@ mod tests {
 
     proptest! {
         /// The carrot moves continuously along the leg, never backwards, at a speed and
-        /// acceleration that match its positions, and is at the end after length / speed.
+        /// acceleration that match its positions, and is at the end after length / speed, or
+        /// as soon after as ramps of at most MAX_ACCEL_MPS2 allow.
         #[test]
         fn the_profile_is_continuous_and_consistent(
             length in 0.5..2000.0_f64, heading in 0.0..std::f64::consts::TAU, speed in 1.0..15.0_f64, depart in 0.0..100.0_f64,
@@ -163,7 +228,8 @@ mod tests {
             let from = Enu::new(10.0, -20.0, 15.0);
             let to = Enu::new(10.0 + length * heading.cos(), -20.0 + length * heading.sin(), 15.0);
             let c = Carrot::leg(from, to, depart, speed);
-            let duration = length / speed;
+            let duration = (length / speed).max(2.0 * (length / MAX_ACCEL_MPS2).sqrt());
+            prop_assert!((c.arrive_s() - depart - duration).abs() < 1e-9);
             let dt = duration / 2000.0;
             let mut before = c.at(depart);
             prop_assert!(before.position.distance(from) < 1e-9);
@@ -171,12 +237,13 @@ mod tests {
                 let now = c.at(depart + f64::from(i) * dt);
                 let step = now.position.distance(before.position);
                 let mean_speed = (now.velocity.norm() + before.velocity.norm()) / 2.0;
-                prop_assert!((step - mean_speed * dt).abs() <= 1e-6 * length + c.accel_mps2 * dt * dt, "{i}: {step} vs {}", mean_speed * dt);
+                prop_assert!((step - mean_speed * dt).abs() <= 1e-6 * length + c.first.accel_mps2 * dt * dt, "{i}: {step} vs {}", mean_speed * dt);
                 prop_assert!(now.position.distance(from) + 1e-9 >= before.position.distance(from));
                 before = now;
             }
             prop_assert!(c.at(depart + duration).position.distance(to) < 1e-9);
-            prop_assert!(c.accel_mps2 >= ACCEL_MPS2 - 1e-9 && c.cruise_mps >= speed - 1e-9);
+            prop_assert!(c.first.accel_mps2 >= ACCEL_MPS2 - 1e-9 && c.first.accel_mps2 <= MAX_ACCEL_MPS2 + 1e-9);
+            prop_assert!(c.first.cruise_mps >= length / duration - 1e-9);
         }
     }
 }

@@ -69,7 +69,7 @@ mod setup_signing;
 mod stream;
 mod vehicle;
 
-pub use carrot::Carrot;
+pub use carrot::{Carrot, Motion};
 pub use clock::Clock;
 pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
