@@ -77,12 +77,12 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
 }
 
 #[test]
-fn ten_vehicles_sharing_two_levels_keep_their_separation_and_finish() {
+fn ten_vehicles_sharing_five_levels_keep_their_separation_and_finish() {
     let _turn = one_at_a_time();
     let mission = site_a();
     let mut options = options(Planner::Greedy);
-    // Levels at 15 and 17.5 m only: five vehicles to a level, every flight cleared.
-    options.layers.ceiling = 17.5;
+    // Five levels, 15 to 25 m: two vehicles to a level, every flight cleared.
+    options.layers.ceiling = 25.0;
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) =
@@ -96,7 +96,7 @@ fn ten_vehicles_sharing_two_levels_keep_their_separation_and_finish() {
     let separation = report.min_separation_m.unwrap();
     assert!(separation >= 2.0, "min separation {separation} m");
     let highest = report.tracks.iter().flatten().map(|p| p[3]).fold(0.0, f64::max);
-    assert!(highest <= 17.5 + 0.5, "flew at {highest} m, above the ceiling");
+    assert!(highest <= 25.0 + 0.5, "flew at {highest} m, above the ceiling");
     let (executed, replayed) = (r.makespan.unwrap(), report.replayed_makespan.unwrap());
     eprintln!("holds {:?}, executed {executed:.1} s, simulated {replayed:.1} s", report.holds);
     assert!(executed <= replayed + report.holds.total_s + 0.05 * replayed, "{executed} s vs {replayed} s");

@@ -214,7 +214,7 @@ fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct
         let Endpoint::Udp { listen } = config.endpoints[1] else { unreachable!("layout() listens per vehicle") };
         let sitl = start(stub).await.unwrap();
         let fleet = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.unwrap().unwrap();
-        let fake = Enu::new(-40.0, 50.0, options().layers.altitude(1));
+        let fake = Enu::new(-40.0, 50.0, options().layers.take_off(1));
         let state = spoofed_state(fake);
         let attacker = Attacker::start(listen, move |seq| attack(&state, seq));
         let direct = direct.map(|frames| Attacker::start(sitl.endpoints()[1].local, frames));

@@ -61,6 +61,8 @@ pub struct Separation {
 }
 
 /// What a vehicle will do from now on (fleet clock).
+// Copied and compared in the clearance's inner loop: boxing the flights would allocate there.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Reservation {
     /// Hovers at the start of `now` until it departs, follows it, then `next` if any (which
@@ -105,7 +107,9 @@ impl Reservation {
         match self {
             Reservation::Flight { next: Some(next), .. } if t >= next.depart_s() => next.at(t),
             Reservation::Flight { now, .. } => now.at(t),
-            Reservation::Column(top) => Motion { position: *top, velocity: Enu::default(), acceleration: Enu::default() },
+            Reservation::Column(top) => {
+                Motion { position: *top, velocity: Enu::default(), acceleration: Enu::default() }
+            }
         }
     }
 
@@ -252,16 +256,14 @@ impl Airspace {
     }
 
     /// Reserves the column below `vehicle`'s resting point for its descent, if that column is
-    /// clear of every other reservation from `now_s` on (or anyway, `force`: a hurried
-    /// landing); whether it did.
-    pub fn descend(&mut self, vehicle: usize, now_s: f64, force: bool) -> bool {
+    /// clear of every other reservation from `now_s` on; whether it did.
+    pub fn descend(&mut self, vehicle: usize, now_s: f64) -> bool {
         let Some(current) = self.reserved[vehicle] else { return true };
-        if current.rests_from() > now_s && !force {
+        if current.rests_from() > now_s {
             return false;
         }
         let column = Reservation::Column(current.at(now_s));
-        let clear =
-            force || (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &column, u, now_s));
+        let clear = (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &column, u, now_s));
         if clear {
             self.reserved[vehicle] = Some(column);
         }
@@ -277,15 +279,17 @@ impl Airspace {
         let (levels, _) = self.levels_by_preference(from, to);
         let flights = |depart: f64| {
             let hold = depart - start;
-            let direct = altitudes.iter().map(move |&up| Carrot::timed(from, Enu::new(to.x, to.y, up), depart, duration_s));
+            let direct =
+                altitudes.iter().map(move |&up| Carrot::timed(from, Enu::new(to.x, to.y, up), depart, duration_s));
             // Holding, it may climb or descend in place to any level it reaches meanwhile.
-            let in_place = levels.iter().filter(move |up| (*up - from.up).abs() <= MAX_LEVEL_CHANGE_MPS * hold).filter_map(
-                move |&up| {
+            let in_place = levels
+                .iter()
+                .filter(move |up| (*up - from.up).abs() <= MAX_LEVEL_CHANGE_MPS * hold)
+                .filter_map(move |&up| {
                     let corner = Enu { up, ..from };
                     let climb = Carrot::timed(from, corner, start, (up - from.up).abs() / MAX_LEVEL_CHANGE_MPS);
                     climb.then(Carrot::timed(corner, Enu::new(to.x, to.y, up), depart, duration_s))
-                },
-            );
+                });
             direct.chain(in_place)
         };
         self.first_clear(vehicle, now_s, start, flights)
@@ -467,10 +471,7 @@ mod tests {
         let a = air.clear(0, Point { x: 100.0, y: 0.0 }, 0.0, 40.0).unwrap();
         let b = air.clear(1, Point { x: 0.0, y: 100.0 }, 0.0, 40.0).unwrap();
         assert_eq!(a.end().up, 15.0, "the first takes the lowest level of its band");
-        assert!(
-            b.end().up != a.end().up || b.depart_s() > 0.0,
-            "the second flies another level or waits: {b:?}"
-        );
+        assert!(b.end().up != a.end().up || b.depart_s() > 0.0, "the second flies another level or waits: {b:?}");
         assert!(worst(&air, 0.0) >= 1.0);
     }
 
@@ -511,8 +512,8 @@ mod tests {
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 0.0);
         let crossing = air.clear(1, Point { x: 50.0, y: 0.0 }, 0.0, 20.0).unwrap();
         assert!(crossing.end().up < 28.0, "it passes below vehicle 0: {crossing:?}");
-        assert!(!air.descend(0, 0.0, false), "vehicle 1 passes under it");
-        assert!(air.descend(0, 20.0, false), "once it has passed");
+        assert!(!air.descend(0, 0.0), "vehicle 1 passes under it");
+        assert!(air.descend(0, 20.0), "once it has passed");
         // Nobody is cleared through the column now: climbing on the way, it would not be over
         // the column's top in time, so it holds, climbs in place, then flies over.
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 30.0);

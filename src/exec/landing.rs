@@ -6,16 +6,16 @@
 //! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
 //! nobody crosses a column in which another one descends. Each vehicle's flight home has its
 //! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. [`Landing::hurry`]
-//! (a second interrupt) lets a hovering vehicle descend at once when no airborne vehicle that
-//! is not landing itself is within [`CLEAR_RADIUS_M`] horizontally below it.
-use super::airspace::{Airspace, Holds, RETRY_S};
+//! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
+//! where it is instead, through a clear column like every descent.
+use super::airspace::{Airspace, RETRY_S};
 use super::fleet::{AtHome, Carrot, Enu, Fleet, FleetError};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
 use tokio::sync::Notify;
 
-/// Horizontal radius of the column a descending vehicle needs free below it (hurried): less
-/// than the 3 m between neighbouring homes, more than the 2 m separation warning.
+/// Horizontal radius of the column a relaunched vehicle needs free above its home: less than
+/// the 3 m between neighbouring homes, more than the 2 m separation warning.
 pub const CLEAR_RADIUS_M: f64 = 2.5;
 /// How often a hovering vehicle re-checks whether it may descend, mission seconds.
 const RECHECK_S: f64 = 0.1;
@@ -26,23 +26,12 @@ enum Home {
     /// Its home (or where it is) is not known, or it is down or lost: [`Fleet::fly_home`]
     /// flies it straight home or finds it down.
     Unknown,
-    /// Nothing cleared for [`STUCK_S`]: it lands where it is.
+    /// Nothing cleared for [`STUCK_S`], or the landing was hurried first: it lands where it is.
     Blocked,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    /// On its way home.
-    Flying,
-    /// Hovering over home, waiting to descend.
-    Hovering,
-    /// Descending, down, or out of the coordination (RTL, lost).
-    Done,
 }
 
 #[derive(Debug)]
 struct State {
-    phase: Vec<Phase>,
     hurried: bool,
     airspace: Airspace,
 }
@@ -59,31 +48,26 @@ impl Landing {
     /// The landing of the vehicles of `airspace` (with their reservations so far), flying home
     /// at `speed_mps`.
     pub fn new(airspace: Airspace, speed_mps: f64) -> Landing {
-        let phase = vec![Phase::Flying; airspace.vehicles()];
         Landing {
-            state: Arc::new(Mutex::new(State { phase, hurried: false, airspace })),
+            state: Arc::new(Mutex::new(State { hurried: false, airspace })),
             changed: Arc::new(Notify::new()),
             speed_mps,
         }
     }
 
-    /// What separation cost, the mission's flights and the landing's together.
-    pub fn holds(&self) -> Holds {
-        self.state().airspace.holds()
+    /// The airspace as the landing left it (its holds are the mission's and the landing's).
+    pub fn airspace(&self) -> Airspace {
+        self.state().airspace.clone()
     }
 
     fn state(&self) -> MutexGuard<'_, State> {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// From now on, a hovering vehicle descends as soon as its column is clear.
+    /// From now on, a vehicle still waiting for its flight home to be cleared lands where it
+    /// is instead (through a clear column, as every descent).
     pub fn hurry(&self) {
         self.state().hurried = true;
-        self.changed.notify_waiters();
-    }
-
-    fn set(&self, vehicle: usize, phase: Phase) {
-        self.state().phase[vehicle] = phase;
         self.changed.notify_waiters();
     }
 
@@ -95,7 +79,7 @@ impl Landing {
             let (landing, fleet) = (self.clone(), fleet.clone());
             all.spawn(async move {
                 let result = landing.one(&fleet, v).await;
-                landing.set(v, Phase::Done);
+                landing.changed.notify_waiters();
                 (v, result)
             });
         }
@@ -116,7 +100,10 @@ impl Landing {
             Home::Cleared(flight) => self.home_and_down(fleet, v, Some(flight)).await,
             Home::Unknown => self.home_and_down(fleet, v, None).await,
             Home::Blocked => {
-                tracing::warn!(vehicle = v, "no flight home cleared for {STUCK_S} s: landing where it is");
+                tracing::warn!(
+                    vehicle = v,
+                    "no flight home cleared (hurried, or for {STUCK_S} s): landing where it is"
+                );
                 self.down(fleet, v).await
             }
         };
@@ -150,7 +137,7 @@ impl Landing {
             if let Some(flight) = cleared {
                 return Home::Cleared(flight);
             }
-            if now - since > STUCK_S {
+            if now - since > STUCK_S || self.state().hurried {
                 return Home::Blocked;
             }
             tracing::debug!(vehicle = v, "no clearance home yet: hovering");
@@ -161,11 +148,10 @@ impl Landing {
     async fn home_and_down(&self, fleet: &Fleet, v: usize, cleared: Option<Carrot>) -> Result<(), FleetError> {
         match fleet.fly_home(v, cleared).await {
             Ok(AtHome::Down) => return Ok(()),
-            Ok(AtHome::Hovering) => self.set(v, Phase::Hovering),
+            Ok(AtHome::Hovering) => {}
             Err(e @ FleetError::Lost { .. }) => return Err(e),
             Err(e) => {
                 tracing::warn!(vehicle = v, "{e}; RTL");
-                self.set(v, Phase::Done);
                 return fleet.return_one(v).await.map_err(|_| e);
             }
         }
@@ -175,7 +161,6 @@ impl Landing {
     /// Lands `v` where it hovers, once it may descend.
     async fn down(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
         self.wait_turn(fleet, v).await;
-        self.set(v, Phase::Done);
         match fleet.land(v).await {
             Err(e @ FleetError::Lost { .. }) => Err(e),
             Err(e) => {
@@ -186,19 +171,13 @@ impl Landing {
         }
     }
 
-    /// Waits until `v` may descend.
+    /// Waits until the airspace reserves the column below `v`.
     async fn wait_turn(&self, fleet: &Fleet, v: usize) {
         loop {
             let changed = self.changed.notified();
             tokio::pin!(changed);
             changed.as_mut().enable();
-            let (phase, hurried) = {
-                let s = self.state();
-                (s.phase.clone(), s.hurried)
-            };
-            let now = fleet.clock().now_s();
-            let force = hurried && column_clear(fleet, v, &phase);
-            if self.state().airspace.descend(v, now, force) {
+            if self.state().airspace.descend(v, fleet.clock().now_s()) {
                 return;
             }
             tokio::select! {
@@ -209,17 +188,8 @@ impl Landing {
     }
 }
 
-/// No airborne vehicle that is not descending itself is within [`CLEAR_RADIUS_M`]
-/// horizontally of `v` and below it.
-fn column_clear(fleet: &Fleet, v: usize, phase: &[Phase]) -> bool {
-    let status = fleet.status();
-    let me = status[v].position;
-    let others = status.iter().filter(|s| s.vehicle != v && phase[s.vehicle] != Phase::Done && !s.lost && !s.landed);
-    column_is_clear(me, me.up, others.map(|s| s.position))
-}
-
 /// Whether none of `airborne` is within [`CLEAR_RADIUS_M`] horizontally of `at` and below
-/// `top_m`: the column a vehicle descends through, or climbs through (a relaunch).
+/// `top_m`: the column a relaunched vehicle climbs through.
 pub fn column_is_clear(at: Enu, top_m: f64, airborne: impl IntoIterator<Item = Enu>) -> bool {
     airborne.into_iter().all(|p| p.up >= top_m || (p.x - at.x).hypot(p.y - at.y) > CLEAR_RADIUS_M)
 }

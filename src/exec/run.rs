@@ -9,21 +9,23 @@
 //! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
 //! 3. lets every free vehicle decide, in the simulator's order, with the chosen policy on the
 //!    live state (a budgeted planner first re-plans from that state on the planner thread);
-//! 4. gives each travelling vehicle its straight leg as a [`Carrot`] that takes the
-//!    simulator's travel time (distance / fleet speed, so PX4's own speed limits do not change
-//!    the schedule), at its own altitude layer, checked against the geofence; the setpoints
-//!    carry the carrot's velocity and acceleration, so the vehicle keeps up with it. A vehicle
-//!    sent home flies to its home and hovers there.
+//! 4. gives each travelling vehicle its leg as a [`Carrot`] that takes the simulator's travel
+//!    time (distance / fleet speed, so PX4's own speed limits do not change the schedule),
+//!    once the [`Airspace`] clears it against every other vehicle's reserved trajectory (at a
+//!    level it picks, maybe after a hold), checked against the geofence; the setpoints carry
+//!    the carrot's velocity and acceleration, so the vehicle keeps up with it. A vehicle sent
+//!    home flies to its home, then parks below the levels until the landing.
 //!
 //! The loop ends when every vehicle is home or lost (or the simulator says nothing more can
 //! happen; timers of tasks nobody waits for do not keep it alive), on a fatal error, or on
-//! an interrupt. In every case the fleet then comes down the same way ([`Landing`]): home at
-//! its own layers, centred, then the descents. The report is written in every case; a
-//! second interrupt hurries the landing, a third sends every vehicle RTL
-//! ([`Fleet::return_all`]) and a fourth stops waiting for that.
+//! an interrupt. In every case the fleet then comes down the same way ([`Landing`]): home on
+//! cleared flights, centred, then the descents through cleared columns. The report is
+//! written in every case; a second interrupt hurries the landing, a third sends every vehicle
+//! RTL ([`Fleet::return_all`]) and a fourth stops waiting for that.
 //!
-//! Mission time 0 is the moment every vehicle hovers at its layer above its spawn point. The
-//! makespan is, as in the problem, the last arrival over home; landing is reported separately.
+//! Mission time 0 is the moment every vehicle hovers at its take-off level above its spawn
+//! point. The makespan is, as in the problem, the last arrival over home; landing is reported
+//! separately.
 //!
 //! **Resume** (a journal's entries in [`JournalOptions::resume`]): instead of the plan and the
 //! take-off, the journal's inputs are replayed into the live simulator, mission time goes on
@@ -31,6 +33,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
+use super::airspace::{Airspace, Holds, RETRY_S};
 use super::fleet::{Carrot, Enu, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
@@ -38,7 +41,6 @@ use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerStopped, PlannerThread};
-use super::airspace::{Airspace, Holds, RETRY_S};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
@@ -446,12 +448,13 @@ pub async fn execute(
     });
     let landing = Landing::new(run.airspace.clone(), problem.speed);
     interrupts_seen = bring_down(fleet, &landing, &mut interrupts, interrupts_seen).await;
-    let holds = landing.holds();
+    // The landing's flights and holds too.
+    run.airspace = landing.airspace();
     if let Some(task) = landing_view {
         task.abort();
     }
     let landed = fleet.status().iter().filter(|s| s.landed && !s.armed).count();
-    let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor, holds);
+    let report = run.report(predicted_makespan, plan_time_ms, interrupts_seen > 0, failure, landed, &monitor);
     let watch = monitor.watch(fleet);
     for v in 0..problem.agents {
         if let Some(t) = watch.down_at_s(v) {
@@ -484,7 +487,7 @@ async fn bring_down(fleet: &Fleet, landing: &Landing, interrupts: &mut Interrupt
                     match seen {
                         1 => tracing::warn!("{name}: mission aborted; the landing goes on"),
                         2 => {
-                            tracing::warn!("{name} again: landing hurried (every vehicle descends once nobody is below it; a third interrupt sends all RTL)");
+                            tracing::warn!("{name} again: landing hurried (vehicles still waiting for a flight home land where they are, through a clear column; a third interrupt sends all RTL)");
                             landing.hurry();
                         }
                         _ => break,
@@ -921,7 +924,6 @@ impl<'m> Loop<'m> {
         failure: Option<String>,
         vehicles_landed: usize,
         monitor: &Monitor,
-        holds: Holds,
     ) -> ExecReport {
         let ids: Vec<String> = self.mission.tasks.iter().map(|t| t.id.clone()).collect();
         let info = RunInfo {
@@ -1002,7 +1004,7 @@ impl<'m> Loop<'m> {
             vehicles_landed,
             setpoint_rate_hz: self.rates.iter().map(|&(sum, n)| (n > 0).then(|| sum / n as f64)).collect(),
             max_setpoint_gap_ms: max_gap_s * 1e3,
-            holds,
+            holds: self.airspace.holds(),
             spoofed_frames: self.fleet.stats().vehicles.iter().map(|l| l.spoofed).collect(),
             interrupted,
         }

@@ -176,7 +176,10 @@ mod tests {
         assert_eq!(Layers { ceiling: 16.0, ..layers }.count(), 1);
         assert!(layers.check().is_ok());
         let above = Layers { ceiling: 14.0, ..layers }.check().unwrap_err();
-        assert!(above.to_string().contains("--ceiling-m 14") && above.to_string().contains("fleet.altitude_m 15"), "{above}");
+        assert!(
+            above.to_string().contains("--ceiling-m 14") && above.to_string().contains("fleet.altitude_m 15"),
+            "{above}"
+        );
         let mission = crate::mission::parse(
             r#"{"version": 1, "fleet": {"size": 7, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
                 "tasks": [{"id": "a", "x": 100, "y": 50, "requirement": 1, "duration_s": 1}]}"#,

@@ -146,7 +146,8 @@ impl Carrot {
     }
 
     pub fn is_finite(&self) -> bool {
-        self.segments().all(|s| s.from.is_finite() && s.to.is_finite() && s.depart_s.is_finite() && s.arrive_s.is_finite())
+        self.segments()
+            .all(|s| s.from.is_finite() && s.to.is_finite() && s.depart_s.is_finite() && s.arrive_s.is_finite())
     }
 
     /// Where the carrot is, how fast it moves and how it accelerates at mission time `t`.
