@@ -694,7 +694,7 @@ impl<'m> Loop<'m> {
                 self.send(v, flight)?;
             }
             let leg = match flight {
-                Some(_) => Leg { flight: flight.or(leg.flight), parked: park.is_some(), asked_since: None, ..leg },
+                Some(_) => Leg { flight, parked: park.is_some(), asked_since: None, ..leg },
                 None => Leg { retry: now + RETRY_S, asked_since: leg.asked_since.or(Some(now)), ..leg },
             };
             // Parking is only tidiness: a vehicle home may hover there until the landing.
@@ -732,9 +732,7 @@ impl<'m> Loop<'m> {
                     Some("lost: down or landing when the flight was resumed".to_string())
                 }
                 Ok(true) => {
-                    for u in self.airspace.hover(v, here, self.t0 + now) {
-                        tracing::warn!(vehicle = v, "taken back within the separation of vehicle {u}'s reservation");
-                    }
+                    self.hover_where_it_is(v, here, now, "taken back");
                     let leg = match (state, task) {
                         (AgentState::Home, _) => Some(Leg::there(here, true)),
                         (AgentState::Travelling { .. }, None) => Some(Leg::to(self.home_of(v), true)),
@@ -793,9 +791,7 @@ impl<'m> Loop<'m> {
         for v in launched_ok {
             let home = self.home_of(v);
             let at = Enu::new(home.x, home.y, self.options.layers.take_off(v));
-            for u in self.airspace.hover(v, at, self.t0 + now) {
-                tracing::warn!(vehicle = v, "relaunched within the separation of vehicle {u}'s reservation");
-            }
+            self.hover_where_it_is(v, at, now, "relaunched");
             self.lost[v] = false;
             self.legs[v] = Some(Leg::there(at, false));
             self.sim.rejoin(AgentId(v), now, true);
@@ -823,9 +819,7 @@ impl<'m> Loop<'m> {
                 Ok(Ok(true)) if !self.fleet.status()[v].lost => {
                     self.lost[v] = false;
                     let here = self.fleet.status()[v].position;
-                    for u in self.airspace.hover(v, here, self.t0 + now) {
-                        tracing::warn!(vehicle = v, "rejoined within the separation of vehicle {u}'s reservation");
-                    }
+                    self.hover_where_it_is(v, here, now, "rejoined");
                     self.legs[v] = Some(Leg::there(here, false));
                     self.sim.rejoin(AgentId(v), now, false);
                 }
@@ -904,6 +898,14 @@ impl<'m> Loop<'m> {
             self.send(v, flight)?;
         }
         Ok(())
+    }
+
+    /// Vehicle `v`, back in the mission (`how`), hovers at `at` in the airspace. It is there
+    /// already, so a conflict with another reservation is only warned about.
+    fn hover_where_it_is(&mut self, v: usize, at: Enu, now: Seconds, how: &str) {
+        for u in self.airspace.hover(v, at, self.t0 + now) {
+            tracing::warn!(vehicle = v, "{how} within the separation of vehicle {u}'s reservation");
+        }
     }
 
     /// Gives vehicle `v` its flight, both ends checked against the geofence.
