@@ -185,7 +185,7 @@ fn flies_a_fixed_plan() {
     let _turn = one_at_a_time();
     let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
-    let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).outcome;
+    let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
     let routes = swarm_exec::policy::routes::Routes(planned.routes.clone());
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
@@ -218,22 +218,27 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
 }
 
 #[test]
-fn flies_the_best_sampled_plan_of_the_learned_policy() {
+fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_state() {
     let _turn = one_at_a_time();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mission = mission::load(&root.join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
-    let model = swarm_exec::policy::onnx::intern(&root.join("models/dcmrta.onnx"));
-    let mut opts = options(Planner::Onnx(model));
-    // The sample count, not the clock, ends planning: the executor's plan is this one.
+    let runtime = swarm_exec::policy::onnx::Runtime::new(&swarm_exec::policy::onnx::Backend::Tract).unwrap();
+    let model = runtime.load(&swarm_exec::policy::onnx::Source::BuiltIn).unwrap();
+    let mut opts = options(Planner::Onnx(std::sync::Arc::new(model)));
+    // The sample count, not the clock, ends the plan before take-off: the executor's is this one.
     opts.planner.samples = 8;
     opts.planner.budget = Duration::from_secs(120);
-    let planned = swarm_exec::policy::plan(&problem, &opts.planner).outcome;
+    let planned = swarm_exec::policy::plan(&problem, &opts.planner).unwrap().outcome;
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
     assert!(report.executed.success, "{:?}", report.executed.failure);
+    assert_eq!(report.executed.policy, "onnx");
+    // The first tasks are the plan's (decided at take-off); later decisions follow re-plans
+    // from the live state, which may differ.
+    let first = |routes: &[Vec<String>]| routes.iter().map(|r| r.first().cloned()).collect::<Vec<_>>();
     let ids = |r: &Vec<swarm_exec::alloc::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
-    assert_eq!(report.executed.routes, planned.routes.iter().map(ids).collect::<Vec<_>>());
+    assert_eq!(first(&report.executed.routes), first(&planned.routes.iter().map(ids).collect::<Vec<_>>()));
     all_landed_and_disarmed(&record, &[]);
 }

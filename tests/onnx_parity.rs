@@ -6,38 +6,43 @@ use parity::models;
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
+use std::sync::Arc;
 use std::time::Duration;
 use swarm_exec::alloc::{Mode, Problem};
 use swarm_exec::bench::paper_table;
-use swarm_exec::policy::onnx::OnnxPolicy;
+use swarm_exec::policy::onnx::{Backend, Runtime, Source};
 use swarm_exec::policy::{plan, PlanOptions, Planner};
+
+fn tract() -> &'static Runtime {
+    parity::runtime(Backend::Tract)
+}
 
 #[test]
 fn logits_match_pytorch_on_recorded_observations() {
-    parity::logits_match_pytorch_on_recorded_observations();
+    parity::logits_match_pytorch_on_recorded_observations(tract());
 }
 
 #[test]
 fn extreme_observations_give_finite_logits() {
-    parity::extreme_observations_give_finite_logits();
+    parity::extreme_observations_give_finite_logits(tract());
 }
 
 #[test]
 fn a_batch_gives_each_observation_its_own_logits() {
-    parity::a_batch_gives_each_observation_its_own_logits();
+    parity::a_batch_gives_each_observation_its_own_logits(tract());
 }
 
 #[test]
 fn greedy_episodes_reproduce_pytorch_makespans() {
-    parity::greedy_episodes_reproduce_pytorch_makespans();
+    parity::greedy_episodes_reproduce_pytorch_makespans(tract());
 }
 
 #[test]
 fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
-    let model = swarm_exec::policy::onnx::intern(&models().join("dcmrta.onnx"));
+    let model = Arc::new(parity::committed(tract()));
     let generator = paper_table().generator;
     let options = |samples| PlanOptions {
-        planner: Planner::Onnx(model),
+        planner: Planner::Onnx(model.clone()),
         mode: Mode::LeaderFollower,
         // Generous: the sample count, not the clock, ends these runs.
         budget: Duration::from_secs(600),
@@ -49,12 +54,12 @@ fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
     let mut improved = 0;
     for seed in 0..4 {
         let problem = Problem::from_mission(&generator.mission(10, 20, seed));
-        let greedy = plan(&problem, &options(0)).outcome;
-        let sampled = plan(&problem, &options(40)).outcome;
+        let greedy = plan(&problem, &options(0)).unwrap().outcome;
+        let sampled = plan(&problem, &options(40)).unwrap().outcome;
         assert!(sampled.success());
         assert!(sampled.makespan <= greedy.cost() + 1e-9, "{} vs greedy {}", sampled.makespan, greedy.cost());
         improved += usize::from(sampled.makespan < greedy.cost() - 1e-9);
-        let again = plan(&problem, &options(40)).outcome;
+        let again = plan(&problem, &options(40)).unwrap().outcome;
         assert_eq!(sampled.makespan, again.makespan, "same seed, same samples");
         assert_eq!(sampled.routes, again.routes);
     }
@@ -63,10 +68,10 @@ fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
 
 #[test]
 fn search_on_top_is_never_worse_than_greedy_decoding_or_the_greedy_heuristic() {
-    let model = swarm_exec::policy::onnx::intern(&models().join("dcmrta.onnx"));
+    let model = Planner::Onnx(Arc::new(parity::committed(tract())));
     let generator = paper_table().generator;
-    let options = |planner, samples, with_search| PlanOptions {
-        planner,
+    let options = |planner: &Planner, samples, with_search| PlanOptions {
+        planner: planner.clone(),
         mode: Mode::LeaderFollower,
         budget: Duration::from_millis(300),
         seed: 3,
@@ -76,9 +81,9 @@ fn search_on_top_is_never_worse_than_greedy_decoding_or_the_greedy_heuristic() {
     };
     for seed in 0..2 {
         let problem = Problem::from_mission(&generator.mission(10, 20, seed));
-        let decoded = plan(&problem, &options(Planner::Onnx(model), 0, false)).outcome;
-        let heuristic = plan(&problem, &options(Planner::Greedy, 0, false)).outcome;
-        let hybrid = plan(&problem, &options(Planner::Onnx(model), 100_000, true));
+        let decoded = plan(&problem, &options(&model, 0, false)).unwrap().outcome;
+        let heuristic = plan(&problem, &options(&Planner::Greedy, 0, false)).unwrap().outcome;
+        let hybrid = plan(&problem, &options(&model, 100_000, true)).unwrap();
         assert!(hybrid.outcome.success());
         assert!(
             hybrid.outcome.makespan <= decoded.cost() + 1e-9,
@@ -121,6 +126,33 @@ fn plan_command_uses_the_model() {
     assert!(sampled["success"].as_bool().unwrap());
     assert!(sampled["makespan"].as_f64().unwrap() <= report["makespan"].as_f64().unwrap() + 1e-9);
 
+    // The default model is built into the binary: planning works from any directory.
+    let elsewhere = std::env::temp_dir();
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .current_dir(&elsewhere)
+        .args(["plan", "--mission", &format!("{}/mission/small.json", root.display()), "--policy", "onnx", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let there: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .current_dir(root)
+        .args(["plan", "--mission", "mission/small.json", "--policy", "onnx:models/dcmrta.onnx", "--json"])
+        .output()
+        .unwrap();
+    let file: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(file["policy"], "onnx:models/dcmrta.onnx");
+    assert_eq!(there["routes"], file["routes"], "the built-in model is the committed file");
+
+    // Search on top without samples is bad input.
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .current_dir(root)
+        .args(["plan", "--mission", "mission/small.json", "--policy", "onnx", "--with-search"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--samples"), "{}", String::from_utf8_lossy(&out.stderr));
+
     // A missing ONNX Runtime library is bad input that names the path.
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
         .current_dir(root)
@@ -146,9 +178,10 @@ fn models_of_another_feature_layout_or_missing_are_refused() {
     let model = dir.join("m.onnx");
     std::fs::copy(models().join("dcmrta.onnx"), &model).unwrap();
     std::fs::write(dir.join("m.json"), r#"{"features": {"version": 999}}"#).unwrap();
-    let err = OnnxPolicy::load(&model).unwrap_err().to_string();
+    let err = tract().load(&Source::File(model.clone())).unwrap_err().to_string();
     assert!(err.contains("feature layout 999"), "{err}");
-    assert!(OnnxPolicy::load(&dir.join("missing.onnx")).is_err());
+    let err = format!("{:#}", tract().load(&Source::File(dir.join("missing.onnx"))).unwrap_err());
+    assert!(err.contains("missing.onnx"), "{err}");
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .args(["plan", "--mission", "mission/small.json", "--policy", &format!("onnx:{}", model.display())])

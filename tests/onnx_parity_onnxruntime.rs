@@ -5,40 +5,36 @@
 mod parity;
 
 use std::process::Command;
-use swarm_exec::policy::onnx::{self, Backend};
+use swarm_exec::policy::onnx::{Backend, Runtime};
 
-fn onnxruntime() {
+fn onnxruntime() -> &'static Runtime {
     let path = std::env::var_os("ORT_DYLIB_PATH")
         .expect("ORT_DYLIB_PATH: the libonnxruntime.so to test (tests/onnxruntime.sh sets it)");
-    onnx::use_backend(&Backend::OnnxRuntime(path.into())).unwrap();
+    parity::runtime(Backend::OnnxRuntime(path.into()))
 }
 
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn logits_match_pytorch_on_recorded_observations() {
-    onnxruntime();
-    parity::logits_match_pytorch_on_recorded_observations();
+    parity::logits_match_pytorch_on_recorded_observations(onnxruntime());
 }
 
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn extreme_observations_give_finite_logits() {
-    onnxruntime();
-    parity::extreme_observations_give_finite_logits();
+    parity::extreme_observations_give_finite_logits(onnxruntime());
 }
 
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn a_batch_gives_each_observation_its_own_logits() {
-    onnxruntime();
-    parity::a_batch_gives_each_observation_its_own_logits();
+    parity::a_batch_gives_each_observation_its_own_logits(onnxruntime());
 }
 
 #[test]
 #[ignore = "needs ONNX Runtime in ORT_DYLIB_PATH: run tests/onnxruntime.sh"]
 fn greedy_episodes_reproduce_pytorch_makespans() {
-    onnxruntime();
-    parity::greedy_episodes_reproduce_pytorch_makespans();
+    parity::greedy_episodes_reproduce_pytorch_makespans(onnxruntime());
 }
 
 #[test]

@@ -59,7 +59,7 @@ proptest! {
     fn every_planner_keeps_the_rules(problem in mission()) {
         for planner in [Planner::Greedy, Planner::Search] {
             for mode in [Mode::Independent, Mode::LeaderFollower] {
-                let result = plan(&problem, &options(planner, mode));
+                let result = plan(&problem, &options(planner.clone(), mode)).unwrap();
                 check(&problem, &result.outcome)?;
             }
         }
@@ -68,7 +68,7 @@ proptest! {
     #[test]
     fn evaluating_a_plans_routes_reproduces_it(problem in mission()) {
         for mode in [Mode::Independent, Mode::LeaderFollower] {
-            let out = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+            let out = plan(&problem, &options(Planner::Greedy, mode)).unwrap().outcome;
             let routes = Routes(out.routes.clone());
             let fixed = routes.problem(&problem);
             let replay = Sim::new(&fixed, Mode::Independent).run(&mut routes.policy()).unwrap();
@@ -84,8 +84,8 @@ proptest! {
 
     #[test]
     fn search_is_never_worse_than_greedy(problem in mission()) {
-        let greedy = plan(&problem, &options(Planner::Greedy, Mode::Independent)).outcome;
-        let search = plan(&problem, &options(Planner::Search, Mode::Independent)).outcome;
+        let greedy = plan(&problem, &options(Planner::Greedy, Mode::Independent)).unwrap().outcome;
+        let search = plan(&problem, &options(Planner::Search, Mode::Independent)).unwrap().outcome;
         prop_assert!(search.cost() <= greedy.cost());
     }
 }
@@ -99,7 +99,7 @@ fn greedy_succeeds_on_paper_instances() {
         for seed in 0..40 {
             let problem = Problem::from_mission(&table.generator.mission(agents, tasks, seed));
             for mode in [Mode::Independent, Mode::LeaderFollower] {
-                let out = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+                let out = plan(&problem, &options(Planner::Greedy, mode)).unwrap().outcome;
                 assert!(out.success(), "n{agents}-m{tasks} seed {seed} {mode:?}: {:?}", out.failure);
             }
         }
@@ -245,7 +245,7 @@ proptest! {
     #[test]
     fn live_mode_with_predicted_arrivals_reproduces_the_simulation(problem in mission()) {
         for mode in [Mode::Independent, Mode::LeaderFollower] {
-            let offline = plan(&problem, &options(Planner::Greedy, mode)).outcome;
+            let offline = plan(&problem, &options(Planner::Greedy, mode)).unwrap().outcome;
             let (live, events) = drive_live(&problem, mode);
             prop_assert_eq!(live.success(), offline.success());
             prop_assert!((live.makespan - offline.makespan).abs() < 1e-9, "{} vs {}", live.makespan, offline.makespan);

@@ -133,11 +133,11 @@ pub fn method_label(options: &PlanOptions) -> String {
         Mode::Independent => "ia",
         Mode::LeaderFollower => "lf",
     };
-    match options.planner {
+    match &options.planner {
         Planner::Greedy => format!("greedy ({mode})"),
         Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
-        Planner::Onnx(_) => {
-            let backend = match crate::policy::onnx::backend() {
+        Planner::Onnx(model) => {
+            let backend = match model.backend() {
                 crate::policy::onnx::Backend::Tract => "",
                 crate::policy::onnx::Backend::OnnxRuntime(_) => "/ort",
             };
@@ -169,7 +169,7 @@ pub fn run_scenario(
     seed: u64,
     options: &PlanOptions,
     mut tick: impl FnMut(),
-) -> Row {
+) -> anyhow::Result<Row> {
     let mut per_instance = Vec::with_capacity(instances);
     let mut awts = Vec::new();
     let mut times = Vec::new();
@@ -177,7 +177,7 @@ pub fn run_scenario(
     for i in 0..instances {
         let mission = table.generator.mission(scenario.agents, scenario.tasks, instance_seed(seed, scenario, i));
         let problem = Problem::from_mission(&mission);
-        let result = plan(&problem, options);
+        let result = plan(&problem, options)?;
         times.push(result.plan_time.as_secs_f64());
         per_decision.push(result.plan_time.as_secs_f64() * 1e3 / result.outcome.decisions.max(1) as f64);
         if let Some(failure) = &result.outcome.failure {
@@ -192,7 +192,7 @@ pub fn run_scenario(
     let makespans: Vec<f64> = per_instance.iter().flatten().copied().collect();
     let (makespan, std) = mean_std(&makespans);
     let (awt, awt_std) = mean_std(&awts);
-    Row {
+    Ok(Row {
         scenario: scenario.name.clone(),
         method: method_label(options),
         instances,
@@ -206,5 +206,5 @@ pub fn run_scenario(
         decision_ms_median: median(&per_decision),
         vs_paper_best: paper_best(scenario).map(|(_, best)| makespan / best - 1.0),
         makespans: per_instance,
-    }
+    })
 }

@@ -1,5 +1,5 @@
 //! `bench`: our planners on the paper's Table II scenarios, printed beside the paper's rows.
-use super::{input, CliResult, PlannerArgs};
+use super::{input, CliError, CliResult, PlannerArgs};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
 use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row};
@@ -34,7 +34,8 @@ pub fn bench(args: BenchArgs) -> CliResult {
     let mut rows: Vec<Row> = Vec::new();
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
-        rows.push(run_scenario(&table, scenario, args.instances, args.planner.seed, &options, || bar.inc(1)));
+        let row = run_scenario(&table, scenario, args.instances, args.planner.seed, &options, || bar.inc(1));
+        rows.push(row.map_err(CliError::Failed)?);
     }
     bar.finish_and_clear();
     if args.json {

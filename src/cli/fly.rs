@@ -14,7 +14,7 @@ use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
 use swarm_exec::policy::routes::Routes;
-use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_exec::policy::PlanOptions;
 use swarm_sitl::SigningKey;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -30,9 +30,11 @@ pub struct FlyArgs {
     /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
     #[arg(long)]
     pub dry_run: bool,
-    /// Planner in flight (default: the best that `bench` measures).
-    #[arg(long, default_value = "search")]
-    pub policy: Planner,
+    /// Planner in flight: greedy, search, or onnx[:PATH] (the learned policy; by default with
+    /// --samples and search on top, the best that `bench` measures), re-planned from the live
+    /// state within --replan-ms whenever a vehicle is free.
+    #[arg(long, default_value = "onnx")]
+    pub policy: super::PolicyName,
     #[arg(long, value_enum, default_value = "lf")]
     pub mode: ModeArg,
     /// Budget of the plan before take-off, ms (budgeted planners).
@@ -168,21 +170,27 @@ pub(super) fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
     Ok(Endpoint::Udp { listen })
 }
 
+/// The learned policy's samples in flight unless `--samples` says: more than any budget
+/// runs, so the budget (`--budget-ms`, `--replan-ms`) is what stops sampling.
+const FLIGHT_SAMPLES: usize = 100_000;
+
 pub fn fly(args: FlyArgs) -> CliResult {
     let Some(path) = &args.mission else {
         return Err(input(anyhow::anyhow!("nothing to do: give --mission FILE to fly, or a subcommand (see --help)")));
     };
     let mission = load_mission(path)?;
     let speedup = positive("speedup", args.speedup)?;
+    let defaults = super::LearnedDefaults { samples: FLIGHT_SAMPLES, with_search: true };
+    let (planner, samples, with_search) = args.learned.planner(&args.policy, defaults)?;
     let mut options = ExecOptions {
         planner: PlanOptions {
-            planner: args.policy,
+            planner,
             mode: args.mode.into(),
             budget: Duration::from_millis(args.budget_ms),
             seed: args.seed,
             threads: super::default_threads(),
-            samples: args.learned.samples,
-            with_search: args.learned.with_search,
+            samples,
+            with_search,
         },
         replan_budget: Duration::from_millis(args.replan_ms),
         arrival_radius_m: positive("arrival-radius-m", args.arrival_radius_m)?,
@@ -225,7 +233,6 @@ pub fn fly(args: FlyArgs) -> CliResult {
     };
     // A base above the ceiling is bad input, refused before anything connects.
     options.layers.check().map_err(input)?;
-    args.learned.prepare(&options.planner)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     if let Some(addr) = args.serve {

@@ -78,13 +78,36 @@ impl From<ModeArg> for Mode {
     }
 }
 
+/// `--policy NAME`: which planner, before any model is loaded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PolicyName {
+    Greedy,
+    Search,
+    Onnx(onnx::Source),
+}
+
+impl std::str::FromStr for PolicyName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "greedy" => Ok(PolicyName::Greedy),
+            "search" => Ok(PolicyName::Search),
+            "onnx" => Ok(PolicyName::Onnx(onnx::Source::BuiltIn)),
+            other => match other.strip_prefix("onnx:") {
+                Some(path) if !path.is_empty() => Ok(PolicyName::Onnx(onnx::Source::File(path.into()))),
+                _ => Err(format!("unknown policy {other:?} (expected greedy, search, onnx or onnx:PATH)")),
+            },
+        }
+    }
+}
+
 /// Planner options shared by `plan` and `bench`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlannerArgs {
     /// Planner: greedy (heuristic), search (rollouts + local search under --budget-ms), or
-    /// onnx[:PATH] (the learned policy; default models/dcmrta.onnx).
+    /// onnx[:PATH] (the learned policy: the model built into this binary, or an ONNX file).
     #[arg(long, default_value = "greedy")]
-    pub policy: Planner,
+    pub policy: PolicyName,
     /// Time budget of budgeted planners, in milliseconds.
     #[arg(long, default_value_t = 1000)]
     pub budget_ms: u64,
@@ -104,14 +127,15 @@ pub struct PlannerArgs {
 pub struct LearnedArgs {
     /// Sampled rollouts of the learned policy to try besides greedy decoding, the best kept (each
     /// replays the best so far up to a random decision, then samples); stops early at
-    /// --budget-ms (0: greedy decoding only).
-    #[arg(long, default_value_t = 0)]
-    pub samples: usize,
-    /// With --samples: search on top. One thread runs the search planner for the whole
-    /// --budget-ms; the others sample for 30 % of it, then search on from the best sampled plan
-    /// after 25, 50 and 75 % of its decisions; the best plan of all is kept.
-    #[arg(long, requires = "samples")]
-    pub with_search: bool,
+    /// --budget-ms (0: greedy decoding only). Default: 0 for plan and bench, 100000 in flight.
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// With --samples: search on top (`--with-search false` for sampling alone). One thread
+    /// runs the search planner for the whole --budget-ms; the others sample for 30 % of it, then
+    /// search on from the best sampled plan after 25, 50 and 75 % of its decisions; the best
+    /// plan of all is kept. Default: off for plan and bench, on in flight.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub with_search: Option<bool>,
     /// What runs the ONNX model: tract (built in, pure Rust), or onnxruntime[:PATH] (ONNX Runtime's
     /// libonnxruntime.so, >= 1.24, e.g. from PyPI's onnxruntime wheel; PATH defaults to
     /// $ORT_DYLIB_PATH).
@@ -119,16 +143,31 @@ pub struct LearnedArgs {
     pub onnx_backend: Backend,
 }
 
+/// How the learned policy plans when the command line does not say: `plan` and `bench` decode
+/// greedily, flights sample with search on top (the best row `bench` measures).
+pub struct LearnedDefaults {
+    pub samples: usize,
+    pub with_search: bool,
+}
+
 impl LearnedArgs {
-    /// Selects the backend and loads the learned policy's model for `options` (see
-    /// [`swarm_exec::policy::learned_sessions`]), so that a bad model or library is an input error
-    /// (exit 2) and plan times exclude loading.
-    pub fn prepare(&self, options: &PlanOptions) -> Result<(), CliError> {
-        if matches!(options.planner, Planner::Onnx(_)) {
-            onnx::use_backend(&self.onnx_backend).map_err(input)?;
-            swarm_exec::policy::learned_sessions(options).map_err(input)?;
+    /// The planner `name` names, its model loaded on `--onnx-backend` (a bad model or library is
+    /// an input error, exit 2, and plan times exclude loading), and the sampling options.
+    pub fn planner(&self, name: &PolicyName, defaults: LearnedDefaults) -> Result<(Planner, usize, bool), CliError> {
+        let samples = self.samples.unwrap_or(defaults.samples);
+        let with_search = self.with_search.unwrap_or(defaults.with_search && samples > 0);
+        if with_search && samples == 0 {
+            return Err(input(anyhow::anyhow!("--with-search needs --samples K with K > 0")));
         }
-        Ok(())
+        let planner = match name {
+            PolicyName::Greedy => Planner::Greedy,
+            PolicyName::Search => Planner::Search,
+            PolicyName::Onnx(source) => {
+                let runtime = onnx::Runtime::new(&self.onnx_backend).map_err(input)?;
+                Planner::Onnx(std::sync::Arc::new(runtime.load(source).map_err(input)?))
+            }
+        };
+        Ok((planner, samples, with_search))
     }
 }
 
@@ -138,17 +177,17 @@ pub fn default_threads() -> usize {
 
 impl PlannerArgs {
     pub fn options(&self) -> Result<PlanOptions, CliError> {
-        let options = PlanOptions {
-            planner: self.policy,
+        let defaults = LearnedDefaults { samples: 0, with_search: false };
+        let (planner, samples, with_search) = self.learned.planner(&self.policy, defaults)?;
+        Ok(PlanOptions {
+            planner,
             mode: self.mode.into(),
             budget: std::time::Duration::from_millis(self.budget_ms),
             seed: self.seed,
             threads: self.threads.unwrap_or_else(default_threads),
-            samples: self.learned.samples,
-            with_search: self.learned.with_search,
-        };
-        self.learned.prepare(&options)?;
-        Ok(options)
+            samples,
+            with_search,
+        })
     }
 }
 

@@ -59,7 +59,7 @@ pub fn plan(args: PlanArgs) -> CliResult {
     let mission = load_mission(&args.mission)?;
     let problem = problem(&mission, args.timeout_s)?;
     let options = args.planner.options()?;
-    let result = plan_mission(&problem, &options);
+    let result = plan_mission(&problem, &options).map_err(CliError::Failed)?;
     let info = RunInfo {
         policy: options.planner.to_string(),
         mode: mode_name(options.mode).into(),

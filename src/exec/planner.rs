@@ -15,9 +15,9 @@ use tokio::sync::oneshot;
 
 enum Request {
     /// The plan before take-off, from every agent at the depot.
-    Plan { options: PlanOptions, reply: oneshot::Sender<Outcome> },
+    Plan { options: PlanOptions, reply: oneshot::Sender<anyhow::Result<Outcome>> },
     /// A plan from the live state after `changes`.
-    Replan { changes: Vec<Change>, options: PlanOptions, reply: oneshot::Sender<Plan> },
+    Replan { changes: Vec<Change>, options: PlanOptions, reply: oneshot::Sender<anyhow::Result<Plan>> },
 }
 
 /// Handle of the planner thread; the thread ends when the handle is dropped (after the
@@ -27,12 +27,16 @@ pub struct PlannerThread {
 }
 
 #[derive(Debug, thiserror::Error)]
-#[error("the planner thread stopped: {0}")]
-pub struct PlannerStopped(String);
+pub enum PlannerError {
+    #[error("the planner thread stopped: {0}")]
+    Stopped(&'static str),
+    #[error("planning failed: {0}")]
+    Failed(String),
+}
 
 impl PlannerThread {
     /// Starts the thread with its own copy of `problem` and a live replica in `mode`.
-    pub fn start(problem: &Problem, mode: Mode) -> Result<PlannerThread, PlannerStopped> {
+    pub fn start(problem: &Problem, mode: Mode) -> Result<PlannerThread, PlannerError> {
         let (requests, rx) = mpsc::channel::<Request>();
         let problem = problem.clone();
         std::thread::Builder::new()
@@ -43,7 +47,7 @@ impl PlannerThread {
                 for request in rx {
                     match request {
                         Request::Plan { options, reply } => {
-                            let _ = reply.send(plan(&problem, &options).outcome);
+                            let _ = reply.send(plan(&problem, &options).map(|p| p.outcome));
                         }
                         Request::Replan { changes, options, reply } => {
                             // A change the flight loop could make, the replica can make too.
@@ -56,32 +60,36 @@ impl PlannerThread {
                     }
                 }
             })
-            .map_err(|e| PlannerStopped(e.to_string()))?;
+            .map_err(|e| PlannerError::Failed(format!("cannot start it: {e}")))?;
         Ok(PlannerThread { requests })
     }
 
     fn ask<T>(
         &self,
-        request: impl FnOnce(oneshot::Sender<T>) -> Request,
-    ) -> Result<oneshot::Receiver<T>, PlannerStopped> {
+        request: impl FnOnce(oneshot::Sender<anyhow::Result<T>>) -> Request,
+    ) -> Result<oneshot::Receiver<anyhow::Result<T>>, PlannerError> {
         let (reply, answer) = oneshot::channel();
-        self.requests.send(request(reply)).map_err(|_| PlannerStopped("it does not take requests".into()))?;
+        self.requests.send(request(reply)).map_err(|_| PlannerError::Stopped("it does not take requests"))?;
         Ok(answer)
     }
 
     /// The plan before take-off.
-    pub async fn plan(&self, options: &PlanOptions) -> Result<Outcome, PlannerStopped> {
+    pub async fn plan(&self, options: &PlanOptions) -> Result<Outcome, PlannerError> {
         let options = options.clone();
         let answer = self.ask(|reply| Request::Plan { options, reply })?;
-        answer.await.map_err(|_| PlannerStopped("no plan came back".into()))
+        answered(answer.await.map_err(|_| PlannerError::Stopped("no plan came back"))?)
     }
 
     /// A plan from `live`'s current state.
-    pub async fn replan(&self, live: &mut LiveSim<'_>, options: &PlanOptions) -> Result<Plan, PlannerStopped> {
+    pub async fn replan(&self, live: &mut LiveSim<'_>, options: &PlanOptions) -> Result<Plan, PlannerError> {
         let (changes, options) = (live.take_log(), options.clone());
         let answer = self.ask(|reply| Request::Replan { changes, options, reply })?;
-        answer.await.map_err(|_| PlannerStopped("no re-plan came back".into()))
+        answered(answer.await.map_err(|_| PlannerError::Stopped("no re-plan came back"))?)
     }
+}
+
+fn answered<T>(answer: anyhow::Result<T>) -> Result<T, PlannerError> {
+    answer.map_err(|e| PlannerError::Failed(format!("{e:#}")))
 }
 
 /// Niceness of the planner thread: on a loaded machine the setpoint streams (and PX4's 1 s
@@ -119,7 +127,7 @@ mod tests {
         };
         let thread = PlannerThread::start(&problem, Mode::LeaderFollower).unwrap();
         let before = thread.plan(&options).await.unwrap();
-        assert_eq!(format!("{before:?}"), format!("{:?}", plan(&problem, &options).outcome));
+        assert_eq!(format!("{before:?}"), format!("{:?}", plan(&problem, &options).unwrap().outcome));
         // Two rounds of decisions with arrivals, a loss and time in between, as in flight.
         let ids = mission.tasks.iter().map(|t| t.id.clone()).collect();
         let mut live = LiveSim::new(&problem, Mode::LeaderFollower, ids, None);
@@ -137,7 +145,7 @@ mod tests {
                 live.lose(AgentId(7), 20.0, "lost".into());
             }
         }
-        let local = plan_from(&live.predict(), &options);
+        let local = plan_from(&live.predict(), &options).unwrap();
         let remote = thread.replan(&mut live, &options).await.unwrap();
         assert!(local.outcome.tasks.iter().any(|t| t.finish.is_some()));
         assert_eq!(format!("{:?}", remote.outcome), format!("{:?}", local.outcome));

@@ -40,15 +40,15 @@ use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
-use super::planner::{PlannerStopped, PlannerThread};
+use super::planner::{PlannerError, PlannerThread};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
-use crate::alloc::{AgentId, AgentState, Choice, Mode, Problem, Seconds, Sim, TaskId};
+use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
 use crate::policy::routes::{FollowRoutes, Routes};
-use crate::policy::{PlanOptions, Planner, Policy};
+use crate::policy::{Plan, PlanOptions, Planner, Policy};
 use crate::view::live::{Frame as LiveFrame, LiveTask, LiveVehicle};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -199,7 +199,9 @@ pub enum ExecError {
     #[error("SITL stub: {0}")]
     Sitl(String),
     #[error(transparent)]
-    Planner(#[from] PlannerStopped),
+    Planner(#[from] PlannerError),
+    #[error("the learned policy: {0}")]
+    Learned(String),
     #[error(transparent)]
     Journal(#[from] JournalError),
     #[error("cannot resume: {0}")]
@@ -291,11 +293,9 @@ struct Loop<'m> {
     rates: Vec<(f64, u32)>,
     /// With fixed routes: the policy that follows them.
     follow: Option<FollowRoutes<'m>>,
-    /// The learned policy with sampling: the routes of the best sampled plan, followed while
-    /// their next task is still open (the policy decides otherwise).
-    sampled: Option<Vec<Vec<TaskId>>>,
-    /// Bias of the latest re-plan and the mission time it was made for.
-    replan: Option<(Seconds, Vec<f64>)>,
+    /// The latest plan of a budgeted planner and the mission time it was made for: the
+    /// search's bias, or the routes that the learned policy with sampling follows.
+    replan: Option<(Seconds, Plan)>,
     /// The fleet clock's reading at mission time 0.
     t0: f64,
     /// Resuming a flight that was airborne at this wall-clock time (Unix ms).
@@ -343,10 +343,10 @@ pub async fn execute(
         tracing::info!("journal: {}", path.display());
         Ok(Some(writer))
     };
-    let (sim, predicted_makespan, plan_time_ms, sampled, resume_airborne) = match &options.journal.resume {
+    let (sim, predicted_makespan, plan_time_ms, first_plan, resume_airborne) = match &options.journal.resume {
         None => {
             let started = Instant::now();
-            let prediction = match &options.routes {
+            let prediction: Outcome = match &options.routes {
                 Some(routes) => Sim::new(&problem, Mode::Independent).run(&mut routes.policy())?,
                 None => planner.plan(&options.planner).await?,
             };
@@ -360,8 +360,12 @@ pub async fn execute(
             let predicted = prediction.success().then_some(prediction.makespan);
             let mut sim = LiveSim::new(&problem, mode, ids, journal(true)?);
             sim.record(0.0, Record::Plan { predicted_makespan: predicted, plan_time_ms });
-            let sampled = (sampled_flight && options.routes.is_none()).then(|| prediction.routes.clone());
-            (sim, predicted, plan_time_ms, sampled, None)
+            // The learned policy with sampling follows this plan until the first re-plan.
+            let first_plan = (sampled_flight && options.routes.is_none()).then(|| {
+                let plan_time = Duration::from_secs_f64(plan_time_ms / 1e3);
+                (0.0, Plan { outcome: prediction, plan_time, bias: Vec::new() })
+            });
+            (sim, predicted, plan_time_ms, first_plan, None)
         }
         Some(entries) => {
             let (predicted, plan_time_ms) = entries
@@ -406,9 +410,8 @@ pub async fn execute(
         sim,
         planner: &planner,
         follow: options.routes.as_ref().map(|r| r.policy()),
-        sampled,
         rates: vec![(0.0, 0); problem.agents],
-        replan: None,
+        replan: first_plan,
         t0: fleet.clock().now_s(),
         resume_airborne,
     };
@@ -607,41 +610,51 @@ impl<'m> Loop<'m> {
     /// Lets every free vehicle decide.
     async fn decide(&mut self, now: Seconds) -> Result<(), Stop> {
         while let Some(agent) = self.sim.next_turn() {
-            let choice = match (&mut self.follow, self.options.planner.planner) {
+            let choice = match (&mut self.follow, &self.options.planner.planner) {
                 (Some(follow), _) => follow.decide(&self.sim, agent),
                 (None, Planner::Greedy) => Greedy::new().decide(&self.sim, agent),
                 (None, Planner::Search) => {
-                    if self.replan.as_ref().is_none_or(|(t, _)| *t != now) {
-                        // In flight, re-plans leave one core to the setpoint streams.
-                        let threads = self.options.planner.threads.saturating_sub(1).max(1);
-                        let options =
-                            PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
-                        let replanned = self.planner.replan(&mut self.sim, &options).await?;
-                        self.replan = Some((now, replanned.bias));
-                    }
-                    let bias = self.replan.as_ref().map(|(_, b)| b.clone()).unwrap_or_default();
+                    let bias = self.replanned(now).await?.bias.clone();
                     Greedy::with_bias(bias).decide(&self.sim, agent)
                 }
-                // The learned policy decides from the live state (unless the sampled plan still
-                // holds); its model was loaded (once per process) by the prediction at the start.
-                (None, Planner::Onnx(path)) => {
-                    let planned = self.sampled.as_ref().and_then(|routes| {
-                        let next = *routes[agent.0].get(self.sim.agents()[agent.0].route.len())?;
-                        self.sim.is_open(next).then_some(Choice::Task(next))
-                    });
-                    match planned {
-                        Some(choice) => choice,
-                        None => {
-                            let policy = crate::policy::onnx::shared(path).expect("loaded for the prediction");
-                            let mut policy = policy.lock().expect("no thread panicked holding the policy");
-                            policy.decide(&self.sim, agent)
-                        }
+                // With sampling, the learned policy follows the latest plan; it decides itself
+                // where the plan no longer fits the live state.
+                (None, Planner::Onnx(_)) if self.options.planner.samples > 0 => {
+                    let done = self.sim.agents()[agent.0].route.len();
+                    let next = self.replanned(now).await?.outcome.routes[agent.0].get(done).copied();
+                    match next {
+                        Some(k) if self.sim.is_open(k) => Choice::Task(k),
+                        None => Choice::Depot,
+                        Some(_) => self.learned_choice(agent)?,
                     }
                 }
+                (None, Planner::Onnx(_)) => self.learned_choice(agent)?,
             };
             self.sim.apply(agent, choice)?;
         }
         Ok(())
+    }
+
+    /// The plan made on the planner thread from the live state at `now`: the latest one if it was
+    /// made for `now`, else a new one within the re-plan budget.
+    async fn replanned(&mut self, now: Seconds) -> Result<&Plan, PlannerError> {
+        if let Some((t, plan)) = self.replan.take().filter(|(t, _)| *t == now) {
+            return Ok(&self.replan.insert((t, plan)).1);
+        }
+        // In flight, re-plans leave one core to the setpoint streams.
+        let threads = self.options.planner.threads.saturating_sub(1).max(1);
+        let options = PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
+        let plan = self.planner.replan(&mut self.sim, &options).await?;
+        Ok(&self.replan.insert((now, plan)).1)
+    }
+
+    /// The learned policy's own (greedy-decoded) choice for `agent` now.
+    fn learned_choice(&self, agent: AgentId) -> Result<Choice, ExecError> {
+        let Planner::Onnx(model) = &self.options.planner.planner else {
+            return Err(ExecError::Learned("the planner is not the learned policy".into()));
+        };
+        let mut sessions = model.sessions(1).map_err(|e| ExecError::Learned(format!("{e:#}")))?;
+        sessions[0].choose(&self.sim, agent).map_err(|e| ExecError::Learned(format!("{e:#}")))
     }
 
     /// Gives every vehicle that set off (a decision, or sent along) its leg, to be cleared.

@@ -15,7 +15,6 @@ use super::onnx::OnnxPolicy;
 use super::sample::{replay, sample, SampleConfig};
 use super::search::{search, SearchConfig};
 use crate::alloc::{Outcome, Sim};
-use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// The share of the budget spent sampling before search takes over.
@@ -32,7 +31,7 @@ pub fn sampling_threads(threads: usize) -> usize {
 /// planning budget); `sessions` are the sampling threads' models ([`sampling_threads`] of them).
 pub fn plan(
     start: &Sim<'_>,
-    sessions: &[Arc<Mutex<OnnxPolicy>>],
+    sessions: &mut [OnnxPolicy],
     sampling: &SampleConfig,
     threads: usize,
 ) -> anyhow::Result<Outcome> {
@@ -55,7 +54,7 @@ pub fn plan(
 
 fn sample_then_search(
     start: &Sim<'_>,
-    sessions: &[Arc<Mutex<OnnxPolicy>>],
+    sessions: &mut [OnnxPolicy],
     sampling: &SampleConfig,
     deadline: Instant,
 ) -> anyhow::Result<Outcome> {

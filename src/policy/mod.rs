@@ -24,39 +24,25 @@ pub trait Policy {
     fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice;
 }
 
-/// A planner selectable by `--policy NAME`: how `plan`, `bench` and the executor get a schedule.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A planner: how `plan`, `bench` and the executor get a schedule.
+#[derive(Debug, Clone)]
 pub enum Planner {
     Greedy,
     Search,
-    /// The learned policy in this ONNX model: `onnx` ([`onnx::DEFAULT_MODEL`]) or `onnx:PATH`.
-    /// [`plan_from`] panics if the model cannot be loaded; [`onnx::shared`] loads it first with
-    /// an error instead (the CLI does so while parsing `--policy`).
-    Onnx(&'static std::path::Path),
-}
-
-impl std::str::FromStr for Planner {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "greedy" => Ok(Planner::Greedy),
-            "search" => Ok(Planner::Search),
-            "onnx" => Ok(Planner::Onnx(onnx::intern(std::path::Path::new(onnx::DEFAULT_MODEL)))),
-            other => match other.strip_prefix("onnx:") {
-                Some(path) if !path.is_empty() => Ok(Planner::Onnx(onnx::intern(std::path::Path::new(path)))),
-                _ => Err(format!("unknown policy {other:?} (expected greedy, search, onnx or onnx:PATH)")),
-            },
-        }
-    }
+    /// The learned policy in this loaded model.
+    Onnx(std::sync::Arc<onnx::Model>),
 }
 
 impl std::fmt::Display for Planner {
+    /// As `--policy` names it: `greedy`, `search`, `onnx` (the built-in model) or `onnx:PATH`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Planner::Greedy => f.write_str("greedy"),
             Planner::Search => f.write_str("search"),
-            Planner::Onnx(path) if *path == std::path::Path::new(onnx::DEFAULT_MODEL) => f.write_str("onnx"),
-            Planner::Onnx(path) => write!(f, "onnx:{}", path.display()),
+            Planner::Onnx(model) => match model.source() {
+                onnx::Source::BuiltIn => f.write_str("onnx"),
+                onnx::Source::File(path) => write!(f, "onnx:{}", path.display()),
+            },
         }
     }
 }
@@ -84,67 +70,66 @@ pub struct Plan {
     pub bias: Vec<f64>,
 }
 
-/// The loaded sessions of the learned policy that `options` plans with: one per sampling thread
-/// when sampling, one for greedy decoding, none for other planners. Loads them on first use.
-pub fn learned_sessions(
-    options: &PlanOptions,
-) -> anyhow::Result<Vec<std::sync::Arc<std::sync::Mutex<onnx::OnnxPolicy>>>> {
-    match options.planner {
-        Planner::Onnx(path) => onnx::sessions(
-            path,
-            match (options.samples, options.with_search) {
-                (0, _) => 1,
-                (_, false) => options.threads,
-                (_, true) => hybrid::sampling_threads(options.threads),
-            },
-        ),
-        _ => Ok(Vec::new()),
-    }
-}
-
 /// Plans `problem` from t = 0 with the chosen planner.
-pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> Plan {
+pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> anyhow::Result<Plan> {
     plan_from(&crate::alloc::Sim::new(problem, options.mode), options)
 }
 
 /// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
-/// own mode is used. The learned policy's models (one per thread when sampling) load before the
-/// clock starts.
-pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> Plan {
-    let sessions = learned_sessions(options).unwrap_or_else(|e| panic!("{e:#}"));
-    let started = std::time::Instant::now();
-    let (outcome, bias) = match options.planner {
-        Planner::Greedy => (search::rollout(start, &mut greedy::Greedy::new()), Vec::new()),
-        Planner::Search => {
+/// own mode is used. The learned policy's sessions (one per thread when sampling) are taken
+/// before the clock starts.
+pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> anyhow::Result<Plan> {
+    let ((outcome, bias), plan_time) = match &options.planner {
+        Planner::Greedy => timed(|| Ok((search::rollout(start, &mut greedy::Greedy::new()), Vec::new())))?,
+        Planner::Search => timed(|| {
             let config = search::SearchConfig { budget: options.budget, seed: options.seed, threads: options.threads };
             let result = search::search(start, &config);
-            (result.outcome, result.bias)
-        }
-        Planner::Onnx(_) if options.samples > 0 => {
-            let config = sample::SampleConfig {
-                samples: options.samples,
-                budget: options.budget,
-                seed: options.seed,
-                batch: sample::DEFAULT_BATCH,
+            Ok((result.outcome, result.bias))
+        })?,
+        Planner::Onnx(model) => {
+            let threads = match (options.samples, options.with_search) {
+                (0, _) => 1,
+                (_, false) => options.threads,
+                (_, true) => hybrid::sampling_threads(options.threads),
             };
-            let outcome = if options.with_search {
-                hybrid::plan(start, &sessions, &config, options.threads).unwrap_or_else(|e| panic!("{e:#}"))
-            } else {
-                let result = sample::sample(start, &sessions, &config).unwrap_or_else(|e| panic!("{e:#}"));
-                tracing::debug!(
-                    "sampling: {} rollouts, {} inferences of {} observations",
-                    result.rollouts,
-                    result.inferences,
-                    result.decisions
-                );
-                result.outcome
-            };
-            (outcome, Vec::new())
-        }
-        Planner::Onnx(_) => {
-            let mut policy = sessions[0].lock().expect("no thread panicked holding the policy");
-            (start.clone().run(&mut *policy).expect("the learned policy picks unmasked (open) nodes only"), Vec::new())
+            let mut sessions = model.sessions(threads)?;
+            timed(|| Ok((learned(start, &mut sessions, options)?, Vec::new())))?
         }
     };
-    Plan { outcome, plan_time: started.elapsed(), bias }
+    Ok(Plan { outcome, plan_time, bias })
+}
+
+fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, std::time::Duration)> {
+    let started = std::time::Instant::now();
+    let value = f()?;
+    Ok((value, started.elapsed()))
+}
+
+/// The learned policy's plan from `start`: greedy decoding, or sampling (with search on top)
+/// on one session per thread.
+fn learned(
+    start: &crate::alloc::Sim<'_>,
+    sessions: &mut [onnx::OnnxPolicy],
+    options: &PlanOptions,
+) -> anyhow::Result<crate::alloc::Outcome> {
+    if options.samples == 0 {
+        return sessions[0].decode(start);
+    }
+    let config = sample::SampleConfig {
+        samples: options.samples,
+        budget: options.budget,
+        seed: options.seed,
+        batch: sample::DEFAULT_BATCH,
+    };
+    if options.with_search {
+        return hybrid::plan(start, sessions, &config, options.threads);
+    }
+    let result = sample::sample(start, sessions, &config)?;
+    tracing::debug!(
+        "sampling: {} rollouts, {} inferences of {} observations",
+        result.rollouts,
+        result.inferences,
+        result.decisions
+    );
+    Ok(result.outcome)
 }

@@ -1,35 +1,55 @@
 //! The learned policy: the DCMRTA paper's attention network, trained by `models/train/` on this
 //! crate's simulator and exported to ONNX (`models/dcmrta.onnx`, model card `models/dcmrta.json`).
 //!
-//! [`OnnxPolicy`] builds the deciding agent's [`Observation`], runs the network through `ort` and
-//! takes the best unmasked node (greedy decoding, as the paper does at inference);
-//! [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
-//! [`super::sample`], uses it).
-//!
-//! The [`Backend`] is chosen once per process, before the first model loads:
-//! - tract (default): pure Rust, built in. `ort::set_api(ort_tract::api())` comes before any other
-//!   `ort` call, and sessions always get an optimisation level (unoptimised tract graphs run
-//!   several times slower).
-//! - ONNX Runtime: its C library (`libonnxruntime.so`, e.g. from PyPI's `onnxruntime` wheel) is
-//!   opened at run time and its API handed to `ort`; nothing native is linked or downloaded at
-//!   build time, so the same binary runs either way.
-//!
-//! [`sessions`] keeps loaded copies of each model (one per planning thread) for the whole
-//! process, so `plan`/`bench` load a model once and their plan times exclude loading.
-use super::Policy;
+//! - [`Runtime`]: ort on one [`Backend`]. ort holds one API table and one environment per
+//!   process (`ort::set_api`, `EnvironmentBuilder::build`), so a program makes one runtime at
+//!   start and loads every model through it.
+//!   - tract (default): pure Rust, built in. Sessions always get an optimisation level
+//!     (unoptimised tract graphs run several times slower).
+//!   - ONNX Runtime: its C library (`libonnxruntime.so`, e.g. from PyPI's `onnxruntime` wheel) is
+//!     opened at run time and its API handed to `ort`; nothing native is linked or downloaded at
+//!     build time, so the same binary runs either way.
+//! - [`Model`]: a loaded model, from a file or the one built into the binary ([`Source`]), owned
+//!   by the planner that uses it (`Planner::Onnx`). It keeps
+//!   its sessions, one per planning thread, loaded as first needed, so `plan`/`bench` load a
+//!   model once and their plan times exclude loading.
+//! - [`OnnxPolicy`]: one session. It builds the deciding agent's [`Observation`], runs the
+//!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
+//!   [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
+//!   [`super::sample`], uses it).
 use crate::alloc::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_FEATURES};
-use crate::alloc::{AgentId, Choice, Sim, TaskId};
+use crate::alloc::{AgentId, Choice, Outcome, Sim, TaskId};
 use anyhow::{anyhow, bail, Context};
 use ort::environment::Environment;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::TensorRef;
-use std::collections::HashMap;
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Mutex;
 
-/// Where `--policy onnx` looks for the model (relative to the working directory).
-pub const DEFAULT_MODEL: &str = "models/dcmrta.onnx";
+/// The model built into this binary (`--policy onnx`): `models/dcmrta.onnx` and its card as they
+/// were at build time, so the default needs no file beside the binary.
+const BUILT_IN: &[u8] = include_bytes!("../../models/dcmrta.onnx");
+const BUILT_IN_CARD: &str = include_str!("../../models/dcmrta.json");
+
+/// Which model to load.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// The model built into this binary (`--policy onnx`).
+    BuiltIn,
+    /// An ONNX file (`--policy onnx:PATH`).
+    File(PathBuf),
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::BuiltIn => f.write_str("the built-in model (models/dcmrta.onnx)"),
+            Source::File(path) => write!(f, "{}", path.display()),
+        }
+    }
+}
 
 /// What runs the ONNX graph (`--onnx-backend`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -83,12 +103,10 @@ impl std::fmt::Debug for OnnxPolicy {
 }
 
 impl OnnxPolicy {
-    /// Loads a model on the process's backend. When its model card (`PATH` with extension
-    /// `.json`) is there, its feature layout version must be this crate's [`FEATURE_VERSION`].
-    pub fn load(path: &Path) -> anyhow::Result<OnnxPolicy> {
-        check_card(path)?;
-        let onnxruntime = matches!(backend(), Backend::OnnxRuntime(_));
-        let mut builder = Session::builder(&runtime(None)?)
+    /// One session of the model in `bytes` (an ONNX file's contents).
+    fn open(runtime: &Runtime, bytes: &[u8]) -> anyhow::Result<OnnxPolicy> {
+        let onnxruntime = matches!(runtime.backend, Backend::OnnxRuntime(_));
+        let mut builder = Session::builder(&runtime.env)
             .map_err(|e| anyhow!("{e}"))?
             .with_optimization_level(if onnxruntime {
                 GraphOptimizationLevel::All
@@ -101,10 +119,7 @@ impl OnnxPolicy {
             // network is too small to gain from splitting an inference.
             builder = builder.with_intra_threads(1).map_err(|e| anyhow!("{e}"))?;
         }
-        let session = builder
-            .commit_from_file(path)
-            .map_err(|e| anyhow!("{e}"))
-            .with_context(|| format!("loading ONNX model {}", path.display()))?;
+        let session = builder.commit_from_memory(bytes).map_err(|e| anyhow!("{e}"))?;
         Ok(OnnxPolicy { session, obs: Observation::default() })
     }
 
@@ -159,54 +174,145 @@ pub fn node_choice(node: usize) -> Choice {
     }
 }
 
-impl Policy for OnnxPolicy {
-    fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice {
+impl OnnxPolicy {
+    /// `agent`'s choice in `sim` by greedy decoding: the best unmasked node.
+    pub fn choose(&mut self, sim: &Sim<'_>, agent: AgentId) -> anyhow::Result<Choice> {
         let mut obs = std::mem::take(&mut self.obs);
         obs.build(sim, agent);
-        let logits = self
-            .logits(&obs.tasks, &obs.agents, &obs.mask)
-            .expect("a loaded model runs on observations of its own feature layout");
-        let node = best_node(&logits, &obs.mask);
+        let logits = self.logits(&obs.tasks, &obs.agents, &obs.mask);
+        let node = logits.map(|logits| best_node(&logits, &obs.mask));
         self.obs = obs;
-        node_choice(node)
+        Ok(node_choice(node?))
     }
-}
 
-/// The process's backend and its one `ort` environment (ort allows no second, and its API is
-/// set once).
-static RUNTIME: Mutex<Option<(Backend, Environment)>> = Mutex::new(None);
-
-/// Selects the backend for the rest of the process; an error if another one is already in use.
-pub fn use_backend(backend: &Backend) -> anyhow::Result<()> {
-    runtime(Some(backend)).map(|_| ())
-}
-
-/// The backend in use (tract until [`use_backend`] says otherwise).
-pub fn backend() -> Backend {
-    RUNTIME.lock().expect("ort runtime lock").as_ref().map_or(Backend::Tract, |(b, _)| b.clone())
-}
-
-fn runtime(requested: Option<&Backend>) -> anyhow::Result<Environment> {
-    let mut runtime = RUNTIME.lock().expect("ort runtime lock");
-    match (runtime.as_ref(), requested) {
-        (Some((_, env)), None) => return Ok(env.clone()),
-        (Some((current, env)), Some(wanted)) if current == wanted => return Ok(env.clone()),
-        (Some((current, _)), Some(wanted)) => {
-            bail!("the ONNX backend is already {current}; cannot switch to {wanted} in one process")
+    /// The plan from `start` by greedy decoding, every decision this policy's.
+    pub fn decode(&mut self, start: &Sim<'_>) -> anyhow::Result<Outcome> {
+        let mut sim = start.clone();
+        while let Some(agent) = sim.next_decision() {
+            let choice = self.choose(&sim, agent)?;
+            sim.apply(agent, choice)?;
         }
-        (None, _) => {}
+        Ok(sim.outcome())
     }
-    let backend = requested.cloned().unwrap_or(Backend::Tract);
-    let api = match &backend {
-        Backend::Tract => ort_tract::api(),
-        Backend::OnnxRuntime(path) => onnxruntime_api(path)?,
-    };
-    if !ort::set_api(api) {
-        bail!("ort's API was already set outside swarm-exec's ONNX module");
+}
+
+/// ort on one backend, for the whole process: make one at start and load every model with it.
+#[derive(Clone)]
+pub struct Runtime {
+    backend: Backend,
+    env: Environment,
+}
+
+impl std::fmt::Debug for Runtime {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Runtime").field("backend", &self.backend).finish_non_exhaustive()
     }
-    let env = ort::init().with_name("swarm-exec").build().map_err(|e| anyhow!("{e}"))?;
-    *runtime = Some((backend, env.clone()));
-    Ok(env)
+}
+
+impl Runtime {
+    /// ort on `backend`. ort takes one API table and one environment per process, so this is
+    /// an error if anything in the process set up ort before.
+    pub fn new(backend: &Backend) -> anyhow::Result<Runtime> {
+        let api = match backend {
+            Backend::Tract => ort_tract::api(),
+            Backend::OnnxRuntime(path) => onnxruntime_api(path)?,
+        };
+        if !ort::set_api(api) {
+            bail!("ort already runs a backend in this process: make one Runtime and load every model with it");
+        }
+        let env = ort::init().with_name("swarm-exec").build().map_err(|e| anyhow!("{e}"))?;
+        Ok(Runtime { backend: backend.clone(), env })
+    }
+
+    pub fn backend(&self) -> &Backend {
+        &self.backend
+    }
+
+    /// Loads a model, with one session so that a bad file is an error now. Its model card (for
+    /// a file, the file with extension `.json`, if there) must be for this crate's feature
+    /// layout, [`FEATURE_VERSION`].
+    pub fn load(&self, source: &Source) -> anyhow::Result<Model> {
+        let bytes = match source {
+            Source::BuiltIn => {
+                check_card(BUILT_IN_CARD, "the built-in model's card")?;
+                Cow::Borrowed(BUILT_IN)
+            }
+            Source::File(path) => {
+                let card = path.with_extension("json");
+                if let Ok(text) = std::fs::read_to_string(&card) {
+                    check_card(&text, &format!("model card {}", card.display()))?;
+                }
+                Cow::Owned(std::fs::read(path).with_context(|| format!("loading ONNX model {}", path.display()))?)
+            }
+        };
+        let first = OnnxPolicy::open(self, &bytes).with_context(|| format!("loading ONNX model {source}"))?;
+        Ok(Model { source: source.clone(), bytes, runtime: self.clone(), idle: Mutex::new(vec![first]) })
+    }
+}
+
+/// A loaded model and its sessions, owned by the planner that runs it.
+pub struct Model {
+    source: Source,
+    bytes: Cow<'static, [u8]>,
+    runtime: Runtime,
+    /// Sessions not in use by a planning thread.
+    idle: Mutex<Vec<OnnxPolicy>>,
+}
+
+impl std::fmt::Debug for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Model").field("source", &self.source).field("backend", &self.runtime.backend).finish()
+    }
+}
+
+impl Model {
+    pub fn source(&self) -> &Source {
+        &self.source
+    }
+
+    pub fn backend(&self) -> &Backend {
+        &self.runtime.backend
+    }
+
+    /// `count` (at least one) sessions, one per planning thread, for as long as the returned
+    /// value lives; sessions are loaded as first needed and kept for the next caller.
+    pub fn sessions(&self, count: usize) -> anyhow::Result<Sessions<'_>> {
+        let mut taken = {
+            let mut idle = self.idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            let keep = idle.len().saturating_sub(count.max(1));
+            idle.split_off(keep)
+        };
+        while taken.len() < count.max(1) {
+            taken.push(OnnxPolicy::open(&self.runtime, &self.bytes)?);
+        }
+        Ok(Sessions { model: self, taken })
+    }
+}
+
+/// Sessions taken from a [`Model`]; they go back to it when this is dropped.
+pub struct Sessions<'m> {
+    model: &'m Model,
+    taken: Vec<OnnxPolicy>,
+}
+
+impl std::ops::Deref for Sessions<'_> {
+    type Target = [OnnxPolicy];
+    fn deref(&self) -> &[OnnxPolicy] {
+        &self.taken
+    }
+}
+
+impl std::ops::DerefMut for Sessions<'_> {
+    fn deref_mut(&mut self) -> &mut [OnnxPolicy] {
+        &mut self.taken
+    }
+}
+
+impl Drop for Sessions<'_> {
+    fn drop(&mut self) {
+        let mut idle = self.model.idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        idle.append(&mut self.taken);
+    }
 }
 
 /// Opens ONNX Runtime's C library and returns its API table at the version ort was built for.
@@ -245,45 +351,38 @@ fn onnxruntime_api(path: &Path) -> anyhow::Result<ort::sys::OrtApi> {
     Ok(unsafe { (*api).clone() })
 }
 
-/// The model card's feature version must match ours; a model without a card is accepted.
-fn check_card(model: &Path) -> anyhow::Result<()> {
-    let card = model.with_extension("json");
-    let Ok(text) = std::fs::read_to_string(&card) else { return Ok(()) };
-    let json: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("model card {}", card.display()))?;
+/// The model card's feature version must be ours.
+fn check_card(text: &str, what: &str) -> anyhow::Result<()> {
+    let json: serde_json::Value = serde_json::from_str(text).with_context(|| what.to_string())?;
     match json.pointer("/features/version").and_then(|v| v.as_u64()) {
         Some(v) if v == FEATURE_VERSION as u64 => Ok(()),
-        Some(v) => bail!("model card {} is for feature layout {v}, this build has {FEATURE_VERSION}", card.display()),
-        None => bail!("model card {} has no features.version", card.display()),
+        Some(v) => bail!("{what} is for feature layout {v}, this build has {FEATURE_VERSION}"),
+        None => bail!("{what} has no features.version"),
     }
 }
 
-/// `count` (at least one) loaded copies of the model at `path`, one per planning thread; loaded on
-/// first use and kept for the process.
-pub fn sessions(path: &Path, count: usize) -> anyhow::Result<Vec<Arc<Mutex<OnnxPolicy>>>> {
-    static MODELS: OnceLock<Mutex<HashMap<PathBuf, Vec<Arc<Mutex<OnnxPolicy>>>>>> = OnceLock::new();
-    let mut models = MODELS.get_or_init(Default::default).lock().expect("model cache lock");
-    let loaded = models.entry(path.to_path_buf()).or_default();
-    while loaded.len() < count.max(1) {
-        loaded.push(Arc::new(Mutex::new(OnnxPolicy::load(path)?)));
-    }
-    Ok(loaded[..count.max(1)].to_vec())
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// The process-wide policy for `path` (the first of its [`sessions`]).
-pub fn shared(path: &Path) -> anyhow::Result<Arc<Mutex<OnnxPolicy>>> {
-    Ok(sessions(path, 1)?.remove(0))
-}
-
-/// `path` with a `'static` lifetime, so that [`super::Planner`] stays `Copy`: each distinct path
-/// is leaked once.
-pub fn intern(path: &Path) -> &'static Path {
-    static PATHS: OnceLock<Mutex<Vec<&'static Path>>> = OnceLock::new();
-    let mut paths = PATHS.get_or_init(Default::default).lock().expect("path interner lock");
-    if let Some(p) = paths.iter().find(|p| **p == path) {
-        return p;
+    // The only test in this binary that sets up ort: one runtime per process.
+    #[test]
+    fn a_model_keeps_its_sessions_and_a_process_has_one_runtime() {
+        let runtime = Runtime::new(&Backend::Tract).unwrap();
+        let err = Runtime::new(&Backend::Tract).unwrap_err().to_string();
+        assert!(err.contains("one Runtime"), "{err}");
+        let model = runtime.load(&Source::BuiltIn).unwrap();
+        assert_eq!(model.idle.lock().unwrap().len(), 1, "loading opens one session");
+        {
+            let three = model.sessions(3).unwrap();
+            assert_eq!(three.len(), 3);
+            assert!(model.idle.lock().unwrap().is_empty(), "all taken");
+        }
+        assert_eq!(model.idle.lock().unwrap().len(), 3, "back when dropped");
+        let two = model.sessions(2).unwrap();
+        assert_eq!((two.len(), model.idle.lock().unwrap().len()), (2, 1), "reused, none opened");
+        drop(two);
+        let bad = runtime.load(&Source::File("Cargo.toml".into())).unwrap_err();
+        assert!(format!("{bad:#}").contains("Cargo.toml"), "{bad:#}");
     }
-    let p: &'static Path = Box::leak(path.to_path_buf().into_boxed_path());
-    paths.push(p);
-    p
 }

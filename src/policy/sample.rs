@@ -18,7 +18,6 @@ use crate::alloc::{AgentId, Outcome, Sim};
 use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
@@ -47,23 +46,16 @@ pub struct SampleResult {
 }
 
 /// Samples from `start` with one thread per session; the best outcome (lowest cost) wins.
-pub fn sample(
-    start: &Sim<'_>,
-    sessions: &[Arc<Mutex<OnnxPolicy>>],
-    config: &SampleConfig,
-) -> anyhow::Result<SampleResult> {
+pub fn sample(start: &Sim<'_>, sessions: &mut [OnnxPolicy], config: &SampleConfig) -> anyhow::Result<SampleResult> {
     let deadline = Instant::now() + config.budget;
     let threads = sessions.len().max(1);
     let results: Vec<anyhow::Result<ThreadResult>> = std::thread::scope(|scope| {
         let handles: Vec<_> = sessions
-            .iter()
+            .iter_mut()
             .enumerate()
-            .map(|(i, session)| {
+            .map(|(i, policy)| {
                 let share = config.samples / threads + usize::from(i < config.samples % threads);
-                scope.spawn(move || {
-                    let mut policy = session.lock().expect("no thread panicked holding the policy");
-                    sample_thread(start, &mut policy, config, i, share, deadline)
-                })
+                scope.spawn(move || sample_thread(start, policy, config, i, share, deadline))
             })
             .collect();
         handles.into_iter().map(|h| h.join().expect("sampling thread panicked")).collect()

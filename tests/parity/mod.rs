@@ -12,10 +12,24 @@ use std::path::{Path, PathBuf};
 use swarm_exec::alloc::observe::Observation;
 use swarm_exec::alloc::{Mode, Problem, Sim};
 use swarm_exec::bench::paper_table;
-use swarm_exec::policy::onnx::OnnxPolicy;
+use swarm_exec::policy::onnx::{Backend, Model, Runtime, Source};
 
 pub fn models() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
+}
+
+/// The test binary's one ort runtime (ort allows one per process), on `backend`; each test
+/// binary uses one backend.
+pub fn runtime(backend: Backend) -> &'static Runtime {
+    static RUNTIME: std::sync::OnceLock<Runtime> = std::sync::OnceLock::new();
+    let runtime = RUNTIME.get_or_init(|| Runtime::new(&backend).unwrap());
+    assert_eq!(runtime.backend(), &backend, "one backend per test binary");
+    runtime
+}
+
+/// The committed model (`models/dcmrta.onnx`) loaded from its file.
+pub fn committed(runtime: &Runtime) -> Model {
+    runtime.load(&Source::File(models().join("dcmrta.onnx"))).unwrap()
 }
 
 fn fixture() -> Value {
@@ -27,10 +41,13 @@ fn floats(v: &Value) -> Vec<f32> {
     v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number") as f32).collect()
 }
 
-pub fn logits_match_pytorch_on_recorded_observations() {
+pub fn logits_match_pytorch_on_recorded_observations(runtime: &Runtime) {
     let fixture = fixture();
     let tolerance = fixture["tolerance"].as_f64().unwrap() as f32;
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    // The model built into the binary is the committed file as it was at build time.
+    let model = runtime.load(&Source::BuiltIn).unwrap();
+    let mut sessions = model.sessions(1).unwrap();
+    let policy = &mut sessions[0];
     let cases = fixture["cases"].as_array().unwrap();
     assert!(!cases.is_empty());
     for (c, case) in cases.iter().enumerate() {
@@ -49,10 +66,11 @@ pub fn logits_match_pytorch_on_recorded_observations() {
     }
 }
 
-pub fn greedy_episodes_reproduce_pytorch_makespans() {
+pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
     let fixture = fixture();
     let generator = paper_table().generator;
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let model = committed(runtime);
+    let mut sessions = model.sessions(1).unwrap();
     let episodes = fixture["episodes"].as_array().unwrap();
     assert!(!episodes.is_empty());
     for episode in episodes {
@@ -61,7 +79,7 @@ pub fn greedy_episodes_reproduce_pytorch_makespans() {
         let mission = generator.mission(n, m, episode["seed"].as_u64().unwrap());
         let problem = Problem::from_mission(&mission);
         let mode = if episode["mode"] == "lf" { Mode::LeaderFollower } else { Mode::Independent };
-        let out = Sim::new(&problem, mode).run(&mut policy).unwrap();
+        let out = sessions[0].decode(&Sim::new(&problem, mode)).unwrap();
         assert_eq!(out.success(), episode["success"].as_bool().unwrap(), "{episode}");
         assert_eq!(out.decisions as u64, episode["decisions"].as_u64().unwrap(), "{episode}");
         let want = episode["makespan"].as_f64().unwrap();
@@ -69,10 +87,12 @@ pub fn greedy_episodes_reproduce_pytorch_makespans() {
     }
 }
 
-pub fn a_batch_gives_each_observation_its_own_logits() {
+pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
     let generator = paper_table().generator;
     let problem = Problem::from_mission(&generator.mission(6, 12, 5));
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let model = committed(runtime);
+    let mut sessions = model.sessions(1).unwrap();
+    let policy = &mut sessions[0];
     // Observations of successive decisions of one run: same shapes, different states.
     let mut sim = Sim::new(&problem, Mode::Independent);
     let (mut tasks, mut agents, mut mask, mut singles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -103,9 +123,11 @@ pub fn a_batch_gives_each_observation_its_own_logits() {
 /// without the clamp these overflow to NaN on ONNX Runtime (checked with an unclamped export;
 /// tract's exp saturates instead). The logits must stay finite and inside the 10·tanh clip,
 /// so greedy decoding still picks a real node.
-pub fn extreme_observations_give_finite_logits() {
+pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
     use swarm_exec::alloc::observe::{AGENT_FEATURES, TASK_FEATURES};
-    let mut policy = OnnxPolicy::load(&models().join("dcmrta.onnx")).unwrap();
+    let model = committed(runtime);
+    let mut sessions = model.sessions(1).unwrap();
+    let policy = &mut sessions[0];
     let (nodes, n) = (21, 10);
     // Deterministic values of both signs up to 10⁴.
     let wild = |len: usize, salt: usize| (0..len).map(|i| 1e4 * ((i * 7919 + salt) as f32).sin()).collect::<Vec<f32>>();
