@@ -169,3 +169,20 @@ fn a_bad_geojson_mission_is_exit_2_naming_the_feature_and_property() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("features[1].properties.requirement"), "{stderr}");
 }
+
+#[test]
+fn a_reader_that_goes_away_early_is_no_error() {
+    use std::io::Read;
+    // A mission far larger than a pipe's buffer, read for a few bytes only (as `| head` does).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
+        .args(["generate", "--agents", "10", "--tasks", "3000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut head = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut head).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(head.starts_with(b"{"), "{head:?}");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}

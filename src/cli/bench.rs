@@ -2,7 +2,7 @@
 use super::{input, CliError, CliResult, PlannerArgs};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
-use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row};
+use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row, Scenario};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -39,20 +39,30 @@ pub fn bench(args: BenchArgs) -> CliResult {
     }
     bar.finish_and_clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
+        super::print(&format!("{}\n", serde_json::to_string_pretty(&rows).expect("rows serialise")))?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
+    super::print(&side_by_side(&scenarios, &rows))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The paper's rows and ours, scenario by scenario.
+fn side_by_side(scenarios: &[&Scenario], rows: &[Row]) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
         "{:<9} {:<28} {:>7} {:>18} {:>15} {:>10} {:>8}  vs best",
         "scenario", "method", "success", "makespan", "AWT", "time", "ms/dec"
     );
-    for (scenario, row) in scenarios.iter().zip(&rows) {
+    for (scenario, row) in scenarios.iter().zip(rows) {
         for (name, paper) in &scenario.results {
             let makespan = match (paper.makespan, paper.std) {
                 (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
                 _ => "-".into(),
             };
-            println!(
+            let _ = writeln!(
+                out,
                 "{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9}s",
                 scenario.name,
                 format!("paper {name}"),
@@ -65,7 +75,8 @@ pub fn bench(args: BenchArgs) -> CliResult {
         let vs = row
             .vs_paper_best
             .map_or("-".into(), |v| format!("{:+.1}% vs {}", v * 100.0, paper_best(scenario).map_or("", |b| b.0)));
-        println!(
+        let _ = writeln!(
+            out,
             "{:<9} {:<28} {:>6.0}% {:>18} {:>15} {:>9.4}s {:>8.3}  {vs}",
             scenario.name,
             row.method,
@@ -76,5 +87,5 @@ pub fn bench(args: BenchArgs) -> CliResult {
             row.decision_ms_median,
         );
     }
-    Ok(ExitCode::SUCCESS)
+    out
 }

@@ -300,7 +300,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
     if let Some(file) = &args.html {
         super::report::write_html(&mission, &report, file)?;
     }
-    print!("{}", summary(&report));
+    super::print(&summary(&report))?;
     Ok(if report.executed.success { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 

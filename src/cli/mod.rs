@@ -171,6 +171,18 @@ impl LearnedArgs {
     }
 }
 
+/// Writes `text` to stdout. A reader that went away (`swarm-exec generate … | head`) is no
+/// error: the output was for it alone.
+pub fn print(text: &str) -> Result<(), CliError> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(CliError::Failed(anyhow::anyhow!("cannot write to stdout: {e}")))
+        }
+        _ => Ok(()),
+    }
+}
+
 pub fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }

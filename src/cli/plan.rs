@@ -104,7 +104,7 @@ pub fn generate(args: GenerateArgs) -> CliResult {
         return Err(input(anyhow::anyhow!("--agents must be at least 1")));
     }
     let mission = paper_table().generator.mission(args.agents, args.tasks, args.seed);
-    println!("{}", mission.to_json_pretty());
+    super::print(&format!("{}\n", mission.to_json_pretty()))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -128,9 +128,9 @@ pub fn mode_name(mode: Mode) -> &'static str {
 /// Prints the report (JSON or a summary with a task table); exit 1 when the run failed.
 fn emit(report: &Report, name: Option<&str>, agents: usize, json: bool) -> CliResult {
     if json {
-        println!("{}", serde_json::to_string_pretty(report).expect("reports serialise"));
+        super::print(&format!("{}\n", serde_json::to_string_pretty(report).expect("reports serialise")))?;
     } else {
-        print!("{}", summary(report, name, agents));
+        super::print(&summary(report, name, agents))?;
     }
     Ok(if report.success { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -9,15 +9,24 @@
 //! last one. The simulator is deterministic, so the replica is the same state.
 use super::live::{change, Change, LiveSim};
 use crate::alloc::{Mode, Outcome, Problem, Sim};
+use crate::policy::greedy::Greedy;
+use crate::policy::routes::FollowPlan;
 use crate::policy::{plan, plan_from, Plan, PlanOptions};
 use std::sync::mpsc;
+use std::sync::Arc;
 use tokio::sync::oneshot;
 
 enum Request {
     /// The plan before take-off, from every agent at the depot.
     Plan { options: PlanOptions, reply: oneshot::Sender<anyhow::Result<Outcome>> },
-    /// A plan from the live state after `changes`.
-    Replan { changes: Vec<Change>, options: PlanOptions, reply: oneshot::Sender<anyhow::Result<Plan>> },
+    /// A plan from the live state after `changes`; with `incumbent`, the routes of the plan
+    /// flown so far, which stays if the new plan is no better.
+    Replan {
+        changes: Vec<Change>,
+        options: PlanOptions,
+        incumbent: Option<Arc<Plan>>,
+        reply: oneshot::Sender<anyhow::Result<Arc<Plan>>>,
+    },
 }
 
 /// Handle of the planner thread; the thread ends when the handle is dropped (after the
@@ -49,13 +58,13 @@ impl PlannerThread {
                         Request::Plan { options, reply } => {
                             let _ = reply.send(plan(&problem, &options).map(|p| p.outcome));
                         }
-                        Request::Replan { changes, options, reply } => {
+                        Request::Replan { changes, options, incumbent, reply } => {
                             // A change the flight loop could make, the replica can make too.
                             if let Some(e) = changes.into_iter().find_map(|c| change(&mut replica, c).err()) {
                                 tracing::error!("planner replica: {e}");
                                 return;
                             }
-                            let _ = reply.send(plan_from(&replica.predict(), &options));
+                            let _ = reply.send(replan(&replica.predict(), &options, incumbent));
                         }
                     }
                 }
@@ -80,12 +89,32 @@ impl PlannerThread {
         answered(answer.await.map_err(|_| PlannerError::Stopped("no plan came back"))?)
     }
 
-    /// A plan from `live`'s current state.
-    pub async fn replan(&self, live: &mut LiveSim<'_>, options: &PlanOptions) -> Result<Plan, PlannerError> {
+    /// A plan from `live`'s current state. With an `incumbent` (a plan whose routes are being
+    /// followed, [`FollowPlan`]), that plan comes back unless the new one is better from here.
+    pub async fn replan(
+        &self,
+        live: &mut LiveSim<'_>,
+        options: &PlanOptions,
+        incumbent: Option<Arc<Plan>>,
+    ) -> Result<Arc<Plan>, PlannerError> {
         let (changes, options) = (live.take_log(), options.clone());
-        let answer = self.ask(|reply| Request::Replan { changes, options, reply })?;
+        let answer = self.ask(|reply| Request::Replan { changes, options, incumbent, reply })?;
         answered(answer.await.map_err(|_| PlannerError::Stopped("no re-plan came back"))?)
     }
+}
+
+/// A new plan from `start`, or the `incumbent` if following its routes from `start` (the greedy
+/// heuristic filling in where they no longer fit) does at least as well.
+fn replan(start: &Sim<'_>, options: &PlanOptions, incumbent: Option<Arc<Plan>>) -> anyhow::Result<Arc<Plan>> {
+    let fresh = plan_from(start, options)?;
+    if let Some(incumbent) = incumbent {
+        let kept = start.clone().run(&mut FollowPlan::new(&incumbent.outcome.routes, Greedy::new()))?;
+        if kept.cost() <= fresh.outcome.cost() {
+            tracing::debug!("re-plan {:.1} s, the plan flown {:.1} s: kept", fresh.outcome.cost(), kept.cost());
+            return Ok(incumbent);
+        }
+    }
+    Ok(Arc::new(fresh))
 }
 
 fn answered<T>(answer: anyhow::Result<T>) -> Result<T, PlannerError> {
@@ -146,7 +175,7 @@ mod tests {
             }
         }
         let local = plan_from(&live.predict(), &options).unwrap();
-        let remote = thread.replan(&mut live, &options).await.unwrap();
+        let remote = thread.replan(&mut live, &options, None).await.unwrap();
         assert!(local.outcome.tasks.iter().any(|t| t.finish.is_some()));
         assert_eq!(format!("{:?}", remote.outcome), format!("{:?}", local.outcome));
     }

@@ -47,11 +47,12 @@ use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
-use crate::policy::routes::{FollowRoutes, Routes};
+use crate::policy::routes::{FollowPlan, FollowRoutes, Routes};
 use crate::policy::{Plan, PlanOptions, Planner, Policy};
 use crate::view::live::{Frame as LiveFrame, LiveTask, LiveVehicle};
 use serde::Serialize;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Debug, Clone)]
@@ -295,7 +296,7 @@ struct Loop<'m> {
     follow: Option<FollowRoutes<'m>>,
     /// The latest plan of a budgeted planner and the mission time it was made for: the
     /// search's bias, or the routes that the learned policy with sampling follows.
-    replan: Option<(Seconds, Plan)>,
+    replan: Option<(Seconds, Arc<Plan>)>,
     /// The fleet clock's reading at mission time 0.
     t0: f64,
     /// Resuming a flight that was airborne at this wall-clock time (Unix ms).
@@ -363,7 +364,7 @@ pub async fn execute(
             // The learned policy with sampling follows this plan until the first re-plan.
             let first_plan = (sampled_flight && options.routes.is_none()).then(|| {
                 let plan_time = Duration::from_secs_f64(plan_time_ms / 1e3);
-                (0.0, Plan { outcome: prediction, plan_time, bias: Vec::new() })
+                (0.0, Arc::new(Plan { outcome: prediction, plan_time, bias: Vec::new() }))
             });
             (sim, predicted, plan_time_ms, first_plan, None)
         }
@@ -617,16 +618,12 @@ impl<'m> Loop<'m> {
                     let bias = self.replanned(now).await?.bias.clone();
                     Greedy::with_bias(bias).decide(&self.sim, agent)
                 }
-                // With sampling, the learned policy follows the latest plan; it decides itself
-                // where the plan no longer fits the live state.
+                // With sampling, vehicles follow the latest plan; where its next task is no
+                // longer open, the greedy heuristic fills in (as the planner thread assumes when it
+                // weighs that plan against a new one).
                 (None, Planner::Onnx(_)) if self.options.planner.samples > 0 => {
-                    let done = self.sim.agents()[agent.0].route.len();
-                    let next = self.replanned(now).await?.outcome.routes[agent.0].get(done).copied();
-                    match next {
-                        Some(k) if self.sim.is_open(k) => Choice::Task(k),
-                        None => Choice::Depot,
-                        Some(_) => self.learned_choice(agent)?,
-                    }
+                    let plan = self.replanned(now).await?;
+                    FollowPlan::new(&plan.outcome.routes, Greedy::new()).decide(&self.sim, agent)
                 }
                 (None, Planner::Onnx(_)) => self.learned_choice(agent)?,
             };
@@ -636,16 +633,23 @@ impl<'m> Loop<'m> {
     }
 
     /// The plan made on the planner thread from the live state at `now`: the latest one if it was
-    /// made for `now`, else a new one within the re-plan budget.
-    async fn replanned(&mut self, now: Seconds) -> Result<&Plan, PlannerError> {
-        if let Some((t, plan)) = self.replan.take().filter(|(t, _)| *t == now) {
-            return Ok(&self.replan.insert((t, plan)).1);
+    /// made for `now`, else a new one within the re-plan budget. A plan whose routes are followed
+    /// (the learned policy's) stays unless the new one is better from here.
+    async fn replanned(&mut self, now: Seconds) -> Result<Arc<Plan>, PlannerError> {
+        match &self.replan {
+            Some((t, plan)) if *t == now => return Ok(plan.clone()),
+            _ => {}
         }
         // In flight, re-plans leave one core to the setpoint streams.
         let threads = self.options.planner.threads.saturating_sub(1).max(1);
         let options = PlanOptions { budget: self.options.replan_budget, threads, ..self.options.planner.clone() };
-        let plan = self.planner.replan(&mut self.sim, &options).await?;
-        Ok(&self.replan.insert((now, plan)).1)
+        let incumbent = match options.planner {
+            Planner::Onnx(_) => self.replan.as_ref().map(|(_, plan)| plan.clone()),
+            _ => None,
+        };
+        let plan = self.planner.replan(&mut self.sim, &options, incumbent).await?;
+        self.replan = Some((now, plan.clone()));
+        Ok(plan)
     }
 
     /// The learned policy's own (greedy-decoded) choice for `agent` now.
