@@ -1,4 +1,5 @@
-"""Exports a training checkpoint to the files swarm-exec loads (run from models/train/):
+"""Exports a training checkpoint to the files swarm-exec loads (run from models/train/; train.py
+calls it at the end of a recipe, into the run's `export/` unless told otherwise):
 
   models/dcmrta.onnx          the network (ONNX opset 17, TorchScript exporter, dynamic B, M, N)
   models/dcmrta.json          model card: feature layout, normalisation, training config and
@@ -9,10 +10,10 @@
 
 The exported weights are the checkpoint's baseline network (the last policy that passed the
 paired t-test, or the imitation result if none did), which is what the held-out results in the
-checkpoint were measured on.
+checkpoint were measured on. The card holds the recipe the run followed (its text and SHA-256),
+how far through its stages the checkpoint is, and the git commit of each start and of the export.
 """
 import argparse
-import csv
 import hashlib
 import json
 import os
@@ -23,17 +24,21 @@ import numpy as np
 import onnxruntime
 import torch
 
+import recipe as recipes
 import simenv
+from episodes import heldout, rollout
 from net import AGENT_FEATURES, MASKED, TASK_FEATURES, Policy
-from train import SNAPSHOTS, heldout, rollout
 
 MODELS = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 # Fixture cases: (agents, tasks, mission seed, mode, decisions to record).
 FIXTURE_CASES = [(3, 5, 11, "ia", 2), (10, 20, 12, "lf", 2), (14, 37, 13, "ia", 1)]
 # Whole greedy-decoded episodes whose makespans Rust must reproduce: (agents, tasks, seed, mode).
 FIXTURE_EPISODES = [(10, 20, 21, "lf"), (10, 20, 22, "ia")]
+# The folder in a run where train.py writes each baseline replacement's checkpoint.
+SNAPSHOTS = "baselines"
 # The code the model depends on: its hash goes into the model card.
-CODE_FILES = ["models/train/net.py", "models/train/train.py", "models/train/simenv/src/lib.rs",
+CODE_FILES = ["models/train/net.py", "models/train/train.py", "models/train/recipe.py", "models/train/episodes.py",
+              "models/train/simenv/src/lib.rs",
               "src/alloc/sim.rs", "src/alloc/observe.rs", "src/alloc/fill.rs", "src/alloc/estimate.rs", "src/alloc/problem.rs"]
 
 
@@ -99,14 +104,6 @@ def fixture_episodes(net):
     return episodes
 
 
-def phase_rows(run_dir, phase):
-    """Iterations of `phase` in the run's log (None without a log)."""
-    path = os.path.join(run_dir, "log.csv")
-    if not os.path.exists(path):
-        return None
-    return sum(1 for row in csv.DictReader(open(path)) if row["phase"] == phase)
-
-
 def code_sha256():
     digest = hashlib.sha256()
     root = os.path.dirname(MODELS)
@@ -136,30 +133,45 @@ def check_onnxruntime(net, path):
     return worst
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--checkpoint", default="runs/main/checkpoint.pt")
-    parser.add_argument("--out", default=MODELS, help="folder for the exported files")
-    parser.add_argument("--note", default=None, help="how the run went, for the model card (e.g. resumes)")
-    args = parser.parse_args()
+def stage_progress(recipe, state):
+    """Each stage of the recipe with the iterations the run has done of it."""
+    il_done = recipe.stages[0].iterations if state["phase"] == "rl" else state["iteration"]
+    rl_done = state["iteration"] if state["phase"] == "rl" else 0
+    rows = []
+    for index, (stage, end) in enumerate(zip(recipe.stages, recipe.stage_ends())):
+        done = il_done if stage.phase == "il" else min(max(rl_done - (end - stage.iterations), 0), stage.iterations)
+        row = {"name": stage.name, "phase": stage.phase, "iterations": stage.iterations, "done": done,
+               "lr": stage.lr, "sizes": [{"agents": list(a), "tasks": list(t)} for a, t in stage.sizes]}
+        if stage.phase == "il":
+            row.update(expert=f"search planner, {stage.expert_budget_ms} ms/instance", epochs=stage.epochs)
+        else:
+            row.update(rollouts=stage.rollouts, from_baseline=stage.from_baseline, fresh_optimizer=stage.fresh_optimizer)
+        rows.append(row)
+    return rows
 
-    ckpt, net, weights = load_exported(args.checkpoint)
 
-    onnx_path = os.path.join(args.out, "dcmrta.onnx")
+def export_run(checkpoint, out, note=None):
+    """Writes the model files for `checkpoint` into the folder `out`."""
+    ckpt, net, weights = load_exported(checkpoint)
+    recipe = recipes.parse(ckpt["recipe"], ckpt["smoke"])
+
+    onnx_path = os.path.join(out, "dcmrta.onnx")
     export_onnx(net, onnx_path)
     worst = check_onnxruntime(net, onnx_path)
-    with open(os.path.join(args.out, "dcmrta.fixture.json"), "w") as f:
+    with open(os.path.join(out, "dcmrta.fixture.json"), "w") as f:
         json.dump({"feature_version": simenv.FEATURE_VERSION, "tolerance": 1e-4, "cases": fixture(net),
                    "episodes": fixture_episodes(net)}, f)
 
-    run_dir = os.path.dirname(os.path.abspath(args.checkpoint))
+    run_dir = os.path.dirname(os.path.abspath(checkpoint))
     if os.path.basename(run_dir) == SNAPSHOTS:  # a replacement's snapshot: the log is the run's
         run_dir = os.path.dirname(run_dir)
     for src, dst in [("log.csv", "training_log.csv"), ("curve.png", "training_curve.png")]:
         if os.path.exists(os.path.join(run_dir, src)):
-            shutil.copyfile(os.path.join(run_dir, src), os.path.join(args.out, dst))
+            shutil.copyfile(os.path.join(run_dir, src), os.path.join(out, dst))
 
-    state, config = ckpt["state"], ckpt["config"]
+    state = ckpt["state"]
+    stages = stage_progress(recipe, state)
+    reached = [s for s in stages if s["done"] > 0]
     dirty = git("status", "--porcelain", "--", *CODE_FILES)
     card = {
         "name": "dcmrta",
@@ -179,22 +191,23 @@ def main():
         },
         "network": dict(ckpt["net_config"], exported_weights=weights),
         "training": {
-            "command": "python train.py " + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in config.items()
-                                                     if k not in ("sizes", "smoke"))
-                       + " --sizes " + " ".join(f"{a[0]}-{a[1]}:{t[0]}-{t[1]}" for a, t in config["sizes"]),
-            "config": config,
-            "distribution": {"sizes": [{"agents": list(a), "tasks": list(t)} for a, t in config["sizes"]],
-                             "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)"},
-            # From the log: a resumed run's config holds the last resume's flags, not what ran.
-            "imitation": {"iterations": phase_rows(run_dir, "il"), "expert": f"search planner, {config['il_budget_ms']} ms/instance",
-                          "wall_s": state.get("il_wall_s")},
+            "command": "python train.py --recipe recipe.toml --out RUN" + (" --smoke" if recipe.smoke else "")
+                       + " (with --resume after an interruption)",
+            "recipe": recipe.text,
+            "recipe_sha256": recipe.sha256,
+            "smoke": recipe.smoke,
+            "stages": stages,
+            "stage_reached": f"{reached[-1]['name']}, {reached[-1]['done']} of {reached[-1]['iterations']} iterations"
+                             if reached else None,
+            "finished": bool(ckpt.get("final")),
+            "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)",
+            "imitation": {"iterations": stages[0]["done"], "wall_s": state.get("il_wall_s")},
             "reinforce": {"iterations": state["iteration"] if state["phase"] == "rl" else 0,
                           "wall_s": state.get("rl_wall_s"), "baseline_updates": state["baseline_updates"]},
             "episodes": state["episodes"],
             "wall_s": state["wall_s"],
-            "finished": bool(ckpt.get("final")),
-            "machine": "2 CPU cores, no GPU",
-            "note": args.note,
+            "note": note,
+            # Each start or resume: where it began, the recipe's hash, the commit and machine.
             "starts": state.get("starts"),
         },
         "code": {"git_commit": git("rev-parse", "HEAD"),
@@ -203,16 +216,25 @@ def main():
         "heldout": {
             "what": "mean makespan (failed runs count the time-out) of greedy decoding on unseen instances "
                     "of the paper's trained scenarios (the final result also on 40 agents / 100 tasks, outside the paper's training range), beside swarm-exec's greedy heuristic (successful runs)",
-            "instances_per_scenario": config["heldout_instances"],
+            "instances_per_scenario": recipe.heldout_instances,
             "untrained": state.get("init_result"),
             "after_imitation": state.get("il_result"),
             # A run's end measured its baseline; a mid-run snapshot (baselines/) is measured here.
-            "final": state.get("final_result") if ckpt.get("final") else heldout(net, config["heldout_instances"], config["seed"], config["smoke"]),
+            "final": state.get("final_result") if ckpt.get("final") else heldout(net, recipe.heldout_instances, recipe.seed, recipe.smoke),
         },
     }
-    with open(os.path.join(args.out, "dcmrta.json"), "w") as f:
+    with open(os.path.join(out, "dcmrta.json"), "w") as f:
         json.dump(card, f, indent=2)
     print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), onnxruntime parity {worst:.2e}")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", default="runs/main/checkpoint.pt")
+    parser.add_argument("--out", default=MODELS, help="folder for the exported files")
+    parser.add_argument("--note", default=None, help="anything the card should say about the run")
+    args = parser.parse_args()
+    export_run(args.checkpoint, args.out, args.note)
 
 
 if __name__ == "__main__":

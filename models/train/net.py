@@ -8,6 +8,10 @@ normalised there (lengths by the mission's extent, times by its crossing time):
   mask   [B, M+1]     1 = the node cannot be chosen now (closed, or could deadlock: the fill guard)
 Output: logits [B, M+1], 10·tanh-clipped, masked entries exactly MASKED (-1e9).
 
+With `estimated_start=False` (the recipe's ablation switch) the network zeroes the task rows'
+sixth feature before embedding it, inside the exported graph too: the observation layout stays
+the same everywhere, the network just does not see the estimate.
+
 With `home_only_when_idle` (the default) the network also masks the depot while any task is
 selectable: an agent then never goes home while it could still help. Without it, imitation that
 is short of perfect sends agents home early and most runs end with tasks left undone (measured
@@ -28,6 +32,7 @@ from torch import nn
 
 TASK_FEATURES = 6
 AGENT_FEATURES = 6
+ESTIMATED_START = 5  # the task feature the ablation drops (src/alloc/observe.rs)
 MASKED = -1e9
 CLIP = 10.0
 SCORE_BOUND = 60.0  # exp(60) · 1000 keys is far below f32's maximum; exp(-60) is far above 0
@@ -88,10 +93,13 @@ class AttentionLayer(nn.Module):
 
 
 class Policy(nn.Module):
-    def __init__(self, d: int = 128, heads: int = 8, hidden: int = 256, home_only_when_idle: bool = True):
+    def __init__(self, d: int = 128, heads: int = 8, hidden: int = 256, home_only_when_idle: bool = True,
+                 estimated_start: bool = True):
         super().__init__()
-        self.config = {"d": d, "heads": heads, "hidden": hidden, "home_only_when_idle": home_only_when_idle}
+        self.config = {"d": d, "heads": heads, "hidden": hidden, "home_only_when_idle": home_only_when_idle,
+                       "estimated_start": estimated_start}
         self.home_only_when_idle = home_only_when_idle
+        self.estimated_start = estimated_start
         self.embed_tasks = nn.Linear(TASK_FEATURES, d)
         self.embed_agents = nn.Linear(AGENT_FEATURES, d)
         self.agent_encoder = AttentionLayer(d, heads, hidden)
@@ -108,6 +116,9 @@ class Policy(nn.Module):
             selectable = (1.0 - mask[:, 1:]).sum(dim=1, keepdim=True)
             depot = torch.where(selectable > 0.5, torch.ones_like(mask[:, :1]), mask[:, :1])
             mask = torch.cat([depot, mask[:, 1:]], dim=1)
+        if not self.estimated_start:
+            # Slices and a zero column, not a weight: the parameters are the same either way.
+            tasks = torch.cat([tasks[..., :ESTIMATED_START], torch.zeros_like(tasks[..., ESTIMATED_START:])], dim=-1)
         h_agents = self.embed_agents(agents)
         h_agents = self.agent_encoder(h_agents, h_agents)
         h_tasks = self.embed_tasks(tasks)

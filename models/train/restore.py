@@ -2,16 +2,17 @@
 
 Run folders (`runs/`) are not committed, so a fresh checkout cannot `train.py --resume` the run
 that produced `models/dcmrta.onnx`. This writes `runs/NAME/checkpoint.pt` and `runs/NAME/log.csv`
-from what is committed:
+from what is committed, as a run of `--recipe` that has reached the card's REINFORCE iteration
+(append a stage to the recipe to train on from there):
   - the network and the baseline: the ONNX weights (the exported baseline's);
-  - the run state (phase, iteration, episodes, replacements, wall times, the flags of each
-    start, the held-out results): from the model card;
+  - the run state (phase, iteration, episodes, replacements, wall times, each start's record,
+    the held-out results): from the model card;
   - the log: `models/training_log.csv`, cut at the card's snapshot (`train.trim_log`).
 Adam's moments are not exported, so the optimizer starts afresh, and the t-test round counter
 restarts at the iteration number, which is above any round the run has used (one per
 `--test-every` ≥ 1 iterations), so no earlier test set is reused. The rebuilt network must give
 the fixture's recorded PyTorch logits (`models/dcmrta.fixture.json`) within its tolerance, or
-nothing is written. Then: `train.py --out runs/NAME --resume ...`.
+nothing is written. Then: `train.py --recipe RECIPE --out runs/NAME --resume`.
 """
 import argparse
 import csv
@@ -25,6 +26,7 @@ import onnx
 import onnx.numpy_helper
 import torch
 
+import recipe as recipes
 import simenv
 from export import MODELS, export_onnx
 from net import Policy
@@ -100,7 +102,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="run folder to create, e.g. runs/feat3")
     parser.add_argument("--models", default=MODELS, help="folder with dcmrta.onnx, .json, .fixture.json and training_log.csv")
+    parser.add_argument("--recipe", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "recipe.toml"),
+                        help="the recipe the rebuilt run follows from the card's iteration on")
     args = parser.parse_args()
+    recipe = recipes.load(args.recipe)
     ckpt_path = os.path.join(args.out, "checkpoint.pt")
     if os.path.exists(ckpt_path):
         raise SystemExit(f"{ckpt_path} exists: not overwriting a run")
@@ -108,7 +113,7 @@ def main():
     card = json.load(open(os.path.join(args.models, "dcmrta.json")))
     if card["features"]["version"] != simenv.FEATURE_VERSION:
         raise SystemExit(f"model feature layout {card['features']['version']}, simenv has {simenv.FEATURE_VERSION}")
-    config = {k: card["network"][k] for k in ("d", "heads", "hidden", "home_only_when_idle")}
+    config = {k: v for k, v in card["network"].items() if k != "exported_weights"}
     net = load_onnx_weights(os.path.join(args.models, "dcmrta.onnx"), config)
     worst = check_fixture(net, os.path.join(args.models, "dcmrta.fixture.json"))
 
@@ -124,8 +129,9 @@ def main():
             "from": "models/dcmrta.onnx and dcmrta.json", "card_commit": card["code"]["git_commit"],
             "optimizer": "fresh Adam (moments not exported)"}}],
     }
-    optimizer = torch.optim.Adam(net.parameters(), lr=training["config"]["rl_lr"])
-    torch.manual_seed(training["config"]["seed"] + iteration)
+    index = recipe.locate_rl(iteration)
+    optimizer = torch.optim.Adam(net.parameters(), lr=recipe.stages[min(index, len(recipe.stages) - 1)].lr)
+    torch.manual_seed(recipe.seed + iteration)
 
     os.makedirs(args.out, exist_ok=True)
     log_path = os.path.join(args.out, "log.csv")
@@ -135,7 +141,7 @@ def main():
     save(ckpt_path, {
         "net": net.state_dict(), "net_config": net.config, "baseline": net.state_dict(),
         "optimizer": optimizer.state_dict(), "state": state, "torch_rng": torch.get_rng_state(),
-        "config": training["config"], "final": False,
+        "recipe": recipe.text, "smoke": False, "final": False,
     })
     print(f"wrote {ckpt_path}: iteration {iteration}, {state['baseline_updates']} replacements, "
           f"fixture parity {worst:.2e}; {rows} log rows")

@@ -1,0 +1,127 @@
+"""Tests of the training recipe (run by smoke.sh after `train.py --smoke`, beside whose run
+folder they train):
+
+  .venv/bin/python test_recipe.py RUN WORK
+
+RUN is a finished `train.py --recipe recipe.toml --smoke` run; WORK an empty folder for these
+runs. Checks: the recipe ends where the committed model's run did; recipe errors are caught;
+and a smoke run interrupted at a stage boundary (a shorter recipe, then the full one resumed)
+or killed mid-stage (SIGKILL while it checkpoints every iteration) and resumed trains exactly
+what RUN trained: the same log and the same weights.
+"""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import torch
+
+import recipe as recipes
+import train
+from export import MODELS
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RECIPE = os.path.join(HERE, "recipe.toml")
+
+
+def committed_lengths():
+    """The committed model's run ends where the recipe does."""
+    full = recipes.load(RECIPE)
+    card = json.load(open(os.path.join(MODELS, "dcmrta.json")))["training"]
+    assert full.stage_ends()[0] == card["imitation"]["iterations"], (full.stage_ends()[0], card["imitation"])
+    assert full.stage_ends()[-1] == card["reinforce"]["iterations"], (full.stage_ends()[-1], card["reinforce"])
+    smoke = recipes.load(RECIPE, smoke=True)
+    assert [s.name for s in smoke.stages] == [s.name for s in full.stages]
+    assert smoke.network["d"] < full.network["d"] and all(s.iterations <= 3 for s in smoke.stages)
+
+
+def errors_caught():
+    text = open(RECIPE).read()
+    for broken, what in [(text.replace("rollouts = 4", "rollouts = 5", 1), "divide batch"),
+                         (text.replace("lr = 3e-5", "rate = 3e-5", 1), "unknown keys"),
+                         (text.replace('sizes = ["10-40:20-100"]', 'sizes = ["40-10:20-100"]'), "LO ≤ HI")]:
+        try:
+            recipes.parse(broken)
+        except ValueError as e:
+            assert what in str(e), e
+        else:
+            raise AssertionError(f"not rejected: {what}")
+    full = recipes.parse(text)
+    longer = recipes.parse(text + '\n[[reinforce]]\nname = "more"\niterations = 5\nlr = 1e-5\nrollouts = 4\nsizes = ["10-20:20-50"]\n')
+    changed = recipes.parse(text.replace("iterations = 151", "iterations = 150"))
+    last = len(full.stages) - 1
+    assert recipes.same_up_to(full, longer, last) and not recipes.same_up_to(full, longer, last + 1)
+    index = [s.name for s in full.stages].index("larger-fleets")
+    assert recipes.same_up_to(full, changed, index - 1) and not recipes.same_up_to(full, changed, index)
+
+
+def rows(run):
+    with open(os.path.join(run, "log.csv")) as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def same_run(run, reference):
+    got, want = (torch.load(os.path.join(r, "checkpoint.pt"), weights_only=False) for r in (run, reference))
+    assert got["final"] and want["final"]
+    assert rows(run) == rows(reference), f"{run}: log differs from {reference}'s"
+    for weights in ("net", "baseline"):
+        for name, value in want[weights].items():
+            assert torch.equal(got[weights][name], value), f"{run}: {weights}.{name} differs"
+    assert got["state"]["baseline_updates"] == want["state"]["baseline_updates"]
+
+
+def resumed_at_stage_boundary(reference, work):
+    """The first stages alone (a recipe cut after its fourth REINFORCE stage), then the full
+    recipe resumed in the same folder."""
+    text = open(RECIPE).read()
+    cut = text.index("[[reinforce]]", text.index('name = "larger-fleets"'))
+    short = recipes.parse(text[:cut] + text[text.index("[smoke]"):], smoke=True)
+    run = os.path.join(work, "boundary")
+    train.train(short, run, resume=False, checkpoint_minutes=5.0)
+    train.train(recipes.load(RECIPE, smoke=True), run, resume=True, checkpoint_minutes=5.0)
+    same_run(run, reference)
+
+
+def resumed_after_kill(reference, work):
+    run = os.path.join(work, "killed")
+    command = [sys.executable, os.path.join(HERE, "train.py"), "--recipe", RECIPE, "--smoke", "--out", run,
+               "--checkpoint-minutes", "0", "--export", os.path.join(work, "killed-export")]
+    log = os.path.join(run, "log.csv")
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # Kill it in the middle of a stage (smoke stages are 2 iterations long): at iteration 5.
+    while child.poll() is None and not (os.path.exists(log) and any(
+            r["phase"] == "rl" and int(r["iteration"]) >= 5 for r in csv.DictReader(open(log)))):
+        time.sleep(0.02)
+    assert child.poll() is None, "the run ended before it could be killed"
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    ckpt = torch.load(os.path.join(run, "checkpoint.pt"), weights_only=False)
+    assert not ckpt["final"] and ckpt["state"]["phase"] == "rl"
+    subprocess.run(command[:-2] + ["--resume", "--export", os.path.join(work, "killed-export")], check=True,
+                   stdout=subprocess.DEVNULL)
+    same_run(run, reference)
+
+
+def main():
+    reference, work = sys.argv[1], sys.argv[2]
+    os.makedirs(work, exist_ok=True)
+    tests = [committed_lengths, errors_caught,
+             lambda: resumed_at_stage_boundary(reference, work), lambda: resumed_after_kill(reference, work)]
+    names = ["committed_lengths", "errors_caught", "resumed_at_stage_boundary", "resumed_after_kill"]
+    failed = 0
+    for name, test in zip(names, tests):
+        try:
+            test()
+            print(f"test {name} ... ok", flush=True)
+        except Exception as e:  # report every test, then fail
+            failed += 1
+            print(f"test {name} ... FAILED: {type(e).__name__}: {e}", flush=True)
+    print(f"{len(tests) - failed} passed, {failed} failed")
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()
