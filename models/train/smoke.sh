@@ -22,4 +22,4 @@ for f in dcmrta.onnx dcmrta.json dcmrta.fixture.json training_log.csv training_c
     [ -s "$out/export/$f" ] || { echo "smoke: export wrote no $f" >&2; exit 1; }
 done
 echo "smoke: recipe trained and exported in $(( $(date +%s) - start )) s"
-.venv/bin/python test_recipe.py "$out/run" "$out/tests"
+.venv/bin/python test_recipe.py "$out/tests"

@@ -1,17 +1,18 @@
-"""Tests of the training recipe (run by smoke.sh after `train.py --smoke`, beside whose run
-folder they train):
+"""Tests of the training recipe (smoke.sh runs them after `train.py --smoke`):
 
-  .venv/bin/python test_recipe.py RUN WORK
+  .venv/bin/python test_recipe.py WORK
 
-RUN is a finished `train.py --recipe recipe.toml --smoke` run; WORK an empty folder for these
-runs. Checks: the recipe ends where the committed model's run did; recipe errors are caught;
-and a smoke run interrupted at a stage boundary (a shorter recipe, then the full one resumed)
-or killed mid-stage (SIGKILL while it checkpoints every iteration) and resumed trains exactly
-what RUN trained: the same log and the same weights.
+WORK: an empty folder for their runs. Checks: the recipe ends where the committed model's run
+did; recipe errors are caught; and a smoke run interrupted at a stage boundary (a shorter
+recipe, then the full one resumed) or killed mid-stage (SIGKILL while it checkpoints every
+iteration) and resumed trains exactly what an uninterrupted one does: the same log and weights.
+All three go on from one run's first REINFORCE stage: imitation's expert, the search planner,
+has a time budget, so two imitation phases differ with the machine's speed.
 """
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -41,7 +42,7 @@ def committed_lengths():
 def errors_caught():
     text = open(RECIPE).read()
     for broken, what in [(text.replace("rollouts = 4", "rollouts = 5", 1), "divide batch"),
-                         (text.replace("lr = 3e-5", "rate = 3e-5", 1), "unknown keys"),
+                         (text.replace("rollouts = 1\n", "rollouts = 1\nrolouts = 1\n", 1), "unknown keys"),
                          (text.replace('sizes = ["10-40:20-100"]', 'sizes = ["40-10:20-100"]'), "LO ≤ HI")]:
         try:
             recipes.parse(broken)
@@ -73,14 +74,29 @@ def same_run(run, reference):
     assert got["state"]["baseline_updates"] == want["state"]["baseline_updates"]
 
 
-def resumed_at_stage_boundary(reference, work):
-    """The first stages alone (a recipe cut after its fourth REINFORCE stage), then the full
-    recipe resumed in the same folder."""
+def cut_after(name):
+    """The smoke recipe without the stages after `name`."""
     text = open(RECIPE).read()
-    cut = text.index("[[reinforce]]", text.index('name = "larger-fleets"'))
-    short = recipes.parse(text[:cut] + text[text.index("[smoke]"):], smoke=True)
+    cut = text.index("[[reinforce]]", text.index(f'name = "{name}"'))
+    return recipes.parse(text[:cut] + text[text.index("[smoke]"):], smoke=True)
+
+
+def start(work):
+    """A run to the end of its first REINFORCE stage, then copies of it: the uninterrupted
+    rest of the recipe (the reference) and the others' starting points."""
+    first = os.path.join(work, "first")
+    train.train(cut_after("paper-baseline"), first, resume=False, checkpoint_minutes=5.0)
+    for name in ("reference", "boundary", "killed"):
+        shutil.copytree(first, os.path.join(work, name))
+    reference = os.path.join(work, "reference")
+    train.train(recipes.load(RECIPE, smoke=True), reference, resume=True, checkpoint_minutes=5.0)
+    return reference
+
+
+def resumed_at_stage_boundary(reference, work):
+    """The stages to larger-fleets, then the full recipe resumed in the same folder."""
     run = os.path.join(work, "boundary")
-    train.train(short, run, resume=False, checkpoint_minutes=5.0)
+    train.train(cut_after("larger-fleets"), run, resume=True, checkpoint_minutes=5.0)
     train.train(recipes.load(RECIPE, smoke=True), run, resume=True, checkpoint_minutes=5.0)
     same_run(run, reference)
 
@@ -88,26 +104,26 @@ def resumed_at_stage_boundary(reference, work):
 def resumed_after_kill(reference, work):
     run = os.path.join(work, "killed")
     command = [sys.executable, os.path.join(HERE, "train.py"), "--recipe", RECIPE, "--smoke", "--out", run,
-               "--checkpoint-minutes", "0", "--export", os.path.join(work, "killed-export")]
+               "--resume", "--checkpoint-minutes", "0", "--export", os.path.join(work, "killed-export")]
     log = os.path.join(run, "log.csv")
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     # Kill it in the middle of a stage (smoke stages are 2 iterations long): at iteration 5.
-    while child.poll() is None and not (os.path.exists(log) and any(
-            r["phase"] == "rl" and int(r["iteration"]) >= 5 for r in csv.DictReader(open(log)))):
+    while child.poll() is None and not any(r["phase"] == "rl" and int(r["iteration"]) >= 5
+                                           for r in csv.DictReader(open(log))):
         time.sleep(0.02)
     assert child.poll() is None, "the run ended before it could be killed"
     child.send_signal(signal.SIGKILL)
     child.wait()
     ckpt = torch.load(os.path.join(run, "checkpoint.pt"), weights_only=False)
     assert not ckpt["final"] and ckpt["state"]["phase"] == "rl"
-    subprocess.run(command[:-2] + ["--resume", "--export", os.path.join(work, "killed-export")], check=True,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     same_run(run, reference)
 
 
 def main():
-    reference, work = sys.argv[1], sys.argv[2]
+    work = sys.argv[1]
     os.makedirs(work, exist_ok=True)
+    reference = start(work)
     tests = [committed_lengths, errors_caught,
              lambda: resumed_at_stage_boundary(reference, work), lambda: resumed_after_kill(reference, work)]
     names = ["committed_lengths", "errors_caught", "resumed_at_stage_boundary", "resumed_after_kill"]
