@@ -3,9 +3,10 @@
   .venv/bin/python test_recipe.py WORK
 
 WORK: an empty folder for their runs. Checks: the recipe ends where the committed model's run
-did; recipe errors are caught; and a smoke run interrupted at a stage boundary (a shorter
-recipe, then the full one resumed) or killed mid-stage (SIGKILL while it checkpoints every
-iteration) and resumed trains exactly what an uninterrupted one does: the same log and weights.
+did; recipe errors are caught; the ablation switch hides the estimated-start feature; and a
+smoke run interrupted at a stage boundary (a shorter recipe, then the full one resumed) or
+killed mid-stage (SIGKILL while it checkpoints every iteration) and resumed trains exactly what
+an uninterrupted one does: the same log and weights.
 All three go on from one run's first REINFORCE stage: imitation's expert, the search planner,
 has a time budget, so two imitation phases differ with the machine's speed.
 """
@@ -23,6 +24,7 @@ import torch
 import recipe as recipes
 import train
 from export import MODELS
+from net import AGENT_FEATURES, ESTIMATED_START, TASK_FEATURES, Policy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RECIPE = os.path.join(HERE, "recipe.toml")
@@ -57,6 +59,20 @@ def errors_caught():
     assert recipes.same_up_to(full, longer, last) and not recipes.same_up_to(full, longer, last + 1)
     index = [s.name for s in full.stages].index("larger-fleets")
     assert recipes.same_up_to(full, changed, index - 1) and not recipes.same_up_to(full, changed, index)
+
+
+def ablation_ignores_estimate():
+    """`estimated_start = false`: the sixth task feature changes nothing; with it, it does."""
+    torch.manual_seed(0)
+    tasks, agents, mask = torch.randn(3, 8, TASK_FEATURES), torch.randn(3, 5, AGENT_FEATURES), torch.zeros(3, 8)
+    other = tasks.clone()
+    other[..., ESTIMATED_START] += torch.randn(3, 8)
+    for estimated_start, same in ((False, True), (True, False)):
+        net = Policy(d=32, heads=4, hidden=64, estimated_start=estimated_start)
+        with torch.no_grad():
+            assert torch.equal(net(tasks, agents, mask), net(other, agents, mask)) == same, estimated_start
+    smoke = recipes.parse(open(RECIPE).read().replace("estimated_start = true", "estimated_start = false"), smoke=True)
+    assert smoke.network["estimated_start"] is False
 
 
 def rows(run):
@@ -124,9 +140,10 @@ def main():
     work = sys.argv[1]
     os.makedirs(work, exist_ok=True)
     reference = start(work)
-    tests = [committed_lengths, errors_caught,
+    tests = [committed_lengths, errors_caught, ablation_ignores_estimate,
              lambda: resumed_at_stage_boundary(reference, work), lambda: resumed_after_kill(reference, work)]
-    names = ["committed_lengths", "errors_caught", "resumed_at_stage_boundary", "resumed_after_kill"]
+    names = ["committed_lengths", "errors_caught", "ablation_ignores_estimate", "resumed_at_stage_boundary",
+             "resumed_after_kill"]
     failed = 0
     for name, test in zip(names, tests):
         try:
