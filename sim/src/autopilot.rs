@@ -10,15 +10,13 @@
 //! (autopilot), are ignored. Commands the stub does not know get MAV_RESULT_UNSUPPORTED.
 
 use crate::geo::{Enu, GeoPoint, LocalTangentPlane};
-use crate::mode::FlightMode;
 use crate::params;
 use crate::telemetry::{autopilot_version, home_position, Stream, StreamScheduler};
 use crate::vehicle::{CommandResult, HeadingRad, Setpoint, Vehicle};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message, MessageData};
+use swarm_px4::{FlightMode, AUTOPILOT_COMPONENT_ID};
 
-/// PX4's MAV_COMP_ID_AUTOPILOT1.
-pub(crate) const AUTOPILOT_COMPONENT_ID: u8 = 1;
 /// MAV_CMD_COMPONENT_ARM_DISARM param2 magic that forces (dis)arming.
 const FORCE_ARM_MAGIC: f32 = 21196.0;
 
@@ -218,8 +216,8 @@ impl Autopilot {
             return Outcome::Refused(CommandResult::Denied("Mode change denied: only PX4 custom modes"));
         }
         let as_u8 = |x: f32| (x.is_finite() && (0.0..=255.0).contains(&x)).then(|| x.round() as u8);
-        let mode = as_u8(params[1]).zip(as_u8(params[2])).and_then(|(main, sub)| FlightMode::from_px4(main, sub));
-        match mode {
+        let mode = as_u8(params[1]).zip(as_u8(params[2])).map(|(main, sub)| FlightMode::from_main_sub(main, sub));
+        match mode.filter(|m| Vehicle::MODES.contains(m)) {
             Some(mode) => self.vehicle.set_mode(mode).into(),
             None => Outcome::Refused(CommandResult::Denied("Mode change denied: unknown mode")),
         }

@@ -198,7 +198,7 @@ impl SimArgs {
             gcs: self.gcs,
             signing_key: match &self.signing_key {
                 Some(path) => Some(
-                    crate::signing::SigningKey::from_file(path)
+                    swarm_px4::SigningKey::from_file(path)
                         .map_err(|e| SitlError::Flag { flag: "--signing-key", msg: e.to_string() })?,
                 ),
                 None => None,

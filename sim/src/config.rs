@@ -6,8 +6,8 @@
 
 use crate::error::SitlError;
 use crate::geo::GeoPoint;
-use crate::mode::FlightMode;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_px4::{sitl, FlightMode};
 
 /// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on one ephemeral
 /// port that waits for a client ([`Ports::EPHEMERAL`]), at PX4 SITL's default home, in real time.
@@ -40,7 +40,7 @@ pub struct SitlConfig {
     pub seed: u64,
     /// MAVLink 2 signing (see [`crate::link`]): sign everything sent, act only on validly
     /// signed frames (and unsigned HEARTBEAT / RADIO_STATUS), as PX4 with a key does.
-    pub signing_key: Option<crate::signing::SigningKey>,
+    pub signing_key: Option<swarm_px4::SigningKey>,
     /// A ground station's address, as PX4 SITL's GCS link (each instance also streams to UDP
     /// 14550): every vehicle's telemetry goes there too, from a socket of its own, and what
     /// arrives from it is handled as from any client (its replies go back to it). Off: `None`.
@@ -117,9 +117,12 @@ pub enum Ports {
 }
 
 impl Ports {
-    /// PX4 SITL's own ports: 14580 + i, sending to 14540 + i (at most 40 vehicles before the
-    /// ranges overlap).
-    pub const PX4_SITL: Ports = Ports::PerVehicle { listen_base: 14580, remote_base: Some(14540) };
+    /// PX4 SITL's own ports: 14580 + i, sending to 14540 + i (at most
+    /// [`swarm_px4::sitl::MAX_INSTANCES`] vehicles before the ranges overlap).
+    pub const PX4_SITL: Ports = Ports::PerVehicle {
+        listen_base: sitl::OFFBOARD_LOCAL_BASE_PORT,
+        remote_base: Some(sitl::OFFBOARD_REMOTE_BASE_PORT),
+    };
     /// One ephemeral port for any fleet size, silent until a client speaks: never collides.
     pub const EPHEMERAL: Ports = Ports::Shared { port: 0, remote: None };
 

@@ -19,7 +19,7 @@
 //!
 //! ## Time
 //! The stub runs a sim clock: `sim_time = wall time since start() × speedup` (see
-//! [`SimClock`]). **Every** time in the stub is sim time: physics (fixed 50 Hz steps by
+//! [`swarm_px4::Clock`], the executor's definition of mission time too). **Every** time in the stub is sim time: physics (fixed 50 Hz steps by
 //! default), telemetry rates, the heartbeat, COM_OF_LOSS_T and the OFFBOARD entry check,
 //! auto-disarm timers, injected latency and fault times. Telemetry rates are per sim second,
 //! so at speedup 10 a 10 Hz stream is 100 messages per wall second; a client streaming
@@ -36,7 +36,12 @@
 //! ## Behaviour and fidelity
 //! See [`vehicle`] for the PX4 rules modelled (arming, OFFBOARD entry and loss failsafe,
 //! auto-disarm, battery failsafe), [`autopilot`] for the messages and commands handled,
-//! [`telemetry`] for what is streamed, [`link`] for framing, loss and latency.
+//! [`telemetry`] for what is streamed, [`link`] for sockets, loss and latency.
+//!
+//! ## Protocol
+//! PX4's MAVLink as the executor speaks it too comes from `swarm-px4`: the flight modes and
+//! their `custom_mode` encoding ([`FlightMode`], [`LandedState`]), the ids, the frame encoding
+//! and signing ([`signing`]), and the clock.
 //!
 //! ## API
 //! ```no_run
@@ -67,10 +72,8 @@ pub mod error;
 pub mod geo;
 pub mod kinematics;
 pub mod link;
-pub mod mode;
 pub mod params;
 pub mod record;
-pub mod signing;
 pub mod telemetry;
 pub mod vehicle;
 pub mod world;
@@ -80,66 +83,26 @@ pub use config::{Fault, OffboardLossAction, Ports, SitlConfig, TelemetryRates, V
 pub use error::SitlError;
 pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;
-pub use mode::{FlightMode, LandedState};
 pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
-pub use signing::{KeyError, SigningKey};
+/// The protocol types in the stub's API (its config's key, its vehicles' modes).
+pub use swarm_px4::{signing, FlightMode, KeyError, LandedState, SigningKey};
 pub use world::VehicleState;
 
-use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Duration;
+use std::sync::{Arc, Mutex};
+use swarm_px4::{lock, Clock};
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
-use tokio::time::Instant;
 use world::World;
-
-/// The stub's clock: sim seconds = wall seconds since [`start`] × speedup.
-/// Cheap to copy; an executor can share it to schedule in the same time base.
-#[derive(Debug, Clone, Copy)]
-pub struct SimClock {
-    start: Instant,
-    speedup: f64,
-}
-
-impl SimClock {
-    pub fn now_s(&self) -> f64 {
-        self.start.elapsed().as_secs_f64() * self.speedup
-    }
-
-    pub fn speedup(&self) -> f64 {
-        self.speedup
-    }
-
-    /// Wall time that `sim_s` sim seconds take.
-    pub fn wall_duration(&self, sim_s: f64) -> Duration {
-        Duration::from_secs_f64((sim_s / self.speedup).max(0.0))
-    }
-
-    /// Sleeps `sim_s` sim seconds.
-    pub async fn sleep(&self, sim_s: f64) {
-        tokio::time::sleep(self.wall_duration(sim_s)).await;
-    }
-
-    /// Sleeps until the sim clock reads `t_s`.
-    pub async fn sleep_until(&self, t_s: f64) {
-        tokio::time::sleep_until(self.start + self.wall_duration(t_s)).await;
-    }
-}
 
 /// A running stub. Dropping it stops the tasks too; [`SitlHandle::shutdown`] also returns
 /// the record.
 pub struct SitlHandle {
     world: Arc<Mutex<World>>,
-    clock: SimClock,
+    clock: Clock,
     endpoints: Vec<VehicleEndpoint>,
     config: SitlConfig,
     stop: watch::Sender<bool>,
     tasks: Vec<JoinHandle<()>>,
-}
-
-/// Locks plain data (the world, a socket's state); a panic elsewhere while holding it leaves
-/// data behind that is still usable.
-pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Validates `config`, binds every socket and spawns the tasks; returns once the vehicles are
@@ -152,26 +115,23 @@ pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
     let (stop, stop_rx) = watch::channel(false);
     let (to_world, inbound) = mpsc::unbounded_channel();
     let (outbound, mut tasks) = network.start(&config, to_world, stop_rx.clone());
-    let clock = SimClock { start: Instant::now(), speedup: config.speedup };
-    let step_s = 1.0 / config.physics_rate_hz;
-    // One wall tick per physics step, but no faster than 1 ms; `advance_to` catches up on
-    // several steps when the tick is slower than the steps.
-    let tick = Duration::from_secs_f64((step_s / config.speedup).max(0.001));
-    tasks.push(tokio::spawn(run_world(world.clone(), clock, tick, inbound, outbound, stop_rx)));
+    let clock = Clock::start(config.speedup);
+    // One tick per physics step, but no faster than 1 ms of wall time; `advance_to` catches up
+    // on several steps when the tick is slower than the steps.
+    let ticker = clock.interval(1.0 / config.physics_rate_hz);
+    tasks.push(tokio::spawn(run_world(world.clone(), clock, ticker, inbound, outbound, stop_rx)));
     Ok(SitlHandle { world, clock, endpoints, config, stop, tasks })
 }
 
 /// The world loop: physics and telemetry on every tick, replies as soon as messages arrive.
 async fn run_world(
     world: Arc<Mutex<World>>,
-    clock: SimClock,
-    tick: Duration,
+    clock: Clock,
+    mut ticker: tokio::time::Interval,
     mut inbound: mpsc::UnboundedReceiver<link::Inbound>,
     mut outbound: link::Outbound,
     mut stop: watch::Receiver<bool>,
 ) {
-    let mut ticker = tokio::time::interval(tick);
-    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tokio::select! {
             _ = ticker.tick() => {
@@ -193,7 +153,7 @@ impl SitlHandle {
         self.clock.now_s()
     }
 
-    pub fn clock(&self) -> SimClock {
+    pub fn clock(&self) -> Clock {
         self.clock
     }
 

@@ -33,11 +33,8 @@
 //! Latency is in sim seconds, turned into wall time with the speedup; a constant delay keeps
 //! packet order.
 
-use crate::autopilot::AUTOPILOT_COMPONENT_ID;
 use crate::config::{Fault, Ports, SitlConfig};
 use crate::error::SitlError;
-use crate::lock;
-use crate::signing::{self, Signature, SigningKey};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message, SigningData};
 use rand::{Rng, SeedableRng};
@@ -45,6 +42,8 @@ use rand_chacha::ChaCha8Rng;
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use swarm_px4::signing::{self, Signature, SigningKey};
+use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
 use tokio::net::UdpSocket;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -258,7 +257,7 @@ impl Network {
                 let s = &sockets[socket_of[i]];
                 VehicleEndpoint {
                     index: i,
-                    system_id: (i + 1) as u8,
+                    system_id: system_id(i),
                     local: s.socket.local_addr().unwrap_or(layout[socket_of[i]].0),
                     remote: s.peer(),
                 }
@@ -433,7 +432,7 @@ impl Receiver {
             }
             let signing::Frame { header, msg, .. } = frame;
             if let MavMessage::SETUP_SIGNING(setup) = &msg {
-                let ours = self.paths.iter().any(|(v, _)| usize::from(setup.target_system) == v + 1);
+                let ours = self.paths.iter().any(|&(v, _)| system_id(v) == setup.target_system);
                 if ours && setup.target_component == AUTOPILOT_COMPONENT_ID {
                     self.socket.rekey(signing::requested_key(setup));
                 }
@@ -444,7 +443,7 @@ impl Receiver {
             // what is addressed to others.
             let target = msg.target_system_id().filter(|&t| t != 0);
             for (vehicle, path) in &mut self.paths {
-                if self.shared && target.is_some_and(|t| usize::from(t) != *vehicle + 1) {
+                if self.shared && target.is_some_and(|t| t != system_id(*vehicle)) {
                     continue;
                 }
                 if path.lost() {
@@ -468,18 +467,11 @@ mod tests {
     use mavlink::dialects::common::HEARTBEAT_DATA;
 
     #[test]
-    fn encode_decode_round_trip_and_garbage_is_dropped() {
+    fn frames_come_from_the_vehicles_autopilot() {
         let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
-        let mut datagram = b"garbage".to_vec();
-        datagram.extend(encode(7, 42, &msg, None).unwrap());
-        datagram.extend(encode(7, 43, &msg, None).unwrap());
-        datagram.extend([0xFD, 9, 0, 0]); // truncated frame at the end
-        let (frames, _) = signing::decode(&datagram, None);
-        assert_eq!(frames.len(), 2);
-        assert_eq!(frames[0].header.system_id, 7);
-        assert_eq!(frames[0].header.component_id, AUTOPILOT_COMPONENT_ID);
-        assert_eq!(frames[1].header.sequence, 43);
-        assert!(signing::decode(&[0xFD; 40], None).0.is_empty());
+        let (frames, malformed) = signing::decode(&encode(7, 42, &msg, None).unwrap(), None);
+        let h = frames[0].header;
+        assert_eq!((h.system_id, h.component_id, h.sequence, malformed), (7, AUTOPILOT_COMPONENT_ID, 42, 0));
     }
 
     #[test]

@@ -10,6 +10,7 @@
 
 use crate::config::VehicleParams;
 use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_VALUE_DATA};
+use swarm_px4::sitl::SIM_SPEEDUP;
 
 /// What a vehicle's parameters are read from.
 #[derive(Debug, Clone, Copy)]
@@ -32,9 +33,6 @@ macro_rules! field {
         Param { name: $name, get: |v| v.vehicle.$field, set: Some(|p, x| p.$field = x) }
     };
 }
-
-/// The name of the time-acceleration parameter.
-pub const SIM_SPEEDUP: &str = "SIM_SPEEDUP";
 
 const PARAMS: &[Param] = &[
     Param { name: SIM_SPEEDUP, get: |v| v.speedup, set: None },

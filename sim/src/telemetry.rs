@@ -12,7 +12,6 @@
 
 use crate::config::TelemetryRates;
 use crate::geo::LocalTangentPlane;
-use crate::mode::LandedState;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
@@ -239,12 +238,7 @@ pub(crate) fn local_position_ned(v: &Vehicle) -> MavMessage {
 pub(crate) fn extended_sys_state(v: &Vehicle) -> MavMessage {
     MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
         vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
-        landed_state: match v.landed_state() {
-            LandedState::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
-            LandedState::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
-            LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
-            LandedState::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
-        },
+        landed_state: v.landed_state().into(),
     })
 }
 

@@ -27,8 +27,8 @@ use crate::config::{OffboardLossAction, VehicleParams};
 use crate::geo::Enu;
 pub use crate::kinematics::Setpoint;
 use crate::kinematics::{stopping_point, Horizontal, MotionTarget, PointMass, Vertical};
-use crate::mode::{FlightMode, LandedState};
 use std::f64::consts::{PI, TAU};
+use swarm_px4::{FlightMode, LandedState};
 
 /// A vehicle counts as touching the ground below this height (m).
 const GROUND_CONTACT_M: f64 = 0.01;
@@ -140,6 +140,19 @@ pub struct Vehicle {
 }
 
 impl Vehicle {
+    /// The PX4 modes the stub models; [`Vehicle::set_mode`] takes only these (the autopilot
+    /// refuses the others as unknown).
+    pub const MODES: [FlightMode; 8] = [
+        FlightMode::Manual,
+        FlightMode::Posctl,
+        FlightMode::Offboard,
+        FlightMode::AutoTakeoff,
+        FlightMode::AutoLoiter,
+        FlightMode::AutoMission,
+        FlightMode::AutoRtl,
+        FlightMode::AutoLand,
+    ];
+
     /// A disarmed vehicle on the ground at `home` (its spawn point), in AUTO.LOITER (what PX4
     /// SITL shows without RC), at sim time 0.
     pub fn new(params: VehicleParams, home: Enu) -> Self {
@@ -280,7 +293,7 @@ impl Vehicle {
         }
     }
 
-    /// MAV_CMD_DO_SET_MODE.
+    /// MAV_CMD_DO_SET_MODE, to one of [`Vehicle::MODES`].
     pub fn set_mode(&mut self, mode: FlightMode) -> CommandResult {
         if self.battery_failsafe && mode != FlightMode::AutoLand {
             return CommandResult::Denied("Mode change denied: battery failsafe active");

@@ -8,13 +8,13 @@
 use crate::autopilot::Autopilot;
 use crate::config::{Fault, SitlConfig};
 use crate::geo::{Enu, GeoPoint, LocalTangentPlane};
-use crate::mode::{FlightMode, LandedState};
 use crate::record::Recorder;
 use crate::telemetry::StreamScheduler;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
 use serde::{Deserialize, Serialize};
+use swarm_px4::{FlightMode, LandedState};
 
 /// A vehicle as seen from outside, at one instant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,9 +69,8 @@ impl World {
             .into_iter()
             .enumerate()
             .map(|(i, home)| {
-                let system_id = u8::try_from(i + 1).expect("validated: at most 255 vehicles");
                 Autopilot::new(
-                    system_id,
+                    swarm_px4::system_id(i),
                     Vehicle::new(config.vehicle.clone(), home),
                     plane,
                     StreamScheduler::new(&config.telemetry, phase(i)),

@@ -14,10 +14,10 @@
 //! not ours). One command at a time per vehicle, as the protocol requires.
 
 use super::error::FleetError;
-use super::link::AUTOPILOT_COMPONENT_ID;
-use super::vehicle::{system_id, Telemetry};
-use super::{lock, Shared};
+use super::vehicle::Telemetry;
+use super::Shared;
 use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA};
+use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 
 /// How long to wait for a COMMAND_ACK before resending (mission seconds).

@@ -5,11 +5,10 @@
 use super::{FleetError, Security};
 use crate::mission::GeoOrigin;
 use std::net::{Ipv4Addr, SocketAddr};
+use swarm_px4::sitl::{MAX_INSTANCES, OFFBOARD_REMOTE_BASE_PORT};
 
-/// PX4 SITL instance `i` sends to UDP port 14540 + i.
-const PX4_SITL_BASE_PORT: u16 = 14540;
 /// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
-pub const PX4_SITL_MAX_VEHICLES: usize = 40;
+pub const PX4_SITL_MAX_VEHICLES: usize = MAX_INSTANCES;
 
 /// Where the fleet listens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,8 +47,10 @@ impl FleetConfig {
     /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
     pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
         // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
-        let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
-            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
+        let endpoints = (0..vehicles.min(usize::from(u16::MAX - OFFBOARD_REMOTE_BASE_PORT)))
+            .map(|i| Endpoint::Udp {
+                listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, OFFBOARD_REMOTE_BASE_PORT + i as u16)),
+            })
             .collect();
         FleetConfig {
             endpoints,

@@ -17,12 +17,11 @@
 //! heard can take a route: without signing, preflight has to happen on a network the operator
 //! trusts (docs/security.md).
 
-use super::link::AUTOPILOT_COMPONENT_ID;
-use super::vehicle::system_id;
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
 use std::net::SocketAddr;
-use swarm_sitl::signing::Signature;
+use swarm_px4::signing::Signature;
+use swarm_px4::{system_id, vehicle_index, AUTOPILOT_COMPONENT_ID};
 
 /// Where a vehicle is reached: the executor's socket and the vehicle's address.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,7 +188,7 @@ impl Ingress {
 /// The fleet index of a frame's sender: vehicle `i` is system `i + 1`, and only its
 /// autopilot component speaks for it.
 pub(crate) fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
-    let index = usize::try_from(header.system_id).ok()?.checked_sub(1)?;
+    let index = vehicle_index(header.system_id)?;
     (index < vehicles && header.component_id == AUTOPILOT_COMPONENT_ID).then_some(index)
 }
 

@@ -11,17 +11,16 @@
 
 use super::error::FleetError;
 use super::ingress::{Ingress, Route, Verdict};
-use super::{lock, Clock, Endpoint};
+use super::Endpoint;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message, SigningData};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
-use swarm_sitl::signing::{self, SigningKey};
+use swarm_px4::signing::{self, SigningKey};
+use swarm_px4::{lock, Clock};
 use tokio::net::UdpSocket;
 
-/// MAV_COMP_ID_AUTOPILOT1: the only component the fleet listens to and commands.
-pub(crate) const AUTOPILOT_COMPONENT_ID: u8 = 1;
 /// Our link id in signatures (one link: the receivers tell our streams apart by system and
 /// component id).
 const LINK_ID: u8 = 0;
@@ -289,24 +288,6 @@ mod tests {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
         let setup = LinkSetup { vehicles, identity: US, key, fixed: &[], lost_after_s: 2.0, clock: Clock::start(1.0) };
         Link::bind(&[Endpoint::Udp { listen: any }], setup).await.unwrap()
-    }
-
-    #[test]
-    fn decode_keeps_valid_frames_and_counts_garbage() {
-        let mut datagram = b"junk".to_vec();
-        datagram.extend(frame(2, 1, 7));
-        let mut bad_crc = frame(3, 1, 8);
-        *bad_crc.last_mut().unwrap() ^= 0xFF;
-        datagram.extend(&bad_crc);
-        datagram.extend(frame(3, 1, 9));
-        datagram.extend([0xFD, 9, 0]); // truncated
-        let (frames, malformed) = signing::decode(&datagram, None);
-        // The reader skips a frame with a bad CRC and resynchronises on the next one.
-        assert_eq!(frames.iter().map(|f| f.header.sequence).collect::<Vec<_>>(), [7, 9]);
-        assert_eq!(malformed, 0);
-        assert_eq!(signing::decode(b"no mavlink here", None).0.len(), 0);
-        assert_eq!(signing::decode(b"no mavlink here", None).1, 1);
-        assert_eq!(signing::decode(&[0xFD; 300], None).0.len(), 0, "no panic on magic-only junk");
     }
 
     #[tokio::test]

@@ -7,18 +7,24 @@
 //! are in the mission frame ([`Enu`]); every time, timeout and rate is in mission seconds
 //! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
 //!
+//! PX4's protocol itself (flight modes and their `custom_mode`, ids, frame encoding and
+//! signing, the clock) is `swarm_px4`'s, the one definition the SITL stub uses too.
+//!
 //! Modules, one concern each:
-//! - `link`: UDP sockets, MAVLink 2 framing and signing, routing by system id;
+//! - `link`: UDP sockets, encoding and decoding with our identity and key, routing by system id;
 //! - `ingress`: which frames are believed (pinned routes, signatures; pure);
 //! - `plausibility`: which positions and homes are believed (pure);
 //! - `security`: the identity, key and limits of [`Security`];
-//! - `vehicle`: telemetry per system id and its decoding (pure);
+//! - `vehicle`: telemetry per system id (pure);
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
 //! - `stream`: the setpoint streams, on a thread of their own;
 //! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
 //! - `procedure`: take-off, the flight home, landing and RTL;
+//! - `carrot`: the moving target a vehicle follows;
+//! - `param`: parameter reads and the SIM_SPEEDUP check;
+//! - `setup_signing`: putting the key on the vehicles;
 //! - `config`: what the fleet connects to, and the checks of it;
-//! - `clock`, `error`.
+//! - `error`.
 //!
 //! Tasks (stopped when the last clone of the [`Fleet`] is dropped): one receiver per socket,
 //! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, [`Security::system_id`], component 190:
@@ -52,7 +58,6 @@
 //!   refused, disarm if still on the ground), then waits until they are down and disarmed.
 
 mod carrot;
-mod clock;
 mod command;
 mod config;
 mod error;
@@ -70,15 +75,15 @@ mod stream;
 mod vehicle;
 
 pub use carrot::{Carrot, Motion};
-pub use clock::Clock;
 pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
-pub use param::{SpeedupError, SpeedupMismatch, SIM_SPEEDUP};
+pub use param::{SpeedupError, SpeedupMismatch};
 pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
-pub use vehicle::{FlightMode, LandedState, VehicleStatus};
+pub use swarm_px4::{Clock, FlightMode, LandedState};
+pub use vehicle::VehicleStatus;
 
 use command::Command;
 use link::{Identity, Link, LinkSetup, Received};
@@ -86,11 +91,12 @@ use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use plausibility::Plausibility;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use stream::StreamState;
+use swarm_px4::{lock, system_id};
 use tokio::sync::{broadcast, Notify};
 use tokio::task::{JoinHandle, JoinSet};
-use vehicle::{system_id, Telemetry};
+use vehicle::Telemetry;
 
 /// Deadline of the requests for missing telemetry at connect.
 const TELEMETRY_REQUEST_TIMEOUT_S: f64 = 5.0;
@@ -169,11 +175,6 @@ pub(crate) struct Slot {
     pub stream: Mutex<StreamState>,
     /// One command in flight per vehicle.
     pub command_lock: tokio::sync::Mutex<()>,
-}
-
-/// Locks plain data; a panic elsewhere while holding it leaves data that is still usable.
-pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// EXTENDED_SYS_STATE every 0.2 s: landing is confirmed by its landed state.
@@ -266,7 +267,7 @@ impl Fleet {
         }
         let flying = {
             let t = lock(&slot.telemetry);
-            t.armed || !matches!(t.landed_state, LandedState::OnGround | LandedState::Undefined)
+            t.armed || t.landed_state.is_airborne()
         };
         if !flying {
             tracing::debug!(vehicle, system_id = system_id(vehicle), "set_target: vehicle is not flying; ignored");

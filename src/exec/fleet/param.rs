@@ -8,19 +8,17 @@
 //! simulator's settings as SIM_* parameters); a real PX4 has no such parameter and never
 //! answers, which is refused like a different value.
 
-use super::link::AUTOPILOT_COMPONENT_ID;
-use super::vehicle::system_id;
 use super::Fleet;
 use mavlink::dialects::common::{MavMessage, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
 use std::time::Duration;
+use swarm_px4::sitl::SIM_SPEEDUP;
+use swarm_px4::{system_id, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 use tokio::task::JoinSet;
 
 /// Every PARAM_VALUE a vehicle sent, with its vehicle index.
 pub(crate) type ParamValues = broadcast::Sender<(usize, PARAM_VALUE_DATA)>;
 
-/// The parameter a simulated vehicle reports its time acceleration in.
-pub const SIM_SPEEDUP: &str = "SIM_SPEEDUP";
 /// Requests per vehicle, and how long (wall time: a real vehicle answers in real time,
 /// whatever the speedup) each waits for the answer.
 const ATTEMPTS: usize = 5;

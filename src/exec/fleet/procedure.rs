@@ -10,9 +10,11 @@
 
 use super::carrot::Carrot;
 use super::command::{self, Command};
-use super::vehicle::{main_mode, system_id, Telemetry};
-use super::{lock, Enu, Fleet, FleetError, FlightMode, LandedState, Shared, REQUEST_HOME};
+use super::vehicle::Telemetry;
+use super::{Enu, Fleet, FleetError, Shared, REQUEST_HOME};
 use mavlink::dialects::common::{MavCmd, MavModeFlag};
+use swarm_px4::mode::main_mode;
+use swarm_px4::{lock, system_id, FlightMode, LandedState};
 use tokio::task::JoinSet;
 
 /// How long setpoints stream before the switch to OFFBOARD (PX4 needs one recent setpoint; a

@@ -4,7 +4,7 @@
 
 use super::error::FleetError;
 use std::net::SocketAddr;
-use swarm_sitl::signing::SigningKey;
+use swarm_px4::SigningKey;
 
 /// The executor's default system id: not QGroundControl's 255, not MAVSDK's 245, and above
 /// the ids a fleet usually takes (vehicles are 1..=N).

@@ -13,13 +13,13 @@
 
 use super::ingress::{vehicle_of, Route};
 use super::link::{bind_endpoints, gcs_heartbeat, Identity};
-use super::vehicle::system_id;
 use super::{Endpoint, FleetError};
 use mavlink::MavHeader;
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_sitl::signing::{self, Signature, SigningKey};
+use swarm_px4::signing::{self, Signature, SigningKey};
+use swarm_px4::system_id;
 use tokio::net::UdpSocket;
 use tokio::time::Instant;
 

@@ -17,13 +17,12 @@
 
 use super::carrot::{Carrot, Motion};
 use super::frame::global_from_horizontal;
-use super::link::AUTOPILOT_COMPONENT_ID;
-use super::vehicle::system_id;
-use super::{lock, Shared};
+use super::Shared;
 use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
 
 /// Position with velocity and acceleration feed-forward; yaw and yaw rate ignored
 /// (0b0000_1100_0000_0000).

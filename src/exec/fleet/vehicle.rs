@@ -1,136 +1,14 @@
 //! What the executor knows about one vehicle, from its telemetry. Pure: no I/O, no clock.
 //!
-//! Owns the decoding of PX4's HEARTBEAT `custom_mode` ([`FlightMode`]), of
-//! EXTENDED_SYS_STATE ([`LandedState`]), the per-system record [`Telemetry`] that
-//! [`Telemetry::apply`] updates from each received message, and the public snapshot
-//! [`VehicleStatus`].
+//! Owns the per-system record [`Telemetry`] that [`Telemetry::apply`] updates from each
+//! received message, and the public snapshot [`VehicleStatus`]. The decoding of the mode and
+//! landed state is PX4's protocol ([`swarm_px4::mode`]).
 
 use super::frame::{horizontal_from_global, velocity_from_ned_cm, Enu};
 use super::plausibility::Plausibility;
 use crate::mission::GeoOrigin;
-use mavlink::dialects::common::{MavAutopilot, MavLandedState, MavMessage, MavModeFlag};
-use std::fmt;
-
-/// PX4 main modes (`px4_custom_mode.h`, `PX4_CUSTOM_MAIN_MODE_*`).
-pub(crate) mod main_mode {
-    pub const MANUAL: u8 = 1;
-    pub const ALTCTL: u8 = 2;
-    pub const POSCTL: u8 = 3;
-    pub const AUTO: u8 = 4;
-    pub const ACRO: u8 = 5;
-    pub const OFFBOARD: u8 = 6;
-    pub const STABILIZED: u8 = 7;
-}
-
-/// PX4 AUTO sub modes (`PX4_CUSTOM_SUB_MODE_AUTO_*`).
-mod auto_sub_mode {
-    pub const READY: u8 = 1;
-    pub const TAKEOFF: u8 = 2;
-    pub const LOITER: u8 = 3;
-    pub const MISSION: u8 = 4;
-    pub const RTL: u8 = 5;
-    pub const LAND: u8 = 6;
-    pub const FOLLOW_TARGET: u8 = 8;
-    pub const PRECLAND: u8 = 9;
-}
-
-/// A PX4 flight mode as the HEARTBEAT reports it. Names follow PX4 (`AUTO.LOITER` is Hold).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FlightMode {
-    Manual,
-    Altctl,
-    Posctl,
-    Acro,
-    Stabilized,
-    Offboard,
-    AutoReady,
-    AutoTakeoff,
-    AutoLoiter,
-    AutoMission,
-    AutoRtl,
-    AutoLand,
-    AutoFollowTarget,
-    AutoPrecland,
-    /// A mode this decoder does not name (newer PX4, or another autopilot's numbering).
-    Other {
-        main: u8,
-        sub: u8,
-    },
-}
-
-impl FlightMode {
-    /// Decodes PX4's `custom_mode`: main mode in bits 16..24, sub mode in bits 24..32.
-    pub fn from_custom_mode(custom_mode: u32) -> FlightMode {
-        use FlightMode::*;
-        let main = ((custom_mode >> 16) & 0xff) as u8;
-        let sub = (custom_mode >> 24) as u8;
-        match (main, sub) {
-            (main_mode::MANUAL, _) => Manual,
-            (main_mode::ALTCTL, _) => Altctl,
-            (main_mode::POSCTL, _) => Posctl,
-            (main_mode::ACRO, _) => Acro,
-            (main_mode::STABILIZED, _) => Stabilized,
-            (main_mode::OFFBOARD, _) => Offboard,
-            (main_mode::AUTO, auto_sub_mode::READY) => AutoReady,
-            (main_mode::AUTO, auto_sub_mode::TAKEOFF) => AutoTakeoff,
-            (main_mode::AUTO, auto_sub_mode::LOITER) => AutoLoiter,
-            (main_mode::AUTO, auto_sub_mode::MISSION) => AutoMission,
-            (main_mode::AUTO, auto_sub_mode::RTL) => AutoRtl,
-            (main_mode::AUTO, auto_sub_mode::LAND) => AutoLand,
-            (main_mode::AUTO, auto_sub_mode::FOLLOW_TARGET) => AutoFollowTarget,
-            (main_mode::AUTO, auto_sub_mode::PRECLAND) => AutoPrecland,
-            (main, sub) => Other { main, sub },
-        }
-    }
-}
-
-impl fmt::Display for FlightMode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        use FlightMode::*;
-        let name = match self {
-            Manual => "MANUAL",
-            Altctl => "ALTCTL",
-            Posctl => "POSCTL",
-            Acro => "ACRO",
-            Stabilized => "STABILIZED",
-            Offboard => "OFFBOARD",
-            AutoReady => "AUTO.READY",
-            AutoTakeoff => "AUTO.TAKEOFF",
-            AutoLoiter => "AUTO.LOITER",
-            AutoMission => "AUTO.MISSION",
-            AutoRtl => "AUTO.RTL",
-            AutoLand => "AUTO.LAND",
-            AutoFollowTarget => "AUTO.FOLLOW_TARGET",
-            AutoPrecland => "AUTO.PRECLAND",
-            Other { main, sub } => return write!(f, "mode {main}.{sub}"),
-        };
-        f.write_str(name)
-    }
-}
-
-/// MAV_LANDED_STATE from EXTENDED_SYS_STATE.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum LandedState {
-    /// Not reported (yet).
-    #[default]
-    Undefined,
-    OnGround,
-    InAir,
-    Takeoff,
-    Landing,
-}
-
-impl From<MavLandedState> for LandedState {
-    fn from(s: MavLandedState) -> Self {
-        match s {
-            MavLandedState::MAV_LANDED_STATE_UNDEFINED => LandedState::Undefined,
-            MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
-            MavLandedState::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
-            MavLandedState::MAV_LANDED_STATE_TAKEOFF => LandedState::Takeoff,
-            MavLandedState::MAV_LANDED_STATE_LANDING => LandedState::Landing,
-        }
-    }
-}
+use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag};
+use swarm_px4::{system_id, FlightMode, LandedState};
 
 /// A snapshot of one vehicle ([`super::Fleet::status`]). Times are mission seconds.
 #[derive(Debug, Clone, PartialEq)]
@@ -268,12 +146,6 @@ fn on_globe(lat_e7: i32, lon_e7: i32) -> bool {
     lat_e7.unsigned_abs() <= 900_000_000 && lon_e7.unsigned_abs() <= 1_800_000_000
 }
 
-/// PX4's multi-vehicle convention: vehicle `i` has system id `i + 1`. The fleet holds at
-/// most 254 vehicles (255 is the executor itself), checked when it is configured.
-pub(crate) fn system_id(vehicle: usize) -> u8 {
-    u8::try_from(vehicle + 1).unwrap_or(u8::MAX)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -281,23 +153,6 @@ mod tests {
 
     const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
     const P: Plausibility = Plausibility::for_fleet_speed(5.0);
-
-    #[test]
-    fn custom_mode_decodes_px4_modes() {
-        let px4 = |main: u32, sub: u32| (main << 16) | (sub << 24);
-        assert_eq!(FlightMode::from_custom_mode(px4(6, 0)), FlightMode::Offboard);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 3)), FlightMode::AutoLoiter);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 5)), FlightMode::AutoRtl);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 6)), FlightMode::AutoLand);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 2)), FlightMode::AutoTakeoff);
-        assert_eq!(FlightMode::from_custom_mode(px4(3, 0)), FlightMode::Posctl);
-        // The sub mode only matters for AUTO.
-        assert_eq!(FlightMode::from_custom_mode(px4(6, 9)), FlightMode::Offboard);
-        assert_eq!(FlightMode::from_custom_mode(px4(4, 7)), FlightMode::Other { main: 4, sub: 7 });
-        assert_eq!(FlightMode::from_custom_mode(0), FlightMode::Other { main: 0, sub: 0 });
-        assert_eq!(FlightMode::AutoLand.to_string(), "AUTO.LAND");
-        assert_eq!(FlightMode::Other { main: 4, sub: 7 }.to_string(), "mode 4.7");
-    }
 
     fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
         let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;

@@ -1,8 +1,9 @@
-//! Mission time: wall time since [`super::Fleet::connect`] × speedup.
+//! Mission time: wall time since a start × speedup.
 //!
-//! Owns [`Clock`]. Every duration and rate in the fleet is in mission seconds, so one clock
-//! converts them to wall time. The SITL stub keeps its own clock with the same definition
-//! (wall × speedup since its start); the two differ only by the gap between the two starts.
+//! Owns [`Clock`]. Every duration and rate of the executor's fleet and of the SITL stub is in
+//! these seconds, so one clock converts them to wall time. Each side starts its own (the fleet
+//! when it connects, the stub when it starts); the two differ only by the gap between the two
+//! starts. Built on Tokio's clock, so a runtime with paused time drives it too.
 
 use std::time::Duration;
 use tokio::time::Instant;
@@ -15,9 +16,9 @@ pub struct Clock {
 }
 
 impl Clock {
-    /// Starts at mission time 0 now. `speedup` must be positive and finite (checked by
-    /// [`super::FleetConfig`] validation).
-    pub(crate) fn start(speedup: f64) -> Clock {
+    /// Starts at mission time 0 now. `speedup` must be positive and finite (both sides'
+    /// configurations check it).
+    pub fn start(speedup: f64) -> Clock {
         Clock { start: Instant::now(), speedup }
     }
 
@@ -38,7 +39,7 @@ impl Clock {
 
     /// A ticker every `period_s` mission seconds (at least 1 ms of wall time, so no speedup
     /// makes it spin). After a stall it resumes the rate rather than catching up in a burst.
-    pub(crate) fn interval(&self, period_s: f64) -> tokio::time::Interval {
+    pub fn interval(&self, period_s: f64) -> tokio::time::Interval {
         let mut ticker = tokio::time::interval(self.wall(period_s).max(Duration::from_millis(1)));
         ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         ticker

@@ -1,7 +1,7 @@
-//! MAVLink 2 message signing and the wire format around it, shared by the stub and the
-//! executor (which depends on this crate): the secret key and its file, encoding a frame
-//! (signed when a signer is given), and decoding a datagram into frames that each say whether
-//! their signature verified.
+//! MAVLink 2 message signing and the wire format around it: the secret key and its file,
+//! encoding a frame (signed when a signer is given), decoding a datagram into frames that each
+//! say whether their signature verified, SETUP_SIGNING, and which messages a keyed PX4 takes
+//! unsigned.
 //!
 //! The HMAC (SHA-256 over key, header, payload, CRC, link id and timestamp) and the replay check
 //! (a timestamp per link id, system and component that must grow; a new stream may not be more
@@ -10,6 +10,7 @@
 //! 2015, as the MAVLink spec asks) and never go back within a process, so they also grow
 //! across restarts.
 
+use crate::ids::AUTOPILOT_COMPONENT_ID;
 use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
 use mavlink::error::MessageReadError;
 use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message, SigningConfig, SigningData};
@@ -130,7 +131,7 @@ pub fn setup_signing(target_system: u8, key: Option<&SigningKey>) -> MavMessage 
     MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
         initial_timestamp: key.map_or(0, |_| timestamp_now()),
         target_system,
-        target_component: 1,
+        target_component: AUTOPILOT_COMPONENT_ID,
         secret_key: key.map_or([0; KEY_LEN], |k| k.0),
     })
 }
@@ -248,6 +249,29 @@ mod tests {
     }
 
     #[test]
+    fn decode_keeps_valid_frames_and_counts_garbage() {
+        let frame = |system_id: u8, sequence| {
+            let header = MavHeader { system_id: system_id.into(), component_id: 1, sequence };
+            encode(header, &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()), None).unwrap()
+        };
+        let mut datagram = b"junk".to_vec();
+        datagram.extend(frame(2, 7));
+        let mut bad_crc = frame(3, 8);
+        *bad_crc.last_mut().unwrap() ^= 0xFF;
+        datagram.extend(&bad_crc);
+        datagram.extend(frame(3, 9));
+        datagram.extend([0xFD, 9, 0]); // truncated
+        let (frames, malformed) = decode(&datagram, None);
+        // The reader skips a frame with a bad CRC and resynchronises on the next one.
+        assert_eq!(frames.iter().map(|f| f.header.sequence).collect::<Vec<_>>(), [7, 9]);
+        assert_eq!((frames[1].header.system_id, frames[1].header.component_id), (3, 1));
+        assert_eq!(malformed, 0);
+        assert_eq!(decode(b"no mavlink here", None).0.len(), 0);
+        assert_eq!(decode(b"no mavlink here", None).1, 1);
+        assert_eq!(decode(&[0xFD; 300], None).0.len(), 0, "no panic on magic-only junk");
+    }
+
+    #[test]
     fn key_text_and_raw_forms() {
         let hex = "00112233445566778899aabbccddeeff00112233445566778899AABBCCDDEEFF\n";
         let k = SigningKey::parse(hex.as_bytes()).unwrap();
@@ -264,7 +288,7 @@ mod tests {
     #[test]
     fn key_files_are_private_and_checked() {
         use std::os::unix::fs::PermissionsExt;
-        let dir = std::env::temp_dir().join(format!("swarm-sitl-key-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("swarm-px4-key-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("key");
         let _ = std::fs::remove_file(&path);
