@@ -14,9 +14,12 @@
 //! not ours). One command at a time per vehicle, as the protocol requires.
 
 use super::error::FleetError;
+use super::shared::Shared;
 use super::vehicle::Telemetry;
-use super::Shared;
-use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA};
+use mavlink::dialects::common::{
+    MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HOME_POSITION_DATA,
+};
+use mavlink::MessageData;
 use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 
@@ -35,6 +38,13 @@ pub(crate) struct Command {
     pub id: MavCmd,
     pub params: [f32; 7],
 }
+
+/// HOME_POSITION, once (at connect, and before a flight home that lacks it).
+pub(super) const REQUEST_HOME: Command = Command {
+    what: "request of HOME_POSITION",
+    id: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+    params: [HOME_POSITION_DATA::ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+};
 
 enum Reply {
     Done,
@@ -174,5 +184,10 @@ mod tests {
         let MavMessage::COMMAND_LONG(c) = command_long(4, cmd, 2) else { unreachable!() };
         assert_eq!((c.target_system, c.target_component, c.confirmation), (4, 1, 2));
         assert_eq!((c.command, c.param1), (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0));
+    }
+
+    #[test]
+    fn request_home_names_home_position() {
+        assert_eq!(REQUEST_HOME.params[0], 242.0);
     }
 }

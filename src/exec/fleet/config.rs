@@ -100,3 +100,27 @@ impl FleetConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+
+    #[test]
+    fn px4_sitl_layout_and_validation() {
+        let c = FleetConfig::px4_sitl(3, ORIGIN);
+        assert_eq!(c.endpoints[2], Endpoint::Udp { listen: "0.0.0.0:14542".parse().unwrap() });
+        c.validate().unwrap();
+        for bad in [
+            FleetConfig { vehicles: 0, ..c.clone() },
+            FleetConfig { vehicles: 255, ..c.clone() },
+            FleetConfig { endpoints: vec![], ..c.clone() },
+            FleetConfig { speedup: 0.0, ..c.clone() },
+            FleetConfig { setpoint_rate_hz: 5.0, ..c.clone() },
+            FleetConfig { lost_after_s: f64::NAN, ..c.clone() },
+        ] {
+            assert!(matches!(bad.validate(), Err(FleetError::Config(_))), "{bad:?}");
+        }
+    }
+}

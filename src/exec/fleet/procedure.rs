@@ -9,9 +9,11 @@
 //! where it touches down.
 
 use super::carrot::Carrot;
+use super::command::REQUEST_HOME;
 use super::command::{self, Command};
+use super::shared::Shared;
 use super::vehicle::Telemetry;
-use super::{Enu, Fleet, FleetError, Shared, REQUEST_HOME};
+use super::{Enu, Fleet, FleetError};
 use mavlink::dialects::common::{MavCmd, MavModeFlag};
 use swarm_px4::mode::main_mode;
 use swarm_px4::{lock, system_id, FlightMode, LandedState};
@@ -414,5 +416,15 @@ impl Shared {
         } else {
             Err(FleetError::Timeout { vehicle, system_id: system_id(vehicle), what, timeout_s })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offboard_command_is_px4_custom_mode_6() {
+        assert_eq!(OFFBOARD.params[..3], [1.0, 6.0, 0.0]);
     }
 }

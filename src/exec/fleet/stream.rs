@@ -17,7 +17,7 @@
 
 use super::carrot::{Carrot, Motion};
 use super::frame::global_from_horizontal;
-use super::Shared;
+use super::shared::Shared;
 use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};

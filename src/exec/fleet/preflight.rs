@@ -1,0 +1,157 @@
+//! Connecting ([`Fleet::connect`]): the link bound, the tasks started, then preflight: every
+//! vehicle must send a HEARTBEAT and a position within the connect time-out (if not, the error
+//! says why: a wrong key, no key, or silence), and the landed state and home that have not
+//! arrived yet are asked for.
+
+use super::command::{self, Command, REQUEST_HOME};
+use super::link::{self, Identity, Link, LinkSetup};
+use super::plausibility::Plausibility;
+use super::shared::{Shared, Slot};
+use super::tasks::Tasks;
+use super::vehicle::Telemetry;
+use super::{Fleet, FleetConfig, FleetError, LandedState, Missing};
+use mavlink::dialects::common::{MavCmd, EXTENDED_SYS_STATE_DATA};
+use mavlink::MessageData;
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
+use swarm_px4::{lock, system_id, Clock};
+use tokio::sync::{broadcast, Notify};
+use tokio::task::JoinSet;
+
+/// Deadline of the requests for missing telemetry at connect.
+const TELEMETRY_REQUEST_TIMEOUT_S: f64 = 5.0;
+/// EXTENDED_SYS_STATE every 0.2 s: landing is confirmed by its landed state.
+const LANDED_STATE_STREAM: Command = Command {
+    what: "EXTENDED_SYS_STATE stream request",
+    id: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+    params: [EXTENDED_SYS_STATE_DATA::ID as f32, 200_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+};
+
+impl Fleet {
+    /// Binds the endpoints, starts the tasks, and waits until every expected system id has sent
+    /// a HEARTBEAT and a GLOBAL_POSITION_INT (PX4 sends positions only with a valid global
+    /// estimate, which global setpoints need). Then asks for what has not arrived yet of
+    /// EXTENDED_SYS_STATE and HOME_POSITION (not fatal). Mission time 0 is the call.
+    pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
+        config.validate()?;
+        let clock = Clock::start(config.speedup);
+        let security = &config.security;
+        let setup = LinkSetup {
+            vehicles: config.vehicles,
+            identity: Identity { system_id: security.system_id, component_id: Identity::COMPONENT_ID },
+            key: security.signing_key.as_ref(),
+            fixed: &security.fixed_routes,
+            lost_after_s: config.lost_after_s,
+            clock,
+        };
+        let link = Link::bind(&config.endpoints, setup).await?;
+        if !link.signed() {
+            tracing::warn!("MAVLink links are not authenticated (no signing key): anyone who can reach the vehicles or this executor can send them commands; routes are pinned at preflight");
+        }
+        let (acks, _) = broadcast::channel(64);
+        let shared = Arc::new(Shared {
+            plausibility: Plausibility::for_fleet_speed(config.security.fleet_speed_mps),
+            last_received_s: AtomicU64::new(0f64.to_bits()),
+            clock,
+            vehicles: (0..config.vehicles).map(|_| Slot::default()).collect(),
+            config,
+            link,
+            notify: Notify::new(),
+            acks,
+            params: broadcast::channel(64).0,
+        });
+        let tasks = Tasks::start(&shared)
+            .map_err(|e| FleetError::Internal(format!("cannot start the setpoint thread: {e}")))?;
+        // From here on, an early return drops `fleet` and so stops the tasks.
+        let fleet = Fleet { shared, _tasks: Arc::new(tasks) };
+        fleet.shared.wait_connected().await?;
+        let mut all = JoinSet::new();
+        for v in 0..fleet.vehicles() {
+            let shared = fleet.shared.clone();
+            all.spawn(async move { shared.complete_telemetry(v).await });
+        }
+        while all.join_next().await.is_some() {}
+        Ok(fleet)
+    }
+}
+
+impl Shared {
+    pub(super) async fn wait_connected(&self) -> Result<(), FleetError> {
+        let ready = |t: &Telemetry| t.has_heartbeat() && t.position.is_some();
+        let all_ready = || self.vehicles.iter().all(|slot| ready(&lock(&slot.telemetry)));
+        if !self.wait_until(self.config.connect_timeout_s, all_ready).await {
+            let missing = self
+                .vehicles
+                .iter()
+                .enumerate()
+                .filter_map(|(v, slot)| {
+                    let t = lock(&slot.telemetry);
+                    let what = match (t.has_heartbeat(), t.position.is_some()) {
+                        (true, true) => return None,
+                        (false, false) => "HEARTBEAT and GLOBAL_POSITION_INT",
+                        (false, true) => "HEARTBEAT",
+                        (true, false) => "GLOBAL_POSITION_INT",
+                    };
+                    Some(Missing { system_id: system_id(v), what })
+                })
+                .collect();
+            return Err(self.connect_error(missing));
+        }
+        for v in 0..self.vehicles.len() {
+            let t = self.telemetry(v);
+            let addr = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
+            let mode = t.mode().map_or_else(String::new, |m| m.to_string());
+            tracing::info!(vehicle = v, system_id = system_id(v), %addr, %mode, "connected");
+            if !t.is_px4 {
+                tracing::warn!(
+                    vehicle = v,
+                    system_id = system_id(v),
+                    "autopilot is not PX4: flight modes are decoded as PX4's"
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Why preflight failed: vehicles whose frames were refused for bad signatures (the wrong
+    /// key), else ones that sent only unsigned frames to a signed link (no key), else the ones
+    /// that did not report.
+    fn connect_error(&self, missing: Vec<Missing>) -> FleetError {
+        let timeout_s = self.config.connect_timeout_s;
+        let refused = |count: fn(&link::Refused) -> u64| -> Vec<(u8, u64)> {
+            missing
+                .iter()
+                .map(|m| (m.system_id, count(&self.link.refused(usize::from(m.system_id) - 1))))
+                .filter(|&(_, n)| n > 0)
+                .collect()
+        };
+        let (unverified, unsigned) = (refused(|r| r.bad_signatures), refused(|r| r.unsigned));
+        if !unverified.is_empty() {
+            FleetError::BadSignatures { timeout_s, vehicles: unverified }
+        } else if !unsigned.is_empty() {
+            FleetError::Unsigned { timeout_s, vehicles: unsigned }
+        } else {
+            FleetError::ConnectTimeout { timeout_s, missing }
+        }
+    }
+
+    /// Makes sure the landed state and home of `vehicle` are known, asking for them if they
+    /// have not arrived yet (PX4 streams both, at low rates and depending on the link's
+    /// MAVLink mode). Not fatal: a refusal is logged, and landing asks for home again.
+    pub(super) async fn complete_telemetry(&self, vehicle: usize) {
+        let requests = [
+            command::run(
+                self,
+                vehicle,
+                LANDED_STATE_STREAM,
+                |t| t.landed_state != LandedState::Undefined,
+                TELEMETRY_REQUEST_TIMEOUT_S,
+            )
+            .await,
+            command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), TELEMETRY_REQUEST_TIMEOUT_S).await,
+        ];
+        for e in requests.into_iter().filter_map(Result::err) {
+            tracing::warn!("{e}");
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! The state the [`Fleet`](super::Fleet) handle, its tasks and its procedures share
+//! ([`Shared`]): the configuration, the clock, the link, each vehicle's [`Slot`] (telemetry,
+//! setpoint stream, command lock), the channels of COMMAND_ACK and PARAM_VALUE, and the
+//! notification of every change; and the waits on it (a condition until a time-out, re-checked
+//! on every change), and when a vehicle counts as lost.
+
+use super::link::Link;
+use super::param;
+use super::plausibility::Plausibility;
+use super::stream::StreamState;
+use super::vehicle::Telemetry;
+use super::{FleetConfig, FleetError};
+use mavlink::dialects::common::COMMAND_ACK_DATA;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use swarm_px4::{lock, system_id, Clock};
+use tokio::sync::{broadcast, Notify};
+
+/// State shared by the [`super::Fleet`] handle and its tasks.
+pub(crate) struct Shared {
+    pub config: FleetConfig,
+    pub clock: Clock,
+    pub link: Link,
+    pub vehicles: Vec<Slot>,
+    /// Woken on every received message and on every lost/found transition.
+    pub notify: Notify,
+    /// Every COMMAND_ACK addressed to the executor, with its vehicle index.
+    pub acks: broadcast::Sender<(usize, COMMAND_ACK_DATA)>,
+    pub params: param::ParamValues,
+    pub plausibility: Plausibility,
+    /// Mission time of the last message from any vehicle (f64 bits).
+    pub last_received_s: AtomicU64,
+}
+
+/// With the whole fleet silent at once, a vehicle is lost only after this much more wall time
+/// (the executor's own stall, not theirs, is the likelier cause).
+pub const STALL_FLOOR_WALL_S: f64 = 2.0;
+
+#[derive(Default)]
+pub(crate) struct Slot {
+    pub telemetry: Mutex<Telemetry>,
+    pub stream: Mutex<StreamState>,
+    /// One command in flight per vehicle.
+    pub command_lock: tokio::sync::Mutex<()>,
+}
+
+impl Shared {
+    pub(super) fn telemetry(&self, vehicle: usize) -> Telemetry {
+        lock(&self.vehicles[vehicle].telemetry).clone()
+    }
+
+    pub(super) fn is_lost(&self, t: &Telemetry) -> bool {
+        let now = self.clock.now_s();
+        t.is_lost(now, self.lost_after_s(now))
+    }
+
+    /// The silence after which a vehicle is lost at `now` (see the module docs).
+    pub(crate) fn lost_after_s(&self, now: f64) -> f64 {
+        let after_s = self.config.lost_after_s;
+        let last = f64::from_bits(self.last_received_s.load(Ordering::Relaxed));
+        match now - last > after_s {
+            true => after_s + STALL_FLOOR_WALL_S * self.clock.speedup(),
+            false => after_s,
+        }
+    }
+
+    pub(super) fn check_index(&self, vehicle: usize) -> Result<(), FleetError> {
+        if vehicle < self.vehicles.len() {
+            Ok(())
+        } else {
+            Err(FleetError::NoSuchVehicle { vehicle, vehicles: self.vehicles.len() })
+        }
+    }
+
+    pub(super) fn lost_error(&self, vehicle: usize) -> FleetError {
+        FleetError::Lost { vehicle, system_id: system_id(vehicle), after_s: self.config.lost_after_s }
+    }
+
+    /// Waits up to `timeout_s` for `f` to hold, re-checking on every change; false on timeout.
+    pub(crate) async fn wait_until(&self, timeout_s: f64, f: impl Fn() -> bool) -> bool {
+        let until = self.clock.now_s() + timeout_s;
+        loop {
+            let notified = self.notify.notified();
+            tokio::pin!(notified);
+            // Registered before the check, so a change in between still wakes us.
+            notified.as_mut().enable();
+            if f() {
+                return true;
+            }
+            let left = until - self.clock.now_s();
+            if left <= 0.0 {
+                return false;
+            }
+            tokio::select! {
+                _ = &mut notified => {}
+                _ = self.clock.sleep(left) => {}
+            }
+        }
+    }
+
+    /// [`Shared::wait_until`] on one vehicle's telemetry and lost flag.
+    pub(super) async fn wait_vehicle(
+        &self,
+        vehicle: usize,
+        timeout_s: f64,
+        f: impl Fn(&Telemetry, bool) -> bool,
+    ) -> bool {
+        self.wait_until(timeout_s, || {
+            let t = lock(&self.vehicles[vehicle].telemetry);
+            f(&t, self.is_lost(&t))
+        })
+        .await
+    }
+}
