@@ -19,13 +19,14 @@
 //!
 //! ## Time
 //! The stub runs a sim clock: `sim_time = wall time since start() × speedup` (see
-//! [`swarm_px4::Clock`], the executor's definition of mission time too). **Every** time in the stub is sim time: physics (fixed 50 Hz steps by
-//! default), telemetry rates, the heartbeat, COM_OF_LOSS_T and the OFFBOARD entry check,
-//! auto-disarm timers, injected latency and fault times. Telemetry rates are per sim second,
-//! so at speedup 10 a 10 Hz stream is 100 messages per wall second; a client streaming
-//! setpoints must stream at > 2 Hz of *sim* time, i.e. > 2·K Hz of wall time. MAVLink
-//! timestamps (`time_boot_ms`, `time_usec`, TIMESYNC) are sim time since start. Every vehicle
-//! reports the speedup as the read-only parameter `SIM_SPEEDUP` ([`params`]).
+//! [`swarm_px4::Clock`], the executor's definition of mission time too). **Every** time in the
+//! stub is sim time: physics (fixed 50 Hz steps by default), telemetry rates, the heartbeat,
+//! COM_OF_LOSS_T and the OFFBOARD entry check, auto-disarm timers, injected latency and fault
+//! times. Telemetry rates are per sim second, so at speedup 10 a 10 Hz stream is 100 messages
+//! per wall second; a client streaming setpoints must stream at > 2 Hz of *sim* time,
+//! i.e. > 2·K Hz of wall time. MAVLink timestamps (`time_boot_ms`, `time_usec`, TIMESYNC) are sim
+//! time since start. Every vehicle reports the speedup as the read-only parameter
+//! `SIM_SPEEDUP` ([`params`]).
 //!
 //! ## Frames
 //! Internally everything is ENU metres in one frame centred on the depot ([`SitlConfig::origin`],
@@ -84,7 +85,7 @@ pub use error::SitlError;
 pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;
 pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
-/// The protocol types in the stub's API (its config's key, its vehicles' modes).
+// The protocol types in the stub's API (its config's key, its vehicles' modes).
 pub use swarm_px4::{signing, FlightMode, KeyError, LandedState, SigningKey};
 pub use world::VehicleState;
 
