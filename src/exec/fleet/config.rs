@@ -5,11 +5,10 @@
 use super::{FleetError, Security};
 use crate::mission::GeoOrigin;
 use std::net::{Ipv4Addr, SocketAddr};
+use swarm_px4::sitl::{MAX_INSTANCES, OFFBOARD_REMOTE_BASE_PORT};
 
-/// PX4 SITL instance `i` sends to UDP port 14540 + i.
-const PX4_SITL_BASE_PORT: u16 = 14540;
 /// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
-pub const PX4_SITL_MAX_VEHICLES: usize = 40;
+pub const PX4_SITL_MAX_VEHICLES: usize = MAX_INSTANCES;
 
 /// Where the fleet listens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,8 +47,10 @@ impl FleetConfig {
     /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
     pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
         // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
-        let endpoints = (0..vehicles.min(usize::from(u16::MAX - PX4_SITL_BASE_PORT)))
-            .map(|i| Endpoint::Udp { listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, PX4_SITL_BASE_PORT + i as u16)) })
+        let endpoints = (0..vehicles.min(usize::from(u16::MAX - OFFBOARD_REMOTE_BASE_PORT)))
+            .map(|i| Endpoint::Udp {
+                listen: SocketAddr::from((Ipv4Addr::UNSPECIFIED, OFFBOARD_REMOTE_BASE_PORT + i as u16)),
+            })
             .collect();
         FleetConfig {
             endpoints,
@@ -97,5 +98,29 @@ impl FleetConfig {
             return bad(format!("origin {o:?} is not a valid position"));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+
+    #[test]
+    fn px4_sitl_layout_and_validation() {
+        let c = FleetConfig::px4_sitl(3, ORIGIN);
+        assert_eq!(c.endpoints[2], Endpoint::Udp { listen: "0.0.0.0:14542".parse().unwrap() });
+        c.validate().unwrap();
+        for bad in [
+            FleetConfig { vehicles: 0, ..c.clone() },
+            FleetConfig { vehicles: 255, ..c.clone() },
+            FleetConfig { endpoints: vec![], ..c.clone() },
+            FleetConfig { speedup: 0.0, ..c.clone() },
+            FleetConfig { setpoint_rate_hz: 5.0, ..c.clone() },
+            FleetConfig { lost_after_s: f64::NAN, ..c.clone() },
+        ] {
+            assert!(matches!(bad.validate(), Err(FleetError::Config(_))), "{bad:?}");
+        }
     }
 }
