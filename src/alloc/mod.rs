@@ -13,4 +13,4 @@ pub mod report;
 pub mod sim;
 
 pub use problem::{distance, AgentId, Choice, Metres, Problem, Seconds, TaskId, TaskSpec};
-pub use sim::{Agent, AgentState, Failure, Mode, Outcome, Sim, SimError, SimEvent, TaskRecord, TaskState};
+pub use sim::{Agent, AgentState, Failure, Mode, Outcome, Policy, Sim, SimError, SimEvent, TaskRecord, TaskState};

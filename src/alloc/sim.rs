@@ -33,9 +33,15 @@
 //! executor, its timeline and its journal consume events instead of diffing states. Offline runs
 //! record nothing (the planners' hot path).
 use super::problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId};
-use crate::policy::Policy;
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
+
+/// Who decides where a free agent goes next: the interface of every planner's policy
+/// (`crate::policy`), and what [`Sim::run`] runs.
+pub trait Policy {
+    /// The choice of `agent`, whose turn it is in `sim`. Must pick an open task or the depot.
+    fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice;
+}
 
 /// How free agents that stand together decide.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

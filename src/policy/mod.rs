@@ -17,12 +17,9 @@ pub mod routes;
 pub mod sample;
 pub mod search;
 
-use crate::alloc::{AgentId, Choice, Sim};
-
-pub trait Policy {
-    /// The choice of `agent`, whose turn it is in `sim`. Must pick an open task or the depot.
-    fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice;
-}
+/// What every policy implements; it belongs to the rules ([`Sim::run`](crate::alloc::Sim::run)
+/// takes one), so it is defined there.
+pub use crate::alloc::Policy;
 
 /// A planner: how `plan`, `bench` and the executor get a schedule.
 #[derive(Debug, Clone)]
