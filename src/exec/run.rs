@@ -47,6 +47,7 @@ use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, TaskId};
 use crate::mission::{Mission, Point};
 use crate::policy::greedy::Greedy;
+use crate::policy::onnx::Model;
 use crate::policy::routes::{FollowPlan, FollowRoutes, Routes};
 use crate::policy::{Plan, PlanOptions, Planner, Policy};
 use crate::view::live::{Frame as LiveFrame, LiveTask, LiveVehicle};
@@ -301,6 +302,12 @@ struct Loop<'m> {
     t0: f64,
     /// Resuming a flight that was airborne at this wall-clock time (Unix ms).
     resume_airborne: Option<u64>,
+}
+
+/// The learned policy's own (greedy-decoded) choice for `agent` in `sim`.
+fn learned_choice(model: &Model, sim: &Sim<'_>, agent: AgentId) -> Result<Choice, ExecError> {
+    let mut sessions = model.sessions(1).map_err(|e| ExecError::Learned(format!("{e:#}")))?;
+    sessions[0].choose(sim, agent).map_err(|e| ExecError::Learned(format!("{e:#}")))
 }
 
 /// Milliseconds since the Unix epoch: the journal's wall-clock times.
@@ -625,7 +632,7 @@ impl<'m> Loop<'m> {
                     let plan = self.replanned(now).await?;
                     FollowPlan::new(&plan.outcome.routes, Greedy::new()).decide(&self.sim, agent)
                 }
-                (None, Planner::Onnx(_)) => self.learned_choice(agent)?,
+                (None, Planner::Onnx(model)) => learned_choice(model, &self.sim, agent)?,
             };
             self.sim.apply(agent, choice)?;
         }
@@ -650,15 +657,6 @@ impl<'m> Loop<'m> {
         let plan = self.planner.replan(&mut self.sim, &options, incumbent).await?;
         self.replan = Some((now, plan.clone()));
         Ok(plan)
-    }
-
-    /// The learned policy's own (greedy-decoded) choice for `agent` now.
-    fn learned_choice(&self, agent: AgentId) -> Result<Choice, ExecError> {
-        let Planner::Onnx(model) = &self.options.planner.planner else {
-            return Err(ExecError::Learned("the planner is not the learned policy".into()));
-        };
-        let mut sessions = model.sessions(1).map_err(|e| ExecError::Learned(format!("{e:#}")))?;
-        sessions[0].choose(&self.sim, agent).map_err(|e| ExecError::Learned(format!("{e:#}")))
     }
 
     /// Gives every vehicle that set off (a decision, or sent along) its leg, to be cleared.
