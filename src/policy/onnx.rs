@@ -91,6 +91,7 @@ impl std::fmt::Display for Backend {
     }
 }
 
+/// One session of a [`Model`]: the network, ready to run, and the observation buffers it reuses.
 pub struct OnnxPolicy {
     session: Session,
     obs: Observation,
@@ -123,8 +124,8 @@ impl OnnxPolicy {
         Ok(OnnxPolicy { session, obs: Observation::default() })
     }
 
-    /// The network's logits for one observation: `tasks` (m + 1) × 5, `agents` n × 6 and `mask`
-    /// m + 1 values, laid out as [`Observation`] does.
+    /// The network's logits for one observation: `tasks` (m + 1) × [`TASK_FEATURES`], `agents`
+    /// n × [`AGENT_FEATURES`] and `mask` m + 1 values, laid out as [`Observation`] does.
     pub fn logits(&mut self, tasks: &[f32], agents: &[f32], mask: &[f32]) -> anyhow::Result<Vec<f32>> {
         self.logits_batch(1, tasks, agents, mask)
     }
