@@ -179,4 +179,33 @@ mod tests {
         assert!(local.outcome.tasks.iter().any(|t| t.finish.is_some()));
         assert_eq!(format!("{:?}", remote.outcome), format!("{:?}", local.outcome));
     }
+
+    #[test]
+    fn a_plan_flown_stays_unless_the_new_one_is_better() {
+        let mission =
+            crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json"))
+                .unwrap();
+        let problem = Problem::from_mission(&mission);
+        let options = PlanOptions {
+            planner: Planner::Greedy,
+            mode: Mode::Independent,
+            budget: std::time::Duration::from_millis(10),
+            seed: 0,
+            threads: 1,
+            samples: 0,
+            with_search: false,
+        };
+        let start = Sim::new(&problem, Mode::Independent);
+        // The same plan as a re-plan would make: as good, so it stays (the same Arc).
+        let flown = Arc::new(plan_from(&start, &options).unwrap());
+        let kept = replan(&start, &options, Some(flown.clone())).unwrap();
+        assert!(Arc::ptr_eq(&kept, &flown));
+        // A plan that sends everyone home at once leaves every task undone: the re-plan wins.
+        let mut idle = (*flown).clone();
+        idle.outcome.routes = vec![Vec::new(); problem.agents];
+        let idle = Arc::new(idle);
+        let replaced = replan(&start, &options, Some(idle.clone())).unwrap();
+        assert!(!Arc::ptr_eq(&replaced, &idle));
+        assert_eq!(format!("{:?}", replaced.outcome), format!("{:?}", flown.outcome));
+    }
 }
