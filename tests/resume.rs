@@ -129,6 +129,25 @@ fn killed_while_the_fleet_goes_home_and_resumed() {
 }
 
 #[test]
+fn a_vehicle_that_rejoined_before_the_crash_is_flown_after_the_resume() {
+    let _turn = one_at_a_time();
+    // Vehicle 4 is silent for 5 s from 40 s: lost, heard again, rejoined; then the crash.
+    let sim_args = ["--offboard-loss-action", "hold", "--dropout", "4@40+5"];
+    let Resumed { exit, log, report, before, entries, stub } =
+        crash_and_resume("rejoined", &sim_args, &[], |j| count(j, "rejoined") >= 1, Duration::ZERO);
+    assert_eq!(count(&before, "lost"), 1, "only vehicle 4 was lost before the crash");
+    assert_eq!(exit, Some(0), "the resumed flight succeeds:\n{log}");
+    each_task_once_by_its_full_coalition(&entries, &report);
+    assert_eq!(report["lost_vehicles"], serde_json::json!([]), "{log}");
+    let after: Vec<&Value> = entries.iter().skip_while(|e| e["event"] != "resumed").collect();
+    assert!(after.iter().any(|e| e["vehicle"] == 4 && e["event"] == "arrival"), "vehicle 4 flew on after the resume");
+    assert_eq!(report["vehicles_landed"], 10);
+    let closest = stub["closest_approach"]["distance_m"].as_f64().unwrap();
+    assert!(closest >= 2.0, "closest approach {closest} m: {}", stub["closest_approach"]);
+    down_and_launched_once(&stub);
+}
+
+#[test]
 fn vehicles_down_before_the_resume_are_not_armed_again_nor_credited() {
     let _turn = one_at_a_time();
     // PX4's default offboard-loss action: Return, so every vehicle flies home and lands; 8 s

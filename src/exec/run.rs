@@ -271,6 +271,39 @@ impl Leg {
     }
 }
 
+/// Whether the executor flies a vehicle. A vehicle out of the mission is lost in the simulator
+/// too, unless it was home already (its work was done; it still has to come down).
+#[derive(Debug)]
+enum Control {
+    Flown,
+    /// Out of the mission: out of OFFBOARD, down while the executor was not running, silent
+    /// and not taken back. It stays out.
+    Out,
+    /// Out for silence in this flight: taken back once heard again, flying and ours to fly.
+    Silent,
+    /// Heard again: being taken back into OFFBOARD.
+    TakingBack(tokio::task::JoinHandle<Result<bool, FleetError>>),
+}
+
+impl Control {
+    fn flown(&self) -> bool {
+        matches!(self, Control::Flown)
+    }
+
+    /// Each vehicle's control when a journal is resumed: its last loss or rejoin says.
+    fn from_journal(entries: &[Entry], vehicles: usize) -> Vec<Control> {
+        let mut control: Vec<Control> = (0..vehicles).map(|_| Control::Flown).collect();
+        for e in entries {
+            match e.record {
+                Record::Lost { vehicle, .. } => control[vehicle] = Control::Out,
+                Record::Rejoined { vehicle, .. } => control[vehicle] = Control::Flown,
+                _ => {}
+            }
+        }
+        control
+    }
+}
+
 struct Loop<'m> {
     mission: &'m Mission,
     problem: &'m Problem,
@@ -281,12 +314,8 @@ struct Loop<'m> {
     /// Where the next tick's clearances start.
     next_to_clear: usize,
     legs: Vec<Option<Leg>>,
-    /// Out of the mission (silent, out of OFFBOARD, down while the executor was not running).
-    lost: Vec<bool>,
-    /// Lost for silence in this flight: may rejoin once heard again.
-    silent: Vec<bool>,
-    /// Take-backs of vehicles that rejoin, in progress.
-    rejoining: Vec<Option<tokio::task::JoinHandle<Result<bool, FleetError>>>>,
+    /// Per vehicle: whether the executor flies it.
+    control: Vec<Control>,
     /// The mission's state, in mission time, and its record.
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
@@ -397,12 +426,7 @@ pub async fn execute(
     };
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.take_off(v)).collect();
     let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
-    let mut lost = vec![false; problem.agents];
-    for e in sim.entries() {
-        if let Record::Lost { vehicle, .. } = e.record {
-            lost[vehicle] = true;
-        }
-    }
+    let control = Control::from_journal(sim.entries(), problem.agents);
     let mut run = Loop {
         mission,
         problem: &problem,
@@ -412,9 +436,7 @@ pub async fn execute(
         airspace: Airspace::new(problem.agents, &options.layers),
         next_to_clear: 0,
         legs: vec![None; problem.agents],
-        lost,
-        silent: vec![false; problem.agents],
-        rejoining: (0..problem.agents).map(|_| None).collect(),
+        control,
         sim,
         planner: &planner,
         follow: options.routes.as_ref().map(|r| r.policy()),
@@ -548,9 +570,8 @@ impl<'m> Loop<'m> {
             // low battery, or a pilot taking over).
             for (v, s) in status.iter().enumerate() {
                 let left_offboard = s.mode != FlightMode::Offboard;
-                if !self.lost[v] && (s.lost || left_offboard) {
-                    self.lost[v] = true;
-                    self.silent[v] = s.lost;
+                if self.control[v].flown() && (s.lost || left_offboard) {
+                    self.control[v] = if s.lost { Control::Silent } else { Control::Out };
                     let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
                     self.sim.lose(AgentId(v), now, why);
                 }
@@ -597,7 +618,10 @@ impl<'m> Loop<'m> {
         for (v, s) in status.iter().enumerate() {
             let Some(Leg { flight: Some(flight), .. }) = self.legs[v] else { continue };
             let leg = self.legs[v].expect("matched");
-            if leg.arrived || self.lost[v] || !matches!(self.sim.agents()[v].state, AgentState::Travelling { .. }) {
+            if leg.arrived
+                || !self.control[v].flown()
+                || !matches!(self.sim.agents()[v].state, AgentState::Travelling { .. })
+            {
                 continue;
             }
             let there = if leg.home {
@@ -664,7 +688,7 @@ impl<'m> Loop<'m> {
         for v in 0..self.problem.agents {
             let agent = &self.sim.agents()[v];
             let travelling = matches!(agent.state, AgentState::Travelling { .. });
-            if !travelling || self.lost[v] || self.legs[v].is_some_and(|l| !l.arrived) {
+            if !travelling || !self.control[v].flown() || self.legs[v].is_some_and(|l| !l.arrived) {
                 continue;
             }
             let leg = match agent.task {
@@ -691,7 +715,7 @@ impl<'m> Loop<'m> {
             }
             let Some(leg) = self.legs[v] else { continue };
             let park = (leg.home && leg.arrived && !leg.parked).then_some(self.airspace.park()).flatten();
-            if (leg.flight.is_some() && park.is_none()) || self.lost[v] || leg.retry > now {
+            if (leg.flight.is_some() && park.is_none()) || !self.control[v].flown() || leg.retry > now {
                 continue;
             }
             // Departing one tick from the clock's now, not the tick's: clearing many flights
@@ -732,7 +756,7 @@ impl<'m> Loop<'m> {
         for (v, taken) in taken.into_iter().enumerate() {
             let agent = &self.sim.agents()[v];
             let (state, task) = (agent.state, agent.task);
-            if self.lost[v] || state == AgentState::Lost {
+            if !self.control[v].flown() || state == AgentState::Lost {
                 continue;
             }
             let here = status[v].position;
@@ -767,7 +791,7 @@ impl<'m> Loop<'m> {
                 }
             };
             if let Some(why) = why {
-                self.lost[v] = true;
+                self.control[v] = Control::Out;
                 self.sim.lose(AgentId(v), now, why);
             }
         }
@@ -807,7 +831,7 @@ impl<'m> Loop<'m> {
             let home = self.home_of(v);
             let at = Enu::new(home.x, home.y, self.options.layers.take_off(v));
             self.hover_where_it_is(v, at, now, "relaunched");
-            self.lost[v] = false;
+            self.control[v] = Control::Flown;
             self.legs[v] = Some(Leg::there(at, false));
             self.sim.rejoin(AgentId(v), now, true);
         }
@@ -820,19 +844,21 @@ impl<'m> Loop<'m> {
     async fn rejoin(&mut self, status: &[VehicleStatus], now: Seconds) {
         for (v, s) in status.iter().enumerate() {
             let ours = matches!(s.mode, FlightMode::Offboard | FlightMode::AutoLoiter);
-            if self.silent[v] && self.rejoining[v].is_none() && !s.lost && s.armed && !s.landed && ours {
+            if matches!(self.control[v], Control::Silent) && !s.lost && s.armed && !s.landed && ours {
                 tracing::info!(vehicle = v, "heard again, flying: taking it back into OFFBOARD");
                 let fleet = self.fleet.clone();
-                self.rejoining[v] = Some(tokio::spawn(async move { fleet.take_back(v).await }));
+                self.control[v] = Control::TakingBack(tokio::spawn(async move { fleet.take_back(v).await }));
             }
-            if !self.rejoining[v].as_ref().is_some_and(|h| h.is_finished()) {
+            let Control::TakingBack(handle) = &mut self.control[v] else { continue };
+            if !handle.is_finished() {
                 continue;
             }
-            let taken = self.rejoining[v].take().expect("checked").await;
-            self.silent[v] = false; // one try: a vehicle that cannot be taken back stays out
+            let taken = handle.await;
+            // One try: a vehicle that cannot be taken back stays out.
+            self.control[v] = Control::Out;
             match taken {
                 Ok(Ok(true)) if !self.fleet.status()[v].lost => {
-                    self.lost[v] = false;
+                    self.control[v] = Control::Flown;
                     let here = self.fleet.status()[v].position;
                     self.hover_where_it_is(v, here, now, "rejoined");
                     self.legs[v] = Some(Leg::there(here, false));
@@ -907,10 +933,9 @@ impl<'m> Loop<'m> {
     fn steer(&mut self) -> Result<(), OutsideFence> {
         for v in 0..self.problem.agents {
             let Some(Leg { flight: Some(flight), .. }) = self.legs[v] else { continue };
-            if self.lost[v] {
-                continue;
+            if self.control[v].flown() {
+                self.send(v, flight)?;
             }
-            self.send(v, flight)?;
         }
         Ok(())
     }
@@ -966,7 +991,7 @@ impl<'m> Loop<'m> {
         // A vehicle out of the mission (silent, or out of OFFBOARD: a PX4 failsafe, a pilot)
         // that was seen on the ground and disarmed is done, not lost: it landed early.
         let (landed_early, lost_vehicles): (Vec<usize>, Vec<usize>) =
-            (0..self.problem.agents).filter(|&v| self.lost[v]).partition(|&v| watch.down_at_s(v).is_some());
+            (0..self.problem.agents).filter(|&v| !self.control[v].flown()).partition(|&v| watch.down_at_s(v).is_some());
         // The loop also ends with every vehicle home or lost while the simulator still runs
         // a task (its whole coalition lost): not done, so not a success.
         let undone: Vec<&str> =
