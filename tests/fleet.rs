@@ -4,8 +4,9 @@
 //! no test binds a fixed port; each runs at 10× speed.
 
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Carrot, Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
-use swarm_exec::mission::GeoOrigin;
+use swarm_exec::exec::fleet::{Carrot, Endpoint, Fleet, FleetConfig, FleetError, FlightMode, Missing};
+use swarm_geo::Enu;
+use swarm_geo::Geodetic;
 use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
 
 const K: f64 = 10.0;
@@ -32,7 +33,7 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
     FleetConfig {
         endpoints,
         vehicles,
-        origin: GeoOrigin { lat: o.lat_deg, lon: o.lon_deg, alt_m: o.alt_m },
+        origin: Geodetic::new(o.lat_deg, o.lon_deg, o.alt_m),
         speedup: K,
         setpoint_rate_hz: 20.0,
         cruise_speed_mps: 5.0,
@@ -80,7 +81,7 @@ async fn arrive(fleet: &Fleet, targets: &[(usize, Enu)], timeout_s: f64) {
 fn assert_airborne_at(fleet: &Fleet, altitudes: &[f64]) {
     for (s, alt) in fleet.status().iter().zip(altitudes) {
         assert!(s.armed && s.mode == FlightMode::Offboard, "{s:?}");
-        assert!((s.position.up - alt).abs() <= 0.5, "vehicle {} at {} m, expected {alt}", s.vehicle, s.position.up);
+        assert!((s.position.up() - alt).abs() <= 0.5, "vehicle {} at {} m, expected {alt}", s.vehicle, s.position.up());
     }
 }
 
@@ -102,7 +103,7 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
             .iter()
             .map(|&(v, t)| {
                 let p = fleet.status()[v].position;
-                Carrot::leg(Enu::new(p.x, p.y, altitudes[v]), t, depart, 5.0)
+                Carrot::leg(p.with_up(altitudes[v]), t, depart, 5.0)
             })
             .collect();
         for (&(v, _), &leg) in targets.iter().zip(&legs) {
@@ -114,7 +115,7 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
             let (now, states) = (fleet.clock().now_s(), sitl.snapshot());
             for (state, leg) in states.iter().zip(&legs) {
                 let (p, carrot) = (state.position_enu_m, leg.at(now).position);
-                worst = worst.max(Enu::new(p.east, p.north, p.up).horizontal_distance(carrot));
+                worst = worst.max(p.horizontal_distance(carrot));
             }
             fleet.clock().sleep(0.2).await;
         }
@@ -124,7 +125,7 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
         // ~0.3 % east-west: 9 cm at 30 m).
         for (state, &(_, t)) in sitl.snapshot().iter().zip(&targets) {
             let p = state.position_enu_m;
-            assert!(Enu::new(p.east, p.north, p.up).distance(t) < 1.0, "stub has {p:?} for {t:?}");
+            assert!(p.distance(t) < 1.0, "stub has {p:?} for {t:?}");
         }
         for s in fleet.stats().vehicles {
             assert!((15.0..=25.0).contains(&s.setpoint_rate_hz), "{s:?}");
@@ -145,7 +146,7 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
         for (state, track) in record.final_states.iter().zip(&record.tracks) {
             assert!(!state.armed && state.landed_state == LandedState::OnGround, "{state:?}");
             assert!((state.position_enu_m - state.home_enu_m).horizontal_norm() < 1.0, "{state:?}");
-            let top = track.samples.iter().map(|s| s.position_enu_m.up).fold(0.0, f64::max);
+            let top = track.samples.iter().map(|s| s.position_enu_m.up()).fold(0.0, f64::max);
             assert!(top > altitudes[track.vehicle] - 0.5, "vehicle {} flew only up to {top} m", track.vehicle);
         }
         assert!(record.min_separation_m().unwrap() > 2.9, "{:?}", record.closest_approach);
@@ -269,7 +270,7 @@ async fn one_socket_carries_every_vehicle() {
         fleet.take_off(&altitudes).await.unwrap();
         assert_airborne_at(&fleet, &altitudes);
         for (state, alt) in sitl.snapshot().iter().zip(altitudes) {
-            assert!((state.position_enu_m.up - alt).abs() < 0.6, "each vehicle got its own setpoints: {state:?}");
+            assert!((state.position_enu_m.up() - alt).abs() < 0.6, "each vehicle got its own setpoints: {state:?}");
         }
         fleet.return_all().await;
         assert!(sitl.snapshot().iter().all(|s| !s.armed && s.landed_state == LandedState::OnGround));

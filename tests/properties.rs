@@ -5,16 +5,16 @@ use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
 use swarm_exec::alloc::observe::Observation;
 use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
-use swarm_exec::mission::Point;
 use swarm_exec::policy::routes::Routes;
 use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
+use swarm_geo::Enu;
 
 fn mission() -> impl Strategy<Value = Problem> {
     (1usize..8, 0usize..12, prop::option::of(1.0f64..20.0)).prop_flat_map(|(agents, tasks, max_wait)| {
         let task = (0.0f64..100.0, 0.0f64..100.0, 1usize..=agents, 0.0f64..30.0)
-            .prop_map(|(x, y, requirement, duration)| TaskSpec { pos: Point { x, y }, requirement, duration });
+            .prop_map(|(x, y, requirement, duration)| TaskSpec { pos: Enu::ground(x, y), requirement, duration });
         (prop::collection::vec(task, tasks), 0.0f64..100.0, 0.0f64..100.0, 0.5f64..10.0)
-            .prop_map(move |(tasks, x, y, speed)| Problem::new(Point { x, y }, tasks, agents, speed, max_wait))
+            .prop_map(move |(tasks, x, y, speed)| Problem::new(Enu::ground(x, y), tasks, agents, speed, max_wait))
     })
 }
 

@@ -8,17 +8,18 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
-use swarm_exec::mission::{self, geodesy, GeoOrigin, Mission};
+use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_geo::{Enu, Geodetic, LocalFrame};
 use swarm_sitl::{start, LandedState, Ports, SitlConfig, SitlHandle};
 
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion};
 
 const K: f64 = 10.0;
-const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 
 /// Two vehicles, three single-vehicle tasks; the attacker fakes vehicle 1 (sysid 2) at `mid`, its first task.
 fn mission() -> Mission {
@@ -96,7 +97,7 @@ fn frame(system_id: u8, sequence: u8, msg: &MavMessage) -> Vec<u8> {
 
 /// What the attacker claims: an armed PX4 in OFFBOARD hovering motionless at `at`.
 fn spoofed_state(at: Enu) -> [MavMessage; 2] {
-    let (lat, lon, alt) = geodesy::enu_to_geodetic(&ORIGIN, &nalgebra::Vector3::new(at.x, at.y, at.up));
+    let g = LocalFrame::new(ORIGIN).to_geodetic(at);
     [
         MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: 6 << 16,
@@ -107,10 +108,10 @@ fn spoofed_state(at: Enu) -> [MavMessage; 2] {
             mavlink_version: 3,
         }),
         MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-            lat: (lat * 1e7).round() as i32,
-            lon: (lon * 1e7).round() as i32,
-            alt: (alt * 1e3).round() as i32,
-            relative_alt: (at.up * 1e3).round() as i32,
+            lat: (g.lat_deg * 1e7).round() as i32,
+            lon: (g.lon_deg * 1e7).round() as i32,
+            alt: (g.alt_m * 1e3).round() as i32,
+            relative_alt: (at.up() * 1e3).round() as i32,
             ..Default::default()
         }),
     ]
@@ -178,7 +179,6 @@ async fn believed_fakes(fleet: Fleet, sitl: &SitlHandle, vehicle: usize, fake: E
     loop {
         let seen = fleet.status()[vehicle].position;
         let real = sitl.snapshot()[vehicle].position_enu_m;
-        let real = Enu::new(real.east, real.north, real.up);
         if seen.distance(fake) < 3.0 && real.distance(fake) > 20.0 {
             believed += 1;
         }

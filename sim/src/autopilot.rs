@@ -9,12 +9,12 @@
 //! Messages addressed to another system, or to a component other than 0 (all) or 1
 //! (autopilot), are ignored. Commands the stub does not know get MAV_RESULT_UNSUPPORTED.
 
-use crate::geo::{Enu, GeoPoint, LocalTangentPlane};
 use crate::params;
 use crate::telemetry::{autopilot_version, home_position, Stream, StreamScheduler};
 use crate::vehicle::{CommandResult, HeadingRad, Setpoint, Vehicle};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message, MessageData};
+use swarm_geo::{Enu, Geodetic, MapProjection};
 use swarm_px4::{FlightMode, AUTOPILOT_COMPONENT_ID};
 
 /// MAV_CMD_COMPONENT_ARM_DISARM param2 magic that forces (dis)arming.
@@ -32,20 +32,14 @@ struct Command {
 pub(crate) struct Autopilot {
     vehicle: Vehicle,
     system_id: u8,
-    plane: LocalTangentPlane,
+    plane: MapProjection,
     streams: StreamScheduler,
     /// The stub's time acceleration, reported as SIM_SPEEDUP.
     speedup: f64,
 }
 
 impl Autopilot {
-    pub fn new(
-        system_id: u8,
-        vehicle: Vehicle,
-        plane: LocalTangentPlane,
-        streams: StreamScheduler,
-        speedup: f64,
-    ) -> Self {
+    pub fn new(system_id: u8, vehicle: Vehicle, plane: MapProjection, streams: StreamScheduler, speedup: f64) -> Self {
         Self { vehicle, system_id, plane, streams, speedup }
     }
 
@@ -150,9 +144,9 @@ impl Autopilot {
             MavCmd::MAV_CMD_NAV_TAKEOFF => {
                 let up = cmd.altitude.is_finite().then(|| {
                     if cmd.altitude_relative {
-                        self.vehicle.home().up + f64::from(cmd.altitude)
+                        self.vehicle.home().up() + f64::from(cmd.altitude)
                     } else {
-                        f64::from(cmd.altitude) - self.plane.reference().alt_m
+                        f64::from(cmd.altitude) - self.plane.origin().alt_m
                     }
                 });
                 self.vehicle.takeoff(up).into()
@@ -254,7 +248,7 @@ impl Autopilot {
     // MAV_FRAME_*_INT are deprecated synonyms of the plain frames that clients still send.
     #[allow(deprecated)]
     fn global_setpoint(&mut self, sp: &SET_POSITION_TARGET_GLOBAL_INT_DATA) {
-        let home_alt_amsl = self.plane.reference().alt_m + self.vehicle.home().up;
+        let home_alt_amsl = self.plane.origin().alt_m + self.vehicle.home().up();
         let alt_offset = match sp.coordinate_frame {
             MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => 0.0,
             MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => home_alt_amsl,
@@ -266,7 +260,7 @@ impl Autopilot {
         let plane = self.plane;
         let position = || {
             sp.alt.is_finite().then(|| {
-                plane.to_enu(GeoPoint::new(
+                plane.to_enu(Geodetic::new(
                     f64::from(sp.lat_int) * 1e-7,
                     f64::from(sp.lon_int) * 1e-7,
                     f64::from(sp.alt) + alt_offset,
@@ -396,7 +390,7 @@ mod tests {
     const DT: f64 = 0.02;
 
     fn autopilot() -> Autopilot {
-        let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
+        let plane = MapProjection::new(Geodetic::PX4_SITL_HOME);
         let vehicle = Vehicle::new(VehicleParams::default(), Enu::new(3.0, 0.0, 0.0));
         Autopilot::new(1, vehicle, plane, StreamScheduler::new(&TelemetryRates::default(), 0.0), 1.0)
     }
@@ -493,7 +487,7 @@ mod tests {
         });
         assert_eq!(ack(&ap.handle(GCS, &takeoff)).result, MavResult::MAV_RESULT_ACCEPTED);
         run(&mut ap, 10.0);
-        assert!((ap.vehicle().position().up - 7.0).abs() < 0.15, "{:?}", ap.vehicle().position());
+        assert!((ap.vehicle().position().up() - 7.0).abs() < 0.15, "{:?}", ap.vehicle().position());
     }
 
     #[test]
@@ -503,7 +497,7 @@ mod tests {
         ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_NAV_TAKEOFF, [f32::NAN; 7]));
         run(&mut ap, 5.0);
         let target = Enu::new(-10.0, 20.0, 6.0);
-        let geo = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT).to_geo(target);
+        let geo = MapProjection::new(Geodetic::PX4_SITL_HOME).to_geodetic(target);
         let setpoint = MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
             lat_int: (geo.lat_deg * 1e7).round() as i32,
             lon_int: (geo.lon_deg * 1e7).round() as i32,
@@ -553,7 +547,7 @@ mod tests {
             ap.handle(GCS, &setpoint(f64::from(i) * DT));
             ap.vehicle_mut().step(DT);
         }
-        80.0 - (ap.vehicle().position() - ap.vehicle().home()).north
+        80.0 - (ap.vehicle().position() - ap.vehicle().home()).north()
     }
 
     #[test]

@@ -6,10 +6,10 @@
 
 use crate::config::{Fault, OffboardLossAction, Ports, SitlConfig, VehicleParams};
 use crate::error::SitlError;
-use crate::geo::GeoPoint;
 use std::net::IpAddr;
 use std::path::PathBuf;
 use std::str::FromStr;
+use swarm_geo::Geodetic;
 
 /// `VEH@T`: vehicle index and sim time in seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,11 +35,11 @@ fn parse_dropout(s: &str) -> Result<(VehicleAt, f64), String> {
     Ok((at.parse()?, d.trim().parse().map_err(|e| format!("duration {d:?}: {e}"))?))
 }
 
-fn parse_geo(s: &str) -> Result<GeoPoint, String> {
+fn parse_geo(s: &str) -> Result<Geodetic, String> {
     let parts: Vec<f64> =
         s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))).collect::<Result<_, _>>()?;
     match parts[..] {
-        [lat, lon, alt] => Ok(GeoPoint::new(lat, lon, alt)),
+        [lat, lon, alt] => Ok(Geodetic::new(lat, lon, alt)),
         _ => Err(format!("expected LAT,LON,ALT_AMSL, got {s:?}")),
     }
 }
@@ -89,7 +89,7 @@ pub struct SimArgs {
     pub failsafe_hold_s: f64,
     /// Depot position LAT,LON,ALT_AMSL (degrees, degrees, metres).
     #[arg(long, value_parser = parse_geo, default_value = "47.397742,8.545594,488")]
-    pub origin: GeoPoint,
+    pub origin: Geodetic,
     /// Spacing of the spawn grid around the depot (m).
     #[arg(long, default_value_t = 3.0)]
     pub spawn_spacing_m: f64,
@@ -327,7 +327,7 @@ mod tests {
         assert_eq!(c.vehicles, 3);
         assert_eq!(c.speedup, 4.0);
         assert_eq!(c.telemetry.attitude_hz, 10.0);
-        assert_eq!(c.origin, GeoPoint::new(1.0, 2.0, 3.0));
+        assert_eq!(c.origin, Geodetic::new(1.0, 2.0, 3.0));
         assert_eq!(
             c.faults,
             vec![

@@ -5,8 +5,8 @@
 //! here is in **sim** time (see the crate docs on time acceleration).
 
 use crate::error::SitlError;
-use crate::geo::GeoPoint;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_geo::Geodetic;
 use swarm_px4::{sitl, FlightMode};
 
 /// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on one ephemeral
@@ -22,7 +22,7 @@ pub struct SitlConfig {
     /// The sockets' layout and ports.
     pub ports: Ports,
     /// Depot: the geodetic anchor of the common ENU frame; vehicles spawn around it on the ground.
-    pub origin: GeoPoint,
+    pub origin: Geodetic,
     /// Grid spacing of the spawn points (metres); no two vehicles start closer than this.
     pub spawn_spacing_m: f64,
     /// Per-vehicle flight parameters (same for all vehicles).
@@ -54,7 +54,7 @@ impl Default for SitlConfig {
             speedup: 1.0,
             host: IpAddr::V4(Ipv4Addr::LOCALHOST),
             ports: Ports::EPHEMERAL,
-            origin: GeoPoint::PX4_SITL_DEFAULT,
+            origin: Geodetic::PX4_SITL_HOME,
             spawn_spacing_m: 3.0,
             vehicle: VehicleParams::default(),
             telemetry: TelemetryRates::default(),

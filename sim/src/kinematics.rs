@@ -21,7 +21,7 @@
 //! parameters do. The ground is the plane `up = 0`.
 
 use crate::config::VehicleParams;
-use crate::geo::Enu;
+use swarm_geo::Enu;
 
 /// Standard gravity, for a vehicle disarmed in the air.
 const GRAVITY_MPS2: f64 = 9.81;
@@ -52,7 +52,10 @@ pub(crate) struct MotionTarget {
 
 impl MotionTarget {
     pub fn position(p: Enu) -> Self {
-        Self { horizontal: Horizontal::Position { east: p.east, north: p.north }, vertical: Vertical::Position(p.up) }
+        Self {
+            horizontal: Horizontal::Position { east: p.east(), north: p.north() },
+            vertical: Vertical::Position(p.up()),
+        }
     }
 }
 
@@ -94,7 +97,7 @@ impl PointMass {
     pub fn step(&mut self, target: &MotionTarget, p: &VehicleParams, dt: f64) {
         let (de, dn) = match target.horizontal {
             Horizontal::Position { east, north } => {
-                let (ex, nx) = (east - self.position.east, north - self.position.north);
+                let (ex, nx) = (east - self.position.east(), north - self.position.north());
                 let dist = ex.hypot(nx);
                 let speed = braking_speed(dist, p.max_h_accel_mps2, dt).min(p.max_h_speed_mps);
                 if dist > 0.0 {
@@ -111,7 +114,7 @@ impl PointMass {
         };
         let desired_up = match target.vertical {
             Vertical::Position(up) => {
-                let err = up - self.position.up;
+                let err = up - self.position.up();
                 let limit = if err >= 0.0 { p.max_up_speed_mps } else { p.max_down_speed_mps };
                 err.signum() * braking_speed(err.abs(), p.max_v_accel_mps2, dt).min(limit)
             }
@@ -119,7 +122,7 @@ impl PointMass {
         };
 
         // Acceleration-limited velocity change, horizontal as a vector.
-        let (mut ae, mut an) = (de - self.velocity.east, dn - self.velocity.north);
+        let (mut ae, mut an) = (de - self.velocity.east(), dn - self.velocity.north());
         let h_change = ae.hypot(an);
         let h_max = p.max_h_accel_mps2 * dt;
         if h_change > h_max {
@@ -127,8 +130,8 @@ impl PointMass {
             an *= h_max / h_change;
         }
         let v_max = p.max_v_accel_mps2 * dt;
-        let au = (desired_up - self.velocity.up).clamp(-v_max, v_max);
-        self.velocity = Enu::new(self.velocity.east + ae, self.velocity.north + an, self.velocity.up + au);
+        let au = (desired_up - self.velocity.up()).clamp(-v_max, v_max);
+        self.velocity = Enu::new(self.velocity.east() + ae, self.velocity.north() + an, self.velocity.up() + au);
         self.integrate(dt);
     }
 
@@ -136,40 +139,39 @@ impl PointMass {
     pub fn track(&mut self, sp: &Setpoint, p: &VehicleParams, dt: f64) {
         let from_position = sp.position.map_or(Enu::ZERO, |at| {
             let error = at - self.position;
-            Enu::new(p.xy_pos_gain * error.east, p.xy_pos_gain * error.north, p.z_pos_gain * error.up)
+            Enu::new(p.xy_pos_gain * error.east(), p.xy_pos_gain * error.north(), p.z_pos_gain * error.up())
         });
         let (east, north) = constrain_xy(
-            (from_position.east, from_position.north),
-            (sp.velocity.east, sp.velocity.north),
+            (from_position.east(), from_position.north()),
+            (sp.velocity.east(), sp.velocity.north()),
             p.max_h_speed_mps,
         );
-        let up = (from_position.up + sp.velocity.up).clamp(-p.max_down_speed_mps, p.max_up_speed_mps);
+        let up = (from_position.up() + sp.velocity.up()).clamp(-p.max_down_speed_mps, p.max_up_speed_mps);
         let error = Enu::new(east, north, up) - self.velocity;
         let mut accel = sp.acceleration
-            + Enu::new(p.xy_vel_gain * error.east, p.xy_vel_gain * error.north, p.z_vel_gain * error.up);
+            + Enu::new(p.xy_vel_gain * error.east(), p.xy_vel_gain * error.north(), p.z_vel_gain * error.up());
         let h_limit = GRAVITY_MPS2 * p.max_tilt_deg.to_radians().tan();
         let h = accel.horizontal_norm();
         if h > h_limit {
-            accel.east *= h_limit / h;
-            accel.north *= h_limit / h;
+            accel = (accel.horizontal() * (h_limit / h)).with_up(accel.up());
         }
-        accel.up = accel.up.clamp(-p.max_v_accel_mps2, p.max_v_accel_mps2);
+        accel = accel.with_up(accel.up().clamp(-p.max_v_accel_mps2, p.max_v_accel_mps2));
         self.velocity = self.velocity + accel * dt;
         self.integrate(dt);
     }
 
     /// Unpowered: falls under gravity, keeping its horizontal velocity, until the ground.
     pub fn fall(&mut self, dt: f64) {
-        self.velocity.up -= GRAVITY_MPS2 * dt;
+        self.velocity = self.velocity - Enu::new(0.0, 0.0, GRAVITY_MPS2 * dt);
         self.integrate(dt);
     }
 
     fn integrate(&mut self, dt: f64) {
         self.position = self.position + self.velocity * dt;
-        if self.position.up <= 0.0 {
+        if self.position.up() <= 0.0 {
             // Touchdown: the ground stops all motion.
-            self.position.up = 0.0;
-            if self.velocity.up < 0.0 {
+            self.position = self.position.horizontal();
+            if self.velocity.up() < 0.0 {
                 self.velocity = Enu::ZERO;
             }
         }
@@ -208,9 +210,13 @@ fn braking_speed(dist: f64, accel: f64, dt: f64) -> f64 {
 pub(crate) fn stopping_point(position: Enu, velocity: Enu, p: &VehicleParams) -> Enu {
     let h_speed = velocity.horizontal_norm();
     let h_dist = h_speed * h_speed / (2.0 * BRAKING_MARGIN * p.max_h_accel_mps2);
-    let v_dist = velocity.up * velocity.up / (2.0 * BRAKING_MARGIN * p.max_v_accel_mps2);
+    let v_dist = velocity.up() * velocity.up() / (2.0 * BRAKING_MARGIN * p.max_v_accel_mps2);
     let h = if h_speed > 0.0 { velocity.horizontal() * (h_dist / h_speed) } else { Enu::ZERO };
-    Enu::new(position.east + h.east, position.north + h.north, (position.up + velocity.up.signum() * v_dist).max(0.0))
+    Enu::new(
+        position.east() + h.east(),
+        position.north() + h.north(),
+        (position.up() + velocity.up().signum() * v_dist).max(0.0),
+    )
 }
 
 #[cfg(test)]
@@ -231,9 +237,9 @@ mod tests {
             body.step(&target, &p, DT);
             let dv = body.velocity - before;
             assert!(dv.horizontal_norm() <= p.max_h_accel_mps2 * DT + 1e-9);
-            assert!(dv.up.abs() <= p.max_v_accel_mps2 * DT + 1e-9);
+            assert!(dv.up().abs() <= p.max_v_accel_mps2 * DT + 1e-9);
             max_h = max_h.max(body.velocity.horizontal_norm());
-            max_up = max_up.max(body.velocity.up);
+            max_up = max_up.max(body.velocity.up());
         }
         assert!(max_h <= p.max_h_speed_mps + 1e-9 && max_h > p.max_h_speed_mps - 0.01, "{max_h}");
         assert!(max_up <= p.max_up_speed_mps + 1e-9, "{max_up}");
@@ -248,9 +254,9 @@ mod tests {
         let target = MotionTarget::position(Enu::new(0.0, 0.0, 0.0));
         for _ in 0..(60.0 / DT) as usize {
             body.step(&target, &p, DT);
-            assert!(body.velocity.up >= -p.max_down_speed_mps - 1e-9);
+            assert!(body.velocity.up() >= -p.max_down_speed_mps - 1e-9);
         }
-        assert!(body.position.up.abs() < 1e-6);
+        assert!(body.position.up().abs() < 1e-6);
     }
 
     /// Follows a carrot moving east at `speed` for 60 s (after 1 s at rest); the distance
@@ -265,7 +271,7 @@ mod tests {
             let sp = Setpoint { position: Some(Enu::new(speed * t, 0.0, 20.0)), velocity, acceleration: Enu::ZERO };
             body.track(&sp, &p, DT);
         }
-        speed * 60.0 - body.position.east
+        speed * 60.0 - body.position.east()
     }
 
     #[test]
@@ -302,9 +308,9 @@ mod tests {
             body.track(&sp, &p, DT);
             let dv = body.velocity - before;
             assert!(dv.horizontal_norm() <= tilt_accel * DT + 1e-9);
-            assert!(dv.up.abs() <= p.max_v_accel_mps2 * DT + 1e-9);
+            assert!(dv.up().abs() <= p.max_v_accel_mps2 * DT + 1e-9);
             max_h = max_h.max(body.velocity.horizontal_norm());
-            max_up = max_up.max(body.velocity.up);
+            max_up = max_up.max(body.velocity.up());
         }
         assert!(max_h <= p.max_h_speed_mps + 0.05 && max_h > p.max_h_speed_mps - 0.05, "{max_h}");
         assert!(max_up <= p.max_up_speed_mps + 0.05, "{max_up}");
@@ -325,7 +331,7 @@ mod tests {
         for _ in 0..100 {
             body.fall(DT);
         }
-        assert_eq!(body.position.up, 0.0);
+        assert_eq!(body.position.up(), 0.0);
         assert_eq!(body.velocity, Enu::ZERO);
     }
 
@@ -333,7 +339,7 @@ mod tests {
     fn stopping_point_is_ahead_of_a_moving_vehicle() {
         let p = VehicleParams::default();
         let stop = stopping_point(Enu::new(0.0, 0.0, 10.0), Enu::new(6.0, 0.0, 0.0), &p);
-        assert!((stop.east - 36.0 / (2.0 * BRAKING_MARGIN * 3.0)).abs() < 1e-9);
-        assert_eq!(stop.up, 10.0);
+        assert!((stop.east() - 36.0 / (2.0 * BRAKING_MARGIN * 3.0)).abs() < 1e-9);
+        assert_eq!(stop.up(), 10.0);
     }
 }

@@ -30,7 +30,7 @@
 //!
 //! ## Frames
 //! Internally everything is ENU metres in one frame centred on the depot ([`SitlConfig::origin`],
-//! ground at `up = 0`), converted to geodetic with PX4's own map projection ([`geo`]). Vehicles
+//! ground at `up = 0`), converted to geodetic with PX4's own map projection (`swarm_geo::MapProjection`). Vehicles
 //! spawn on a grid around the depot ([`world::spawn_points`]); each vehicle's local NED origin
 //! and home is its spawn point, as in PX4. NED exists only in MAVLink messages.
 //!
@@ -70,7 +70,6 @@ pub mod autopilot;
 pub mod cli;
 pub mod config;
 pub mod error;
-pub mod geo;
 pub mod kinematics;
 pub mod link;
 pub mod params;
@@ -82,7 +81,6 @@ pub mod world;
 pub use cli::{run_cli, SimArgs};
 pub use config::{Fault, OffboardLossAction, Ports, SitlConfig, TelemetryRates, VehicleParams};
 pub use error::SitlError;
-pub use geo::{Enu, GeoPoint, LocalTangentPlane};
 pub use link::VehicleEndpoint;
 pub use record::{ClosestApproach, SitlRecord, Track, TrackSample};
 // The protocol types in the stub's API (its config's key, its vehicles' modes).

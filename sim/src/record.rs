@@ -5,10 +5,10 @@
 //! times in sim seconds.
 
 use crate::error::SitlError;
-use crate::geo::{Enu, GeoPoint};
 use crate::world::VehicleState;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use swarm_geo::{Enu, Geodetic};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackSample {
@@ -39,7 +39,7 @@ pub struct ClosestApproach {
 pub struct SitlRecord {
     pub vehicles: usize,
     pub speedup: f64,
-    pub origin: GeoPoint,
+    pub origin: Geodetic,
     pub sim_duration_s: f64,
     /// `None` when no two vehicles were airborne at the same time.
     pub closest_approach: Option<ClosestApproach>,

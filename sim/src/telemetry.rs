@@ -11,10 +11,10 @@
 //! a point mass has no tilt to report.
 
 use crate::config::TelemetryRates;
-use crate::geo::LocalTangentPlane;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
+use swarm_geo::MapProjection;
 
 /// Reported battery: a 4S LiPo of this nominal capacity (only used for mAh figures).
 const BATTERY_CAPACITY_MAH: f64 = 5000.0;
@@ -80,7 +80,7 @@ impl Stream {
         }
     }
 
-    pub fn build(self, v: &Vehicle, plane: &LocalTangentPlane) -> MavMessage {
+    pub fn build(self, v: &Vehicle, plane: &MapProjection) -> MavMessage {
         match self {
             Stream::Heartbeat => heartbeat(v),
             Stream::GlobalPositionInt => global_position_int(v, plane),
@@ -205,15 +205,15 @@ fn cm_per_s(v: f64) -> i16 {
     (v * 100.0).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
 }
 
-pub(crate) fn global_position_int(v: &Vehicle, plane: &LocalTangentPlane) -> MavMessage {
-    let geo = plane.to_geo(v.position());
+pub(crate) fn global_position_int(v: &Vehicle, plane: &MapProjection) -> MavMessage {
+    let geo = plane.to_geodetic(v.position());
     let [vn, ve, vd] = v.velocity().to_ned();
     MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
         time_boot_ms: time_boot_ms(v),
         lat: (geo.lat_deg * 1e7).round() as i32,
         lon: (geo.lon_deg * 1e7).round() as i32,
         alt: (geo.alt_m * 1000.0).round() as i32,
-        relative_alt: ((v.position().up - v.home().up) * 1000.0).round() as i32,
+        relative_alt: ((v.position().up() - v.home().up()) * 1000.0).round() as i32,
         vx: cm_per_s(vn),
         vy: cm_per_s(ve),
         vz: cm_per_s(vd),
@@ -287,8 +287,8 @@ pub(crate) fn sys_status(v: &Vehicle) -> MavMessage {
     })
 }
 
-pub(crate) fn home_position(v: &Vehicle, plane: &LocalTangentPlane) -> MavMessage {
-    let geo = plane.to_geo(v.home());
+pub(crate) fn home_position(v: &Vehicle, plane: &MapProjection) -> MavMessage {
+    let geo = plane.to_geodetic(v.home());
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
         latitude: (geo.lat_deg * 1e7).round() as i32,
         longitude: (geo.lon_deg * 1e7).round() as i32,
@@ -368,7 +368,7 @@ pub(crate) fn autopilot_version(system_id: u8) -> MavMessage {
 mod tests {
     use super::*;
     use crate::config::VehicleParams;
-    use crate::geo::{Enu, GeoPoint};
+    use swarm_geo::{Enu, Geodetic};
 
     #[test]
     fn heartbeat_fields_follow_px4() {
@@ -388,7 +388,7 @@ mod tests {
 
     #[test]
     fn global_position_scaling() {
-        let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
+        let plane = MapProjection::new(Geodetic::PX4_SITL_HOME);
         let v = Vehicle::new(VehicleParams::default(), Enu::new(0.0, 0.0, 0.0));
         let MavMessage::GLOBAL_POSITION_INT(g) = global_position_int(&v, &plane) else { unreachable!() };
         assert_eq!(g.lat, 473977420);

@@ -24,10 +24,10 @@
 //!   after that until touchdown.
 
 use crate::config::{OffboardLossAction, VehicleParams};
-use crate::geo::Enu;
 pub use crate::kinematics::Setpoint;
 use crate::kinematics::{stopping_point, Horizontal, MotionTarget, PointMass, Vertical};
 use std::f64::consts::{PI, TAU};
+use swarm_geo::Enu;
 use swarm_px4::{FlightMode, LandedState};
 
 /// A vehicle counts as touching the ground below this height (m).
@@ -335,15 +335,15 @@ impl Vehicle {
             return CommandResult::Denied("Takeoff denied: battery failsafe active");
         }
         let p = self.body.position;
-        let up = up.unwrap_or(self.home.up + self.params.takeoff_alt_m);
-        if up <= p.up + ALTITUDE_REACHED_M && self.on_ground {
+        let up = up.unwrap_or(self.home.up() + self.params.takeoff_alt_m);
+        if up <= p.up() + ALTITUDE_REACHED_M && self.on_ground {
             return CommandResult::Denied("Takeoff denied: altitude not above ground");
         }
         // In the air, a takeoff to below the current altitude just holds (it never descends).
-        let up = up.max(p.up);
+        let up = up.max(p.up());
         self.offboard_failsafe_since_s = None;
         self.mode = FlightMode::AutoTakeoff;
-        self.guidance = Guidance::Takeoff { east: p.east, north: p.north, up };
+        self.guidance = Guidance::Takeoff { east: p.east(), north: p.north(), up };
         CommandResult::Accepted
     }
 
@@ -379,9 +379,9 @@ impl Vehicle {
             match mode {
                 FlightMode::Offboard => Guidance::Offboard,
                 FlightMode::AutoRtl => {
-                    Guidance::RtlClimb { up: (self.home.up + self.params.rtl_return_alt_m).max(p.up) }
+                    Guidance::RtlClimb { up: (self.home.up() + self.params.rtl_return_alt_m).max(p.up()) }
                 }
-                FlightMode::AutoLand => Guidance::Descend { east: p.east, north: p.north },
+                FlightMode::AutoLand => Guidance::Descend { east: p.east(), north: p.north() },
                 // Hold, and the modes `set_mode` refuses before getting here.
                 _ => Guidance::Hold(stopping_point(p, self.body.velocity, &self.params)),
             }
@@ -410,7 +410,7 @@ impl Vehicle {
         }
 
         let was_on_ground = self.on_ground;
-        self.on_ground = self.body.position.up <= GROUND_CONTACT_M && self.body.velocity.up <= 0.0;
+        self.on_ground = self.body.position.up() <= GROUND_CONTACT_M && self.body.velocity.up() <= 0.0;
         if !self.on_ground {
             self.flew_since_arming |= self.armed;
             self.touchdown_at_s = None;
@@ -462,14 +462,14 @@ impl Vehicle {
         let p = self.body.position;
         let auto = Control::Auto;
         match self.guidance {
-            Guidance::Ground => auto(MotionTarget::position(Enu::new(p.east, p.north, 0.0))),
+            Guidance::Ground => auto(MotionTarget::position(p.with_up(0.0))),
             Guidance::Hold(at) => auto(MotionTarget::position(at)),
             Guidance::Takeoff { east, north, up } => auto(MotionTarget::position(Enu::new(east, north, up))),
             Guidance::RtlClimb { up } => auto(MotionTarget {
                 horizontal: Horizontal::Velocity { east: 0.0, north: 0.0 },
                 vertical: Vertical::Position(up),
             }),
-            Guidance::RtlReturn { up } => auto(MotionTarget::position(Enu::new(self.home.east, self.home.north, up))),
+            Guidance::RtlReturn { up } => auto(MotionTarget::position(self.home.with_up(up))),
             Guidance::Descend { east, north } => auto(MotionTarget {
                 horizontal: Horizontal::Position { east, north },
                 vertical: Vertical::Velocity(-self.params.land_speed_mps),
@@ -499,17 +499,17 @@ impl Vehicle {
     fn complete_guidance_phase(&mut self) {
         let p = self.body.position;
         match self.guidance {
-            Guidance::Takeoff { up, .. } if (p.up - up).abs() < ALTITUDE_REACHED_M && !self.on_ground => {
+            Guidance::Takeoff { up, .. } if (p.up() - up).abs() < ALTITUDE_REACHED_M && !self.on_ground => {
                 self.enter(FlightMode::AutoLoiter);
             }
-            Guidance::RtlClimb { up } if p.up >= up - ALTITUDE_REACHED_M => {
+            Guidance::RtlClimb { up } if p.up() >= up - ALTITUDE_REACHED_M => {
                 self.guidance = Guidance::RtlReturn { up };
             }
             Guidance::RtlReturn { .. }
                 if (p - self.home).horizontal_norm() < HOME_REACHED_M
                     && self.body.velocity.horizontal_norm() < HOME_REACHED_SPEED_MPS =>
             {
-                self.guidance = Guidance::Descend { east: self.home.east, north: self.home.north };
+                self.guidance = Guidance::Descend { east: self.home.east(), north: self.home.north() };
             }
             _ => {}
         }
@@ -583,11 +583,11 @@ mod tests {
         run(&mut v, 10.0);
         assert_eq!(v.mode(), FlightMode::AutoLoiter);
         assert_eq!(v.landed_state(), LandedState::InAir);
-        assert!((v.position().up - 2.5).abs() < 0.15, "{:?}", v.position());
+        assert!((v.position().up() - 2.5).abs() < 0.15, "{:?}", v.position());
         assert!((v.position() - v.home()).horizontal_norm() < 1e-6, "takeoff is vertical");
         run(&mut v, 30.0);
         assert!(v.armed(), "no auto-disarm in the air");
-        assert!((v.position().up - 2.5).abs() < 0.15);
+        assert!((v.position().up() - 2.5).abs() < 0.15);
     }
 
     #[test]
@@ -604,13 +604,13 @@ mod tests {
         assert_eq!(v.takeoff(Some(3.0)), CommandResult::Accepted);
         run(&mut v, 1.0);
         assert_eq!(v.mode(), FlightMode::AutoLoiter);
-        assert!((v.position().up - 10.0).abs() < 0.15);
+        assert!((v.position().up() - 10.0).abs() < 0.15);
     }
 
     #[test]
     fn offboard_can_land_and_take_off_again() {
         let mut v = airborne(5.0);
-        let ground = Enu::new(v.home().east, v.home().north, 0.0);
+        let ground = v.home().horizontal();
         stream(&mut v, ground, 20.0, 1.0);
         assert_eq!(v.set_mode(FlightMode::Offboard), CommandResult::Accepted);
         let mut t = 0.0;
@@ -623,7 +623,7 @@ mod tests {
         assert!(v.armed(), "within COM_DISARM_LAND");
         let up = ground + Enu::new(0.0, 0.0, 4.0);
         stream(&mut v, up, 20.0, 5.0);
-        assert!((v.position().up - 4.0).abs() < 0.05, "{:?}", v.position());
+        assert!((v.position().up() - 4.0).abs() < 0.05, "{:?}", v.position());
     }
 
     #[test]
@@ -778,7 +778,7 @@ mod tests {
         let mut v = airborne(10.0);
         v.land();
         run(&mut v, 3.0);
-        assert!((v.velocity().up + 0.7).abs() < 1e-6, "{:?}", v.velocity());
+        assert!((v.velocity().up() + 0.7).abs() < 1e-6, "{:?}", v.velocity());
         run(&mut v, 20.0);
         assert_eq!(v.landed_state(), LandedState::OnGround);
     }
@@ -792,7 +792,7 @@ mod tests {
         stream(&mut v, away, 20.0, 20.0);
         assert_eq!(v.return_to_launch(), CommandResult::Accepted);
         run(&mut v, 8.0);
-        assert!(v.position().up > 29.0, "climbs to RTL_RETURN_ALT first: {:?}", v.position());
+        assert!(v.position().up() > 29.0, "climbs to RTL_RETURN_ALT first: {:?}", v.position());
         run(&mut v, 80.0);
         assert_eq!(v.landed_state(), LandedState::OnGround);
         assert!((v.position() - v.home()).horizontal_norm() < 0.5);
@@ -842,8 +842,8 @@ mod tests {
             v.offboard_setpoint(Setpoint::velocity(Enu::new(50.0, 0.0, 10.0)), Some(PI / 2.0));
             v.step(DT);
         }
-        assert!((v.velocity().east - v.params().max_h_speed_mps).abs() < 1e-6, "{:?}", v.velocity());
-        assert!((v.velocity().up - v.params().max_up_speed_mps).abs() < 1e-6);
+        assert!((v.velocity().east() - v.params().max_h_speed_mps).abs() < 1e-6, "{:?}", v.velocity());
+        assert!((v.velocity().up() - v.params().max_up_speed_mps).abs() < 1e-6);
         assert!((v.heading() - PI / 2.0).abs() < 1e-6, "turned east");
     }
 }

@@ -7,13 +7,13 @@
 
 use crate::autopilot::Autopilot;
 use crate::config::{Fault, SitlConfig};
-use crate::geo::{Enu, GeoPoint, LocalTangentPlane};
 use crate::record::Recorder;
 use crate::telemetry::StreamScheduler;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
 use serde::{Deserialize, Serialize};
+use swarm_geo::{Enu, Geodetic, MapProjection};
 use swarm_px4::{FlightMode, LandedState};
 
 /// A vehicle as seen from outside, at one instant.
@@ -24,7 +24,7 @@ pub struct VehicleState {
     pub t_s: f64,
     pub position_enu_m: Enu,
     pub velocity_enu_mps: Enu,
-    pub position_geo: GeoPoint,
+    pub position_geo: Geodetic,
     /// Compass heading, 0 = north, clockwise, 0..360.
     pub heading_deg: f64,
     pub home_enu_m: Enu,
@@ -49,7 +49,7 @@ pub fn spawn_points(vehicles: usize, spacing: f64) -> Vec<Enu> {
 
 pub(crate) struct World {
     autopilots: Vec<Autopilot>,
-    plane: LocalTangentPlane,
+    plane: MapProjection,
     /// Physics steps taken; sim time is `steps * step_s` (a count does not drift like a sum).
     steps: u64,
     step_s: f64,
@@ -61,7 +61,7 @@ pub(crate) struct World {
 
 impl World {
     pub fn new(config: &SitlConfig) -> Self {
-        let plane = LocalTangentPlane::new(config.origin);
+        let plane = MapProjection::new(config.origin);
         let n = config.vehicles;
         // Golden-ratio phases spread the vehicles' telemetry evenly over each interval.
         let phase = |i: usize| (i as f64 * 0.618_033_988_75).fract();
@@ -162,7 +162,7 @@ impl World {
                     t_s: self.time_s(),
                     position_enu_m: v.position(),
                     velocity_enu_mps: v.velocity(),
-                    position_geo: self.plane.to_geo(v.position()),
+                    position_geo: self.plane.to_geodetic(v.position()),
                     heading_deg: v.heading().to_degrees(),
                     home_enu_m: v.home(),
                     armed: v.armed(),

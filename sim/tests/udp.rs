@@ -8,9 +8,8 @@ use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::collections::BTreeSet;
 use std::time::Duration;
-use swarm_sitl::{
-    start, Enu, Fault, FlightMode, LandedState, LocalTangentPlane, Ports, SitlConfig, SitlHandle, SitlRecord,
-};
+use swarm_geo::{Enu, MapProjection};
+use swarm_sitl::{start, Fault, FlightMode, LandedState, Ports, SitlConfig, SitlHandle, SitlRecord};
 
 /// PX4's per-vehicle layout on ephemeral ports, silent until a ground station speaks.
 fn config(vehicles: usize, speedup: f64) -> SitlConfig {
@@ -124,8 +123,8 @@ async fn arm_takeoff_offboard_setpoint_land_disarm() {
 
     // GLOBAL_POSITION_INT agrees with the local position through the depot's projection
     // (one vehicle spawns at the depot).
-    let plane = LocalTangentPlane::new(handle.config().origin);
-    let expect = plane.to_geo(Enu::new(5.0, 10.0, 10.0));
+    let plane = MapProjection::new(handle.config().origin);
+    let expect = plane.to_geodetic(Enu::new(5.0, 10.0, 10.0));
     let g = gcs
         .wait_for(t(1.0), "GLOBAL_POSITION_INT", |_, m| match m {
             MavMessage::GLOBAL_POSITION_INT(g) => Some(g.clone()),
@@ -159,7 +158,7 @@ async fn arm_takeoff_offboard_setpoint_land_disarm() {
     assert!((state.position_enu_m - Enu::new(5.0, 10.0, 0.0)).norm() < 0.3, "landed below the setpoint");
     let record = handle.shutdown().await;
     assert_eq!(record.min_separation_m(), None, "a single vehicle has no separation");
-    assert!(record.tracks[0].samples.iter().any(|s| s.position_enu_m.up > 9.5));
+    assert!(record.tracks[0].samples.iter().any(|s| s.position_enu_m.up() > 9.5));
 }
 
 #[tokio::test]

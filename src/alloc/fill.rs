@@ -130,10 +130,10 @@ impl FillGuard {
 mod tests {
     use super::*;
     use crate::alloc::{Choice, Problem, TaskSpec};
-    use crate::mission::Point;
+    use swarm_geo::Enu;
 
     fn task(x: f64, requirement: usize) -> TaskSpec {
-        TaskSpec { pos: Point { x, y: 0.0 }, requirement, duration: 1.0 }
+        TaskSpec { pos: Enu::ground(x, 0.0), requirement, duration: 1.0 }
     }
 
     #[test]
@@ -143,7 +143,7 @@ mod tests {
         // it fills one, whose members then fill the other, so that is allowed. With 2 agents
         // it is not: agent 1 must join task 0.
         for (agents, allowed) in [(3, true), (2, false)] {
-            let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(5.0, 2), task(-5.0, 2)], agents, 1.0, None);
+            let p = Problem::new(Enu::ground(0.0, 0.0), vec![task(5.0, 2), task(-5.0, 2)], agents, 1.0, None);
             let mut sim = Sim::new(&p, Mode::Independent);
             let a = sim.next_decision().unwrap();
             sim.apply(a, Choice::Task(TaskId(0))).unwrap();
@@ -157,7 +157,7 @@ mod tests {
     #[test]
     fn a_task_needing_more_than_can_come_is_ruled_out_but_one_completed_is_not() {
         // 2 agents; task 0 needs 3 (never fillable), task 1 needs 2.
-        let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(5.0, 3), task(-5.0, 2)], 2, 1.0, None);
+        let p = Problem::new(Enu::ground(0.0, 0.0), vec![task(5.0, 3), task(-5.0, 2)], 2, 1.0, None);
         let mut sim = Sim::new(&p, Mode::Independent);
         let a = sim.next_decision().unwrap();
         let mut guard = FillGuard::new(&sim, a);

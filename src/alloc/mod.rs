@@ -12,5 +12,5 @@ pub mod problem;
 pub mod report;
 pub mod sim;
 
-pub use problem::{distance, AgentId, Choice, Metres, Problem, Seconds, TaskId, TaskSpec};
+pub use problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId, TaskSpec};
 pub use sim::{Agent, AgentState, Failure, Mode, Outcome, Policy, Sim, SimError, SimEvent, TaskRecord, TaskState};

@@ -28,7 +28,7 @@ use super::fill::FillGuard;
 use super::problem::{Metres, Seconds, TaskId, TaskSpec};
 use super::sim::{AgentState, Sim};
 use crate::alloc::AgentId;
-use crate::mission::Point;
+use swarm_geo::Enu;
 
 pub const FEATURE_VERSION: u32 = 3;
 pub const TASK_FEATURES: usize = 6;
@@ -46,14 +46,14 @@ pub struct Scale {
 
 impl Scale {
     /// Extent: the larger side of the bounding box of depot and tasks (1 m if they coincide).
-    pub fn of(depot: Point, tasks: &[TaskSpec], speed: f64) -> Scale {
+    pub fn of(depot: Enu, tasks: &[TaskSpec], speed: f64) -> Scale {
         let points = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos));
         let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for p in points {
-            x0 = x0.min(p.x);
-            x1 = x1.max(p.x);
-            y0 = y0.min(p.y);
-            y1 = y1.max(p.y);
+            x0 = x0.min(p.east());
+            x1 = x1.max(p.east());
+            y0 = y0.min(p.north());
+            y1 = y1.max(p.north());
         }
         let extent = (x1 - x0).max(y1 - y0);
         let length = if extent > 0.0 { extent } else { 1.0 };
@@ -80,7 +80,7 @@ impl Observation {
         let origin = problem.node_pos(sim.agents()[ego.0].node);
         let rel = |node: usize| {
             let p = problem.node_pos(node);
-            (((p.x - origin.x) / scale.length) as f32, ((p.y - origin.y) / scale.length) as f32)
+            (((p.east() - origin.east()) / scale.length) as f32, ((p.north() - origin.north()) / scale.length) as f32)
         };
         let t = |s: Seconds| (s / scale.time) as f32;
 
@@ -141,10 +141,10 @@ mod tests {
         // Depot (0, 0), tasks at (4, 0) [c 2, w 8] and (0, 2) [c 1, w 0]; extent 4 m, speed 2:
         // lengths / 4, times / 2.
         let tasks = vec![
-            TaskSpec { pos: Point { x: 4.0, y: 0.0 }, requirement: 2, duration: 8.0 },
-            TaskSpec { pos: Point { x: 0.0, y: 2.0 }, requirement: 1, duration: 0.0 },
+            TaskSpec { pos: Enu::ground(4.0, 0.0), requirement: 2, duration: 8.0 },
+            TaskSpec { pos: Enu::ground(0.0, 2.0), requirement: 1, duration: 0.0 },
         ];
-        let p = Problem::new(Point { x: 0.0, y: 0.0 }, tasks, 2, 2.0, None);
+        let p = Problem::new(Enu::ground(0.0, 0.0), tasks, 2, 2.0, None);
         assert_eq!(p.scale(), Scale { length: 4.0, time: 2.0 });
         let mut sim = Sim::new(&p, Mode::Independent);
         let a = sim.next_decision().unwrap();
@@ -169,9 +169,9 @@ mod tests {
 
     #[test]
     fn the_mask_rules_out_deadlocking_tasks_unless_that_rules_out_all() {
-        let task = |x: f64, requirement| TaskSpec { pos: Point { x, y: 0.0 }, requirement, duration: 1.0 };
+        let task = |x: f64, requirement| TaskSpec { pos: Enu::ground(x, 0.0), requirement, duration: 1.0 };
         // 2 agents: task 0 needs 3 (committing there can only deadlock), task 1 needs 2.
-        let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(4.0, 3), task(-4.0, 2)], 2, 1.0, None);
+        let p = Problem::new(Enu::ground(0.0, 0.0), vec![task(4.0, 3), task(-4.0, 2)], 2, 1.0, None);
         let mut sim = Sim::new(&p, Mode::Independent);
         let a = sim.next_decision().unwrap();
         let mut obs = Observation::default();
@@ -182,7 +182,7 @@ mod tests {
         assert_eq!(obs.tasks[TASK_FEATURES + 5], START_CAP);
         assert_eq!(obs.tasks[2 * TASK_FEATURES + 5], 4.0 / 8.0);
         // With task 0 alone the guard would rule out everything: the open task stays selectable.
-        let p = Problem::new(Point { x: 0.0, y: 0.0 }, vec![task(4.0, 3)], 2, 1.0, None);
+        let p = Problem::new(Enu::ground(0.0, 0.0), vec![task(4.0, 3)], 2, 1.0, None);
         let mut sim = Sim::new(&p, Mode::Independent);
         let a = sim.next_decision().unwrap();
         obs.build(&sim, a);

@@ -3,7 +3,8 @@
 //!
 //! Node indices follow the paper: node 0 is the depot, node `k + 1` is task `k`.
 use super::observe::Scale;
-use crate::mission::{Mission, Point};
+use crate::mission::Mission;
+use swarm_geo::Enu;
 
 /// Seconds of mission time.
 pub type Seconds = f64;
@@ -38,7 +39,7 @@ impl Choice {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskSpec {
-    pub pos: Point,
+    pub pos: Enu,
     /// Agents needed at the task before it can start (c_k ≥ 1).
     pub requirement: usize,
     /// How long the coalition works once assembled (w_k ≥ 0).
@@ -55,7 +56,7 @@ pub const EVENTS_FACTOR: usize = 100;
 
 #[derive(Debug, Clone)]
 pub struct Problem {
-    pub depot: Point,
+    pub depot: Enu,
     pub tasks: Vec<TaskSpec>,
     pub agents: usize,
     /// Travel speed in m/s (> 0).
@@ -76,9 +77,9 @@ pub struct Problem {
 }
 
 impl Problem {
-    pub fn new(depot: Point, tasks: Vec<TaskSpec>, agents: usize, speed: f64, max_wait: Option<Seconds>) -> Problem {
-        let nodes: Vec<Point> = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos)).collect();
-        let travel = nodes.iter().flat_map(|a| nodes.iter().map(move |b| distance(*a, *b) / speed)).collect();
+    pub fn new(depot: Enu, tasks: Vec<TaskSpec>, agents: usize, speed: f64, max_wait: Option<Seconds>) -> Problem {
+        let nodes: Vec<Enu> = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos)).collect();
+        let travel = nodes.iter().flat_map(|a| nodes.iter().map(move |b| a.horizontal_distance(*b) / speed)).collect();
         let scale = Scale::of(depot, &tasks, speed);
         let visits = tasks.iter().fold(0usize, |n, t| n.saturating_add(t.requirement));
         let max_events = EVENTS_FACTOR
@@ -112,7 +113,7 @@ impl Problem {
         self.tasks.len() + 1
     }
 
-    pub fn node_pos(&self, node: usize) -> Point {
+    pub fn node_pos(&self, node: usize) -> Enu {
         if node == 0 {
             self.depot
         } else {
@@ -140,8 +141,4 @@ impl Problem {
         let work: f64 = self.tasks.iter().map(|t| t.requirement as f64 * t.duration).sum::<f64>() / self.agents as f64;
         trip.max(work)
     }
-}
-
-pub fn distance(a: Point, b: Point) -> Metres {
-    (a.x - b.x).hypot(a.y - b.y)
 }

@@ -851,14 +851,14 @@ mod tests {
     //! distances are seconds).
     use super::*;
     use crate::alloc::TaskSpec;
-    use crate::mission::Point;
+    use swarm_geo::Enu;
 
     fn task(x: f64, y: f64, requirement: usize, duration: f64) -> TaskSpec {
-        TaskSpec { pos: Point { x, y }, requirement, duration }
+        TaskSpec { pos: Enu::ground(x, y), requirement, duration }
     }
 
     fn problem(agents: usize, tasks: Vec<TaskSpec>, max_wait: Option<f64>) -> Problem {
-        Problem::new(Point { x: 0.0, y: 0.0 }, tasks, agents, 1.0, max_wait)
+        Problem::new(Enu::ground(0.0, 0.0), tasks, agents, 1.0, max_wait)
     }
 
     /// Plays a fixed list of (agent, choice) turns and checks each turn goes to that agent.
@@ -1272,7 +1272,7 @@ mod tests {
         }
         let tasks = || vec![task(1.0, 0.0, 2, 1.0), task(0.0, 1.0, 2, 1.0)];
         let tiny_tau = problem(2, tasks(), Some(1e-9)).with_timeout(1e12);
-        let crawl = Problem::new(Point { x: 0.0, y: 0.0 }, tasks(), 2, 1e-300, Some(0.1));
+        let crawl = Problem::new(Enu::ground(0.0, 0.0), tasks(), 2, 1e-300, Some(0.1));
         for p in [tiny_tau, crawl] {
             let started = std::time::Instant::now();
             let out = Sim::new(&p, Mode::Independent).run(&mut Stubborn).unwrap();

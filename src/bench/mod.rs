@@ -1,12 +1,13 @@
 //! The paper's benchmark: its instance distribution, its Table II scenarios and rows
 //! (`paper-table2.json`, copied from the paper), and our runs beside them.
 use crate::alloc::{Mode, Problem};
-use crate::mission::{Fleet, Mission, Point, Task};
+use crate::mission::{Fleet, Mission, Task};
 use crate::policy::{plan, PlanOptions, Planner};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use swarm_geo::Enu;
 
 const PAPER_TABLE: &str = include_str!("paper-table2.json");
 
@@ -53,7 +54,7 @@ impl Generator {
     pub fn mission(&self, agents: usize, tasks: usize, seed: u64) -> Mission {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let [lo, hi] = self.square;
-        let point = |rng: &mut ChaCha8Rng| Point { x: rng.gen_range(lo..hi), y: rng.gen_range(lo..hi) };
+        let point = |rng: &mut ChaCha8Rng| Enu::ground(rng.gen_range(lo..hi), rng.gen_range(lo..hi));
         let name = format!("paper-n{agents}-m{tasks}-seed{seed}");
         let depot = point(&mut rng);
         let tasks = (0..tasks)

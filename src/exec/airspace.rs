@@ -30,10 +30,10 @@
 //! vertically. The check steps along both trajectories as far as neither gap can close at
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
-use super::fleet::{Carrot, Enu, Motion};
+use super::fleet::{Carrot, Motion};
 use super::safety::Layers;
 use crate::alloc::Seconds;
-use crate::mission::Point;
+use swarm_geo::Enu;
 
 /// The planned separation: 2 m (the separation warning) plus what PX4's tracking of a
 /// feed-forward carrot leaves (0.3 m measured at 5 m/s) with room to spare. Neighbouring homes
@@ -130,7 +130,7 @@ impl Reservation {
     fn extent(&self) -> Box3 {
         let points: Vec<Enu> = match self {
             Reservation::Flight { .. } => self.flights().flat_map(|c| c.points()).collect(),
-            Reservation::Column(top) => vec![*top, Enu { up: 0.0, ..*top }],
+            Reservation::Column(top) => vec![*top, top.with_up(0.0)],
         };
         points.iter().fold(Box3 { lo: points[0], hi: points[0] }, |b, &p| b.union(Box3 { lo: p, hi: p }))
     }
@@ -145,18 +145,15 @@ struct Box3 {
 
 impl Box3 {
     fn union(self, o: Box3) -> Box3 {
-        Box3 {
-            lo: Enu::new(self.lo.x.min(o.lo.x), self.lo.y.min(o.lo.y), self.lo.up.min(o.lo.up)),
-            hi: Enu::new(self.hi.x.max(o.hi.x), self.hi.y.max(o.hi.y), self.hi.up.max(o.hi.up)),
-        }
+        Box3 { lo: self.lo.inf(o.lo), hi: self.hi.sup(o.hi) }
     }
 
     /// Whether the two come within `sep` of each other.
     fn within(self, o: Box3, sep: Separation) -> bool {
         let meet = |lo_a: f64, hi_a: f64, lo_b: f64, hi_b: f64, gap: f64| lo_a <= hi_b + gap && lo_b <= hi_a + gap;
-        meet(self.lo.x, self.hi.x, o.lo.x, o.hi.x, sep.horizontal_m)
-            && meet(self.lo.y, self.hi.y, o.lo.y, o.hi.y, sep.horizontal_m)
-            && meet(self.lo.up, self.hi.up, o.lo.up, o.hi.up, sep.vertical_m)
+        meet(self.lo.east(), self.hi.east(), o.lo.east(), o.hi.east(), sep.horizontal_m)
+            && meet(self.lo.north(), self.hi.north(), o.lo.north(), o.hi.north(), sep.horizontal_m)
+            && meet(self.lo.up(), self.hi.up(), o.lo.up(), o.hi.up(), sep.vertical_m)
     }
 }
 
@@ -169,9 +166,9 @@ fn gaps(a: &Reservation, b: &Reservation, t: f64, sep: Separation) -> (f64, f64)
 fn gaps_between(a: &Reservation, p: Enu, b: &Reservation, q: Enu, sep: Separation) -> (f64, f64) {
     let vertical = match (a, b) {
         (Reservation::Column(_), Reservation::Column(_)) => f64::NEG_INFINITY,
-        (Reservation::Column(_), _) => q.up - p.up,
-        (_, Reservation::Column(_)) => p.up - q.up,
-        _ => (p.up - q.up).abs(),
+        (Reservation::Column(_), _) => q.up() - p.up(),
+        (_, Reservation::Column(_)) => p.up() - q.up(),
+        _ => (p.up() - q.up()).abs(),
     };
     (p.horizontal_distance(q) - sep.horizontal_m, vertical - sep.vertical_m)
 }
@@ -273,22 +270,21 @@ impl Airspace {
     /// A flight for `vehicle` from where its reservation comes to rest to `to` at a level, in
     /// `duration_s`, departing at or after `now_s` and its rest (see the module docs); reserved
     /// and returned, or `None` when nothing within [`MAX_HOLD_S`] is clear.
-    pub fn clear(&mut self, vehicle: usize, to: Point, now_s: f64, duration_s: Seconds) -> Option<Carrot> {
+    pub fn clear(&mut self, vehicle: usize, to: Enu, now_s: f64, duration_s: Seconds) -> Option<Carrot> {
         let (from, start) = self.resting(vehicle, now_s)?;
         let altitudes = self.candidates(from, to, duration_s);
         let (levels, _) = self.levels_by_preference(from, to);
         let flights = |depart: f64| {
             let hold = depart - start;
-            let direct =
-                altitudes.iter().map(move |&up| Carrot::timed(from, Enu::new(to.x, to.y, up), depart, duration_s));
+            let direct = altitudes.iter().map(move |&up| Carrot::timed(from, to.with_up(up), depart, duration_s));
             // Holding, it may climb or descend in place to any level it reaches meanwhile.
             let in_place = levels
                 .iter()
-                .filter(move |up| (*up - from.up).abs() <= MAX_LEVEL_CHANGE_MPS * hold)
+                .filter(move |up| (*up - from.up()).abs() <= MAX_LEVEL_CHANGE_MPS * hold)
                 .filter_map(move |&up| {
-                    let corner = Enu { up, ..from };
-                    let climb = Carrot::timed(from, corner, start, (up - from.up).abs() / MAX_LEVEL_CHANGE_MPS);
-                    climb.then(Carrot::timed(corner, Enu::new(to.x, to.y, up), depart, duration_s))
+                    let corner = from.with_up(up);
+                    let climb = Carrot::timed(from, corner, start, (up - from.up()).abs() / MAX_LEVEL_CHANGE_MPS);
+                    climb.then(Carrot::timed(corner, to.with_up(up), depart, duration_s))
                 });
             direct.chain(in_place)
         };
@@ -299,8 +295,8 @@ impl Airspace {
     /// [`MAX_LEVEL_CHANGE_MPS`]; as [`Airspace::clear`].
     pub fn clear_vertical(&mut self, vehicle: usize, up: f64, now_s: f64) -> Option<Carrot> {
         let (from, start) = self.resting(vehicle, now_s)?;
-        let duration = (from.up - up).abs() / MAX_LEVEL_CHANGE_MPS;
-        let flights = |depart: f64| std::iter::once(Carrot::timed(from, Enu { up, ..from }, depart, duration));
+        let duration = (from.up() - up).abs() / MAX_LEVEL_CHANGE_MPS;
+        let flights = |depart: f64| std::iter::once(Carrot::timed(from, from.with_up(up), depart, duration));
         self.first_clear(vehicle, now_s, start, flights)
     }
 
@@ -365,13 +361,13 @@ impl Airspace {
 
     /// The altitudes a flight from `from` to `to` in `duration_s` may end at, in the order
     /// of preference of the module docs.
-    fn candidates(&self, from: Enu, to: Point, duration_s: Seconds) -> Vec<f64> {
+    fn candidates(&self, from: Enu, to: Enu, duration_s: Seconds) -> Vec<f64> {
         let reach = MAX_LEVEL_CHANGE_MPS * duration_s.max(0.0) + 1e-9;
-        let reachable = |up: &f64| (up - from.up).abs() <= reach;
+        let reachable = |up: &f64| (up - from.up()).abs() <= reach;
         let (levels, band) = self.levels_by_preference(from, to);
         let mut order: Vec<f64> = levels[..band].iter().copied().filter(reachable).collect();
-        if !order.iter().any(|up| (up - from.up).abs() < 1e-9) {
-            order.push(from.up);
+        if !order.iter().any(|up| (up - from.up()).abs() < 1e-9) {
+            order.push(from.up());
         }
         order.extend(levels[band..].iter().copied().filter(reachable));
         order
@@ -380,13 +376,13 @@ impl Airspace {
     /// Every level, in the order of preference of the module docs for a flight from `from` to
     /// `to`: those of the heading band, nearest `from` first, then the others, nearest first;
     /// and how many are in the band.
-    fn levels_by_preference(&self, from: Enu, to: Point) -> (Vec<f64>, usize) {
-        let heading = (to.y - from.y).atan2(to.x - from.x).rem_euclid(std::f64::consts::TAU);
+    fn levels_by_preference(&self, from: Enu, to: Enu) -> (Vec<f64>, usize) {
+        let heading = (to.north() - from.north()).atan2(to.east() - from.east()).rem_euclid(std::f64::consts::TAU);
         let band = ((heading / std::f64::consts::TAU * HEADING_BANDS as f64) as usize).min(HEADING_BANDS - 1);
-        let moves = from.horizontal_distance(Enu::new(to.x, to.y, from.up)) > 0.0;
+        let moves = from.horizontal_distance(to.with_up(from.up())) > 0.0;
         let mut levels: Vec<(bool, f64)> =
             self.levels.iter().enumerate().map(|(k, &up)| (!(moves && k % HEADING_BANDS == band), up)).collect();
-        levels.sort_by(|a, b| a.0.cmp(&b.0).then((a.1 - from.up).abs().total_cmp(&(b.1 - from.up).abs())));
+        levels.sort_by(|a, b| a.0.cmp(&b.0).then((a.1 - from.up()).abs().total_cmp(&(b.1 - from.up()).abs())));
         let band = levels.iter().take_while(|(other, _)| !other).count();
         (levels.into_iter().map(|(_, up)| up).collect(), band)
     }
@@ -419,8 +415,8 @@ impl Airspace {
         while t < rest {
             let (a, b) = (mine.motion(t), theirs.motion(t));
             let (h, v) = gaps_between(mine, a.position, &theirs, b.position, sep);
-            let speed_h = a.velocity.x.hypot(a.velocity.y) + b.velocity.x.hypot(b.velocity.y);
-            let speed_v = a.velocity.up.abs() + b.velocity.up.abs();
+            let speed_h = a.velocity.horizontal_norm() + b.velocity.horizontal_norm();
+            let speed_v = a.velocity.up().abs() + b.velocity.up().abs();
             let step = open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv));
             if step < min_step {
                 return false;
@@ -453,7 +449,7 @@ mod tests {
                 for rb in &all[a + 1..] {
                     let (p, q) = (ra.at(t), rb.at(t));
                     let h = p.horizontal_distance(q) / SEPARATION.horizontal_m;
-                    let v = (p.up - q.up).abs() / SEPARATION.vertical_m;
+                    let v = (p.up() - q.up()).abs() / SEPARATION.vertical_m;
                     worst = worst.min(h.max(v));
                 }
             }
@@ -468,10 +464,10 @@ mod tests {
         air.hover(0, Enu::new(-100.0, 0.0, 15.0), 0.0);
         air.hover(1, Enu::new(0.0, -100.0, 15.0), 0.0);
         // Both cross the origin at the same moment if flown as asked.
-        let a = air.clear(0, Point { x: 100.0, y: 0.0 }, 0.0, 40.0).unwrap();
-        let b = air.clear(1, Point { x: 0.0, y: 100.0 }, 0.0, 40.0).unwrap();
-        assert_eq!(a.end().up, 15.0, "the first takes the lowest level of its band");
-        assert!(b.end().up != a.end().up || b.depart_s() > 0.0, "the second flies another level or waits: {b:?}");
+        let a = air.clear(0, Enu::ground(100.0, 0.0), 0.0, 40.0).unwrap();
+        let b = air.clear(1, Enu::ground(0.0, 100.0), 0.0, 40.0).unwrap();
+        assert_eq!(a.end().up(), 15.0, "the first takes the lowest level of its band");
+        assert!(b.end().up() != a.end().up() || b.depart_s() > 0.0, "the second flies another level or waits: {b:?}");
         assert!(worst(&air, 0.0) >= 1.0);
     }
 
@@ -482,15 +478,15 @@ mod tests {
         air.hover(0, Enu::new(50.0, 0.0, 15.0), 0.0);
         air.hover(1, Enu::new(0.0, 0.0, 15.0), 0.0);
         // One level only: the way is blocked for as long as vehicle 0 hovers there.
-        assert_eq!(air.clear(1, Point { x: 100.0, y: 0.0 }, 0.0, 20.0), None);
+        assert_eq!(air.clear(1, Enu::ground(100.0, 0.0), 0.0, 20.0), None);
         assert_eq!(air.holds().refused, 1);
         assert_eq!(air.reservation(1), Some(Reservation::hover(Enu::new(0.0, 0.0, 15.0))));
         // With levels above, it climbs over.
         let mut air = Airspace::new(2, &layers());
         air.hover(0, Enu::new(50.0, 0.0, 15.0), 0.0);
         air.hover(1, Enu::new(0.0, 0.0, 15.0), 0.0);
-        let over = air.clear(1, Point { x: 100.0, y: 0.0 }, 0.0, 20.0).unwrap();
-        assert!(over.end().up > 15.0 && over.depart_s() == 0.0, "{over:?}");
+        let over = air.clear(1, Enu::ground(100.0, 0.0), 0.0, 20.0).unwrap();
+        assert!(over.end().up() > 15.0 && over.depart_s() == 0.0, "{over:?}");
         assert!(worst(&air, 0.0) >= 1.0);
     }
 
@@ -501,8 +497,8 @@ mod tests {
         air.hover(0, Enu::new(10.0, 0.0, 15.0), 0.0);
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 0.0);
         // Its end is 2 m from where 0 hovers for good.
-        assert_eq!(air.clear(1, Point { x: 10.0, y: 2.0 }, 0.0, 20.0), None);
-        assert!(air.clear(1, Point { x: 10.0, y: 3.0 }, 0.0, 20.0).is_some());
+        assert_eq!(air.clear(1, Enu::ground(10.0, 2.0), 0.0, 20.0), None);
+        assert!(air.clear(1, Enu::ground(10.0, 3.0), 0.0, 20.0).is_some());
     }
 
     #[test]
@@ -510,14 +506,14 @@ mod tests {
         let mut air = Airspace::new(2, &layers());
         air.hover(0, Enu::new(0.0, 0.0, 30.0), 0.0);
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 0.0);
-        let crossing = air.clear(1, Point { x: 50.0, y: 0.0 }, 0.0, 20.0).unwrap();
-        assert!(crossing.end().up < 28.0, "it passes below vehicle 0: {crossing:?}");
+        let crossing = air.clear(1, Enu::ground(50.0, 0.0), 0.0, 20.0).unwrap();
+        assert!(crossing.end().up() < 28.0, "it passes below vehicle 0: {crossing:?}");
         assert!(!air.descend(0, 0.0), "vehicle 1 passes under it");
         assert!(air.descend(0, 20.0), "once it has passed");
         // Nobody is cleared through the column now: climbing on the way, it would not be over
         // the column's top in time, so it holds, climbs in place, then flies over.
         air.hover(1, Enu::new(-50.0, 0.0, 15.0), 30.0);
-        let over = air.clear(1, Point { x: 50.0, y: 0.0 }, 30.0, 20.0).unwrap();
+        let over = air.clear(1, Enu::ground(50.0, 0.0), 30.0, 20.0).unwrap();
         // The first hold long enough to climb above 32.4 m is 20 s: to 35 m, its band's level.
         assert!(over.depart_s() == 30.0 && over.points().nth(1).unwrap() == Enu::new(-50.0, 0.0, 35.0), "{over:?}");
         assert_eq!(over.end(), Enu::new(50.0, 0.0, 35.0));
@@ -529,9 +525,9 @@ mod tests {
         let mut air = Airspace::new(1, &layers());
         air.hover(0, Enu::new(0.0, 0.0, 15.0), 0.0);
         for (i, duration) in [0.5, 1.0, 4.0, 30.0].into_iter().enumerate() {
-            let to = Point { x: 0.0, y: 10.0 * (i + 1) as f64 };
+            let to = Enu::ground(0.0, 10.0 * (i + 1) as f64);
             let c = air.clear(0, to, 100.0 * i as f64, duration).unwrap();
-            assert!((c.end().up - c.start().up).abs() <= MAX_LEVEL_CHANGE_MPS * duration + 1e-9, "{c:?}");
+            assert!((c.end().up() - c.start().up()).abs() <= MAX_LEVEL_CHANGE_MPS * duration + 1e-9, "{c:?}");
         }
     }
 
@@ -555,7 +551,7 @@ mod tests {
                 now += dt;
                 let from = air.reservation(v).unwrap().at(now);
                 let duration = from.horizontal_distance(Enu::new(x, y, 0.0)) / 5.0;
-                air.clear(v, Point { x, y }, now, duration);
+                air.clear(v, Enu::ground(x, y), now, duration);
                 prop_assert!(worst(&air, now) >= 1.0 - 1e-9);
             }
         }

@@ -9,9 +9,9 @@
 use super::fleet::{Endpoint, Fleet, FleetConfig};
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
-use crate::mission::{geodesy, Mission};
+use crate::mission::Mission;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
+use swarm_sitl::{Fault, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
 
 #[derive(Debug, Clone)]
 pub struct DryRun {
@@ -54,15 +54,12 @@ pub async fn dry_run(
     dry: &DryRun,
     shutdown: impl Into<Interrupts>,
 ) -> Result<(ExecReport, SitlRecord), ExecError> {
-    let origin = mission.frame_origin();
-    let (lat, lon, alt_m) =
-        geodesy::enu_to_geodetic(&origin, &nalgebra::Vector3::new(mission.depot.x, mission.depot.y, 0.0));
     let sitl = swarm_sitl::start(SitlConfig {
         vehicles: mission.fleet.size,
         speedup: dry.speedup,
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         ports: dry.ports,
-        origin: GeoPoint { lat_deg: lat, lon_deg: lon, alt_m },
+        origin: mission.frame().to_geodetic(mission.depot),
         faults: dry.faults.clone(),
         seed: dry.seed,
         signing_key: dry.signing_key.clone(),
@@ -80,7 +77,7 @@ pub async fn dry_run(
         endpoints,
         speedup: dry.speedup,
         cruise_speed_mps: mission.fleet.speed_mps,
-        ..FleetConfig::px4_sitl(mission.fleet.size, origin)
+        ..FleetConfig::px4_sitl(mission.fleet.size, mission.frame_origin())
     };
     config.security.signing_key = dry.signing_key.clone();
     // The executor's own system id stays above the fleet's (a dry run of 200 vehicles or more).

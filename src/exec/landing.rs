@@ -9,9 +9,10 @@
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
 use super::airspace::{Airspace, RETRY_S};
-use super::fleet::{AtHome, Carrot, Enu, Fleet, FleetError};
+use super::fleet::{AtHome, Carrot, Fleet, FleetError};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
+use swarm_geo::Enu;
 use tokio::sync::Notify;
 
 /// Horizontal radius of the column a relaunched vehicle needs free above its home: less than
@@ -132,7 +133,7 @@ impl Landing {
                 }
                 let from = air.reservation(v).expect("just reserved").rest();
                 let duration = from.horizontal_distance(home) / self.speed_mps;
-                air.clear(v, crate::mission::Point { x: home.x, y: home.y }, now, duration)
+                air.clear(v, home.horizontal(), now, duration)
             };
             if let Some(flight) = cleared {
                 return Home::Cleared(flight);
@@ -191,7 +192,7 @@ impl Landing {
 /// Whether none of `airborne` is within [`CLEAR_RADIUS_M`] horizontally of `at` and below
 /// `top_m`: the column a relaunched vehicle climbs through.
 pub fn column_is_clear(at: Enu, top_m: f64, airborne: impl IntoIterator<Item = Enu>) -> bool {
-    airborne.into_iter().all(|p| p.up >= top_m || (p.x - at.x).hypot(p.y - at.y) > CLEAR_RADIUS_M)
+    airborne.into_iter().all(|p| p.up() >= top_m || p.horizontal_distance(at) > CLEAR_RADIUS_M)
 }
 
 #[cfg(test)]

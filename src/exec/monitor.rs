@@ -9,10 +9,11 @@
 //! [`Watch`] is the pure state, fed snapshots; [`Monitor`] samples the fleet into it from a
 //! background task that ends with the monitor.
 use super::fleet::{Fleet, VehicleStatus};
-use super::safety::{separations, Target, SEPARATION_WARNING_M};
+use super::safety::{separations, SEPARATION_WARNING_M};
 use crate::alloc::Seconds;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+use swarm_geo::Enu;
 
 /// Sampling period, mission seconds: at 5 m/s a vehicle moves 0.25 m between samples.
 const SAMPLE_PERIOD_S: f64 = 0.05;
@@ -34,14 +35,14 @@ pub struct Closest {
     /// Vehicle indices, lower first.
     pub vehicles: [usize; 2],
     /// Midway between them.
-    pub position: Target,
+    pub position: Enu,
 }
 
 /// One point of a track: clock time and position.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackPoint {
     pub at_s: Seconds,
-    pub position: Target,
+    pub position: Enu,
 }
 
 /// What the telemetry showed so far.
@@ -64,7 +65,7 @@ impl Watch {
         self.down_at_s.resize(status.len(), None);
         self.tracks.resize(status.len(), Vec::new());
         for s in status.iter().filter(|s| !s.lost && s.armed) {
-            let here = Target { x: s.position.x, y: s.position.y, up: s.position.up };
+            let here = s.position;
             let track = &mut self.tracks[s.vehicle];
             let due = track.last().is_none_or(|last| {
                 let moved = here.distance(last.position);
@@ -84,17 +85,14 @@ impl Watch {
             }
         }
         // Silent vehicles' positions are stale; landed ones are on the ground.
-        let airborne: Vec<(usize, Target)> = status
-            .iter()
-            .filter(|s| !s.lost && !s.landed)
-            .map(|s| (s.vehicle, Target { x: s.position.x, y: s.position.y, up: s.position.up }))
-            .collect();
+        let airborne: Vec<(usize, Enu)> =
+            status.iter().filter(|s| !s.lost && !s.landed).map(|s| (s.vehicle, s.position)).collect();
         let mut warnings = Vec::new();
         let at = |v: usize| airborne.iter().find(|(u, _)| *u == v).map(|(_, p)| *p);
         for (a, b, d) in separations(&airborne) {
             if self.closest.is_none_or(|c| d < c.distance_m) {
                 if let (Some(p), Some(q)) = (at(a), at(b)) {
-                    let position = Target { x: (p.x + q.x) / 2.0, y: (p.y + q.y) / 2.0, up: (p.up + q.up) / 2.0 };
+                    let position = (p + q) / 2.0;
                     self.closest =
                         Some(Closest { distance_m: d, at_s: now_s, vehicles: [a.min(b), a.max(b)], position });
                 }
@@ -184,14 +182,15 @@ impl Drop for Monitor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::exec::fleet::{Enu, FlightMode, LandedState};
+    use crate::exec::fleet::{FlightMode, LandedState};
+    use swarm_geo::Enu;
 
     fn vehicle(v: usize, x: f64, up: f64, armed: bool) -> VehicleStatus {
         let landed = !armed && up == 0.0;
         VehicleStatus {
             vehicle: v,
             system_id: v as u8 + 1,
-            position: Enu { x, y: 0.0, up },
+            position: Enu::new(x, 0.0, up),
             velocity: Enu::default(),
             armed,
             mode: FlightMode::Offboard,
@@ -212,9 +211,9 @@ mod tests {
         w.observe(2.0, &[vehicle(0, 5.0, 10.0, true), vehicle(1, 4.0, 15.0, true), vehicle(2, 30.0, 10.0, true)]);
         let c = w.closest().unwrap();
         assert_eq!((c.distance_m, c.at_s, c.vehicles), (3.0, 1.0, [0, 1]));
-        assert_eq!((c.position.x, c.position.up), (2.5, 10.0), "midway");
+        assert_eq!((c.position.east(), c.position.up()), (2.5, 10.0), "midway");
         // Vehicle 0 moved 1 m (no point), then 4 m; vehicle 2 stood still (only its first point).
-        let xs = |w: &Watch, v: usize| w.track(v).iter().map(|p| (p.at_s, p.position.x)).collect::<Vec<_>>();
+        let xs = |w: &Watch, v: usize| w.track(v).iter().map(|p| (p.at_s, p.position.east())).collect::<Vec<_>>();
         assert_eq!(xs(&w, 0), [(0.0, 0.0), (2.0, 5.0)]);
         assert_eq!(xs(&w, 2), [(0.0, 30.0)]);
         w.observe(

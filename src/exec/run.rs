@@ -34,18 +34,18 @@
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
 use super::airspace::{Airspace, Holds, RETRY_S};
-use super::fleet::{Carrot, Enu, Fleet, FleetError, FlightMode, VehicleStatus};
+use super::fleet::{Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
 use super::live::{LiveSim, ReplayError, TimelineEvent};
 use super::monitor::Monitor;
 use super::planner::{PlannerError, PlannerThread};
-use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence, Target};
+use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
-use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, TaskId};
-use crate::mission::{Mission, Point};
+use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, SimEvent, TaskId};
+use crate::mission::Mission;
 use crate::policy::greedy::Greedy;
 use crate::policy::onnx::Model;
 use crate::policy::routes::{FollowPlan, FollowRoutes, Routes};
@@ -55,6 +55,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use swarm_geo::Enu;
 
 #[derive(Debug, Clone)]
 pub struct ExecOptions {
@@ -208,8 +209,8 @@ pub enum ExecError {
     Journal(#[from] JournalError),
     #[error("cannot resume: {0}")]
     Replay(#[from] ReplayError),
-    #[error("vehicle {vehicle}: no flight to {x:.1}, {y:.1} cleared for {waited_s:.0} s (the airspace is blocked)")]
-    NoClearance { vehicle: usize, x: f64, y: f64, waited_s: Seconds },
+    #[error("vehicle {vehicle}: no flight to {:.1}, {:.1} cleared for {waited_s:.0} s (the airspace is blocked)", to.east(), to.north())]
+    NoClearance { vehicle: usize, to: Enu, waited_s: Seconds },
 }
 
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -245,7 +246,7 @@ const CLEARING_BUDGET: Duration = Duration::from_millis(10);
 
 #[derive(Debug, Clone, Copy)]
 struct Leg {
-    to: Point,
+    to: Enu,
     home: bool,
     /// Its flight once the airspace cleared it; until then the vehicle hovers where it is.
     flight: Option<Carrot>,
@@ -260,13 +261,13 @@ struct Leg {
 
 impl Leg {
     /// A leg to `to`, still to be cleared.
-    fn to(to: Point, home: bool) -> Leg {
+    fn to(to: Enu, home: bool) -> Leg {
         Leg { to, home, flight: None, retry: f64::NEG_INFINITY, asked_since: None, arrived: false, parked: false }
     }
 
     /// Already there: hovering at `at`.
     fn there(at: Enu, home: bool) -> Leg {
-        let to = Point { x: at.x, y: at.y };
+        let to = at.horizontal();
         Leg { to, home, flight: Some(Carrot::fixed(at)), retry: 0.0, asked_since: None, arrived: true, parked: false }
     }
 }
@@ -314,6 +315,8 @@ struct Loop<'m> {
     /// Where the next tick's clearances start.
     next_to_clear: usize,
     legs: Vec<Option<Leg>>,
+    /// The simulator's events not yet acted on: its departures become legs.
+    events: Vec<SimEvent>,
     /// Per vehicle: whether the executor flies it.
     control: Vec<Control>,
     /// The mission's state, in mission time, and its record.
@@ -436,6 +439,7 @@ pub async fn execute(
         airspace: Airspace::new(problem.agents, &options.layers),
         next_to_clear: 0,
         legs: vec![None; problem.agents],
+        events: Vec::new(),
         control,
         sim,
         planner: &planner,
@@ -471,7 +475,7 @@ pub async fn execute(
             loop {
                 for (live, s) in frame.vehicles.iter_mut().zip(fleet.status()) {
                     (live.x, live.y, live.up, live.mode) =
-                        (s.position.x, s.position.y, s.position.up, s.mode.to_string());
+                        (s.position.east(), s.position.north(), s.position.up(), s.mode.to_string());
                     live.doing = if s.landed && !s.armed { "down" } else { "landing" }.into();
                 }
                 feed.publish(frame.clone());
@@ -551,7 +555,7 @@ impl<'m> Loop<'m> {
                 self.t0 = self.fleet.clock().now_s();
                 for (v, &up) in altitudes.iter().enumerate() {
                     let home = self.home_of(v);
-                    self.airspace.hover(v, Enu::new(home.x, home.y, up), self.t0);
+                    self.airspace.hover(v, home.with_up(up), self.t0);
                 }
                 self.sim.record(0.0, Record::Airborne { unix_ms: unix_ms() });
             }
@@ -573,14 +577,14 @@ impl<'m> Loop<'m> {
                 if self.control[v].flown() && (s.lost || left_offboard) {
                     self.control[v] = if s.lost { Control::Silent } else { Control::Out };
                     let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
-                    self.sim.lose(AgentId(v), now, why);
+                    self.events.extend(self.sim.lose(AgentId(v), now, why));
                 }
             }
             self.rejoin(&status, now).await;
             self.detect_arrivals(&status, now);
             // Each event that frees vehicles is followed by their decisions, as in planning.
             loop {
-                self.sim.advance(now);
+                self.events.extend(self.sim.advance(now));
                 if self.sim.turns().is_empty() {
                     break;
                 }
@@ -626,7 +630,7 @@ impl<'m> Loop<'m> {
             }
             let there = if leg.home {
                 // Home: over its home point (the problem's arrival); landing follows.
-                horizontal(s.position, leg.to) <= self.options.arrival_radius_m
+                s.position.horizontal_distance(leg.to) <= self.options.arrival_radius_m
             } else {
                 s.position.distance(flight.end()) <= self.options.arrival_radius_m
             };
@@ -634,7 +638,7 @@ impl<'m> Loop<'m> {
             // Only a vehicle flying our setpoints arrives (a position from the fleet is one its filters believed).
             if there && slow && s.mode == FlightMode::Offboard {
                 self.legs[v] = Some(Leg { arrived: true, ..leg });
-                self.sim.arrived(AgentId(v), now);
+                self.events.extend(self.sim.arrived(AgentId(v), now));
             }
         }
     }
@@ -658,7 +662,7 @@ impl<'m> Loop<'m> {
                 }
                 (None, Planner::Onnx(model)) => learned_choice(model, &self.sim, agent)?,
             };
-            self.sim.apply(agent, choice)?;
+            self.events.extend(self.sim.apply(agent, choice)?);
         }
         Ok(())
     }
@@ -683,17 +687,17 @@ impl<'m> Loop<'m> {
         Ok(plan)
     }
 
-    /// Gives every vehicle that set off (a decision, or sent along) its leg, to be cleared.
+    /// Gives every vehicle that set off since the last tick (a decision, a follower sent along,
+    /// home with nothing open) its leg, to be cleared.
     fn dispatch_new_legs(&mut self) {
-        for v in 0..self.problem.agents {
-            let agent = &self.sim.agents()[v];
-            let travelling = matches!(agent.state, AgentState::Travelling { .. });
-            if !travelling || !self.control[v].flown() || self.legs[v].is_some_and(|l| !l.arrived) {
+        for event in std::mem::take(&mut self.events) {
+            let SimEvent::Dispatched { agent: AgentId(v), to, .. } = event else { continue };
+            if !self.control[v].flown() {
                 continue;
             }
-            let leg = match agent.task {
-                Some(k) => Leg::to(self.slot_of(v, k), false),
-                None => Leg::to(self.home_of(v), true),
+            let leg = match to {
+                Choice::Task(k) => Leg::to(self.slot_of(v, k), false),
+                Choice::Depot => Leg::to(self.home_of(v), true),
             };
             self.legs[v] = Some(leg);
         }
@@ -725,7 +729,7 @@ impl<'m> Loop<'m> {
                 Some(up) => self.airspace.clear_vertical(v, up, depart_s),
                 None => {
                     let Some(from) = self.airspace.reservation(v).map(|r| r.rest()) else { continue };
-                    let duration = horizontal(from, leg.to) / self.problem.speed;
+                    let duration = from.horizontal_distance(leg.to) / self.problem.speed;
                     self.airspace.clear(v, leg.to, depart_s, duration)
                 }
             };
@@ -738,7 +742,7 @@ impl<'m> Loop<'m> {
             };
             // Parking is only tidiness: a vehicle home may hover there until the landing.
             if let Some(since) = leg.asked_since.filter(|since| now - since > STUCK_S && park.is_none()) {
-                return Err(ExecError::NoClearance { vehicle: v, x: leg.to.x, y: leg.to.y, waited_s: now - since });
+                return Err(ExecError::NoClearance { vehicle: v, to: leg.to, waited_s: now - since });
             }
             self.legs[v] = Some(leg);
         }
@@ -780,7 +784,7 @@ impl<'m> Loop<'m> {
                             // Credited only while the coalition is really there: one that drifted
                             // off (a failsafe that moved it) left its task. Its level is not
                             // journaled, so only the horizontal distance tells.
-                            (horizontal(here, self.slot_of(v, k)) <= self.options.arrival_radius_m)
+                            (here.horizontal_distance(self.slot_of(v, k)) <= self.options.arrival_radius_m)
                                 .then(|| Leg::there(here, false))
                         }
                         // Free, its decision still to come: it holds where it is.
@@ -792,7 +796,7 @@ impl<'m> Loop<'m> {
             };
             if let Some(why) = why {
                 self.control[v] = Control::Out;
-                self.sim.lose(AgentId(v), now, why);
+                self.events.extend(self.sim.lose(AgentId(v), now, why));
             }
         }
         self.relaunch(relaunch).await;
@@ -826,14 +830,14 @@ impl<'m> Loop<'m> {
         // They rejoin now, not at the crash: the events due meanwhile come first (the loss of
         // those that went down, before, kept them from being credited).
         let now = self.now();
-        self.sim.advance(now);
+        self.events.extend(self.sim.advance(now));
         for v in launched_ok {
             let home = self.home_of(v);
-            let at = Enu::new(home.x, home.y, self.options.layers.take_off(v));
+            let at = home.with_up(self.options.layers.take_off(v));
             self.hover_where_it_is(v, at, now, "relaunched");
             self.control[v] = Control::Flown;
             self.legs[v] = Some(Leg::there(at, false));
-            self.sim.rejoin(AgentId(v), now, true);
+            self.events.extend(self.sim.rejoin(AgentId(v), now, true));
         }
     }
 
@@ -862,7 +866,7 @@ impl<'m> Loop<'m> {
                     let here = self.fleet.status()[v].position;
                     self.hover_where_it_is(v, here, now, "rejoined");
                     self.legs[v] = Some(Leg::there(here, false));
-                    self.sim.rejoin(AgentId(v), now, false);
+                    self.events.extend(self.sim.rejoin(AgentId(v), now, false));
                 }
                 Ok(Ok(_)) => tracing::warn!(vehicle = v, "not rejoined: no longer flying or heard"),
                 Ok(Err(e)) => tracing::warn!(vehicle = v, "not rejoined: {e}"),
@@ -895,9 +899,9 @@ impl<'m> Loop<'m> {
                 .zip(self.sim.agents())
                 .map(|(s, a)| LiveVehicle {
                     system_id: s.system_id,
-                    x: s.position.x,
-                    y: s.position.y,
-                    up: s.position.up,
+                    x: s.position.east(),
+                    y: s.position.north(),
+                    up: s.position.up(),
                     mode: s.mode.to_string(),
                     doing: match a.state {
                         AgentState::Free => "deciding",
@@ -915,15 +919,15 @@ impl<'m> Loop<'m> {
     }
 
     /// Vehicle `v`'s slot at task `k`: by its place in the commitment order.
-    fn slot_of(&self, v: usize, k: TaskId) -> Point {
+    fn slot_of(&self, v: usize, k: TaskId) -> Enu {
         let index = self.sim.tasks()[k.0].committed.iter().position(|&a| a == AgentId(v)).unwrap_or(0);
         let spec = &self.problem.tasks[k.0];
         slot(spec.pos, index, spec.requirement, self.options.slot_spacing_m)
     }
 
     /// Vehicle `v`'s home (spawn point) in the mission frame; the depot until it reports one.
-    fn home_of(&self, v: usize) -> Point {
-        self.fleet.status()[v].home.map_or(self.mission.depot, |h| Point { x: h.x, y: h.y })
+    fn home_of(&self, v: usize) -> Enu {
+        self.fleet.status()[v].home.map_or(self.mission.depot, |h| h.horizontal())
     }
 
     /// Gives every vehicle its cleared flight (a vehicle home hovers there; waiting and
@@ -951,7 +955,7 @@ impl<'m> Loop<'m> {
     /// Gives vehicle `v` its flight, both ends checked against the geofence.
     fn send(&self, v: usize, flight: Carrot) -> Result<(), OutsideFence> {
         for p in [flight.start(), flight.end()] {
-            self.fence.check(Target { x: p.x, y: p.y, up: p.up })?;
+            self.fence.check(p)?;
         }
         self.fleet.set_target(v, flight);
         Ok(())
@@ -1026,16 +1030,16 @@ impl<'m> Loop<'m> {
                 distance_m: c.distance_m,
                 t: c.at_s - self.t0,
                 vehicles: c.vehicles,
-                x: c.position.x,
-                y: c.position.y,
-                up: c.position.up,
+                x: c.position.east(),
+                y: c.position.north(),
+                up: c.position.up(),
             }),
             tracks: (0..self.problem.agents)
                 .map(|v| {
                     watch
                         .track(v)
                         .iter()
-                        .map(|p| [p.at_s - self.t0, p.position.x, p.position.y, p.position.up])
+                        .map(|p| [p.at_s - self.t0, p.position.east(), p.position.north(), p.position.up()])
                         .collect()
                 })
                 .collect(),
@@ -1064,8 +1068,4 @@ fn progress(sim: &Sim<'_>, now: Seconds) {
         count(|s| matches!(s, AgentState::Working { .. })),
         count(|s| matches!(s, AgentState::Home | AgentState::Lost)),
     );
-}
-
-fn horizontal(p: Enu, q: Point) -> f64 {
-    (p.x - q.x).hypot(p.y - q.y)
 }

@@ -4,23 +4,11 @@
 //! - a coalition's members hover at distinct slots on a circle around the task point;
 //! - a geofence, the mission's extent plus a margin, refuses setpoints outside it;
 //! - the distances between vehicles, and the one below which a pair is a warning.
+//!
+//! Positions are `swarm_geo::Enu` in the mission frame, `up` above the depot's ground.
 use crate::alloc::Metres;
-use crate::mission::{Mission, Point};
-
-/// A position target in the mission frame (ENU metres; `up` above the depot's ground).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
-    pub x: Metres,
-    pub y: Metres,
-    pub up: Metres,
-}
-
-impl Target {
-    /// Straight-line (3-D) distance.
-    pub fn distance(self, other: Target) -> Metres {
-        ((self.x - other.x).powi(2) + (self.y - other.y).powi(2) + (self.up - other.up).powi(2)).sqrt()
-    }
-}
+use crate::mission::Mission;
+use swarm_geo::Enu;
 
 /// Default transit altitude of the lowest layer when the mission names none.
 pub const DEFAULT_ALTITUDE_M: Metres = 15.0;
@@ -80,31 +68,27 @@ impl Layers {
 /// The point of slot `index` of `count` around `center`: the first slot is the task point
 /// itself for a single vehicle; otherwise slots lie on a circle whose chord between neighbours
 /// is `spacing`.
-pub fn slot(center: Point, index: usize, count: usize, spacing: Metres) -> Point {
+pub fn slot(center: Enu, index: usize, count: usize, spacing: Metres) -> Enu {
     if count <= 1 {
         return center;
     }
     let step = std::f64::consts::TAU / count as f64;
     let radius = spacing / (2.0 * (step / 2.0).sin());
     let angle = step * index as f64;
-    Point { x: center.x + radius * angle.cos(), y: center.y + radius * angle.sin() }
+    Enu::ground(center.east() + radius * angle.cos(), center.north() + radius * angle.sin())
 }
 
 /// An axis-aligned box in the mission frame with an altitude ceiling.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geofence {
-    pub min: Point,
-    pub max: Point,
+    pub min: Enu,
+    pub max: Enu,
     pub ceiling: Metres,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("setpoint ({x:.1}, {y:.1}, {up:.1}) m lies outside the geofence")]
-pub struct OutsideFence {
-    pub x: Metres,
-    pub y: Metres,
-    pub up: Metres,
-}
+#[error("setpoint ({:.1}, {:.1}, {:.1}) m lies outside the geofence", .0.east(), .0.north(), .0.up())]
+pub struct OutsideFence(pub Enu);
 
 impl Geofence {
     /// The bounding box of depot and tasks grown by `margin` (which also has to hold the
@@ -113,26 +97,25 @@ impl Geofence {
     pub fn around(mission: &Mission, margin: Metres, layers: &Layers) -> Geofence {
         let points = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos));
         let (mut min, mut max) =
-            (Point { x: f64::INFINITY, y: f64::INFINITY }, Point { x: f64::NEG_INFINITY, y: f64::NEG_INFINITY });
+            (Enu::ground(f64::INFINITY, f64::INFINITY), Enu::ground(f64::NEG_INFINITY, f64::NEG_INFINITY));
         for p in points {
-            min = Point { x: min.x.min(p.x), y: min.y.min(p.y) };
-            max = Point { x: max.x.max(p.x), y: max.y.max(p.y) };
+            (min, max) = (min.inf(p), max.sup(p));
         }
         Geofence {
-            min: Point { x: min.x - margin, y: min.y - margin },
-            max: Point { x: max.x + margin, y: max.y + margin },
+            min: min - Enu::ground(margin, margin),
+            max: max + Enu::ground(margin, margin),
             ceiling: (layers.top() + margin).min(layers.ceiling),
         }
     }
 
-    pub fn check(&self, t: Target) -> Result<Target, OutsideFence> {
-        let inside = (self.min.x..=self.max.x).contains(&t.x)
-            && (self.min.y..=self.max.y).contains(&t.y)
-            && (0.0..=self.ceiling).contains(&t.up);
+    pub fn check(&self, t: Enu) -> Result<Enu, OutsideFence> {
+        let inside = (self.min.east()..=self.max.east()).contains(&t.east())
+            && (self.min.north()..=self.max.north()).contains(&t.north())
+            && (0.0..=self.ceiling).contains(&t.up());
         if inside {
             Ok(t)
         } else {
-            Err(OutsideFence { x: t.x, y: t.y, up: t.up })
+            Err(OutsideFence(t))
         }
     }
 }
@@ -141,7 +124,7 @@ impl Geofence {
 pub const SEPARATION_WARNING_M: Metres = 2.0;
 
 /// Every pair of `positions` (vehicle, position) with the distance between them.
-pub fn separations(positions: &[(usize, Target)]) -> impl Iterator<Item = (usize, usize, Metres)> + '_ {
+pub fn separations(positions: &[(usize, Enu)]) -> impl Iterator<Item = (usize, usize, Metres)> + '_ {
     positions
         .iter()
         .enumerate()
@@ -154,17 +137,17 @@ mod tests {
 
     #[test]
     fn slots_are_spacing_apart_and_centred() {
-        let c = Point { x: 10.0, y: -5.0 };
+        let c = Enu::ground(10.0, -5.0);
         assert_eq!(slot(c, 0, 1, 3.0), c);
         for count in 2..8 {
-            let pts: Vec<Point> = (0..count).map(|i| slot(c, i, count, 3.0)).collect();
+            let pts: Vec<Enu> = (0..count).map(|i| slot(c, i, count, 3.0)).collect();
             for i in 0..count {
                 let (a, b) = (pts[i], pts[(i + 1) % count]);
-                let chord = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+                let chord = a.horizontal_distance(b);
                 assert!((chord - 3.0).abs() < 1e-9, "count {count}: {chord}");
             }
-            let mx: f64 = pts.iter().map(|p| p.x).sum::<f64>() / count as f64;
-            assert!((mx - c.x).abs() < 1e-9);
+            let mx: f64 = pts.iter().map(|p| p.east()).sum::<f64>() / count as f64;
+            assert!((mx - c.east()).abs() < 1e-9);
         }
     }
 
@@ -188,10 +171,10 @@ mod tests {
         // Levels 15 to 30 m: the fence ends 20 m above the top one ...
         let low = Layers { ceiling: 30.0, ..layers };
         let fence = Geofence::around(&mission, 20.0, &Layers { ceiling: 30.0, ..layers });
-        assert!(fence.check(Target { x: 110.0, y: -15.0, up: 30.0 }).is_ok());
-        assert!(fence.check(Target { x: 121.0, y: 0.0, up: 10.0 }).is_err());
-        assert!(fence.check(Target { x: 0.0, y: 0.0, up: 31.0 }).is_err(), "the ceiling");
-        assert!(fence.check(Target { x: 0.0, y: 0.0, up: -1.0 }).is_err());
+        assert!(fence.check(Enu::new(110.0, -15.0, 30.0)).is_ok());
+        assert!(fence.check(Enu::new(121.0, 0.0, 10.0)).is_err());
+        assert!(fence.check(Enu::new(0.0, 0.0, 31.0)).is_err(), "the ceiling");
+        assert!(fence.check(Enu::new(0.0, 0.0, -1.0)).is_err());
         // ... but never above the ceiling.
         assert_eq!(Geofence::around(&mission, 20.0, &low).ceiling, 30.0);
         assert_eq!(Geofence::around(&mission, 20.0, &layers).ceiling, 120.0);
@@ -199,7 +182,7 @@ mod tests {
 
     #[test]
     fn separations_are_every_pair_once() {
-        let p = |x, y, up| Target { x, y, up };
+        let p = |x, y, up| Enu::new(x, y, up);
         assert_eq!(separations(&[(4, p(0.0, 0.0, 0.0))]).count(), 0);
         let pairs: Vec<_> =
             separations(&[(0, p(0.0, 0.0, 0.0)), (3, p(3.0, 4.0, 0.0)), (7, p(3.0, 4.0, 2.0))]).collect();

@@ -3,9 +3,10 @@
 //!
 //! Deserializing only checks shapes and types (with `deny_unknown_fields` everywhere); every
 //! rule about values lives in [`validate`], so each error can name the field it is about.
-use super::{geodesy, Fleet, GeoOrigin, Mission, MissionError, Point, Task};
+use super::{Fleet, Mission, MissionError, Task};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
+use swarm_geo::{Enu, Geodetic, LocalFrame};
 
 /// The only file format version this build reads and writes.
 pub const VERSION: u64 = 1;
@@ -158,7 +159,7 @@ pub(super) fn validate(raw: RawMission) -> Result<Mission, MissionError> {
     let origin = raw.origin.map(|o| validate_origin(&o)).transpose()?;
     let fleet = validate_fleet(&raw.fleet)?;
     let depot = resolve_point("depot", &raw.depot, origin.as_ref())?;
-    within_range("depot", depot, Point { x: 0.0, y: 0.0 }, "the local frame's origin")?;
+    within_range("depot", depot, Enu::ground(0.0, 0.0), "the local frame's origin")?;
     let max_wait_s = match raw.max_wait_s {
         Some(0.0) => None,
         Some(w) => {
@@ -212,17 +213,17 @@ pub(super) fn to_raw(m: &Mission) -> RawMission {
     RawMission {
         version: VERSION.into(),
         name: m.name.clone(),
-        origin: m.origin.map(|o| RawOrigin { lat: o.lat, lon: o.lon, alt_m: o.alt_m }),
+        origin: m.origin.map(|o| RawOrigin { lat: o.lat_deg, lon: o.lon_deg, alt_m: o.alt_m }),
         fleet: RawFleet { size: m.fleet.size, speed_mps: m.fleet.speed_mps, altitude_m: m.fleet.altitude_m },
-        depot: RawPoint { x: Some(m.depot.x), y: Some(m.depot.y), lat: None, lon: None },
+        depot: RawPoint { x: Some(m.depot.east()), y: Some(m.depot.north()), lat: None, lon: None },
         max_wait_s: m.max_wait_s,
         tasks: m
             .tasks
             .iter()
             .map(|t| RawTask {
                 id: t.id.clone(),
-                x: Some(t.pos.x),
-                y: Some(t.pos.y),
+                x: Some(t.pos.east()),
+                y: Some(t.pos.north()),
                 lat: None,
                 lon: None,
                 requirement: t.requirement,
@@ -232,7 +233,7 @@ pub(super) fn to_raw(m: &Mission) -> RawMission {
     }
 }
 
-fn validate_origin(o: &RawOrigin) -> Result<GeoOrigin, MissionError> {
+fn validate_origin(o: &RawOrigin) -> Result<Geodetic, MissionError> {
     latitude("origin.lat", o.lat)?;
     longitude("origin.lon", o.lon)?;
     finite("origin.alt_m", o.alt_m)?;
@@ -240,7 +241,7 @@ fn validate_origin(o: &RawOrigin) -> Result<GeoOrigin, MissionError> {
     if !(low..=high).contains(&o.alt_m) {
         return Err(invalid("origin.alt_m", format!("{} m is outside [{low}, {high}] m", num(o.alt_m))));
     }
-    Ok(GeoOrigin { lat: o.lat, lon: o.lon, alt_m: o.alt_m })
+    Ok(Geodetic::new(o.lat, o.lon, o.alt_m))
 }
 
 fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
@@ -264,20 +265,19 @@ fn validate_fleet(f: &RawFleet) -> Result<Fleet, MissionError> {
 
 /// Exactly one of (x, y) or (lat, lon); lat/lon go through the origin's tangent plane, at the
 /// origin's altitude, and keep only east and north.
-fn resolve_point(path: &str, p: &RawPoint, origin: Option<&GeoOrigin>) -> Result<Point, MissionError> {
+fn resolve_point(path: &str, p: &RawPoint, origin: Option<&Geodetic>) -> Result<Enu, MissionError> {
     match (p.x, p.y, p.lat, p.lon) {
         (Some(x), Some(y), None, None) => {
             finite(&format!("{path}.x"), x)?;
             finite(&format!("{path}.y"), y)?;
-            Ok(Point { x, y })
+            Ok(Enu::ground(x, y))
         }
         (None, None, Some(lat), Some(lon)) => {
             latitude(&format!("{path}.lat"), lat)?;
             longitude(&format!("{path}.lon"), lon)?;
             let origin = origin
                 .ok_or_else(|| invalid(path, "lat/lon given but the mission has no `origin` to convert them from"))?;
-            let enu = geodesy::geodetic_to_enu(origin, lat, lon, origin.alt_m);
-            Ok(Point { x: enu.x, y: enu.y })
+            Ok(LocalFrame::new(*origin).to_enu(Geodetic::new(lat, lon, origin.alt_m)).horizontal())
         }
         (None, None, None, None) => {
             Err(invalid(path, "no position: give x and y (local metres) or lat and lon (degrees)"))
@@ -340,8 +340,8 @@ fn at_most(path: &str, v: f64, max: f64, unit: &str) -> Result<(), MissionError>
 }
 
 /// `p` (at `path`) lies within [`MAX_RANGE_M`] of `from`.
-fn within_range(path: &str, p: Point, from: Point, what: &str) -> Result<(), MissionError> {
-    let d = (p.x - from.x).hypot(p.y - from.y);
+fn within_range(path: &str, p: Enu, from: Enu, what: &str) -> Result<(), MissionError> {
+    let d = p.horizontal_distance(from);
     if d <= MAX_RANGE_M {
         Ok(())
     } else {

@@ -236,9 +236,9 @@ mod tests {
         let expected = parse(&json.to_string()).unwrap();
         assert_eq!(m.tasks.iter().map(|t| &t.id).collect::<Vec<_>>(), ["crate-1", "inspect", "task-3"]);
         assert_eq!(m.fleet, expected.fleet);
-        assert!(m.depot.x.abs() < 1e-9 && m.depot.y.abs() < 1e-9, "{:?}", m.depot);
+        assert!(m.depot.east().abs() < 1e-9 && m.depot.north().abs() < 1e-9, "{:?}", m.depot);
         for (a, b) in m.tasks.iter().zip(&expected.tasks) {
-            assert!((a.pos.x - b.pos.x).abs() < 1e-9 && (a.pos.y - b.pos.y).abs() < 1e-9);
+            assert!((a.pos.east() - b.pos.east()).abs() < 1e-9 && (a.pos.north() - b.pos.north()).abs() < 1e-9);
             assert_eq!((a.requirement, a.duration_s), (b.requirement, b.duration_s));
         }
     }

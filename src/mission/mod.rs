@@ -3,8 +3,9 @@
 //! This module owns the in-memory [`Mission`] (every position already in local metres), the
 //! errors of reading one ([`MissionError`]), and the entry points [`load`], [`parse`] and
 //! [`Mission::to_json_pretty`]. The version-1 JSON file format and its validation live in
-//! `file`; GeoJSON missions (a FeatureCollection read as that format) in [`self::geojson`]; the
-//! conversion between lat/lon and local metres in [`geodesy`]. The format is
+//! `file`; GeoJSON missions (a FeatureCollection read as that format) in [`self::geojson`].
+//! Positions are `swarm_geo::Enu` on the ground (`up` = 0) of the mission frame, tangent to
+//! WGS-84 at the mission's origin (`swarm_geo::LocalFrame`). The format is
 //! documented in `mission/schema.json`; `mission/*.json` are example missions:
 //!
 //! - `site-a.json`: a realistic site around PX4 SITL's default home, 10 vehicles, 20 tasks.
@@ -19,30 +20,10 @@
 //!   ```
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use swarm_geo::{Enu, Geodetic, LocalFrame};
 
 mod file;
-pub mod geodesy;
 pub mod geojson;
-
-/// A point in the mission's local frame: metres, `x` east and `y` north of the origin (ENU).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Point {
-    pub x: f64,
-    pub y: f64,
-}
-
-/// Geodetic origin of the local frame (WGS-84).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GeoOrigin {
-    pub lat: f64,
-    pub lon: f64,
-    pub alt_m: f64,
-}
-
-impl GeoOrigin {
-    /// PX4 SITL's default home (Zürich): the dry run's origin when a mission names none.
-    pub const PX4_SITL_HOME: GeoOrigin = GeoOrigin { lat: 47.397742, lon: 8.545594, alt_m: 488.0 };
-}
 
 /// The vehicles, all alike.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,7 +37,7 @@ pub struct Fleet {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Task {
     pub id: String,
-    pub pos: Point,
+    pub pos: Enu,
     pub requirement: usize,
     pub duration_s: f64,
 }
@@ -65,9 +46,9 @@ pub struct Task {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mission {
     pub name: Option<String>,
-    pub origin: Option<GeoOrigin>,
+    pub origin: Option<Geodetic>,
     pub fleet: Fleet,
-    pub depot: Point,
+    pub depot: Enu,
     pub max_wait_s: Option<f64>,
     pub tasks: Vec<Task>,
 }
@@ -174,8 +155,13 @@ pub fn parse(text: &str) -> Result<Mission, MissionError> {
 impl Mission {
     /// The geodetic anchor of the mission frame: its origin, or PX4 SITL's default home (where a
     /// dry run flies a mission that names none).
-    pub fn frame_origin(&self) -> GeoOrigin {
-        self.origin.unwrap_or(GeoOrigin::PX4_SITL_HOME)
+    pub fn frame_origin(&self) -> Geodetic {
+        self.origin.unwrap_or(Geodetic::PX4_SITL_HOME)
+    }
+
+    /// The mission frame, tangent to WGS-84 at [`Mission::frame_origin`].
+    pub fn frame(&self) -> LocalFrame {
+        LocalFrame::new(self.frame_origin())
     }
 
     /// The mission as a version-1 file, pretty-printed. Positions are written as local x/y
@@ -226,7 +212,7 @@ mod tests {
         assert_eq!(m.fleet, Fleet { size: 3, speed_mps: 5.0, altitude_m: Some(15.0) });
         assert_eq!(m.max_wait_s, Some(60.0));
         assert_eq!(m.tasks.len(), 3);
-        assert_eq!(m.tasks[0].pos, Point { x: 120.0, y: 40.0 });
+        assert_eq!(m.tasks[0].pos, Enu::ground(120.0, 40.0));
         assert_eq!((m.tasks[0].requirement, m.tasks[0].duration_s), (3, 30.0));
     }
 
@@ -245,24 +231,24 @@ mod tests {
     fn lat_lon_point_is_converted_to_local_metres() {
         let m = parse(&valid().to_string()).unwrap();
         let origin = m.origin.unwrap();
-        let enu = geodesy::geodetic_to_enu(&origin, 47.398, 8.546, origin.alt_m);
-        assert_eq!(m.tasks[2].pos, Point { x: enu.x, y: enu.y });
+        let enu = LocalFrame::new(origin).to_enu(Geodetic::new(47.398, 8.546, origin.alt_m));
+        assert_eq!(m.tasks[2].pos, enu.horizontal());
         // 0.000258° north and 0.000406° east of the origin.
-        assert!((m.tasks[2].pos.x - 30.65).abs() < 0.01, "{:?}", m.tasks[2].pos);
-        assert!((m.tasks[2].pos.y - 28.69).abs() < 0.01, "{:?}", m.tasks[2].pos);
+        assert!((m.tasks[2].pos.east() - 30.65).abs() < 0.01, "{:?}", m.tasks[2].pos);
+        assert!((m.tasks[2].pos.north() - 28.69).abs() < 0.01, "{:?}", m.tasks[2].pos);
     }
 
     #[test]
     fn examples_load() {
         let site = example("site-a.json");
         assert_eq!((site.fleet.size, site.tasks.len()), (10, 20));
-        assert_eq!(site.origin, Some(GeoOrigin::PX4_SITL_HOME));
+        assert_eq!(site.origin, Some(Geodetic::PX4_SITL_HOME));
         let small = example("small.json");
         assert_eq!((small.fleet.size, small.tasks.len()), (3, 4));
         let paper = example("paper-n10-m20.json");
         assert_eq!((paper.fleet.size, paper.tasks.len(), paper.fleet.speed_mps), (10, 20, 0.2));
-        assert!(paper.tasks.iter().all(|t| (0.0..=1.0).contains(&t.pos.x)
-            && (0.0..=1.0).contains(&t.pos.y)
+        assert!(paper.tasks.iter().all(|t| (0.0..=1.0).contains(&t.pos.east())
+            && (0.0..=1.0).contains(&t.pos.north())
             && (1..=5).contains(&t.requirement)
             && (0.0..=5.0).contains(&t.duration_s)));
     }

@@ -1,6 +1,6 @@
 //! The plan as GeoJSON (`plan --geojson OUT`), for QGIS, geojson.io or any GIS.
 //!
-//! One FeatureCollection: the depot (a Point, `"role": "depot"`); every task (a Point with its
+//! One FeatureCollection: the depot (a Enu, `"role": "depot"`); every task (a Enu with its
 //! `id`, `requirement`, `duration_s`, and the plan's `start`, `finish` and `members`, vehicle
 //! indices); one LineString per vehicle that leaves the depot (`"role": "route"`, `vehicle`,
 //! depot → its tasks in order → depot). The collection's `properties` carry the mission's
@@ -9,16 +9,17 @@
 //! the mission reader skips). Coordinates are WGS-84 `[lon, lat]` through the mission's origin
 //! (PX4 SITL's default home when it names none, as a dry run flies it).
 use crate::alloc::report::Report;
-use crate::mission::{geodesy, Mission, Point};
+use crate::mission::Mission;
 use geojson::{Feature, FeatureCollection, Geometry, JsonObject};
 use serde_json::{json, Value};
+use swarm_geo::Enu;
 
 /// The plan `report` of `mission` as a GeoJSON FeatureCollection (pretty-printed text).
 pub fn plan(mission: &Mission, report: &Report) -> String {
-    let origin = mission.frame_origin();
-    let lon_lat = |p: Point| {
-        let (lat, lon, _) = geodesy::enu_to_geodetic(&origin, &nalgebra::Vector3::new(p.x, p.y, 0.0));
-        vec![lon, lat]
+    let frame = mission.frame();
+    let lon_lat = |p: Enu| {
+        let g = frame.to_geodetic(p.horizontal());
+        vec![g.lon_deg, g.lat_deg]
     };
     let feature = |geometry: Geometry, properties: Value| Feature {
         geometry: Some(geometry),
@@ -49,7 +50,8 @@ pub fn plan(mission: &Mission, report: &Report) -> String {
     }
     properties.insert("fleet".into(), serde_json::to_value(&mission.fleet).expect("plain struct"));
     properties.insert("max_wait_s".into(), json!(mission.max_wait_s.unwrap_or(0.0)));
-    properties.insert("origin".into(), json!({"lat": origin.lat, "lon": origin.lon, "alt_m": origin.alt_m}));
+    let origin = frame.origin();
+    properties.insert("origin".into(), json!({"lat": origin.lat_deg, "lon": origin.lon_deg, "alt_m": origin.alt_m}));
     let mut collection = FeatureCollection::new(features);
     let plan = json!({"makespan": report.makespan, "policy": report.policy, "mode": report.mode});
     collection.foreign_members =

@@ -16,6 +16,7 @@ use maud::{html, PreEscaped, DOCTYPE};
 use serde::Serialize;
 use svg::node::element::{Circle, Group, Title};
 use svg::Node;
+use swarm_geo::Enu;
 
 /// The mission at one instant.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -88,7 +89,10 @@ pub fn page(mission: &Mission, first: &Frame) -> String {
     // The script's mission-frame → drawing conversion, the map's own.
     let projection = format!(
         "const px = (x, y) => [{MARGIN} + (x - {}) * {}, {MARGIN} + ({} - y) * {}];",
-        frame.min.x, frame.px_per_m, frame.max_y, frame.px_per_m
+        frame.min.east(),
+        frame.px_per_m,
+        frame.max_y,
+        frame.px_per_m
     );
     let first_json = serde_json::to_string(first).expect("frames serialise").replace("</", "<\\/");
     html! {
@@ -152,10 +156,7 @@ fn map_svg(mission: &Mission, frame: &MapFrame, first: &Frame) -> String {
     svg.append(tasks);
     let mut vehicles = Group::new().set("class", "vehicles");
     for v in 0..n {
-        let (x, y) = first
-            .vehicles
-            .get(v)
-            .map_or(frame.px(mission.depot), |s| frame.px(crate::mission::Point { x: s.x, y: s.y }));
+        let (x, y) = first.vehicles.get(v).map_or(frame.px(mission.depot), |s| frame.px(Enu::ground(s.x, s.y)));
         vehicles.append(
             Group::new()
                 .set("id", format!("vehicle-{v}"))

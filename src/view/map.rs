@@ -4,9 +4,10 @@
 //! and a ring where two vehicles came closest.
 use super::input::ReportView;
 use super::{nice_step, seconds, task_colour, vehicle_colour};
-use crate::mission::{Mission, Point, Task};
+use crate::mission::{Mission, Task};
 use svg::node::element::{Circle, Element, Group, Line, Polyline, Rectangle, Text, Title};
 use svg::Node;
+use swarm_geo::Enu;
 
 /// Drawing width and height of the map, px.
 const SIZE: f64 = 640.0;
@@ -16,7 +17,7 @@ const LABELS: f64 = 80.0;
 
 /// Mission frame to drawing: x east to the right, y north up.
 pub(super) struct Frame {
-    pub min: Point,
+    pub min: Enu,
     pub max_y: f64,
     pub px_per_m: f64,
 }
@@ -24,26 +25,29 @@ pub(super) struct Frame {
 impl Frame {
     /// The frame that fits the depot and every task of `mission`.
     pub fn of(mission: &Mission) -> Frame {
-        let points: Vec<Point> = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos)).collect();
+        let points: Vec<Enu> = std::iter::once(mission.depot).chain(mission.tasks.iter().map(|t| t.pos)).collect();
         Frame::around(&points)
     }
 
-    fn around(points: &[Point]) -> Frame {
-        let fold = |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point) -> f64| points.iter().map(c).fold(init, f);
-        let min = Point { x: fold(f64::min, f64::INFINITY, |p| p.x), y: fold(f64::min, f64::INFINITY, |p| p.y) };
-        let max =
-            Point { x: fold(f64::max, f64::NEG_INFINITY, |p| p.x), y: fold(f64::max, f64::NEG_INFINITY, |p| p.y) };
-        let extent = (max.x - min.x).max(max.y - min.y);
+    fn around(points: &[Enu]) -> Frame {
+        let fold = |f: fn(f64, f64) -> f64, init: f64, c: fn(&Enu) -> f64| points.iter().map(c).fold(init, f);
+        let min =
+            Enu::ground(fold(f64::min, f64::INFINITY, |p| p.east()), fold(f64::min, f64::INFINITY, |p| p.north()));
+        let max = Enu::ground(
+            fold(f64::max, f64::NEG_INFINITY, |p| p.east()),
+            fold(f64::max, f64::NEG_INFINITY, |p| p.north()),
+        );
+        let extent = (max.east() - min.east()).max(max.north() - min.north());
         let px_per_m = if extent > 0.0 { (SIZE - MARGIN - LABELS) / extent } else { 1.0 };
-        Frame { min, max_y: max.y, px_per_m }
+        Frame { min, max_y: max.north(), px_per_m }
     }
 
-    pub fn px(&self, p: Point) -> (f64, f64) {
-        (MARGIN + (p.x - self.min.x) * self.px_per_m, MARGIN + (self.max_y - p.y) * self.px_per_m)
+    pub fn px(&self, p: Enu) -> (f64, f64) {
+        (MARGIN + (p.east() - self.min.east()) * self.px_per_m, MARGIN + (self.max_y - p.north()) * self.px_per_m)
     }
 
     /// An SVG `points` list of the drawing positions of `points`.
-    fn points(&self, points: impl Iterator<Item = Point>) -> String {
+    fn points(&self, points: impl Iterator<Item = Enu>) -> String {
         points.map(|p| self.px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ")
     }
 }
@@ -79,7 +83,7 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
     for (v, track) in report.flight.tracks.iter().enumerate().filter(|(_, t)| t.len() > 1) {
         tracks.append(
             Polyline::new()
-                .set("points", frame.points(track.iter().map(|&[_, x, y, _]| Point { x, y })))
+                .set("points", frame.points(track.iter().map(|&[_, x, y, _]| Enu::ground(x, y))))
                 .set("id", format!("track-{v}"))
                 .set("class", "track")
                 .set("stroke", vehicle_colour(v, n))
@@ -88,7 +92,7 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
     }
     svg.append(tracks);
     if let Some(c) = report.flight.closest_approach {
-        let (x, y) = frame.px(Point { x: c.x, y: c.y });
+        let (x, y) = frame.px(Enu::ground(c.x, c.y));
         svg.append(
             Group::new()
                 .set("id", "closest-approach")
@@ -111,8 +115,8 @@ pub fn map(mission: &Mission, report: &ReportView, routes: &[Vec<usize>]) -> Str
             task.id,
             task.requirement,
             task.duration_s,
-            task.pos.x,
-            task.pos.y,
+            task.pos.east(),
+            task.pos.north(),
             coalition.join(", "),
             seconds(row.start),
             seconds(row.finish)
@@ -151,7 +155,7 @@ pub(super) fn depot(frame: &Frame, mission: &Mission) -> Group {
         .set("class", "depot")
         .add(Rectangle::new().set("x", dx - 7.0).set("y", dy - 7.0).set("width", 14).set("height", 14))
         .add(Text::new("depot").set("x", dx + 10.0).set("y", dy + 4.0))
-        .add(Title::new(format!("depot at ({:.1}, {:.1}) m", mission.depot.x, mission.depot.y)))
+        .add(Title::new(format!("depot at ({:.1}, {:.1}) m", mission.depot.east(), mission.depot.north())))
 }
 
 /// Task `k`: a circle sized by its requirement, in the task's colour, labelled with its id

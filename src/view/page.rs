@@ -4,10 +4,9 @@
 use super::input::ReportView;
 use super::schedule::Schedule;
 use super::{gantt::gantt, map::map, seconds, vehicle_colour};
-use crate::mission::geodesy::enu_to_geodetic;
-use crate::mission::{Mission, Point};
+use crate::mission::Mission;
 use maud::{html, Markup, PreEscaped, DOCTYPE};
-use nalgebra::Vector3;
+use swarm_geo::{Enu, LocalFrame};
 
 /// Everything the page shows.
 pub struct View<'a> {
@@ -128,10 +127,10 @@ fn summary(view: &View<'_>) -> Markup {
     }
 }
 
-fn lat_lon(mission: &Mission, p: Point) -> Option<(f64, f64)> {
+fn lat_lon(mission: &Mission, p: Enu) -> Option<(f64, f64)> {
     mission.origin.map(|o| {
-        let (lat, lon, _) = enu_to_geodetic(&o, &Vector3::new(p.x, p.y, 0.0));
-        (lat, lon)
+        let g = LocalFrame::new(o).to_geodetic(p.horizontal());
+        (g.lat_deg, g.lon_deg)
     })
 }
 
@@ -149,7 +148,7 @@ fn task_table(view: &View<'_>) -> Markup {
             tbody {
                 tr.depot-row {
                     td.l { b { "depot" } } td {} td {}
-                    td { (format!("{:.1}", mission.depot.x)) } td { (format!("{:.1}", mission.depot.y)) }
+                    td { (format!("{:.1}", mission.depot.east())) } td { (format!("{:.1}", mission.depot.north())) }
                     @if let Some((lat, lon)) = depot { td { (format!("{lat:.6}")) } td { (format!("{lon:.6}")) } }
                     td {} td {} td {}
                 }
@@ -157,7 +156,7 @@ fn task_table(view: &View<'_>) -> Markup {
                     tr.task-row id=(format!("task-row-{k}")) {
                         td.l { span.swatch style=(format!("background:{}", super::task_colour(k))) {} " " (task.id) }
                         td { (task.requirement) } td { (format!("{:.1}", task.duration_s)) }
-                        td { (format!("{:.1}", task.pos.x)) } td { (format!("{:.1}", task.pos.y)) }
+                        td { (format!("{:.1}", task.pos.east())) } td { (format!("{:.1}", task.pos.north())) }
                         @if let Some((lat, lon)) = lat_lon(mission, task.pos) { td { (format!("{lat:.6}")) } td { (format!("{lon:.6}")) } }
                         td.l { (row.members.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", ")) }
                         td { (seconds(row.start)) } td { (seconds(row.finish)) }

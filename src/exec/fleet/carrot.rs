@@ -13,7 +13,7 @@
 //! 1.7 s the simulator gives it at 5 m/s) takes longer than `T` instead, so that the vehicle
 //! can follow it (and the airspace's clearance holds).
 
-use super::frame::Enu;
+use swarm_geo::Enu;
 
 /// The carrot's acceleration on its ramps, m/s²: PX4's MPC_ACC_HOR default, well inside what
 /// an offboard multicopter can follow (its tilt limit allows about g).
@@ -139,7 +139,7 @@ impl Carrot {
     /// over the segments.
     fn components(&self, along: fn(&Segment) -> f64) -> (f64, f64) {
         self.segments().fold((0.0, 0.0), |(h, v), s| {
-            let (dh, dv) = (s.from.horizontal_distance(s.to), (s.from.up - s.to.up).abs());
+            let (dh, dv) = (s.from.horizontal_distance(s.to), (s.from.up() - s.to.up()).abs());
             let length = dh.hypot(dv).max(f64::MIN_POSITIVE);
             (h.max(along(s) * dh / length), v.max(along(s) * dv / length))
         })
@@ -179,15 +179,8 @@ impl Segment {
         } else {
             (u * ramp / 2.0 + u * (since - ramp), u, 0.0)
         };
-        let d = Enu::new(self.to.x - self.from.x, self.to.y - self.from.y, self.to.up - self.from.up);
-        let unit = Enu::new(d.x / length, d.y / length, d.up / length);
-        let scaled = |k: f64| Enu::new(unit.x * k, unit.y * k, unit.up * k);
-        let offset = scaled(along);
-        Motion {
-            position: Enu::new(self.from.x + offset.x, self.from.y + offset.y, self.from.up + offset.up),
-            velocity: scaled(speed),
-            acceleration: scaled(accel),
-        }
+        let unit = (self.to - self.from) / length;
+        Motion { position: self.from + unit * along, velocity: unit * speed, acceleration: unit * accel }
     }
 }
 
@@ -203,7 +196,7 @@ mod tests {
             assert_eq!(c.at(t).position, Enu::new(1.0, 2.0, 3.0));
             assert_eq!(c.at(t).velocity, Enu::default());
         }
-        assert_eq!(Carrot::leg(Enu::new(0.0, 0.0, 5.0), Enu::new(0.0, 0.0, 5.0), 3.0, 5.0).at(4.0).position.up, 5.0);
+        assert_eq!(Carrot::leg(Enu::new(0.0, 0.0, 5.0), Enu::new(0.0, 0.0, 5.0), 3.0, 5.0).at(4.0).position.up(), 5.0);
     }
 
     #[test]
@@ -211,9 +204,9 @@ mod tests {
         // 200 m at 5 m/s: 40 s. cruise · (40 − cruise / 3) = 200 → 5.2196 m/s.
         let c = Carrot::leg(Enu::new(0.0, 0.0, 15.0), Enu::new(200.0, 0.0, 15.0), 10.0, 5.0);
         let cruise = (120.0 - (14400.0_f64 - 2400.0).sqrt()) / 2.0;
-        assert!((c.at(30.0).velocity.x - cruise).abs() < 1e-12, "{:?}", c.at(30.0));
-        assert!((c.at(10.5).acceleration.x - ACCEL_MPS2).abs() < 1e-12);
-        assert!((c.at(49.5).acceleration.x + ACCEL_MPS2).abs() < 1e-12);
+        assert!((c.at(30.0).velocity.east() - cruise).abs() < 1e-12, "{:?}", c.at(30.0));
+        assert!((c.at(10.5).acceleration.east() - ACCEL_MPS2).abs() < 1e-12);
+        assert!((c.at(49.5).acceleration.east() + ACCEL_MPS2).abs() < 1e-12);
         assert_eq!(c.at(50.0).position, Enu::new(200.0, 0.0, 15.0), "arrives on the simulator's time");
         assert_eq!(c.at(9.0).position, Enu::new(0.0, 0.0, 15.0), "waits for its departure");
     }

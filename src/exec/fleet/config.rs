@@ -3,8 +3,8 @@
 //! [`Security`] settings; PX4 SITL's port layout and the checks of every field.
 
 use super::{FleetError, Security};
-use crate::mission::GeoOrigin;
 use std::net::{Ipv4Addr, SocketAddr};
+use swarm_geo::Geodetic;
 use swarm_px4::sitl::{MAX_INSTANCES, OFFBOARD_REMOTE_BASE_PORT};
 
 /// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
@@ -26,7 +26,7 @@ pub struct FleetConfig {
     /// Expected vehicles: system ids 1..=vehicles (vehicle index + 1), at most 254.
     pub vehicles: usize,
     /// Origin of the mission frame.
-    pub origin: GeoOrigin,
+    pub origin: Geodetic,
     /// Mission time = wall time × speedup.
     pub speedup: f64,
     /// Setpoints per mission second, ≥ 10.
@@ -45,7 +45,7 @@ pub struct FleetConfig {
 
 impl FleetConfig {
     /// PX4 SITL's multi-vehicle layout: vehicle `i` on `0.0.0.0:14540 + i`, real time.
-    pub fn px4_sitl(vehicles: usize, origin: GeoOrigin) -> FleetConfig {
+    pub fn px4_sitl(vehicles: usize, origin: Geodetic) -> FleetConfig {
         // Validation refuses more than 254 vehicles; the bound only keeps the port sum in range.
         let endpoints = (0..vehicles.min(usize::from(u16::MAX - OFFBOARD_REMOTE_BASE_PORT)))
             .map(|i| Endpoint::Udp {
@@ -94,7 +94,7 @@ impl FleetConfig {
         }
         self.security.validate(self.vehicles)?;
         let o = self.origin;
-        if !(o.lat.abs() <= 90.0 && o.lon.abs() <= 180.0 && o.alt_m.is_finite()) {
+        if !(o.lat_deg.abs() <= 90.0 && o.lon_deg.abs() <= 180.0 && o.alt_m.is_finite()) {
             return bad(format!("origin {o:?} is not a valid position"));
         }
         Ok(())
@@ -105,7 +105,7 @@ impl FleetConfig {
 mod tests {
     use super::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+    const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 
     #[test]
     fn px4_sitl_layout_and_validation() {

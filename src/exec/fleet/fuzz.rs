@@ -9,15 +9,15 @@ use super::link::{Identity, Link, LinkSetup};
 use super::plausibility::Plausibility;
 use super::vehicle::Telemetry;
 use super::Endpoint;
-use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavMessage, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA};
 use mavlink::{MavHeader, Message, MessageData};
 use proptest::prelude::*;
 use std::net::SocketAddr;
+use swarm_geo::Geodetic;
 use swarm_px4::signing::{self, SigningKey};
 use swarm_px4::Clock;
 
-const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 const VEHICLE: &str = "127.0.0.1:40001";
 const ATTACKER: &str = "127.0.0.1:40002";
 

@@ -4,7 +4,7 @@
 //! [`Fleet::set_target`], telemetry ([`Fleet::status`], [`Fleet::changed`], [`Fleet::lost`]),
 //! [`Fleet::fly_home`] and [`Fleet::land`] (or both, [`Fleet::land_at_home`]), the failsafes
 //! [`Fleet::return_one`] and [`Fleet::return_all`], and [`Fleet::stats`]. Positions
-//! are in the mission frame ([`Enu`]); every time, timeout and rate is in mission seconds
+//! are `swarm_geo::Enu` in the mission frame; every time, timeout and rate is in mission seconds
 //! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
 //!
 //! PX4's protocol itself (flight modes and their `custom_mode`, ids, frame encoding and
@@ -83,7 +83,7 @@ mod vehicle;
 pub use carrot::{Carrot, Motion};
 pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
-pub use frame::Enu;
+
 pub use param::{SpeedupError, SpeedupMismatch};
 pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};

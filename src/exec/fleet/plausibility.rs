@@ -9,8 +9,8 @@
 //! Rejections are measured from the last *accepted* position, so a real vehicle that was
 //! rejected (an EKF reset) is accepted again once the growing allowance covers it.
 
-use super::frame::Enu;
 use super::security::PX4_MAX_SPEED_MPS;
+use swarm_geo::Enu;
 
 /// Slack on every position check (m).
 const SLACK_M: f64 = 5.0;

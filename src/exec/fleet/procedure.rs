@@ -13,7 +13,7 @@ use super::command::REQUEST_HOME;
 use super::command::{self, Command};
 use super::shared::Shared;
 use super::vehicle::Telemetry;
-use super::{Enu, Fleet, FleetError};
+use super::{Fleet, FleetError};
 use mavlink::dialects::common::{MavCmd, MavModeFlag};
 use swarm_px4::mode::main_mode;
 use swarm_px4::{lock, system_id, FlightMode, LandedState};
@@ -226,7 +226,7 @@ impl Shared {
         }
         let p = t.position.unwrap_or_default(); // known since connect
         let slot = &self.vehicles[vehicle];
-        let target = Carrot::fixed(Enu::new(p.x, p.y, altitude));
+        let target = Carrot::fixed(p.with_up(altitude));
         for attempt in 1..=TAKEOFF_ATTEMPTS {
             lock(&slot.stream).set_target(target);
             let streamed = || lock(&slot.stream).streamed_for_s(self.clock.now_s()) >= STREAM_BEFORE_OFFBOARD_S;
@@ -260,7 +260,7 @@ impl Shared {
         }
         tracing::info!(vehicle, system_id = sysid, "OFFBOARD: climbing to {altitude} m");
         let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
-        let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M);
+        let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up() - altitude).abs() <= ALTITUDE_TOLERANCE_M);
         self.wait_vehicle(vehicle, timeout_s, |t, lost| {
             reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
         })
@@ -331,9 +331,9 @@ impl Shared {
                 leg
             }
             None => {
-                let transit_up = lock(&slot.stream).target().map_or(position.up, |target| target.end().up);
-                let from = Enu::new(position.x, position.y, transit_up);
-                let home = Enu::new(home.x, home.y, transit_up);
+                let transit_up = lock(&slot.stream).target().map_or(position.up(), |target| target.end().up());
+                let from = position.with_up(transit_up);
+                let home = home.with_up(transit_up);
                 Carrot::leg(from, home, self.clock.now_s(), self.config.cruise_speed_mps)
             }
         };
@@ -380,7 +380,7 @@ impl Shared {
         let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
         command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
         lock(&self.vehicles[vehicle].stream).stop();
-        let descent_s = t.position.map_or(0.0, |p| p.up.max(0.0)) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
+        let descent_s = t.position.map_or(0.0, |p| p.up().max(0.0)) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
         self.wait_down(vehicle, descent_s, "landing at home").await
     }
 

@@ -18,10 +18,10 @@
 use super::carrot::{Carrot, Motion};
 use super::frame::global_from_horizontal;
 use super::shared::Shared;
-use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use swarm_geo::Geodetic;
 use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
 
 /// Position with velocity and acceleration feed-forward; yaw and yaw rate ignored
@@ -123,23 +123,23 @@ impl RateMeter {
 /// The setpoint message for the carrot's `motion`, or `None` if it has no global position.
 /// Velocity and acceleration are NED, as the message wants them.
 #[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
-pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, motion: Motion, time_boot_ms: u32) -> Option<MavMessage> {
+pub(crate) fn setpoint(vehicle: usize, origin: &Geodetic, motion: Motion, time_boot_ms: u32) -> Option<MavMessage> {
     let Motion { position, velocity: v, acceleration: a } = motion;
-    let (lat_int, lon_int) = global_from_horizontal(origin, position.x, position.y)?;
-    if !(position.up.is_finite() && v.is_finite() && a.is_finite()) {
+    let (lat_int, lon_int) = global_from_horizontal(origin, position)?;
+    if !(position.up().is_finite() && v.is_finite() && a.is_finite()) {
         return None;
     }
     Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
         time_boot_ms,
         lat_int,
         lon_int,
-        alt: position.up as f32,
-        vx: v.y as f32,
-        vy: v.x as f32,
-        vz: -v.up as f32,
-        afx: a.y as f32,
-        afy: a.x as f32,
-        afz: -a.up as f32,
+        alt: position.up() as f32,
+        vx: v.north() as f32,
+        vy: v.east() as f32,
+        vz: -v.up() as f32,
+        afx: a.north() as f32,
+        afy: a.east() as f32,
+        afz: -a.up() as f32,
         type_mask: PositionTargetTypemask::from_bits_retain(POSITION_VELOCITY_ACCELERATION),
         target_system: system_id(vehicle),
         target_component: AUTOPILOT_COMPONENT_ID,
@@ -228,9 +228,9 @@ fn tick(shared: &Shared, vehicle: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::exec::fleet::Enu;
+    use swarm_geo::Enu;
 
-    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+    const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 
     #[test]
     fn setpoint_is_global_relative_with_ned_feed_forward() {

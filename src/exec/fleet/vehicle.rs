@@ -4,10 +4,11 @@
 //! received message, and the public snapshot [`VehicleStatus`]. The decoding of the mode and
 //! landed state is PX4's protocol ([`swarm_px4::mode`]).
 
-use super::frame::{horizontal_from_global, velocity_from_ned_cm, Enu};
+use super::frame::{horizontal_from_global, velocity_from_ned_cm};
 use super::plausibility::Plausibility;
-use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag};
+use swarm_geo::Enu;
+use swarm_geo::Geodetic;
 use swarm_px4::{system_id, FlightMode, LandedState};
 
 /// A snapshot of one vehicle ([`super::Fleet::status`]). Times are mission seconds.
@@ -75,7 +76,7 @@ impl Telemetry {
 
     /// Takes in one message from the vehicle's autopilot, received at `now_s`; positions and
     /// homes only if `plausible` says they can be.
-    pub fn apply(&mut self, msg: &MavMessage, now_s: f64, origin: &GeoOrigin, plausible: &Plausibility) {
+    pub fn apply(&mut self, msg: &MavMessage, now_s: f64, origin: &Geodetic, plausible: &Plausibility) {
         self.last_heard_s = Some(now_s);
         match msg {
             MavMessage::HEARTBEAT(hb) => {
@@ -85,8 +86,7 @@ impl Telemetry {
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
                 let position = on_globe(p.lat, p.lon).then(|| {
-                    let (x, y) = horizontal_from_global(origin, p.lat, p.lon, p.alt);
-                    Enu::new(x, y, f64::from(p.relative_alt) * 1e-3)
+                    horizontal_from_global(origin, p.lat, p.lon, p.alt).with_up(f64::from(p.relative_alt) * 1e-3)
                 });
                 let last = self.position.zip(self.position_s);
                 match position.filter(|&q| plausible.position(last, q, now_s)) {
@@ -99,10 +99,8 @@ impl Telemetry {
                 }
             }
             MavMessage::HOME_POSITION(h) => {
-                let home = on_globe(h.latitude, h.longitude).then(|| {
-                    let (x, y) = horizontal_from_global(origin, h.latitude, h.longitude, h.altitude);
-                    Enu::new(x, y, 0.0)
-                });
+                let home = on_globe(h.latitude, h.longitude)
+                    .then(|| horizontal_from_global(origin, h.latitude, h.longitude, h.altitude));
                 match home.filter(|&q| plausible.home(self.home, q)) {
                     Some(q) => self.home = Some(q),
                     None => self.implausible += 1,
@@ -151,7 +149,7 @@ mod tests {
     use super::*;
     use mavlink::dialects::common::*;
 
-    const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
+    const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
     const P: Plausibility = Plausibility::for_fleet_speed(5.0);
 
     fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
@@ -230,7 +228,7 @@ mod tests {
             &P,
         );
         let p = t.position.unwrap();
-        assert!(p.x.abs() < 1e-3 && (p.y - 111.187).abs() < 0.01 && p.up == 10.0, "{p:?}");
+        assert!(p.east().abs() < 1e-3 && (p.north() - 111.187).abs() < 0.01 && p.up() == 10.0, "{p:?}");
         assert_eq!(t.velocity, Enu::new(4.0, 3.0, 1.0));
         t.apply(
             &MavMessage::HOME_POSITION(HOME_POSITION_DATA {
@@ -244,7 +242,7 @@ mod tests {
             &P,
         );
         let home = t.home.unwrap();
-        assert!(home.x.abs() < 1e-6 && home.y.abs() < 1e-6 && home.up == 0.0);
+        assert!(home.east().abs() < 1e-6 && home.north().abs() < 1e-6 && home.up() == 0.0);
         let s = t.status(2, 4.0, 2.0);
         assert_eq!((s.vehicle, s.system_id, s.last_heard_s, s.lost), (2, 3, 3.5, false));
     }
@@ -258,18 +256,18 @@ mod tests {
         t.apply(&at(473_977_420), 1.0, &ORIGIN, &P);
         // 111 m north 0.1 s later: 1100 m/s.
         t.apply(&at(473_987_420), 1.1, &ORIGIN, &P);
-        assert!(t.position.unwrap().y.abs() < 1e-6, "the jump was taken");
+        assert!(t.position.unwrap().north().abs() < 1e-6, "the jump was taken");
         t.apply(&at(i32::MAX), 1.2, &ORIGIN, &P);
         assert_eq!(t.implausible, 2, "off the globe too");
         // The same place after 10 s is a 11 m/s flight: taken.
         t.apply(&at(473_987_420), 11.0, &ORIGIN, &P);
-        assert!((t.position.unwrap().y - 111.19).abs() < 0.1, "{:?}", t.position);
+        assert!((t.position.unwrap().north() - 111.19).abs() < 0.1, "{:?}", t.position);
         let home = |latitude| {
             MavMessage::HOME_POSITION(HOME_POSITION_DATA { latitude, longitude: 85_455_940, ..Default::default() })
         };
         t.apply(&home(473_977_420), 12.0, &ORIGIN, &P);
         t.apply(&home(473_987_420), 13.0, &ORIGIN, &P);
-        assert!(t.home.unwrap().y.abs() < 1e-6, "a home 111 m away was taken");
+        assert!(t.home.unwrap().north().abs() < 1e-6, "a home 111 m away was taken");
         assert_eq!(t.implausible, 3);
     }
 
