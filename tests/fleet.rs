@@ -4,7 +4,9 @@
 //! no test binds a fixed port; each runs at 10× speed.
 
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Carrot, Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Missing};
+use swarm_exec::exec::fleet::{
+    Carrot, Endpoint, Enu, Fleet, FleetConfig, FleetError, FlightMode, Layout, Missing, NetworkId, VehicleAddr,
+};
 use swarm_exec::mission::GeoOrigin;
 use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
 
@@ -30,8 +32,8 @@ const PER_VEHICLE: Ports = Ports::PerVehicle { listen_base: 0, remote_base: None
 fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) -> FleetConfig {
     let o = stub.origin;
     FleetConfig {
-        endpoints,
-        vehicles,
+        networks: vec![endpoints],
+        layout: Layout::one_network(vehicles).unwrap(),
         origin: GeoOrigin { lat: o.lat_deg, lon: o.lon_deg, alt_m: o.alt_m },
         speedup: K,
         setpoint_rate_hz: 20.0,
@@ -175,7 +177,10 @@ async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
         assert_eq!(fleet.lost(), [2]);
         assert!(detected_after <= 2.6, "lost after {detected_after} s of silence (lost_after_s = 2)");
         assert!(fleet.status()[2].lost);
-        assert!(matches!(fleet.land_at_home(2).await, Err(FleetError::Lost { vehicle: 2, system_id: 3, .. })));
+        assert!(matches!(
+            fleet.land_at_home(2).await,
+            Err(FleetError::Lost { vehicle: 2, addr: VehicleAddr { system_id: 3, .. }, .. })
+        ));
 
         let targets = [(0, Enu::new(20.0, 0.0, 10.0)), (1, Enu::new(-20.0, 0.0, 13.0))];
         for (v, t) in targets {
@@ -225,7 +230,8 @@ async fn connect_names_the_missing_vehicle() {
         let err = Fleet::connect(config).await.err().expect("sysid 3 does not exist");
         match &err {
             FleetError::ConnectTimeout { missing, .. } => {
-                assert_eq!(missing, &[Missing { system_id: 3, what: "HEARTBEAT and GLOBAL_POSITION_INT" }]);
+                let addr = VehicleAddr { network: NetworkId(0), system_id: 3 };
+                assert_eq!(missing, &[Missing { addr, what: "HEARTBEAT and GLOBAL_POSITION_INT" }]);
             }
             other => panic!("{other}"),
         }
@@ -263,7 +269,7 @@ async fn one_socket_carries_every_vehicle() {
         let stub = SitlConfig { vehicles: 3, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() };
         let sitl = start(stub.clone()).await.unwrap();
         let config = fleet_config(&stub, endpoints_of(&sitl), 3);
-        assert_eq!(config.endpoints.len(), 1);
+        assert_eq!(config.networks[0].len(), 1);
         let fleet = Fleet::connect(config).await.unwrap();
         let altitudes = [5.0, 7.0, 9.0];
         fleet.take_off(&altitudes).await.unwrap();

@@ -8,7 +8,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig, Layout};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::mission::{self, geodesy, GeoOrigin, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
@@ -82,7 +82,12 @@ fn layout(n: usize) -> (SitlConfig, FleetConfig) {
     };
     let endpoints =
         (0..n).map(|i| Endpoint::Udp { listen: SocketAddr::from(([127, 0, 0, 1], base + (n + i) as u16)) }).collect();
-    let config = FleetConfig { endpoints, speedup: K, connect_timeout_s: 30.0, ..FleetConfig::px4_sitl(n, ORIGIN) };
+    let config = FleetConfig {
+        networks: vec![endpoints],
+        speedup: K,
+        connect_timeout_s: 30.0,
+        ..FleetConfig::px4_sitl(Layout::one_network(n).unwrap(), ORIGIN)
+    };
     (stub, config)
 }
 
@@ -211,7 +216,7 @@ fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct
         let (mut stub, mut config) = layout(2);
         stub.signing_key = key.clone();
         config.security.signing_key = key;
-        let Endpoint::Udp { listen } = config.endpoints[1] else { unreachable!("layout() listens per vehicle") };
+        let Endpoint::Udp { listen } = config.networks[0][1] else { unreachable!("layout() listens per vehicle") };
         let sitl = start(stub).await.unwrap();
         let fleet = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.unwrap().unwrap();
         let fake = Enu::new(-40.0, 50.0, options().layers.take_off(1));
@@ -567,13 +572,22 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     let out = setup(&key, "30");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stdout.contains("installed on [1, 2, 3]"), "{stdout}");
+    assert!(stdout.contains("installed on [network 0 sysid 1, network 0 sysid 2, network 0 sysid 3]"), "{stdout}");
     let out = setup(&key, "30");
-    assert!(String::from_utf8_lossy(&out.stdout).contains("already there on [1, 2, 3]"), "{}", stderr(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stdout)
+            .contains("already there on [network 0 sysid 1, network 0 sysid 2, network 0 sysid 3]"),
+        "{}",
+        stderr(&out)
+    );
     // Keyed vehicles take no other key, and do not even answer it.
     let out = setup(&other, "3");
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
-    assert!(stderr(&out).contains("never heard from system ids 1, 2, 3"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("never heard from network 0 sysid 1, network 0 sysid 2, network 0 sysid 3"),
+        "{}",
+        stderr(&out)
+    );
     // The executor with the key flies them; everything it believed was signed.
     let report = dir.join("report.json");
     let out = sim.flight("small.json", &report).arg("--signing-key").arg(&key).output().unwrap();

@@ -15,7 +15,7 @@ use crate::telemetry::{autopilot_version, home_position, Stream, StreamScheduler
 use crate::vehicle::{CommandResult, HeadingRad, Setpoint, Vehicle};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message, MessageData};
-use swarm_px4::{FlightMode, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{FlightMode, VehicleAddr, AUTOPILOT_COMPONENT_ID};
 
 /// MAV_CMD_COMPONENT_ARM_DISARM param2 magic that forces (dis)arming.
 const FORCE_ARM_MAGIC: f32 = 21196.0;
@@ -31,7 +31,8 @@ struct Command {
 
 pub(crate) struct Autopilot {
     vehicle: Vehicle,
-    system_id: u8,
+    /// Its network and system id: it answers only what targets that id.
+    addr: VehicleAddr,
     plane: LocalTangentPlane,
     streams: StreamScheduler,
     /// The stub's time acceleration, reported as SIM_SPEEDUP.
@@ -40,13 +41,13 @@ pub(crate) struct Autopilot {
 
 impl Autopilot {
     pub fn new(
-        system_id: u8,
+        addr: VehicleAddr,
         vehicle: Vehicle,
         plane: LocalTangentPlane,
         streams: StreamScheduler,
         speedup: f64,
     ) -> Self {
-        Self { vehicle, system_id, plane, streams, speedup }
+        Self { vehicle, addr, plane, streams, speedup }
     }
 
     fn param_values(&self) -> params::Values<'_> {
@@ -61,8 +62,8 @@ impl Autopilot {
         &mut self.vehicle
     }
 
-    pub fn system_id(&self) -> u8 {
-        self.system_id
+    pub fn addr(&self) -> VehicleAddr {
+        self.addr
     }
 
     /// Streamed messages due now (call after each physics step).
@@ -72,7 +73,7 @@ impl Autopilot {
     }
 
     fn addressed_to_us(&self, msg: &MavMessage) -> bool {
-        let system_ok = msg.target_system_id().is_none_or(|t| t == 0 || t == self.system_id);
+        let system_ok = msg.target_system_id().is_none_or(|t| t == 0 || t == self.addr.system_id);
         let component_ok = msg.target_component_id().is_none_or(|c| c == 0 || c == AUTOPILOT_COMPONENT_ID);
         system_ok && component_ok
     }
@@ -167,7 +168,7 @@ impl Autopilot {
                 None => Outcome::Unsupported,
             },
             MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
-                extra.push(autopilot_version(self.system_id));
+                extra.push(autopilot_version(self.addr));
                 Outcome::Accepted
             }
             MavCmd::MAV_CMD_GET_HOME_POSITION => {
@@ -185,7 +186,7 @@ impl Autopilot {
                 }
             }
             other => {
-                tracing::debug!(system_id = self.system_id, command = ?other, "unsupported command");
+                tracing::debug!(system_id = self.addr.system_id, command = ?other, "unsupported command");
                 Outcome::Unsupported
             }
         };
@@ -197,9 +198,9 @@ impl Autopilot {
             target_system: sender_system(from),
             target_component: from.component_id,
         })];
-        tracing::debug!(system_id = self.system_id, command = ?cmd.id, params = ?cmd.params, result = ?result.mav_result(), "command");
+        tracing::debug!(system_id = self.addr.system_id, command = ?cmd.id, params = ?cmd.params, result = ?result.mav_result(), "command");
         if let Some(reason) = result.reason() {
-            tracing::info!(system_id = self.system_id, command = ?cmd.id, reason, "command refused");
+            tracing::info!(system_id = self.addr.system_id, command = ?cmd.id, reason, "command refused");
             replies.push(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
                 severity: MavSeverity::MAV_SEVERITY_WARNING,
                 text: reason.into(),
@@ -230,14 +231,14 @@ impl Autopilot {
         }
         let id = message_id as u32;
         if id == AUTOPILOT_VERSION_DATA::ID {
-            return Some(autopilot_version(self.system_id));
+            return Some(autopilot_version(self.addr));
         }
         Stream::from_message_id(id).map(|s| s.build(&self.vehicle, &self.plane))
     }
 
     fn local_setpoint(&mut self, sp: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
         if sp.coordinate_frame != MavFrame::MAV_FRAME_LOCAL_NED {
-            tracing::debug!(system_id = self.system_id, frame = ?sp.coordinate_frame, "setpoint frame not supported, dropped");
+            tracing::debug!(system_id = self.addr.system_id, frame = ?sp.coordinate_frame, "setpoint frame not supported, dropped");
             return;
         }
         // The local NED origin is the spawn point, which is also home.
@@ -259,7 +260,7 @@ impl Autopilot {
             MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => 0.0,
             MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => home_alt_amsl,
             other => {
-                tracing::debug!(system_id = self.system_id, frame = ?other, "setpoint frame not supported, dropped");
+                tracing::debug!(system_id = self.addr.system_id, frame = ?other, "setpoint frame not supported, dropped");
                 return;
             }
         };
@@ -339,7 +340,11 @@ impl Autopilot {
             _ => None,
         };
         let Some(setpoint) = setpoint else {
-            tracing::debug!(system_id = self.system_id, ?mask, "setpoint type not supported or not finite, dropped");
+            tracing::debug!(
+                system_id = self.addr.system_id,
+                ?mask,
+                "setpoint type not supported or not finite, dropped"
+            );
             return;
         };
         let heading: Option<HeadingRad> = (!mask.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE) && yaw.is_finite())
@@ -398,7 +403,13 @@ mod tests {
     fn autopilot() -> Autopilot {
         let plane = LocalTangentPlane::new(GeoPoint::PX4_SITL_DEFAULT);
         let vehicle = Vehicle::new(VehicleParams::default(), Enu::new(3.0, 0.0, 0.0));
-        Autopilot::new(1, vehicle, plane, StreamScheduler::new(&TelemetryRates::default(), 0.0), 1.0)
+        Autopilot::new(
+            VehicleAddr { network: Default::default(), system_id: 1 },
+            vehicle,
+            plane,
+            StreamScheduler::new(&TelemetryRates::default(), 0.0),
+            1.0,
+        )
     }
 
     fn long(target_system: u8, target_component: u8, command: MavCmd, p: [f32; 7]) -> MavMessage {

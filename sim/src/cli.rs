@@ -1,8 +1,9 @@
 //! The command line: [`SimArgs`] (a `clap::Args` block, mounted by the main binary as
 //! `swarm-exec sim` and by the standalone `swarm-sitl` binary) and [`run_cli`].
 //!
-//! Vehicles are named by 0-based index in fault flags (system id = index + 1); all times are
-//! sim seconds (see the crate docs).
+//! Vehicles are named by 0-based index in fault flags (system id = index + 1 on one network;
+//! `--vehicles-per-network` numbers each network's from 1); all times are sim seconds (see the
+//! crate docs).
 
 use crate::config::{Fault, OffboardLossAction, Ports, SitlConfig, VehicleParams};
 use crate::error::SitlError;
@@ -52,17 +53,22 @@ fn parse_rate(s: &str) -> Result<(String, f64), String> {
 /// Kinematic PX4 SITL stub: N vehicles speaking MAVLink 2 over UDP.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimArgs {
-    /// Number of vehicles (system ids 1..=N).
+    /// Number of vehicles (system ids 1..=N on one network; at most 254).
     #[arg(long, default_value_t = 1)]
     pub vehicles: usize,
+    /// Split the vehicles over MAVLink networks of N each, in index order (network k holds
+    /// vehicles k·N.., with system ids 1..=N), each on sockets of its own (at most 254).
+    #[arg(long, value_name = "N")]
+    pub vehicles_per_network: Option<usize>,
     /// Sim seconds per wall second; all rates and timeouts are in sim time.
     #[arg(long, default_value_t = 1.0)]
     pub speedup: f64,
     /// Address to bind and send to.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
-    /// One socket on this port for all vehicles, dispatching by target system (the default
-    /// layout; 0 = an ephemeral port, printed when ready).
+    /// One socket on this port for all vehicles of a network (network k: this + k),
+    /// dispatching by target system (the default layout; 0 = an ephemeral port each, printed
+    /// when ready).
     #[arg(long, default_value_t = 0, conflicts_with = "listen_base_port")]
     pub shared_port: u16,
     /// With the shared port: send to this port on --host until a client is heard
@@ -142,6 +148,8 @@ pub struct SimArgs {
 fn flag_of(field: &str) -> Option<&'static str> {
     Some(match field {
         "vehicles" => "--vehicles",
+        "vehicles_per_network" => "--vehicles-per-network",
+        "ports.port" => "--shared-port",
         "speedup" => "--speedup",
         "ports.listen_base" => "--listen-base-port",
         "ports.remote_base" => "--remote-base-port",
@@ -178,6 +186,7 @@ impl SimArgs {
     fn config(&self) -> Result<SitlConfig, SitlError> {
         let mut config = SitlConfig {
             vehicles: self.vehicles,
+            vehicles_per_network: self.vehicles_per_network,
             speedup: self.speedup,
             host: self.host,
             ports: match self.listen_base_port {
@@ -253,18 +262,18 @@ impl From<LossAction> for OffboardLossAction {
 }
 
 /// Runs the stub until Ctrl-C or `--duration-s`; prints one line per vehicle with the address
-/// it bound (`vehicle I sysid S: listening HOST:PORT sending to …`, ephemeral ports resolved)
-/// when ready, and a summary (and the `--record` file) at the end. A bad flag is a
+/// it bound (`vehicle I network N sysid S: listening HOST:PORT sending to …`, ephemeral ports
+/// resolved; a network's first line is its `sysid 1` one) when ready, and a summary (and the `--record` file) at the end. A bad flag is a
 /// [`SitlError::Config`] naming it, before anything is bound.
 pub async fn run_cli(args: SimArgs) -> anyhow::Result<()> {
     let config = args.to_config()?;
     let handle = crate::start(config).await?;
     for e in handle.endpoints() {
         let remote = e.remote.map_or("the first client heard".to_string(), |r| r.to_string());
-        println!("vehicle {} sysid {}: listening {} sending to {remote}", e.index, e.system_id, e.local);
+        println!("vehicle {} {}: listening {} sending to {remote}", e.index, e.addr, e.local);
     }
     if let Some(gcs) = handle.config().gcs {
-        println!("ground station link: sending every vehicle's telemetry to {gcs}");
+        println!("ground station link: sending every vehicle's telemetry to {gcs} (one link per network)");
     }
     println!("swarm-sitl ready: {} vehicle(s), speedup {}", handle.endpoints().len(), handle.clock().speedup());
     let clock = handle.clock();
@@ -354,6 +363,14 @@ mod tests {
     }
 
     #[test]
+    fn vehicles_split_over_networks() {
+        let c = Cli::try_parse_from(["sim", "--vehicles", "300", "--vehicles-per-network", "150"]).unwrap();
+        let c = c.sim.to_config().unwrap();
+        assert_eq!((c.vehicles, c.vehicles_per_network, c.ports), (300, Some(150), Ports::EPHEMERAL));
+        assert_eq!(c.layout().unwrap().networks(), 2);
+    }
+
+    #[test]
     fn bad_flags_are_errors() {
         assert!(Cli::try_parse_from(["sim", "--silent", "1"]).is_err());
         assert!(Cli::try_parse_from(["sim", "--origin", "1,2"]).is_err());
@@ -371,6 +388,9 @@ mod tests {
         for (args, flag) in [
             (&["--vehicles", "0"][..], "--vehicles"),
             (&["--vehicles", "300"], "--vehicles"),
+            (&["--vehicles", "300", "--vehicles-per-network", "255"], "--vehicles-per-network"),
+            (&["--vehicles", "300", "--vehicles-per-network", "0"], "--vehicles-per-network"),
+            (&["--vehicles", "300", "--vehicles-per-network", "150", "--shared-port", "65535"], "--shared-port"),
             (&["--speedup", "0"], "--speedup"),
             (&["--speedup", "inf"], "--speedup"),
             (&["--vehicles", "3", "--listen-base-port", "65534"], "--listen-base-port"),

@@ -7,14 +7,17 @@
 use crate::error::SitlError;
 use crate::geo::GeoPoint;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use swarm_px4::{sitl, FlightMode};
+use swarm_px4::{sitl, FlightMode, Layout, LayoutError};
 
 /// Everything [`crate::start`] needs. `SitlConfig::default()` is one vehicle on one ephemeral
 /// port that waits for a client ([`Ports::EPHEMERAL`]), at PX4 SITL's default home, in real time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SitlConfig {
-    /// Number of vehicles; vehicle `i` has MAVLink system id `i + 1`.
+    /// Number of vehicles (0-based indices, as fault entries name them).
     pub vehicles: usize,
+    /// Vehicles per MAVLink network, in index order ([`swarm_px4::Layout`]): network `k` is
+    /// served on sockets of its own, its system ids counting from 1. `None`: one network.
+    pub vehicles_per_network: Option<usize>,
     /// Sim seconds per wall second (`K`); 1.0 is real time.
     pub speedup: f64,
     /// Address the stub binds and, initially, sends to.
@@ -51,6 +54,7 @@ impl Default for SitlConfig {
     fn default() -> Self {
         Self {
             vehicles: 1,
+            vehicles_per_network: None,
             speedup: 1.0,
             host: IpAddr::V4(Ipv4Addr::LOCALHOST),
             ports: Ports::EPHEMERAL,
@@ -69,17 +73,27 @@ impl Default for SitlConfig {
 }
 
 impl SitlConfig {
-    /// Checks ranges that would otherwise make the stub misbehave (port overflow, sysid > 255,
-    /// non-positive rates, probabilities outside [0, 1], faults naming missing vehicles).
+    /// Which vehicle is which (network, system id).
+    pub fn layout(&self) -> Result<Layout, SitlError> {
+        match self.vehicles_per_network {
+            None => Layout::one_network(self.vehicles).map_err(|e| config_error("vehicles", e.to_string())),
+            Some(n) => Layout::new(self.vehicles, n).map_err(|e| match e {
+                LayoutError::NoVehicles => config_error("vehicles", e.to_string()),
+                _ => config_error("vehicles_per_network", e.to_string()),
+            }),
+        }
+    }
+
+    /// Checks ranges that would otherwise make the stub misbehave (port overflow, a network
+    /// beyond the system ids, non-positive rates, probabilities outside [0, 1], faults naming
+    /// missing vehicles).
     pub fn validate(&self) -> Result<(), SitlError> {
         let bad = |field: &str, msg: String| Err(config_error(field, msg));
-        if self.vehicles == 0 || self.vehicles > 255 {
-            return bad("vehicles", format!("must be 1..=255 (MAVLink system ids), got {}", self.vehicles));
-        }
+        let layout = self.layout()?;
         if !(self.speedup.is_finite() && self.speedup > 0.0) {
             return bad("speedup", format!("must be a positive number, got {}", self.speedup));
         }
-        self.ports.validate(self.vehicles)?;
+        self.ports.validate(self.vehicles, layout.networks())?;
         if !(self.spawn_spacing_m.is_finite() && self.spawn_spacing_m > 0.0) {
             return bad("spawn_spacing_m", format!("must be positive, got {}", self.spawn_spacing_m));
         }
@@ -111,8 +125,9 @@ pub enum Ports {
     /// `remote_base + i` (PX4: 14580 + i and 14540 + i). `listen_base` 0: every vehicle binds
     /// an ephemeral port of its own.
     PerVehicle { listen_base: u16, remote_base: Option<u16> },
-    /// One socket for all vehicles (as behind mavlink-router), bound to `port` (0: an
-    /// ephemeral port), sending to `remote`; inbound messages are dispatched by target system.
+    /// One socket per network for all its vehicles (as behind mavlink-router), network `k`
+    /// bound to `port + k` (`port` 0: an ephemeral port each), sending to `remote`; inbound
+    /// messages are dispatched by target system.
     Shared { port: u16, remote: Option<u16> },
 }
 
@@ -126,10 +141,10 @@ impl Ports {
     /// One ephemeral port for any fleet size, silent until a client speaks: never collides.
     pub const EPHEMERAL: Ports = Ports::Shared { port: 0, remote: None };
 
-    fn validate(&self, vehicles: usize) -> Result<(), SitlError> {
-        let range = |field: &str, base: u16| {
-            if usize::from(base) + vehicles - 1 > usize::from(u16::MAX) {
-                Err(config_error(field, format!("base port {base} + {vehicles} vehicles is not a valid port range")))
+    fn validate(&self, vehicles: usize, networks: usize) -> Result<(), SitlError> {
+        let range = |field: &str, base: u16, count: usize, what: &str| {
+            if usize::from(base) + count - 1 > usize::from(u16::MAX) {
+                Err(config_error(field, format!("base port {base} + {count} {what} is not a valid port range")))
             } else {
                 Ok(())
             }
@@ -137,7 +152,7 @@ impl Ports {
         match *self {
             Ports::PerVehicle { listen_base, remote_base } => {
                 if listen_base != 0 {
-                    range("ports.listen_base", listen_base)?;
+                    range("ports.listen_base", listen_base, vehicles, "vehicles")?;
                 }
                 // Vehicle i would send to vehicle j's own socket (PX4's 14580/14540: above 40).
                 let n = vehicles as u32;
@@ -154,14 +169,19 @@ impl Ports {
                 }
                 match remote_base {
                     Some(0) => Err(config_error("ports.remote_base", "must be non-zero".into())),
-                    Some(base) => range("ports.remote_base", base),
+                    Some(base) => range("ports.remote_base", base, vehicles, "vehicles"),
                     None => Ok(()),
                 }
             }
-            Ports::Shared { remote, .. } => match remote {
-                Some(0) => Err(config_error("ports.remote", "must be non-zero".into())),
-                _ => Ok(()),
-            },
+            Ports::Shared { port, remote } => {
+                if port != 0 {
+                    range("ports.port", port, networks, "networks")?;
+                }
+                match remote {
+                    Some(0) => Err(config_error("ports.remote", "must be non-zero".into())),
+                    _ => Ok(()),
+                }
+            }
         }
     }
 }
@@ -481,6 +501,10 @@ mod tests {
         SitlConfig::default().validate().unwrap();
     }
 
+    fn message(c: SitlConfig) -> String {
+        c.validate().unwrap_err().to_string()
+    }
+
     #[test]
     fn rejects_port_overflow_and_bad_faults() {
         let c = SitlConfig { vehicles: 10, ..Default::default() };
@@ -499,14 +523,29 @@ mod tests {
         let c =
             SitlConfig { faults: vec![Fault::PacketLoss { vehicle: None, probability: 1.5 }], ..Default::default() };
         assert!(c.validate().is_err());
-        let c = SitlConfig { vehicles: 256, ..Default::default() };
-        assert!(c.validate().is_err());
+        let c = SitlConfig { vehicles: 255, ..Default::default() };
+        assert!(message(c).contains("vehicles: 255 vehicles on one network"));
+    }
+
+    #[test]
+    fn networks_hold_at_most_254_and_shared_ports_count_up_per_network() {
+        let c = |per, port| SitlConfig {
+            vehicles: 300,
+            vehicles_per_network: Some(per),
+            ports: Ports::Shared { port, remote: None },
+            ..Default::default()
+        };
+        assert_eq!(c(150, 0).layout().unwrap().networks(), 2);
+        c(150, 0).validate().unwrap();
+        c(150, 65534).validate().unwrap();
+        assert!(message(c(150, 65535)).contains("ports.port: base port 65535 + 2 networks"));
+        assert!(message(c(255, 0)).contains("vehicles_per_network: 255 vehicles on one network"));
+        assert!(message(c(0, 0)).contains("vehicles_per_network: "));
     }
 
     /// The config names its fields; `swarm-exec sim` maps them to its flags (`cli::flag_of`).
     #[test]
     fn errors_name_the_field() {
-        let message = |c: SitlConfig| c.validate().unwrap_err().to_string();
         let c = SitlConfig { vehicles: 0, ..Default::default() };
         assert!(message(c).contains("vehicles: "));
         let c = SitlConfig { speedup: -1.0, ..Default::default() };

@@ -8,11 +8,15 @@
 //! meant for the executor's `--dry-run`, for tests, and as `swarm-exec sim`.
 //!
 //! ## Network
-//! Vehicle `i` (0-based) has system id `i + 1`, component 1 (MAV_COMP_ID_AUTOPILOT1). The
-//! sockets follow [`SitlConfig::ports`]: by default ([`Ports::EPHEMERAL`]) all vehicles share
-//! one socket on an ephemeral port (as behind mavlink-router; received messages are
-//! dispatched by `target_system`, 0 / none: every vehicle), silent until a client speaks to it,
-//! so any fleet size fits and stubs never collide; [`Ports::PX4_SITL`] is PX4's multi-instance
+//! Vehicle `i` (0-based) has system id `i + 1`, component 1 (MAV_COMP_ID_AUTOPILOT1), on one
+//! MAVLink network; with [`SitlConfig::vehicles_per_network`] the vehicles are split over
+//! several networks in index order, each with its own system ids from 1 and its own sockets
+//! ([`swarm_px4::Layout`], the numbering the executor uses too), while one world steps them all
+//! (separation is recorded between every pair). The sockets follow [`SitlConfig::ports`]: by
+//! default ([`Ports::EPHEMERAL`]) a network's vehicles share one socket on an ephemeral port
+//! (as behind mavlink-router; received messages are dispatched by `target_system`, 0 / none:
+//! every vehicle of that network), silent until a client speaks to it, so any fleet size fits
+//! and stubs never collide; [`Ports::PX4_SITL`] is PX4's multi-instance
 //! convention (vehicle `i` binds 14580 + i and sends to 14540 + i, where a client listens with
 //! `udpin://0.0.0.0:14540+i`). After it hears a valid frame a socket replies to its source,
 //! as PX4 does. [`SitlHandle::endpoints`] gives the bound addresses.
@@ -56,7 +60,7 @@
 //! })
 //! .await?;
 //! for e in handle.endpoints() {
-//!     println!("sysid {} on {} -> {:?}", e.system_id, e.local, e.remote);
+//!     println!("{} on {} -> {:?}", e.addr, e.local, e.remote);
 //! }
 //! handle.clock().sleep(60.0).await; // one sim minute = 12 s of wall time
 //! let states = handle.snapshot();
@@ -110,9 +114,10 @@ pub struct SitlHandle {
 /// on the air (sim time 0 is now). Must be called within a Tokio runtime.
 pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
     config.validate()?;
-    let network = link::Network::bind(&config).await?;
+    let layout = config.layout()?;
+    let network = link::Network::bind(&config, layout).await?;
     let endpoints = network.endpoints().to_vec();
-    let world = Arc::new(Mutex::new(World::new(&config)));
+    let world = Arc::new(Mutex::new(World::new(&config, layout)));
     let (stop, stop_rx) = watch::channel(false);
     let (to_world, inbound) = mpsc::unbounded_channel();
     let (outbound, mut tasks) = network.start(&config, to_world, stop_rx.clone());

@@ -1,7 +1,7 @@
 //! The radio: UDP sockets, MAVLink 2 framing, and the link faults (loss, latency).
 //!
-//! Owns the sockets (one per vehicle, or one shared by all), the address each socket replies
-//! to, encoding outgoing messages as MAVLink 2 frames (one frame per datagram, each vehicle
+//! Owns the sockets (one per vehicle, or one per network shared by its vehicles), the address
+//! each socket replies to, encoding outgoing messages as MAVLink 2 frames (one frame per datagram, each vehicle
 //! with its own sequence counter, component MAV_COMP_ID_AUTOPILOT1), decoding received
 //! datagrams (MAVLink 1 or 2; malformed or unknown frames are dropped and logged), routing
 //! them to vehicles, and per-vehicle packet loss and latency in both directions.
@@ -22,8 +22,13 @@
 //! one only validly signed (what [`admitted`] lets through). PX4 also writes the key to its SD
 //! card; the stub keeps it for the life of the process.
 //!
+//! Networks ([`SitlConfig::vehicles_per_network`]): each network's vehicles have system ids of
+//! their own, counting from 1, so no socket ever carries two networks: in the shared layout
+//! each network has its socket, and a frame is dispatched by target system among the vehicles
+//! of the network it came in on.
+//!
 //! The GCS link ([`SitlConfig::gcs`]), as PX4 SITL's link to a ground station on 14550: one
-//! more socket, sending every vehicle's telemetry to the ground station (and moving its reply
+//! more socket per network, sending that network's vehicles' telemetry to the ground station (and moving its reply
 //! address as the others do); what arrives there is dispatched by target system and handled
 //! like anything else, and the replies go back on the link the message came in on. Link
 //! faults model the executor's radio; the GCS link has none.
@@ -43,7 +48,7 @@ use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use swarm_px4::signing::{self, Signature, SigningKey};
-use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{lock, Layout, VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::net::UdpSocket;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -53,8 +58,9 @@ use tokio::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VehicleEndpoint {
     pub index: usize,
-    pub system_id: u8,
-    /// The stub's socket for this vehicle (shared by all vehicles in shared-port mode).
+    /// Its network and its system id there ([`swarm_px4::Layout::addr`]).
+    pub addr: VehicleAddr,
+    /// The stub's socket for this vehicle (shared by its network's vehicles in shared-port mode).
     pub local: SocketAddr,
     /// Where it sends until it hears from a client; `None`: nowhere, it waits for one.
     pub remote: Option<SocketAddr>,
@@ -113,6 +119,26 @@ struct Socket {
 }
 
 impl Socket {
+    /// Binds `listen`, first sending to `remote`; link ids as PX4's: one per MAVLink instance,
+    /// here the socket's number `index`.
+    async fn bind(
+        listen: SocketAddr,
+        remote: Option<SocketAddr>,
+        index: usize,
+        config: &SitlConfig,
+    ) -> Result<Arc<Socket>, SitlError> {
+        let socket = UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
+        let local = socket.local_addr().map_err(|source| SitlError::Bind { addr: listen, source })?;
+        tracing::debug!(%local, ?remote, "bound");
+        let link_id = u8::try_from(index).unwrap_or(u8::MAX);
+        Ok(Arc::new(Socket {
+            socket,
+            link_id,
+            peer: Mutex::new(remote),
+            signer: Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id)))),
+        }))
+    }
+
     fn peer(&self) -> Option<SocketAddr> {
         *lock(&self.peer)
     }
@@ -206,7 +232,8 @@ fn admitted(frame: &signing::Frame, signed_link: bool) -> (bool, bool) {
 /// The bound sockets, before the tasks start.
 pub(crate) struct Network {
     sockets: Vec<Arc<Socket>>,
-    gcs: Option<Arc<Socket>>,
+    /// The GCS link of each network (none without [`SitlConfig::gcs`]).
+    gcs: Vec<Arc<Socket>>,
     /// Socket index of each vehicle.
     socket_of: Vec<usize>,
     quality: Vec<LinkQuality>,
@@ -214,50 +241,37 @@ pub(crate) struct Network {
 }
 
 impl Network {
-    pub async fn bind(config: &SitlConfig) -> Result<Network, SitlError> {
+    pub async fn bind(config: &SitlConfig, ids: Layout) -> Result<Network, SitlError> {
         let n = config.vehicles;
         let addr = |port: u16| SocketAddr::new(config.host, port);
         // (listen, remote) per socket; port 0 binds an ephemeral port.
         let offset = |base: u16, i: usize| if base == 0 { 0 } else { base + i as u16 };
-        let layout: Vec<(SocketAddr, Option<SocketAddr>)> = match config.ports {
-            Ports::Shared { port, remote } => vec![(addr(port), remote.map(addr))],
-            Ports::PerVehicle { listen_base, remote_base } => {
-                (0..n).map(|i| (addr(offset(listen_base, i)), remote_base.map(|base| addr(base + i as u16)))).collect()
-            }
+        let (layout, socket_of): (Vec<(SocketAddr, Option<SocketAddr>)>, Vec<usize>) = match config.ports {
+            Ports::Shared { port, remote } => (
+                (0..ids.networks()).map(|k| (addr(offset(port, k)), remote.map(addr))).collect(),
+                (0..n).map(|i| ids.addr(i).network.0).collect(),
+            ),
+            Ports::PerVehicle { listen_base, remote_base } => (
+                (0..n).map(|i| (addr(offset(listen_base, i)), remote_base.map(|base| addr(base + i as u16)))).collect(),
+                (0..n).collect(),
+            ),
         };
-        let shared = matches!(config.ports, Ports::Shared { .. });
         let mut sockets = Vec::with_capacity(layout.len());
         for &(listen, remote) in &layout {
-            let socket = UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
-            let local = socket.local_addr().map_err(|source| SitlError::Bind { addr: listen, source })?;
-            tracing::debug!(%local, ?remote, "bound");
-            // Link ids as PX4's: one per MAVLink instance, here one per socket.
-            let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
-            sockets.push(Arc::new(Socket {
-                socket,
-                link_id,
-                peer: Mutex::new(remote),
-                signer: Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id)))),
-            }));
+            sockets.push(Socket::bind(listen, remote, sockets.len(), config).await?);
         }
-        let gcs = match config.gcs {
-            Some(gcs) => {
-                let listen = addr(0);
-                let socket =
-                    UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
-                let link_id = u8::try_from(sockets.len()).unwrap_or(u8::MAX);
-                let signer = Mutex::new(config.signing_key.as_ref().map(|k| Arc::new(k.signer(link_id))));
-                Some(Arc::new(Socket { socket, link_id, peer: Mutex::new(Some(gcs)), signer }))
+        let mut gcs = Vec::new();
+        if let Some(to) = config.gcs {
+            for _ in 0..ids.networks() {
+                gcs.push(Socket::bind(addr(0), Some(to), sockets.len() + gcs.len(), config).await?);
             }
-            None => None,
-        };
-        let socket_of: Vec<usize> = (0..n).map(|i| if shared { 0 } else { i }).collect();
+        }
         let endpoints = (0..n)
             .map(|i| {
                 let s = &sockets[socket_of[i]];
                 VehicleEndpoint {
                     index: i,
-                    system_id: system_id(i),
+                    addr: ids.addr(i),
                     local: s.socket.local_addr().unwrap_or(layout[socket_of[i]].0),
                     remote: s.peer(),
                 }
@@ -280,7 +294,7 @@ impl Network {
         let n = self.socket_of.len();
         let mut receivers = Vec::new();
         for (s, socket) in self.sockets.iter().enumerate() {
-            let paths: Vec<(usize, Path<Inbound>)> = (0..n)
+            let paths: Vec<Listener> = (0..n)
                 .filter(|&v| self.socket_of[v] == s)
                 .map(|v| {
                     let q = self.quality[v];
@@ -290,7 +304,8 @@ impl Network {
                             let _ = tx.send(m);
                         })
                     });
-                    (v, Path::new(config.seed, 2 * v as u64 + 1, q.loss, delay))
+                    let path = Path::new(config.seed, 2 * v as u64 + 1, q.loss, delay);
+                    Listener { vehicle: v, system_id: self.endpoints[v].addr.system_id, path }
                 })
                 .collect();
             let receiver = Receiver {
@@ -302,8 +317,14 @@ impl Network {
             };
             receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
         }
-        if let Some(gcs) = &self.gcs {
-            let paths = (0..n).map(|v| (v, Path::new(config.seed, 0, 0.0, None))).collect();
+        for (network, gcs) in self.gcs.iter().enumerate() {
+            let paths = (self.endpoints.iter().filter(|e| e.addr.network.0 == network))
+                .map(|e| Listener {
+                    vehicle: e.index,
+                    system_id: e.addr.system_id,
+                    path: Path::new(config.seed, 0, 0.0, None),
+                })
+                .collect();
             let receiver =
                 Receiver { socket: gcs.clone(), link: Link::Gcs, shared: true, paths, to_world: to_world.clone() };
             receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
@@ -317,12 +338,11 @@ impl Network {
                 Path::new(config.seed, 2 * v as u64, q.loss, delay)
             })
             .collect();
-        let system_ids = self.endpoints.iter().map(|e| e.system_id).collect();
         let outbound = Outbound {
             sockets: self.sockets,
             gcs: self.gcs,
             socket_of: self.socket_of,
-            system_ids,
+            addrs: self.endpoints.iter().map(|e| e.addr).collect(),
             paths,
             sequence: vec![0; n],
         };
@@ -333,9 +353,10 @@ impl Network {
 /// The sending side, owned by the world loop.
 pub(crate) struct Outbound {
     sockets: Vec<Arc<Socket>>,
-    gcs: Option<Arc<Socket>>,
+    /// Each network's GCS link (none without one).
+    gcs: Vec<Arc<Socket>>,
     socket_of: Vec<usize>,
-    system_ids: Vec<u8>,
+    addrs: Vec<VehicleAddr>,
     paths: Vec<Path<Vec<u8>>>,
     sequence: Vec<u8>,
 }
@@ -346,17 +367,25 @@ impl Outbound {
     pub fn send(&mut self, vehicle: usize, msg: &MavMessage) {
         let seq = self.next_sequence(vehicle);
         self.radio(vehicle, seq, msg);
-        if let Some(gcs) = &self.gcs {
-            send_on(gcs, self.system_ids[vehicle], seq, msg);
-        }
+        self.to_gcs(vehicle, seq, msg);
     }
 
     /// Sends `msg` as vehicle `vehicle` back on the link that asked for it.
     pub fn reply(&mut self, link: Link, vehicle: usize, msg: &MavMessage) {
         let seq = self.next_sequence(vehicle);
-        match (link, &self.gcs) {
-            (Link::Gcs, Some(gcs)) => send_on(gcs, self.system_ids[vehicle], seq, msg),
-            _ => self.radio(vehicle, seq, msg),
+        match link {
+            Link::Gcs => self.to_gcs(vehicle, seq, msg),
+            Link::Radio => self.radio(vehicle, seq, msg),
+        }
+    }
+
+    /// To the ground station, on the vehicle's network's GCS link, if there is one.
+    fn to_gcs(&self, vehicle: usize, seq: u8, msg: &MavMessage) {
+        let addr = self.addrs[vehicle];
+        if let Some(socket) = self.gcs.get(addr.network.0) {
+            if let Some(bytes) = encode(addr.system_id, seq, msg, socket.signer().as_deref()) {
+                socket.send(&bytes);
+            }
         }
     }
 
@@ -374,7 +403,7 @@ impl Outbound {
             return;
         }
         let socket = &self.sockets[self.socket_of[vehicle]];
-        let Some(bytes) = encode(self.system_ids[vehicle], seq, msg, socket.signer().as_deref()) else {
+        let Some(bytes) = encode(self.addrs[vehicle].system_id, seq, msg, socket.signer().as_deref()) else {
             return;
         };
         match &path.delay {
@@ -384,19 +413,20 @@ impl Outbound {
     }
 }
 
-/// Encodes `msg` for `socket` (its signing) and sends it there at once.
-fn send_on(socket: &Socket, system_id: u8, seq: u8, msg: &MavMessage) {
-    if let Some(bytes) = encode(system_id, seq, msg, socket.signer().as_deref()) {
-        socket.send(&bytes);
-    }
+/// A vehicle a socket receives for: its index, its system id on the socket's network, and the
+/// inbound path to it.
+struct Listener {
+    vehicle: usize,
+    system_id: u8,
+    path: Path<Inbound>,
 }
 
 struct Receiver {
     socket: Arc<Socket>,
     link: Link,
     shared: bool,
-    /// (vehicle index, inbound path) of the vehicles on this socket.
-    paths: Vec<(usize, Path<Inbound>)>,
+    /// The vehicles on this socket, all of one network.
+    paths: Vec<Listener>,
     to_world: mpsc::UnboundedSender<Inbound>,
 }
 
@@ -432,7 +462,7 @@ impl Receiver {
             }
             let signing::Frame { header, msg, .. } = frame;
             if let MavMessage::SETUP_SIGNING(setup) = &msg {
-                let ours = self.paths.iter().any(|&(v, _)| system_id(v) == setup.target_system);
+                let ours = self.paths.iter().any(|l| l.system_id == setup.target_system);
                 if ours && setup.target_component == AUTOPILOT_COMPONENT_ID {
                     self.socket.rekey(signing::requested_key(setup));
                 }
@@ -442,8 +472,8 @@ impl Receiver {
             // go to every vehicle); own socket: everything goes to its vehicle, which ignores
             // what is addressed to others.
             let target = msg.target_system_id().filter(|&t| t != 0);
-            for (vehicle, path) in &mut self.paths {
-                if self.shared && target.is_some_and(|t| t != system_id(*vehicle)) {
+            for Listener { vehicle, system_id, path } in &mut self.paths {
+                if self.shared && target.is_some_and(|t| t != *system_id) {
                     continue;
                 }
                 if path.lost() {

@@ -15,6 +15,7 @@ use crate::geo::LocalTangentPlane;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
+use swarm_px4::VehicleAddr;
 
 /// Reported battery: a 4S LiPo of this nominal capacity (only used for mAh figures).
 const BATTERY_CAPACITY_MAH: f64 = 5000.0;
@@ -350,7 +351,7 @@ pub(crate) fn battery_status(v: &Vehicle) -> MavMessage {
 
 /// AUTOPILOT_VERSION, announcing only what the stub implements (no FTP, no mission protocol,
 /// so clients do not try them).
-pub(crate) fn autopilot_version(system_id: u8) -> MavMessage {
+pub(crate) fn autopilot_version(addr: VehicleAddr) -> MavMessage {
     use MavProtocolCapability as C;
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: C::MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -358,7 +359,8 @@ pub(crate) fn autopilot_version(system_id: u8) -> MavMessage {
             | C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT,
-        uid: 0x5357_4152_4d00_0000 | u64::from(system_id), // "SWARM" + sysid: unique per vehicle
+        // "SWARM", the network and the sysid: unique per vehicle.
+        uid: 0x5357_4152_4d00_0000 | (addr.network.0 as u64 & 0xff) << 8 | u64::from(addr.system_id),
         flight_sw_version: FLIGHT_SW_VERSION,
         ..Default::default()
     })

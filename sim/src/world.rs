@@ -14,12 +14,15 @@ use crate::vehicle::Vehicle;
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
 use serde::{Deserialize, Serialize};
-use swarm_px4::{FlightMode, LandedState};
+use swarm_px4::{FlightMode, LandedState, Layout, NetworkId};
 
 /// A vehicle as seen from outside, at one instant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VehicleState {
     pub index: usize,
+    /// Its network (0 when there is one) and its system id there.
+    #[serde(default)]
+    pub network: NetworkId,
     pub system_id: u8,
     pub t_s: f64,
     pub position_enu_m: Enu,
@@ -60,7 +63,8 @@ pub(crate) struct World {
 }
 
 impl World {
-    pub fn new(config: &SitlConfig) -> Self {
+    /// The vehicles of `config`, each with its system id from `layout` (`config`'s own).
+    pub fn new(config: &SitlConfig, layout: Layout) -> Self {
         let plane = LocalTangentPlane::new(config.origin);
         let n = config.vehicles;
         // Golden-ratio phases spread the vehicles' telemetry evenly over each interval.
@@ -70,7 +74,7 @@ impl World {
             .enumerate()
             .map(|(i, home)| {
                 Autopilot::new(
-                    swarm_px4::system_id(i),
+                    layout.addr(i),
                     Vehicle::new(config.vehicle.clone(), home),
                     plane,
                     StreamScheduler::new(&config.telemetry, phase(i)),
@@ -90,7 +94,7 @@ impl World {
                 Fault::PacketLoss { .. } | Fault::Latency { .. } => {} // applied by the link
             }
         }
-        let recorder = Recorder::new(autopilots.iter().map(Autopilot::system_id), config.track_rate_hz);
+        let recorder = Recorder::new(autopilots.iter().map(|ap| ap.addr().system_id), config.track_rate_hz);
         Self {
             autopilots,
             plane,
@@ -119,7 +123,7 @@ impl World {
             let now = self.time_s();
             for (i, ap) in self.autopilots.iter_mut().enumerate() {
                 if self.battery_fails_at_s[i].is_some_and(|t| now >= t) {
-                    tracing::warn!(system_id = ap.system_id(), "injected battery failure");
+                    tracing::warn!(vehicle = i, addr = %ap.addr(), "injected battery failure");
                     ap.vehicle_mut().fail_battery();
                     self.battery_fails_at_s[i] = None;
                 }
@@ -158,7 +162,8 @@ impl World {
                 let v = ap.vehicle();
                 VehicleState {
                     index,
-                    system_id: ap.system_id(),
+                    network: ap.addr().network,
+                    system_id: ap.addr().system_id,
                     t_s: self.time_s(),
                     position_enu_m: v.position(),
                     velocity_enu_mps: v.velocity(),
@@ -205,7 +210,7 @@ mod tests {
     fn silent_vehicle_stops_talking_and_listening_at_its_time() {
         let config =
             SitlConfig { vehicles: 2, faults: vec![Fault::Silent { vehicle: 1, at_s: 2.0 }], ..Default::default() };
-        let mut world = World::new(&config);
+        let mut world = World::new(&config, config.layout().unwrap());
         let mut heartbeats = [0usize; 2];
         let mut count = |v: usize, m: &MavMessage| {
             if matches!(m, MavMessage::HEARTBEAT(_)) {
@@ -226,7 +231,7 @@ mod tests {
             faults: vec![Fault::Dropout { vehicle: 0, at_s: 2.5, for_s: 5.0 }],
             ..Default::default()
         };
-        let mut world = World::new(&config);
+        let mut world = World::new(&config, config.layout().unwrap());
         let mut heartbeats = 0;
         world
             .advance_to(7.0, &mut |_, m: &MavMessage| heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_))));

@@ -3,7 +3,7 @@
 use std::process::Command;
 use swarm_sitl::SitlRecord;
 
-/// The bound address of each `vehicle I sysid S: listening ADDR sending to …` line.
+/// The bound address of each `vehicle I network N sysid S: listening ADDR sending to …` line.
 fn listening(stdout: &str) -> Vec<std::net::SocketAddr> {
     stdout.lines().filter_map(|l| l.split("listening ").nth(1)?.split(' ').next()?.parse().ok()).collect()
 }
@@ -24,7 +24,8 @@ fn binary_runs_for_a_duration_and_writes_the_record() {
     assert_eq!(ports.len(), 2, "{stdout}");
     assert!(ports[0].port() != 0 && ports[0] == ports[1], "{stdout}");
     for i in 0..2 {
-        let line = format!("vehicle {i} sysid {}: listening {} sending to the first client heard", i + 1, ports[0]);
+        let line =
+            format!("vehicle {i} network 0 sysid {}: listening {} sending to the first client heard", i + 1, ports[0]);
         assert!(stdout.contains(&line), "missing {line:?} in:\n{stdout}");
     }
     assert!(stdout.contains("never two vehicles airborne"), "{stdout}");
@@ -52,12 +53,31 @@ fn per_vehicle_ephemeral_ports_are_printed() {
 }
 
 #[test]
+fn each_network_prints_its_own_port_and_counts_its_system_ids_from_1() {
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl"))
+        .args(["--vehicles", "5", "--vehicles-per-network", "3", "--speedup", "20", "--duration-s", "1"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let ports = listening(&stdout);
+    assert_eq!(ports.len(), 5, "{stdout}");
+    assert!(ports[0] == ports[2] && ports[3] == ports[4] && ports[0] != ports[3], "{stdout}");
+    for (i, network, sysid, port) in [(0, 0, 1, ports[0]), (3, 1, 1, ports[3]), (4, 1, 2, ports[3])] {
+        let line = format!("vehicle {i} network {network} sysid {sysid}: listening {port} ");
+        assert!(stdout.contains(&line), "missing {line:?} in:\n{stdout}");
+    }
+}
+
+#[test]
 fn binary_rejects_bad_flags_with_exit_2_naming_the_flag() {
     for (args, flag) in [
         (&["--vehicles", "2", "--silent", "7@1"][..], "--silent"),
         (&["--vehicles", "0"][..], "--vehicles"),
         (&["--speedup=-1"][..], "--speedup"),
         (&["--loss", "2"][..], "--loss"),
+        (&["--vehicles", "300"][..], "--vehicles"),
+        (&["--vehicles", "300", "--vehicles-per-network", "255"][..], "--vehicles-per-network"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl")).args(args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);

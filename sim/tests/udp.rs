@@ -44,7 +44,7 @@ async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
     let handle = start(config(3, 5.0)).await.unwrap();
     for i in 0..3u16 {
         let e = handle.endpoints()[usize::from(i)];
-        assert_eq!((e.system_id, e.remote), (i as u8 + 1, None));
+        assert_eq!((e.addr.network.0, e.addr.system_id, e.remote), (0, i as u8 + 1, None));
         assert_ne!(e.local.port(), 0, "the bound ephemeral port is reported");
         let mut gcs = gcs(&handle, usize::from(i)).await;
         let (h, hb) = gcs.wait_for(wall(2.0, 5.0), "heartbeat", |h, m| heartbeat(m).map(|hb| (*h, hb))).await;
@@ -160,6 +160,39 @@ async fn arm_takeoff_offboard_setpoint_land_disarm() {
     let record = handle.shutdown().await;
     assert_eq!(record.min_separation_m(), None, "a single vehicle has no separation");
     assert!(record.tracks[0].samples.iter().any(|s| s.position_enu_m.up > 9.5));
+}
+
+#[tokio::test]
+async fn each_network_has_its_socket_and_its_own_system_ids() {
+    const K: f64 = 5.0;
+    let config = SitlConfig { vehicles: 5, vehicles_per_network: Some(3), speedup: K, ..Default::default() };
+    let handle = start(config).await.unwrap();
+    let e = handle.endpoints();
+    let ids: Vec<(usize, u8)> = e.iter().map(|e| (e.addr.network.0, e.addr.system_id)).collect();
+    assert_eq!(ids, [(0, 1), (0, 2), (0, 3), (1, 1), (1, 2)]);
+    assert!(e[0].local == e[2].local && e[3].local == e[4].local && e[0].local != e[3].local, "{e:?}");
+    // Network 1's socket carries network 1's vehicles only, numbered from 1.
+    let mut gcs = gcs(&handle, 3).await;
+    let mut seen = BTreeSet::new();
+    gcs.wait_for(wall(3.0, K), "heartbeats of network 1", |h, m| {
+        if heartbeat(m).is_some() {
+            seen.insert(h.system_id);
+        }
+        (seen.len() >= 2).then_some(())
+    })
+    .await;
+    assert_eq!(seen, BTreeSet::from([1, 2]));
+    assert_eq!(
+        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, K)).await,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let armed: Vec<bool> = handle.snapshot().iter().map(|s| s.armed).collect();
+    assert_eq!(armed, [false, false, false, true, false], "sysid 1 of network 1, not of network 0");
+    // Sysid 3 is network 0's: on network 1 it is nobody.
+    gcs.send(&command_long(3, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true))).await;
+    tokio::time::sleep(wall(0.5, K)).await;
+    assert!(!handle.snapshot()[2].armed, "a command on network 1 never reaches network 0");
+    handle.shutdown().await;
 }
 
 #[tokio::test]

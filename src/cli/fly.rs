@@ -1,5 +1,6 @@
 //! The main job: `swarm-exec --mission FILE` flies the mission (against PX4 SITL / real vehicles
 //! over UDP, or the built-in stub with `--dry-run`); and `swarm-exec sim`, the stub alone.
+use super::networks;
 use super::{input, load_mission, CliError, CliResult, ModeArg};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -7,7 +8,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::airspace::SEPARATION;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
+use swarm_exec::exec::fleet::{Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
@@ -23,10 +24,16 @@ pub struct FlyArgs {
     #[arg(long)]
     pub mission: Option<PathBuf>,
     /// UDP endpoint for vehicles, repeatable: `HOST:PORT` / `udpin://HOST:PORT` to listen on,
-    /// `udpout://HOST:PORT` to speak first to a vehicle's (or router's) socket; default:
-    /// PX4 SITL's 0.0.0.0:14540+i for each vehicle i (at most 40 vehicles).
-    #[arg(long = "connect", value_name = "ENDPOINT")]
+    /// `udpout://HOST:PORT` to speak first to a vehicle's (or router's) socket; `NET=ENDPOINT`
+    /// puts it on MAVLink network NET (0, 1, …; default 0), each network with system ids of its
+    /// own; default: PX4 SITL's 0.0.0.0:14540+i for each vehicle i (at most 40 vehicles).
+    #[arg(long = "connect", value_name = "[NET=]ENDPOINT")]
     pub connect: Vec<String>,
+    /// Vehicles per MAVLink network, in index order: network k holds vehicles k·N.. with
+    /// system ids 1..=N (at most 254); default: the fleet split evenly over the networks of
+    /// --connect (a dry run: as few networks of at most 253 as fit).
+    #[arg(long, value_name = "N")]
+    pub vehicles_per_network: Option<usize>,
     /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
     #[arg(long)]
     pub dry_run: bool,
@@ -117,9 +124,9 @@ pub struct FlyArgs {
     /// `swarm-exec keygen FILE` makes one); in a dry run the stub holds the same key.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
-    /// SYSID=HOST:PORT: vehicle SYSID is at this address only (repeatable); others are learned
-    /// from their first HEARTBEAT.
-    #[arg(long, value_name = "SYSID=HOST:PORT")]
+    /// [NET:]SYSID=HOST:PORT: vehicle SYSID (of network NET, default 0) is at this address
+    /// only (repeatable); others are learned from their first HEARTBEAT.
+    #[arg(long, value_name = "[NET:]SYSID=HOST:PORT")]
     pub vehicle_address: Vec<String>,
 }
 
@@ -147,27 +154,49 @@ fn parse_serve(s: &str) -> Result<SocketAddr, String> {
     }
 }
 
-fn parse_vehicle_address(s: &str, vehicles: usize) -> Result<(usize, SocketAddr), CliError> {
-    let bad = |why: String| input(anyhow::anyhow!("--vehicle-address {s:?}: {why}"));
-    let (id, addr) = s.split_once('=').ok_or_else(|| bad("expected SYSID=HOST:PORT".into()))?;
-    let id: usize = id.trim().parse().map_err(|e| bad(format!("system id: {e}")))?;
-    if !(1..=vehicles).contains(&id) {
-        return Err(bad(format!("the fleet's system ids are 1..={vehicles}")));
-    }
-    Ok((id - 1, addr.trim().parse().map_err(|e| bad(format!("address: {e}")))?))
+/// Where a flight goes, decided (and every input checked) before anything binds or connects.
+enum Target {
+    DryRun(DryRun),
+    Vehicles(FleetConfig),
 }
 
-pub(super) fn parse_endpoint(s: &str) -> Result<Endpoint, CliError> {
-    if let Some(remote) = s.strip_prefix("udpout://") {
-        let remote = remote
-            .parse()
-            .map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected udpout://HOST:PORT to send to ({e})")))?;
-        return Ok(Endpoint::UdpOut { remote });
-    }
-    let addr = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udp://")).unwrap_or(s);
-    let listen: SocketAddr =
-        addr.parse().map_err(|e| input(anyhow::anyhow!("--connect {s:?}: expected HOST:PORT to listen on ({e})")))?;
-    Ok(Endpoint::Udp { listen })
+/// The fleet of real vehicles (or PX4 SITL) the flags describe.
+fn fleet_config(
+    args: &FlyArgs,
+    mission: &swarm_exec::mission::Mission,
+    speedup: f64,
+    lost_after_s: f64,
+    signing_key: Option<SigningKey>,
+) -> Result<FleetConfig, CliError> {
+    let size = mission.fleet.size;
+    let fleet = format!("fleet.size {size}");
+    let mut config = if args.connect.is_empty() {
+        if size > PX4_SITL_MAX_VEHICLES {
+            return Err(input(anyhow::anyhow!(
+                "fleet.size {size} does not fit PX4 SITL's per-vehicle ports (14540+i reaches instance 0's 14580 above {PX4_SITL_MAX_VEHICLES} vehicles): use one shared port, e.g. --connect 0.0.0.0:14550 behind mavlink-router or with every PX4 instance sending to that GCS port",
+            )));
+        }
+        FleetConfig::px4_sitl(networks::layout(&fleet, size, 1, args.vehicles_per_network)?, mission.frame_origin())
+    } else {
+        let (networks, layout) = networks::networks(&args.connect, &fleet, size, args.vehicles_per_network)?;
+        FleetConfig { networks, ..FleetConfig::px4_sitl(layout, mission.frame_origin()) }
+    };
+    config.speedup = speedup;
+    config.cruise_speed_mps = mission.fleet.speed_mps;
+    config.lost_after_s = lost_after_s;
+    config.security = Security {
+        system_id: args.system_id,
+        signing_key,
+        fixed_routes: args
+            .vehicle_address
+            .iter()
+            .map(|s| networks::parse_vehicle_address(s, config.layout))
+            .collect::<Result<_, _>>()?,
+        fleet_speed_mps: mission.fleet.speed_mps,
+    };
+    // Bad settings (e.g. --system-id 255) are input errors: exit 2.
+    config.validate().map_err(input)?;
+    Ok(config)
 }
 
 /// The learned policy's samples in flight unless `--samples` says: more than any budget
@@ -234,6 +263,31 @@ pub fn fly(args: FlyArgs) -> CliResult {
     // A base above the ceiling is bad input, refused before anything connects.
     options.layers.check().map_err(input)?;
     let lost_after_s = positive("lost-after-s", args.lost_after_s)?;
+    let signing_key = match &args.signing_key {
+        Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
+        None => None,
+    };
+    let target = if args.dry_run {
+        let battery_endurance_s = positive("battery-endurance-s", args.battery_endurance_s)?;
+        let dry = DryRun {
+            speedup,
+            signing_key,
+            battery_endurance_s,
+            gcs: args.gcs,
+            vehicles_per_network: args.vehicles_per_network,
+            ..DryRun::default()
+        };
+        dry.layout(mission.fleet.size).map_err(|e| input(anyhow::anyhow!("--vehicles-per-network: {e}")))?;
+        Target::DryRun(dry)
+    } else {
+        if mission.origin.is_none() {
+            return Err(input(anyhow::anyhow!(
+                "mission {} has no origin: flying real vehicles needs one (or use --dry-run)",
+                path.display()
+            )));
+        }
+        Target::Vehicles(fleet_config(&args, &mission, speedup, lost_after_s, signing_key)?)
+    };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     if let Some(addr) = args.serve {
         let (bound, feed) = runtime
@@ -247,49 +301,14 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let _inside = runtime.enter();
         Interrupts::unix_signals().map_err(|e| CliError::Failed(anyhow::anyhow!("cannot handle signals: {e}")))?
     };
-    let signing_key = match &args.signing_key {
-        Some(file) => Some(SigningKey::from_file(file).map_err(input)?),
-        None => None,
-    };
-    let report = if args.dry_run {
-        let battery_endurance_s = positive("battery-endurance-s", args.battery_endurance_s)?;
-        let dry = DryRun { speedup, signing_key, battery_endurance_s, gcs: args.gcs, ..DryRun::default() };
-        runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r)
-    } else {
-        if mission.origin.is_none() {
-            return Err(input(anyhow::anyhow!(
-                "mission {} has no origin: flying real vehicles needs one (or use --dry-run)",
-                path.display()
-            )));
+    let report = match target {
+        Target::DryRun(dry) => runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r),
+        Target::Vehicles(config) => {
+            let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
+            // Before arming: mission time runs at --speedup only on vehicles simulated that fast.
+            runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
+            runtime.block_on(execute(&mission, &fleet, &options, interrupts))
         }
-        let mut config = FleetConfig::px4_sitl(mission.fleet.size, mission.frame_origin());
-        if !args.connect.is_empty() {
-            config.endpoints = args.connect.iter().map(|s| parse_endpoint(s)).collect::<Result<_, _>>()?;
-        } else if mission.fleet.size > PX4_SITL_MAX_VEHICLES {
-            return Err(input(anyhow::anyhow!(
-                "fleet.size {} does not fit PX4 SITL's per-vehicle ports (14540+i reaches instance 0's 14580 above {PX4_SITL_MAX_VEHICLES} vehicles): use one shared port, e.g. --connect 0.0.0.0:14550 behind mavlink-router or with every PX4 instance sending to that GCS port",
-                mission.fleet.size
-            )));
-        }
-        config.speedup = speedup;
-        config.cruise_speed_mps = mission.fleet.speed_mps;
-        config.lost_after_s = lost_after_s;
-        config.security = Security {
-            system_id: args.system_id,
-            signing_key,
-            fixed_routes: args
-                .vehicle_address
-                .iter()
-                .map(|s| parse_vehicle_address(s, mission.fleet.size))
-                .collect::<Result<_, _>>()?,
-            fleet_speed_mps: mission.fleet.speed_mps,
-        };
-        // Bad settings (e.g. --system-id 255) are input errors: exit 2.
-        config.validate().map_err(input)?;
-        let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
-        // Before arming: mission time runs at --speedup only on vehicles simulated that fast.
-        runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
-        runtime.block_on(execute(&mission, &fleet, &options, interrupts))
     }
     .map_err(|e| CliError::Failed(e.into()))?;
     if let Some(file) = &args.report {

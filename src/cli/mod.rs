@@ -2,6 +2,7 @@
 mod bench;
 mod fly;
 mod keygen;
+mod networks;
 mod plan;
 mod report;
 

@@ -2,16 +2,25 @@
 //! MAVLink bytes.
 //!
 //! Ports: nothing fixed. The stub binds ephemeral loopback ports ([`DryRun::ports`]; by default
-//! one socket for the whole fleet) and stays silent until the executor speaks; the executor
-//! talks to each bound address from an ephemeral port of its own ([`Endpoint::UdpOut`]). So any
-//! fleet size fits, and dry runs and tests run side by side with each other and with a real
-//! flight on PX4's ports.
-use super::fleet::{Endpoint, Fleet, FleetConfig};
+//! one socket for each network's vehicles) and stays silent until the executor speaks; the
+//! executor talks to each bound address from an ephemeral port of its own
+//! ([`Endpoint::UdpOut`]). So any fleet size fits, and dry runs and tests run side by side with
+//! each other and with a real flight on PX4's ports.
+//!
+//! Networks: a fleet too large for one MAVLink id space beside the executor's own id is split
+//! over networks ([`DryRun::layout`]), the stub serving each on its own sockets and the
+//! executor connecting to each as a network of its own.
+use super::fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId};
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use crate::mission::{geodesy, Mission};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_px4::MAX_VEHICLES_PER_NETWORK;
 use swarm_sitl::{Fault, GeoPoint, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
+
+/// A dry run's networks hold at most this many vehicles by default, so that the executor's own
+/// system id fits above every network's (ids are 1..=254).
+pub const DRY_RUN_MAX_PER_NETWORK: usize = MAX_VEHICLES_PER_NETWORK - 1;
 
 #[derive(Debug, Clone)]
 pub struct DryRun {
@@ -30,6 +39,19 @@ pub struct DryRun {
     /// A ground station the stub also streams every vehicle's telemetry to and takes commands
     /// from, as PX4 SITL's link to 14550 ([`SitlConfig::gcs`]).
     pub gcs: Option<std::net::SocketAddr>,
+    /// Vehicles per MAVLink network (`--vehicles-per-network`); `None`: as few networks as
+    /// fit, of at most [`DRY_RUN_MAX_PER_NETWORK`] each.
+    pub vehicles_per_network: Option<usize>,
+}
+
+impl DryRun {
+    /// How a fleet of `vehicles` is split over the stub's networks.
+    pub fn layout(&self, vehicles: usize) -> Result<Layout, LayoutError> {
+        match self.vehicles_per_network {
+            Some(n) => Layout::new(vehicles, n),
+            None => Layout::split(vehicles, DRY_RUN_MAX_PER_NETWORK),
+        }
+    }
 }
 
 impl Default for DryRun {
@@ -42,6 +64,7 @@ impl Default for DryRun {
             signing_key: None,
             battery_endurance_s: VehicleParams::default().battery_endurance_s,
             gcs: None,
+            vehicles_per_network: None,
         }
     }
 }
@@ -57,8 +80,10 @@ pub async fn dry_run(
     let origin = mission.frame_origin();
     let (lat, lon, alt_m) =
         geodesy::enu_to_geodetic(&origin, &nalgebra::Vector3::new(mission.depot.x, mission.depot.y, 0.0));
+    let layout = dry.layout(mission.fleet.size).map_err(|e| FleetError::Config(e.to_string()))?;
     let sitl = swarm_sitl::start(SitlConfig {
         vehicles: mission.fleet.size,
+        vehicles_per_network: Some(layout.per_network()),
         speedup: dry.speedup,
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         ports: dry.ports,
@@ -72,19 +97,24 @@ pub async fn dry_run(
     })
     .await
     .map_err(|e| ExecError::Sitl(e.to_string()))?;
-    // One executor socket per stub socket (vehicles on a shared socket share one).
-    let mut stub_sockets: Vec<SocketAddr> = sitl.endpoints().iter().map(|e| e.local).collect();
-    stub_sockets.dedup();
-    let endpoints = stub_sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect();
+    // Per network, one executor socket per stub socket (vehicles on a shared socket share one).
+    let networks = (0..layout.networks())
+        .map(|k| {
+            let mut stub_sockets: Vec<SocketAddr> =
+                sitl.endpoints()[layout.vehicles_on(NetworkId(k))].iter().map(|e| e.local).collect();
+            stub_sockets.dedup();
+            stub_sockets.into_iter().map(|remote| Endpoint::UdpOut { remote }).collect()
+        })
+        .collect();
     let mut config = FleetConfig {
-        endpoints,
+        networks,
         speedup: dry.speedup,
         cruise_speed_mps: mission.fleet.speed_mps,
-        ..FleetConfig::px4_sitl(mission.fleet.size, origin)
+        ..FleetConfig::px4_sitl(layout, origin)
     };
     config.security.signing_key = dry.signing_key.clone();
-    // The executor's own system id stays above the fleet's (a dry run of 200 vehicles or more).
-    if let Ok(above) = u8::try_from(mission.fleet.size + 1) {
+    // The executor's own system id stays above every network's (200 vehicles or more on one).
+    if let Some(above) = layout.largest_system_id().checked_add(1) {
         config.security.system_id = config.security.system_id.max(above);
     }
     let result = async {

@@ -190,6 +190,7 @@ mod tests {
         let landed = !armed && up == 0.0;
         VehicleStatus {
             vehicle: v,
+            network: Default::default(),
             system_id: v as u8 + 1,
             position: Enu { x, y: 0.0, up },
             velocity: Enu::default(),

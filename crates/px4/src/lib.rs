@@ -6,8 +6,8 @@
 //!
 //! - [`mode`]: PX4's flight modes ([`FlightMode`]) and their `custom_mode` encoding, both ways;
 //!   MAV_LANDED_STATE ([`LandedState`]);
-//! - [`ids`]: the autopilot's component id and the multi-vehicle numbering (vehicle `i` is
-//!   system id `i + 1`);
+//! - [`ids`]: the autopilot's component id and the multi-vehicle numbering: the fleet's
+//!   vehicle index ↔ its network and system id ([`Layout`], [`VehicleAddr`]);
 //! - [`sitl`]: PX4 SITL's port layout and its `SIM_SPEEDUP` parameter;
 //! - [`signing`]: the wire format: a MAVLink 2 frame encoded (signed with a key, or not), a
 //!   datagram decoded into frames that say whether their signature verified, the key and its
@@ -31,7 +31,7 @@ pub mod signing;
 pub mod sitl;
 
 pub use clock::Clock;
-pub use ids::{system_id, vehicle_index, AUTOPILOT_COMPONENT_ID};
+pub use ids::{Layout, LayoutError, NetworkId, VehicleAddr, AUTOPILOT_COMPONENT_ID, MAX_VEHICLES_PER_NETWORK};
 pub use mode::{FlightMode, LandedState};
 pub use signing::{KeyError, SigningKey};
 

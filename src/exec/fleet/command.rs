@@ -20,7 +20,7 @@ use mavlink::dialects::common::{
     MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HOME_POSITION_DATA,
 };
 use mavlink::MessageData;
-use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{lock, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 
 /// How long to wait for a COMMAND_ACK before resending (mission seconds).
@@ -62,7 +62,7 @@ pub(crate) async fn run(
     timeout_s: f64,
 ) -> Result<(), FleetError> {
     let slot = &shared.vehicles[vehicle];
-    let sysid = system_id(vehicle);
+    let addr = shared.addr(vehicle);
     let _one_at_a_time = slot.command_lock.lock().await;
     let clock = shared.clock;
     let deadline = clock.now_s() + timeout_s;
@@ -74,11 +74,11 @@ pub(crate) async fn run(
         }
         let left = deadline - clock.now_s();
         if left <= 0.0 {
-            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: command.what, timeout_s });
+            return Err(FleetError::Timeout { vehicle, addr, what: command.what, timeout_s });
         }
         // Subscribe before sending so that a fast ACK cannot be missed.
         let mut acks = shared.acks.subscribe();
-        shared.link.send(vehicle, &command_long(sysid, command, confirmation));
+        shared.link.send(vehicle, &command_long(addr.system_id, command, confirmation));
         confirmation = confirmation.saturating_add(1);
         let pause =
             match wait_ack(shared, (vehicle, command), &mut acks, &is_done, ACK_TIMEOUT_S.min(left), deadline).await {
@@ -89,21 +89,19 @@ pub(crate) async fn run(
                     }
                     tracing::warn!(
                         vehicle,
-                        system_id = sysid,
+                        %addr,
                         "{}: accepted but not shown in telemetry; resending",
                         command.what
                     );
                     0.0
                 }
                 Reply::Ack(MavResult::MAV_RESULT_TEMPORARILY_REJECTED) => {
-                    tracing::warn!(vehicle, system_id = sysid, "{}: temporarily rejected; retrying", command.what);
+                    tracing::warn!(vehicle, %addr, "{}: temporarily rejected; retrying", command.what);
                     RETRY_DELAY_S
                 }
-                Reply::Ack(result) => {
-                    return Err(FleetError::Rejected { vehicle, system_id: sysid, what: command.what, result })
-                }
+                Reply::Ack(result) => return Err(FleetError::Rejected { vehicle, addr, what: command.what, result }),
                 Reply::NoAck => {
-                    tracing::warn!(vehicle, system_id = sysid, "{}: no ACK; resending", command.what);
+                    tracing::warn!(vehicle, %addr, "{}: no ACK; resending", command.what);
                     0.0
                 }
             };
@@ -141,7 +139,7 @@ async fn wait_ack(
                     if ack.result != MavResult::MAV_RESULT_IN_PROGRESS {
                         return Reply::Ack(ack.result);
                     }
-                    tracing::debug!(vehicle, system_id = system_id(vehicle), progress = ack.progress, "{}: in progress", command.what);
+                    tracing::debug!(vehicle, addr = %shared.addr(vehicle), progress = ack.progress, "{}: in progress", command.what);
                     until = deadline_s;
                 }
                 Ok(_) | Err(RecvError::Lagged(_)) => {}

@@ -15,14 +15,14 @@ use mavlink::{MavHeader, Message, MessageData};
 use proptest::prelude::*;
 use std::net::SocketAddr;
 use swarm_px4::signing::{self, SigningKey};
-use swarm_px4::Clock;
+use swarm_px4::{Clock, Layout, NetworkId};
 
 const ORIGIN: GeoOrigin = GeoOrigin::PX4_SITL_HOME;
 const VEHICLE: &str = "127.0.0.1:40001";
 const ATTACKER: &str = "127.0.0.1:40002";
 
 fn route(addr: &str) -> Route {
-    Route { socket: 0, addr: addr.parse().unwrap() }
+    Route { network: NetworkId(0), socket: 0, addr: addr.parse().unwrap() }
 }
 
 /// A link with one vehicle pinned at [`VEHICLE`] and its telemetry after one position at the
@@ -32,9 +32,9 @@ fn pinned(key: Option<&SigningKey>) -> (Link, Telemetry, tokio::runtime::Runtime
     let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
     let link = runtime
         .block_on(Link::bind(
-            &[Endpoint::Udp { listen: any }],
+            &[vec![Endpoint::Udp { listen: any }]],
             LinkSetup {
-                vehicles: 1,
+                layout: Layout::one_network(1).unwrap(),
                 identity: Identity { system_id: 200, component_id: Identity::COMPONENT_ID },
                 key,
                 fixed: &[],

@@ -2,7 +2,9 @@
 //! Pure: no sockets, no clock (the caller passes the time of receipt).
 //!
 //! Owns each vehicle's [`Route`] and the per-vehicle counts of refused frames. The rules:
-//! - only the autopilot component (1) of a fleet system id speaks for a vehicle;
+//! - only the autopilot component (1) of a fleet system id speaks for a vehicle, and only for
+//!   the vehicle with that id on the network the frame came in on ([`Layout::vehicle`]): a
+//!   frame with an id outside that network's space is nobody's, whoever else has the id;
 //! - a vehicle's route is **pinned** by its first HEARTBEAT (or fixed by the operator); frames
 //!   claiming its system id from any other address are spoofed: dropped, counted, warned about
 //!   at most once per wall second. The route moves only when the pinned address has been silent
@@ -21,11 +23,13 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
 use std::net::SocketAddr;
 use swarm_px4::signing::Signature;
-use swarm_px4::{system_id, vehicle_index, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{Layout, NetworkId, VehicleAddr, AUTOPILOT_COMPONENT_ID};
 
-/// Where a vehicle is reached: the executor's socket and the vehicle's address.
+/// Where a vehicle is reached: the network, the executor's socket on it, and the vehicle's
+/// address.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Route {
+    pub network: NetworkId,
     pub socket: usize,
     pub addr: SocketAddr,
 }
@@ -63,25 +67,26 @@ pub(crate) struct Ingress {
     lost_after_s: f64,
     /// Mission seconds per wall second: spoofing warnings come at most once per wall second.
     speedup: f64,
+    layout: Layout,
     vehicles: Vec<Vehicle>,
 }
 
 impl Ingress {
     /// `fixed[i]`: the operator's address for vehicle `i`, if any.
     pub fn new(
-        vehicles: usize,
+        layout: Layout,
         fixed: &[(usize, SocketAddr)],
         signed: bool,
         lost_after_s: f64,
         speedup: f64,
     ) -> Ingress {
-        let mut v = vec![Vehicle::default(); vehicles];
+        let mut v = vec![Vehicle::default(); layout.vehicles()];
         for &(i, addr) in fixed {
             if let Some(slot) = v.get_mut(i) {
                 slot.fixed = Some(addr);
             }
         }
-        Ingress { signed, lost_after_s, speedup, vehicles: v }
+        Ingress { signed, lost_after_s, speedup, layout, vehicles: v }
     }
 
     pub fn route(&self, vehicle: usize) -> Option<Route> {
@@ -108,7 +113,7 @@ impl Ingress {
         self.vehicles[vehicle].unsigned
     }
 
-    /// Judges one frame received at mission time `now_s` on `from`.
+    /// Judges one frame received at mission time `now_s` on `from` (its network included).
     pub fn judge(
         &mut self,
         header: &MavHeader,
@@ -117,9 +122,10 @@ impl Ingress {
         from: Route,
         now_s: f64,
     ) -> Verdict {
-        let Some(index) = vehicle_of(header, self.vehicles.len()) else {
+        let Some(index) = vehicle_of(header, from.network, self.layout) else {
             return Verdict::Ignored;
         };
+        let addr = self.layout.addr(index);
         let (signed, lost_after_s) = (self.signed, self.lost_after_s);
         let v = &mut self.vehicles[index];
         let heartbeat = matches!(msg, MavMessage::HEARTBEAT(_));
@@ -142,14 +148,14 @@ impl Ingress {
                 }
             }
             None if believed && heartbeat && at_fixed => {
-                tracing::info!(vehicle = index, system_id = system_id(index), addr = %from.addr, "route pinned");
+                tracing::info!(vehicle = index, %addr, from = %from.addr, "route pinned");
                 Verdict::Accept(index)
             }
             None if at_fixed => Verdict::Ignored,
             Some(route) if believed && heartbeat && v.fixed.is_none() && now_s - v.last_heard_s > lost_after_s => {
                 tracing::warn!(
                     vehicle = index,
-                    system_id = system_id(index),
+                    %addr,
                     from = %route.addr,
                     to = %from.addr,
                     "route moved: the pinned address was silent for {:.1} s",
@@ -170,7 +176,7 @@ impl Ingress {
                     v.warned_s = Some(now_s);
                     tracing::warn!(
                         vehicle = index,
-                        system_id = system_id(index),
+                        %addr,
                         from = %from.addr,
                         route = %v.route.map_or_else(|| "none".into(), |r| r.addr.to_string()),
                         ?signature,
@@ -185,11 +191,13 @@ impl Ingress {
     }
 }
 
-/// The fleet index of a frame's sender: vehicle `i` is system `i + 1`, and only its
-/// autopilot component speaks for it.
-pub(crate) fn vehicle_of(header: &MavHeader, vehicles: usize) -> Option<usize> {
-    let index = vehicle_index(header.system_id)?;
-    (index < vehicles && header.component_id == AUTOPILOT_COMPONENT_ID).then_some(index)
+/// The fleet index of a frame's sender, received on `network`: the vehicle with its system id
+/// there ([`Layout::vehicle`]), and only its autopilot component speaks for it.
+pub(crate) fn vehicle_of(header: &MavHeader, network: NetworkId, layout: Layout) -> Option<usize> {
+    if header.component_id != AUTOPILOT_COMPONENT_ID {
+        return None;
+    }
+    layout.vehicle(VehicleAddr { network, system_id: u8::try_from(header.system_id).ok()? })
 }
 
 #[cfg(test)]
@@ -202,7 +210,11 @@ mod tests {
     }
 
     fn at(port: u16) -> Route {
-        Route { socket: 0, addr: SocketAddr::from(([127, 0, 0, 1], port)) }
+        Route { network: NetworkId(0), socket: 0, addr: SocketAddr::from(([127, 0, 0, 1], port)) }
+    }
+
+    fn one(vehicles: usize) -> Layout {
+        Layout::one_network(vehicles).unwrap()
     }
 
     fn hb() -> MavMessage {
@@ -215,17 +227,36 @@ mod tests {
 
     #[test]
     fn only_autopilots_of_the_fleet_are_vehicles() {
-        assert_eq!(vehicle_of(&h(1, 1), 3), Some(0));
-        assert_eq!(vehicle_of(&h(3, 1), 3), Some(2));
-        assert_eq!(vehicle_of(&h(4, 1), 3), None, "beyond the fleet");
-        assert_eq!(vehicle_of(&h(0, 1), 3), None);
-        assert_eq!(vehicle_of(&h(200, 190), 3), None, "our own echo through a router");
-        assert_eq!(vehicle_of(&h(2, 100), 3), None, "a camera on vehicle 2");
+        let of = |header, vehicles| vehicle_of(&header, NetworkId(0), one(vehicles));
+        assert_eq!(of(h(1, 1), 3), Some(0));
+        assert_eq!(of(h(3, 1), 3), Some(2));
+        assert_eq!(of(h(4, 1), 3), None, "beyond the fleet");
+        assert_eq!(of(h(0, 1), 3), None);
+        assert_eq!(of(h(200, 190), 3), None, "our own echo through a router");
+        assert_eq!(of(h(2, 100), 3), None, "a camera on vehicle 2");
+        assert_eq!(of(h(257, 1), 3), None, "no MAVLink system id");
+    }
+
+    #[test]
+    fn a_frame_speaks_for_its_system_id_on_the_network_it_came_in_on() {
+        // Network 0: vehicles 0..3 (sysids 1..=3); network 1: vehicles 3, 4 (sysids 1, 2).
+        let layout = Layout::new(5, 3).unwrap();
+        let (net0, net1) = (NetworkId(0), NetworkId(1));
+        assert_eq!(vehicle_of(&h(1, 1), net0, layout), Some(0));
+        assert_eq!(vehicle_of(&h(1, 1), net1, layout), Some(3));
+        assert_eq!(vehicle_of(&h(3, 1), net1, layout), None, "sysid 3 is network 0's only");
+        assert_eq!(vehicle_of(&h(1, 1), NetworkId(2), layout), None, "no such network");
+        let mut ing = Ingress::new(layout, &[], false, 2.0, 1.0);
+        let on1 = Route { network: net1, ..at(5) };
+        assert_eq!(ing.judge(&h(1, 1), &hb(), Signature::Unsigned, on1, 0.0), Verdict::Accept(3));
+        assert_eq!((ing.route(3), ing.route(0)), (Some(on1), None), "network 0's sysid 1 is not pinned");
+        assert_eq!(ing.judge(&h(3, 1), &hb(), Signature::Unsigned, on1, 0.1), Verdict::Ignored);
+        assert_eq!(ing.route(2), None);
     }
 
     #[test]
     fn the_first_heartbeat_pins_the_route_and_others_are_spoofed() {
-        let mut ing = Ingress::new(2, &[], false, 2.0, 1.0);
+        let mut ing = Ingress::new(one(2), &[], false, 2.0, 1.0);
         let u = Signature::Unsigned;
         assert_eq!(ing.judge(&h(1, 1), &pos(), u, at(5), 0.0), Verdict::Ignored, "not before a HEARTBEAT");
         assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(5), 0.1), Verdict::Accept(0));
@@ -246,7 +277,7 @@ mod tests {
     #[test]
     fn an_operator_fixed_route_never_moves() {
         let fixed = SocketAddr::from(([127, 0, 0, 1], 7));
-        let mut ing = Ingress::new(1, &[(0, fixed)], false, 2.0, 1.0);
+        let mut ing = Ingress::new(one(1), &[(0, fixed)], false, 2.0, 1.0);
         let u = Signature::Unsigned;
         assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(8), 0.0), Verdict::Spoofed(0), "not the operator's address");
         assert_eq!(ing.judge(&h(1, 1), &hb(), u, at(7), 0.1), Verdict::Accept(0));
@@ -255,7 +286,7 @@ mod tests {
 
     #[test]
     fn with_a_key_only_valid_signatures_are_believed() {
-        let mut ing = Ingress::new(1, &[], true, 2.0, 1.0);
+        let mut ing = Ingress::new(one(1), &[], true, 2.0, 1.0);
         use Signature::*;
         assert_eq!(
             ing.judge(&h(1, 1), &hb(), Unsigned, at(5), 0.0),

@@ -1,13 +1,14 @@
-//! The radio: UDP sockets, MAVLink 2 framing and signing, and routing by system id.
+//! The radio: UDP sockets, MAVLink 2 framing and signing, and routing by (network, system id).
 //!
-//! Owns the bound sockets (one per [`Endpoint`]), encoding what the executor sends (MAVLink 2,
+//! Owns the bound sockets (one per [`Endpoint`], each on the network it was given for), encoding what the executor sends (MAVLink 2,
 //! as its own [`Identity`], signed when a key is configured), decoding what arrives (MAVLink 1
 //! or 2; malformed frames are dropped and logged at debug), the per-vehicle message counters,
 //! and the [`Ingress`] that judges each frame (pinned routes, signatures).
 //!
-//! Vehicles are keyed by system id, not by socket: one socket may carry many system ids (behind
-//! mavlink-router, or with every PX4 instance sending to one port). A vehicle's route is the
-//! socket and source address its autopilot (component 1) was pinned to (see `ingress`).
+//! Vehicles are keyed by network and system id, not by socket: one socket may carry many
+//! system ids of its network (behind mavlink-router, or with every PX4 instance sending to one
+//! port), and each network has ids of its own. A vehicle's route is the socket and source
+//! address its autopilot (component 1) was pinned to (see `ingress`).
 
 use super::error::FleetError;
 use super::ingress::{Ingress, Route, Verdict};
@@ -19,6 +20,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use swarm_px4::signing::{self, SigningKey};
 use swarm_px4::{lock, Clock};
+use swarm_px4::{Layout, NetworkId};
 use tokio::net::UdpSocket;
 
 /// Our link id in signatures (one link: the receivers tell our streams apart by system and
@@ -72,6 +74,8 @@ pub(crate) struct Refused {
 
 pub(crate) struct Link {
     sockets: Vec<UdpSocket>,
+    /// The network of each socket.
+    networks: Vec<NetworkId>,
     /// The `UdpOut` endpoints' remotes: the HEARTBEAT goes there before anyone is heard.
     remotes: Vec<Route>,
     identity: Identity,
@@ -90,7 +94,7 @@ pub(crate) struct Link {
 
 /// What [`Link::bind`] needs besides the endpoints.
 pub(crate) struct LinkSetup<'a> {
-    pub vehicles: usize,
+    pub layout: Layout,
     pub identity: Identity,
     pub key: Option<&'a SigningKey>,
     /// Operator-fixed addresses: (vehicle index, address).
@@ -99,11 +103,21 @@ pub(crate) struct LinkSetup<'a> {
     pub clock: Clock,
 }
 
-/// One socket per endpoint, and the routes of the `UdpOut` remotes (who is spoken to first).
-pub(crate) async fn bind_endpoints(endpoints: &[Endpoint]) -> Result<(Vec<UdpSocket>, Vec<Route>), FleetError> {
-    let mut sockets = Vec::with_capacity(endpoints.len());
+/// The sockets of every network's endpoints (index = network), the network of each, and the
+/// routes of the `UdpOut` remotes (who is spoken to first).
+pub(crate) struct Bound {
+    pub sockets: Vec<UdpSocket>,
+    pub networks: Vec<NetworkId>,
+    pub remotes: Vec<Route>,
+}
+
+/// One socket per endpoint of each network.
+pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>]) -> Result<Bound, FleetError> {
+    let mut sockets = Vec::new();
+    let mut of = Vec::new();
     let mut remotes = Vec::new();
-    for endpoint in endpoints {
+    let endpoints = networks.iter().enumerate().flat_map(|(k, e)| e.iter().map(move |e| (NetworkId(k), e)));
+    for (network, endpoint) in endpoints {
         let listen = match *endpoint {
             Endpoint::Udp { listen } => listen,
             Endpoint::UdpOut { remote } => {
@@ -111,27 +125,29 @@ pub(crate) async fn bind_endpoints(endpoints: &[Endpoint]) -> Result<(Vec<UdpSoc
                     SocketAddr::V4(_) => std::net::Ipv4Addr::UNSPECIFIED.into(),
                     SocketAddr::V6(_) => std::net::Ipv6Addr::UNSPECIFIED.into(),
                 };
-                remotes.push(Route { socket: sockets.len(), addr: remote });
+                remotes.push(Route { network, socket: sockets.len(), addr: remote });
                 SocketAddr::new(unspecified, 0)
             }
         };
         let socket = UdpSocket::bind(listen).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
-        tracing::debug!(%listen, "listening");
+        tracing::debug!(%listen, %network, "listening");
         sockets.push(socket);
+        of.push(network);
     }
-    Ok((sockets, remotes))
+    Ok(Bound { sockets, networks: of, remotes })
 }
 
 impl Link {
-    pub async fn bind(endpoints: &[Endpoint], setup: LinkSetup<'_>) -> Result<Link, FleetError> {
-        let (sockets, remotes) = bind_endpoints(endpoints).await?;
-        let n = setup.vehicles;
+    pub async fn bind(networks: &[Vec<Endpoint>], setup: LinkSetup<'_>) -> Result<Link, FleetError> {
+        let Bound { sockets, networks, remotes } = bind_endpoints(networks).await?;
+        let n = setup.layout.vehicles();
         Ok(Link {
             sockets,
+            networks,
             remotes,
             identity: setup.identity,
             ingress: Mutex::new(Ingress::new(
-                n,
+                setup.layout,
                 setup.fixed,
                 setup.key.is_some(),
                 setup.lost_after_s,
@@ -219,7 +235,7 @@ impl Link {
                 return Vec::new();
             }
         };
-        self.judge(&buf[..len], Route { socket, addr: from })
+        self.judge(&buf[..len], Route { network: self.networks[socket], socket, addr: from })
     }
 
     /// Decodes a datagram from `from` and judges each frame ([`Ingress`]); frames of other
@@ -286,8 +302,9 @@ mod tests {
 
     async fn link(vehicles: usize, key: Option<&SigningKey>) -> Link {
         let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-        let setup = LinkSetup { vehicles, identity: US, key, fixed: &[], lost_after_s: 2.0, clock: Clock::start(1.0) };
-        Link::bind(&[Endpoint::Udp { listen: any }], setup).await.unwrap()
+        let layout = Layout::one_network(vehicles).unwrap();
+        let setup = LinkSetup { layout, identity: US, key, fixed: &[], lost_after_s: 2.0, clock: Clock::start(1.0) };
+        Link::bind(&[vec![Endpoint::Udp { listen: any }]], setup).await.unwrap()
     }
 
     #[tokio::test]
@@ -325,11 +342,35 @@ mod tests {
     }
 
     #[tokio::test]
+    async fn a_frame_counts_for_its_system_id_on_the_network_it_came_in_on() {
+        // Network 0: vehicles 0, 1 (sysids 1, 2); network 1: vehicle 2 (sysid 1).
+        let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
+        let layout = Layout::new(3, 2).unwrap();
+        let setup =
+            LinkSetup { layout, identity: US, key: None, fixed: &[], lost_after_s: 2.0, clock: Clock::start(1.0) };
+        let networks = [vec![Endpoint::Udp { listen: any }], vec![Endpoint::Udp { listen: any }]];
+        let link = Link::bind(&networks, setup).await.unwrap();
+        let net1 = link.sockets[1].local_addr().unwrap();
+        let vehicle = std::net::UdpSocket::bind(any).unwrap();
+        let mut buf = vec![0u8; 65_536];
+        // Sysid 2 is network 0's vehicle 1: on network 1 it is nobody's.
+        vehicle.send_to(&frame(2, 1, 0), net1).unwrap();
+        assert!(link.recv(1, &mut buf).await.is_empty());
+        assert_eq!((link.ignored(), link.counts(1), link.address(1)), (1, (0, 0), None), "not credited to vehicle 1");
+        // Sysid 1 on network 1 is vehicle 2, not network 0's vehicle 0.
+        vehicle.send_to(&frame(1, 1, 1), net1).unwrap();
+        let heard: Vec<usize> = link.recv(1, &mut buf).await.iter().map(|r| r.vehicle).collect();
+        assert_eq!(heard, [2]);
+        assert_eq!((link.counts(2), link.counts(0), link.address(0)), ((0, 1), (0, 0), None));
+        assert_eq!(link.address(2), Some(vehicle.local_addr().unwrap()));
+    }
+
+    #[tokio::test]
     async fn with_a_key_everything_sent_is_signed() {
         let key = SigningKey::generate();
         let link = link(1, Some(&key)).await;
         let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let from = Route { socket: 0, addr: vehicle.local_addr().unwrap() };
+        let from = Route { network: NetworkId(0), socket: 0, addr: vehicle.local_addr().unwrap() };
         let signer = key.signer(0);
         let signed = |seq| {
             let header = MavHeader { system_id: 1, component_id: 1, sequence: seq };

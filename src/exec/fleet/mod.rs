@@ -1,4 +1,7 @@
-//! The executor's MAVLink side: flies N PX4 vehicles in OFFBOARD over UDP.
+//! The executor's MAVLink side: flies N PX4 vehicles in OFFBOARD over UDP, on one MAVLink
+//! network or several ([`FleetConfig::networks`]): vehicle `i` of the fleet (the mission's
+//! agent `i`) is the system id [`Layout::addr`] gives it on its network, and a frame speaks for
+//! the vehicle with its system id on the network it came in on.
 //!
 //! [`Fleet`] is the whole interface: [`Fleet::connect`], [`Fleet::take_off`],
 //! [`Fleet::set_target`], telemetry ([`Fleet::status`], [`Fleet::changed`], [`Fleet::lost`]),
@@ -11,7 +14,8 @@
 //! signing, the clock) is `swarm_px4`'s, the one definition the SITL stub uses too.
 //!
 //! Modules, one concern each:
-//! - `link`: UDP sockets, encoding and decoding with our identity and key, routing by system id;
+//! - `link`: UDP sockets (each on one network), encoding and decoding with our identity and
+//!   key, routing by (network, system id);
 //! - `ingress`: which frames are believed (pinned routes, signatures; pure);
 //! - `plausibility`: which positions and homes are believed (pure);
 //! - `security`: the identity, key and limits of [`Security`];
@@ -81,7 +85,7 @@ mod tasks;
 mod vehicle;
 
 pub use carrot::{Carrot, Motion};
-pub use config::{Endpoint, FleetConfig, PX4_SITL_MAX_VEHICLES};
+pub use config::{check_networks, Endpoint, FleetConfig, NetworkError, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
 pub use frame::Enu;
 pub use param::{SpeedupError, SpeedupMismatch};
@@ -89,18 +93,19 @@ pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;
-pub use swarm_px4::{Clock, FlightMode, LandedState};
+pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, VehicleAddr};
 pub use vehicle::VehicleStatus;
 
 use shared::Shared;
 use std::sync::Arc;
-use swarm_px4::{lock, system_id};
+use swarm_px4::lock;
 use tasks::Tasks;
 
 /// Link statistics of one vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkStats {
     pub vehicle: usize,
+    pub network: NetworkId,
     pub system_id: u8,
     /// Messages sent to it (commands and setpoints; the HEARTBEAT goes per address).
     pub sent: u64,
@@ -157,7 +162,7 @@ impl Fleet {
             t.armed || t.landed_state.is_airborne()
         };
         if !flying {
-            tracing::debug!(vehicle, system_id = system_id(vehicle), "set_target: vehicle is not flying; ignored");
+            tracing::debug!(vehicle, addr = %self.shared.addr(vehicle), "set_target: vehicle is not flying; ignored");
             return;
         }
         lock(&slot.stream).set_target(target);
@@ -170,7 +175,7 @@ impl Fleet {
         s.vehicles
             .iter()
             .enumerate()
-            .map(|(v, slot)| lock(&slot.telemetry).status(v, now, s.lost_after_s(now)))
+            .map(|(v, slot)| lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now)))
             .collect()
     }
 
@@ -196,9 +201,11 @@ impl Fleet {
                     let stream = lock(&s.vehicles[v].stream);
                     (stream.rate_hz(now), stream.max_gap_s())
                 };
+                let addr = s.addr(v);
                 LinkStats {
                     vehicle: v,
-                    system_id: system_id(v),
+                    network: addr.network,
+                    system_id: addr.system_id,
                     sent,
                     received,
                     setpoint_rate_hz,

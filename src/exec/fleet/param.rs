@@ -12,7 +12,7 @@ use super::Fleet;
 use mavlink::dialects::common::{MavMessage, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
 use std::time::Duration;
 use swarm_px4::sitl::SIM_SPEEDUP;
-use swarm_px4::{system_id, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 use tokio::task::JoinSet;
 
@@ -29,7 +29,7 @@ const SPEEDUP_TOLERANCE: f64 = 1e-3;
 /// A vehicle whose SIM_SPEEDUP is not the executor's speedup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedupMismatch {
-    pub system_id: u8,
+    pub addr: VehicleAddr,
     /// `None`: it never answered (a real vehicle, or no such parameter).
     pub reported: Option<f32>,
 }
@@ -46,8 +46,8 @@ pub struct SpeedupError {
 
 fn list(mismatched: &[SpeedupMismatch]) -> String {
     let one = |m: &SpeedupMismatch| match m.reported {
-        Some(v) => format!("sysid {} reports SIM_SPEEDUP = {v}", m.system_id),
-        None => format!("sysid {} has no SIM_SPEEDUP (a real vehicle?)", m.system_id),
+        Some(v) => format!("{} reports SIM_SPEEDUP = {v}", m.addr),
+        None => format!("{} has no SIM_SPEEDUP (a real vehicle?)", m.addr),
     };
     mismatched.iter().map(one).collect::<Vec<_>>().join(", ")
 }
@@ -59,7 +59,7 @@ impl Fleet {
         let mut values = self.shared.params.subscribe();
         let request = MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
             param_index: -1,
-            target_system: system_id(vehicle),
+            target_system: self.shared.addr(vehicle).system_id,
             target_component: AUTOPILOT_COMPONENT_ID,
             param_id: name.into(),
         });
@@ -100,10 +100,10 @@ impl Fleet {
             let (v, reported) = read.expect("a parameter read does not panic");
             let same = reported.is_some_and(|k| (f64::from(k) - speedup).abs() <= SPEEDUP_TOLERANCE * speedup);
             if !same {
-                mismatched.push(SpeedupMismatch { system_id: system_id(v), reported });
+                mismatched.push(SpeedupMismatch { addr: self.shared.addr(v), reported });
             }
         }
-        mismatched.sort_by_key(|m| m.system_id);
+        mismatched.sort_by_key(|m| m.addr);
         if mismatched.is_empty() {
             Ok(())
         } else {
@@ -121,8 +121,11 @@ mod tests {
         let e = SpeedupError {
             speedup: 20.0,
             mismatched: vec![
-                SpeedupMismatch { system_id: 1, reported: Some(10.0) },
-                SpeedupMismatch { system_id: 3, reported: None },
+                SpeedupMismatch {
+                    addr: VehicleAddr { network: Default::default(), system_id: 1 },
+                    reported: Some(10.0),
+                },
+                SpeedupMismatch { addr: VehicleAddr { network: Default::default(), system_id: 3 }, reported: None },
             ],
         };
         let text = e.to_string();

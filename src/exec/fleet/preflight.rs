@@ -14,7 +14,8 @@ use mavlink::dialects::common::{MavCmd, EXTENDED_SYS_STATE_DATA};
 use mavlink::MessageData;
 use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
-use swarm_px4::{lock, system_id, Clock};
+use swarm_px4::VehicleAddr;
+use swarm_px4::{lock, Clock};
 use tokio::sync::{broadcast, Notify};
 use tokio::task::JoinSet;
 
@@ -37,14 +38,14 @@ impl Fleet {
         let clock = Clock::start(config.speedup);
         let security = &config.security;
         let setup = LinkSetup {
-            vehicles: config.vehicles,
+            layout: config.layout,
             identity: Identity { system_id: security.system_id, component_id: Identity::COMPONENT_ID },
             key: security.signing_key.as_ref(),
             fixed: &security.fixed_routes,
             lost_after_s: config.lost_after_s,
             clock,
         };
-        let link = Link::bind(&config.endpoints, setup).await?;
+        let link = Link::bind(&config.networks, setup).await?;
         if !link.signed() {
             tracing::warn!("MAVLink links are not authenticated (no signing key): anyone who can reach the vehicles or this executor can send them commands; routes are pinned at preflight");
         }
@@ -53,7 +54,7 @@ impl Fleet {
             plausibility: Plausibility::for_fleet_speed(config.security.fleet_speed_mps),
             last_received_s: AtomicU64::new(0f64.to_bits()),
             clock,
-            vehicles: (0..config.vehicles).map(|_| Slot::default()).collect(),
+            vehicles: (0..config.layout.vehicles()).map(|_| Slot::default()).collect(),
             config,
             link,
             notify: Notify::new(),
@@ -92,20 +93,20 @@ impl Shared {
                         (false, true) => "HEARTBEAT",
                         (true, false) => "GLOBAL_POSITION_INT",
                     };
-                    Some(Missing { system_id: system_id(v), what })
+                    Some(Missing { addr: self.addr(v), what })
                 })
                 .collect();
             return Err(self.connect_error(missing));
         }
         for v in 0..self.vehicles.len() {
             let t = self.telemetry(v);
-            let addr = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
+            let from = self.link.address(v).map_or_else(|| "?".to_string(), |a| a.to_string());
             let mode = t.mode().map_or_else(String::new, |m| m.to_string());
-            tracing::info!(vehicle = v, system_id = system_id(v), %addr, %mode, "connected");
+            tracing::info!(vehicle = v, addr = %self.addr(v), %from, %mode, "connected");
             if !t.is_px4 {
                 tracing::warn!(
                     vehicle = v,
-                    system_id = system_id(v),
+                    addr = %self.addr(v),
                     "autopilot is not PX4: flight modes are decoded as PX4's"
                 );
             }
@@ -118,10 +119,10 @@ impl Shared {
     /// that did not report.
     fn connect_error(&self, missing: Vec<Missing>) -> FleetError {
         let timeout_s = self.config.connect_timeout_s;
-        let refused = |count: fn(&link::Refused) -> u64| -> Vec<(u8, u64)> {
+        let refused = |count: fn(&link::Refused) -> u64| -> Vec<(VehicleAddr, u64)> {
             missing
                 .iter()
-                .map(|m| (m.system_id, count(&self.link.refused(usize::from(m.system_id) - 1))))
+                .filter_map(|m| Some((m.addr, count(&self.link.refused(self.config.layout.vehicle(m.addr)?)))))
                 .filter(|&(_, n)| n > 0)
                 .collect()
         };

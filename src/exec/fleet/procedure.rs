@@ -16,7 +16,7 @@ use super::vehicle::Telemetry;
 use super::{Enu, Fleet, FleetError};
 use mavlink::dialects::common::{MavCmd, MavModeFlag};
 use swarm_px4::mode::main_mode;
-use swarm_px4::{lock, system_id, FlightMode, LandedState};
+use swarm_px4::{lock, FlightMode, LandedState};
 use tokio::task::JoinSet;
 
 /// How long setpoints stream before the switch to OFFBOARD (PX4 needs one recent setpoint; a
@@ -122,7 +122,7 @@ impl Fleet {
         if t.landed_state != LandedState::OnGround || t.armed {
             return Err(FleetError::Aborted {
                 vehicle,
-                system_id: system_id(vehicle),
+                addr: self.shared.addr(vehicle),
                 what: "relaunch",
                 reason: "it is not on the ground and disarmed".into(),
             });
@@ -163,7 +163,7 @@ impl Fleet {
         while let Some(joined) = all.join_next().await {
             match joined {
                 Ok((v, Ok(()))) => {
-                    tracing::info!(vehicle = v, system_id = system_id(v), "returned: landed and disarmed")
+                    tracing::info!(vehicle = v, addr = %self.shared.addr(v), "returned: landed and disarmed")
                 }
                 Ok((_, Err(e))) => tracing::warn!("return failed: {e}"),
                 Err(e) => tracing::error!("return task failed: {e}"),
@@ -219,7 +219,7 @@ const RTL: Command = Command { what: "RTL", id: MavCmd::MAV_CMD_NAV_RETURN_TO_LA
 
 impl Shared {
     async fn take_off_one(&self, vehicle: usize, altitude: f64) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
+        let addr = self.addr(vehicle);
         let t = self.telemetry(vehicle);
         if self.is_lost(&t) {
             return Err(self.lost_error(vehicle));
@@ -236,7 +236,7 @@ impl Shared {
                 } else {
                     FleetError::Timeout {
                         vehicle,
-                        system_id: sysid,
+                        addr,
                         what: "setpoint stream before OFFBOARD",
                         timeout_s: COMMAND_TIMEOUT_S,
                     }
@@ -251,14 +251,14 @@ impl Shared {
             if attempt == TAKEOFF_ATTEMPTS {
                 return Err(FleetError::Aborted {
                     vehicle,
-                    system_id: sysid,
+                    addr,
                     what: "take-off",
                     reason: format!("disarmed on the ground {TAKEOFF_ATTEMPTS} times before climbing"),
                 });
             }
-            tracing::warn!(vehicle, system_id = sysid, "disarmed before climbing; arming again");
+            tracing::warn!(vehicle, %addr, "disarmed before climbing; arming again");
         }
-        tracing::info!(vehicle, system_id = sysid, "OFFBOARD: climbing to {altitude} m");
+        tracing::info!(vehicle, %addr, "OFFBOARD: climbing to {altitude} m");
         let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
         let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up - altitude).abs() <= ALTITUDE_TOLERANCE_M);
         self.wait_vehicle(vehicle, timeout_s, |t, lost| {
@@ -266,7 +266,7 @@ impl Shared {
         })
         .await;
         let t = self.telemetry(vehicle);
-        let aborted = |reason: String| FleetError::Aborted { vehicle, system_id: sysid, what: "take-off", reason };
+        let aborted = |reason: String| FleetError::Aborted { vehicle, addr, what: "take-off", reason };
         if reached(&t) {
             Ok(())
         } else if self.is_lost(&t) {
@@ -276,7 +276,7 @@ impl Shared {
         } else if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
             Err(aborted(format!("PX4 switched to {mode} during the climb")))
         } else {
-            Err(FleetError::Timeout { vehicle, system_id: sysid, what: "climb to take-off altitude", timeout_s })
+            Err(FleetError::Timeout { vehicle, addr, what: "climb to take-off altitude", timeout_s })
         }
     }
 
@@ -292,18 +292,18 @@ impl Shared {
         if !self.wait_until(COMMAND_TIMEOUT_S, streamed).await {
             return Err(FleetError::Timeout {
                 vehicle,
-                system_id: system_id(vehicle),
+                addr: self.addr(vehicle),
                 what: "setpoint stream before OFFBOARD",
                 timeout_s: COMMAND_TIMEOUT_S,
             });
         }
         command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S).await?;
-        tracing::info!(vehicle, system_id = system_id(vehicle), "taken back into OFFBOARD where it is");
+        tracing::info!(vehicle, addr = %self.addr(vehicle), "taken back into OFFBOARD where it is");
         Ok(true)
     }
 
     async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
-        let sysid = system_id(vehicle);
+        let addr = self.addr(vehicle);
         let slot = &self.vehicles[vehicle];
         let t = self.telemetry(vehicle);
         if t.landed_and_disarmed() {
@@ -314,7 +314,7 @@ impl Shared {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(vehicle, system_id = sysid, "not in OFFBOARD ({mode}): returning with RTL instead");
+            tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}): returning with RTL instead");
             return self.return_one(vehicle).await.map(|()| AtHome::Down);
         }
         let home = match t.home {
@@ -352,19 +352,19 @@ impl Shared {
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
             tracing::warn!(
                 vehicle,
-                system_id = sysid,
+                %addr,
                 "left OFFBOARD on the way home ({mode}): returning with RTL instead"
             );
             return self.return_one(vehicle).await.map(|()| AtHome::Down);
         }
         if !centred(&t) {
-            return Err(FleetError::Timeout { vehicle, system_id: sysid, what: "flight home", timeout_s });
+            return Err(FleetError::Timeout { vehicle, addr, what: "flight home", timeout_s });
         }
         Ok(AtHome::Hovering)
     }
 
     async fn land(&self, vehicle: usize) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
+        let addr = self.addr(vehicle);
         let t = self.telemetry(vehicle);
         if t.landed_and_disarmed() {
             lock(&self.vehicles[vehicle].stream).stop();
@@ -374,7 +374,7 @@ impl Shared {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
-            tracing::warn!(vehicle, system_id = sysid, "not in OFFBOARD ({mode}) to land: RTL instead");
+            tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}) to land: RTL instead");
             return self.return_one(vehicle).await;
         }
         let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
@@ -387,7 +387,7 @@ impl Shared {
     /// Brings `vehicle` down: disarm if it is still on the ground, else RTL (LAND where it is
     /// if RTL is refused); then waits until it is down and disarmed.
     async fn return_one(&self, vehicle: usize) -> Result<(), FleetError> {
-        let sysid = system_id(vehicle);
+        let addr = self.addr(vehicle);
         let t = self.telemetry(vehicle);
         if t.landed_state == LandedState::OnGround && t.armed {
             command::run(self, vehicle, arm_command(false), |t| !t.armed, COMMAND_TIMEOUT_S).await?;
@@ -396,7 +396,7 @@ impl Shared {
                 matches!(t.mode(), Some(FlightMode::AutoRtl | FlightMode::AutoLand)) || t.landed_and_disarmed()
             };
             if let Err(e) = command::run(self, vehicle, RTL, returning, COMMAND_TIMEOUT_S).await {
-                tracing::warn!(vehicle, system_id = sysid, "{e}; landing where it is");
+                tracing::warn!(vehicle, %addr, "{e}; landing where it is");
                 let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
                 command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
             }
@@ -414,7 +414,7 @@ impl Shared {
         } else if self.is_lost(&t) {
             Err(self.lost_error(vehicle))
         } else {
-            Err(FleetError::Timeout { vehicle, system_id: system_id(vehicle), what, timeout_s })
+            Err(FleetError::Timeout { vehicle, addr: self.addr(vehicle), what, timeout_s })
         }
     }
 }

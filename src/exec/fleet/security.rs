@@ -4,7 +4,7 @@
 
 use super::error::FleetError;
 use std::net::SocketAddr;
-use swarm_px4::SigningKey;
+use swarm_px4::{Layout, SigningKey};
 
 /// The executor's default system id: not QGroundControl's 255, not MAVSDK's 245, and above
 /// the ids a fleet usually takes (vehicles are 1..=N).
@@ -39,14 +39,17 @@ impl Default for Security {
 }
 
 impl Security {
-    pub(crate) fn validate(&self, vehicles: usize) -> Result<(), FleetError> {
+    pub(crate) fn validate(&self, layout: Layout) -> Result<(), FleetError> {
         let bad = |msg: String| Err(FleetError::Config(msg));
         if self.system_id == 0 || self.system_id == u8::MAX {
             return bad(format!("system id must be 1..=254, got {}", self.system_id));
         }
-        if usize::from(self.system_id) <= vehicles {
-            return bad(format!("system id {} is a vehicle's (vehicles are 1..={vehicles})", self.system_id));
+        // One identity on every network: above every network's vehicles.
+        let largest = layout.largest_system_id();
+        if self.system_id <= largest {
+            return bad(format!("system id {} is a vehicle's (vehicles are 1..={largest})", self.system_id));
         }
+        let vehicles = layout.vehicles();
         if let Some((v, addr)) = self.fixed_routes.iter().find(|(v, _)| *v >= vehicles) {
             return bad(format!("address {addr} for vehicle {v}: the fleet has {vehicles}"));
         }
@@ -63,14 +66,17 @@ mod tests {
 
     #[test]
     fn identity_and_speed_are_checked() {
-        assert!(Security::default().validate(10).is_ok());
+        let one = |n| Layout::one_network(n).unwrap();
+        assert!(Security::default().validate(one(10)).is_ok());
         let with = |system_id| Security { system_id, ..Security::default() };
         for (s, n) in [(0, 3), (255, 3), (3, 3), (200, 200)] {
-            assert!(with(s).validate(n).is_err(), "system id {s} with {n} vehicles");
+            assert!(with(s).validate(one(n)).is_err(), "system id {s} with {n} vehicles");
         }
+        assert!(with(200).validate(Layout::new(300, 150).unwrap()).is_ok(), "above both networks' ids");
+        assert!(with(149).validate(Layout::new(300, 150).unwrap()).is_err(), "a vehicle's on each network");
         let slow = Security { fleet_speed_mps: f64::NAN, ..Security::default() };
-        assert!(slow.validate(1).is_err());
+        assert!(slow.validate(one(1)).is_err());
         let far = Security { fixed_routes: vec![(3, "127.0.0.1:1".parse().unwrap())], ..Security::default() };
-        assert!(far.validate(3).is_err());
+        assert!(far.validate(one(3)).is_err());
     }
 }

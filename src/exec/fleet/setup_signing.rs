@@ -12,14 +12,14 @@
 //! without a new key). A vehicle keyed with another key answers neither.
 
 use super::ingress::{vehicle_of, Route};
-use super::link::{bind_endpoints, gcs_heartbeat, Identity};
+use super::link::{bind_endpoints, gcs_heartbeat, Bound, Identity};
 use super::{Endpoint, FleetError};
 use mavlink::MavHeader;
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
 use swarm_px4::signing::{self, Signature, SigningKey};
-use swarm_px4::system_id;
+use swarm_px4::{Layout, VehicleAddr};
 use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
@@ -28,22 +28,23 @@ const RESEND: Duration = Duration::from_millis(500);
 
 /// What [`install_key`] needs.
 pub struct SigningSetup<'a> {
-    pub endpoints: &'a [Endpoint],
-    /// Vehicles 1..=vehicles (system ids).
-    pub vehicles: usize,
+    /// The networks' endpoints (index = network), as [`super::FleetConfig::networks`].
+    pub networks: &'a [Vec<Endpoint>],
+    /// The vehicles and their (network, system id).
+    pub layout: Layout,
     /// Our system id (component 190).
     pub system_id: u8,
     pub key: &'a SigningKey,
     pub timeout: Duration,
 }
 
-/// Each vehicle's result, by system id.
+/// Each vehicle's result, by network and system id.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Keyed {
     /// Took the key from our SETUP_SIGNING.
-    pub installed: Vec<u8>,
+    pub installed: Vec<VehicleAddr>,
     /// Was already signing with it.
-    pub already: Vec<u8>,
+    pub already: Vec<VehicleAddr>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -54,35 +55,35 @@ pub enum SetupError {
     Incomplete(Keyed, Failed),
 }
 
-/// The vehicles that did not end up signing with the key, by why, as system ids.
+/// The vehicles that did not end up signing with the key, by why.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Failed {
     /// Never heard on these endpoints (or keyed with another key, and so deaf to us).
-    pub unheard: Vec<u8>,
+    pub unheard: Vec<VehicleAddr>,
     /// Still unsigned after our SETUP_SIGNINGs.
-    pub unsigned: Vec<u8>,
+    pub unsigned: Vec<VehicleAddr>,
     /// Signing with another key: PX4 takes a new key only signed with the current one.
-    pub other_key: Vec<u8>,
+    pub other_key: Vec<VehicleAddr>,
 }
 
 fn describe(keyed: &Keyed, failed: &Failed) -> String {
     let mut parts = Vec::new();
-    let list = |ids: &[u8]| ids.iter().map(u8::to_string).collect::<Vec<_>>().join(", ");
+    let list = |ids: &[VehicleAddr]| ids.iter().map(VehicleAddr::to_string).collect::<Vec<_>>().join(", ");
     if !failed.unheard.is_empty() {
         parts.push(format!(
-            "never heard from system ids {} (not on these endpoints, or keyed with another key: a keyed vehicle answers only frames signed with its key)",
+            "never heard from {} (not on these endpoints, or keyed with another key: a keyed vehicle answers only frames signed with its key)",
             list(&failed.unheard)
         ));
     }
     if !failed.unsigned.is_empty() {
         parts.push(format!(
-            "system ids {} kept sending unsigned frames (SETUP_SIGNING not taken: lost, or not a PX4 that signs)",
+            "{} kept sending unsigned frames (SETUP_SIGNING not taken: lost, or not a PX4 that signs)",
             list(&failed.unsigned)
         ));
     }
     if !failed.other_key.is_empty() {
         parts.push(format!(
-            "system ids {} sign with another key (a vehicle with a key takes a new one only signed with the old; or remove its key file)",
+            "{} sign with another key (a vehicle with a key takes a new one only signed with the old; or remove its key file)",
             list(&failed.other_key)
         ));
     }
@@ -92,12 +93,12 @@ fn describe(keyed: &Keyed, failed: &Failed) -> String {
 
 /// Sends SETUP_SIGNING with `setup.key` to every vehicle until each signs with it.
 pub async fn install_key(setup: SigningSetup<'_>) -> Result<Keyed, SetupError> {
-    let (sockets, remotes) = bind_endpoints(setup.endpoints).await?;
+    let Bound { sockets, networks, remotes } = bind_endpoints(setup.networks).await?;
     let sockets: Vec<Arc<UdpSocket>> = sockets.into_iter().map(Arc::new).collect();
     let identity = Identity { system_id: setup.system_id, component_id: Identity::COMPONENT_ID };
     // Signs what we send and verifies what arrives (link id 0, as the fleet's).
     let signer = setup.key.signer(0);
-    let n = setup.vehicles;
+    let (layout, n) = (setup.layout, setup.layout.vehicles());
     let mut routes: Vec<Option<Route>> = vec![None; n];
     let mut last_signature: Vec<Option<Signature>> = vec![None; n];
     let mut sent_setup = vec![false; n];
@@ -138,21 +139,22 @@ pub async fn install_key(setup: SigningSetup<'_>) -> Result<Keyed, SetupError> {
                 for v in (0..n).filter(|v| !done.contains(v)) {
                     // A vehicle signing with another key is not sent ours: it would refuse it.
                     if let (Some(route), false) = (routes[v], last_signature[v] == Some(Signature::Invalid)) {
-                        send(route, &signing::setup_signing(system_id(v), Some(setup.key)));
+                        send(route, &signing::setup_signing(layout.addr(v).system_id, Some(setup.key)));
                         sent_setup[v] = true;
                     }
                 }
             }
             Some((socket, datagram, from)) = rx.recv() => {
                 for frame in signing::decode(&datagram, Some(&signer)).0 {
-                    let Some(v) = vehicle_of(&frame.header, n).filter(|v| !done.contains(v)) else { continue };
-                    routes[v] = Some(Route { socket, addr: from });
+                    let network = networks[socket];
+                    let Some(v) = vehicle_of(&frame.header, network, layout).filter(|v| !done.contains(v)) else { continue };
+                    routes[v] = Some(Route { network, socket, addr: from });
                     last_signature[v] = Some(frame.signature);
                     if frame.signature == Signature::Valid {
                         done.insert(v);
-                        tracing::info!(system_id = system_id(v), "signing with the key");
+                        tracing::info!(vehicle = v, addr = %layout.addr(v), "signing with the key");
                         let list = if sent_setup[v] { &mut keyed.installed } else { &mut keyed.already };
-                        list.push(system_id(v));
+                        list.push(layout.addr(v));
                     }
                 }
             }
@@ -167,7 +169,7 @@ pub async fn install_key(setup: SigningSetup<'_>) -> Result<Keyed, SetupError> {
     }
     let mut failed = Failed::default();
     for v in (0..n).filter(|v| !done.contains(v)) {
-        let id = system_id(v);
+        let id = layout.addr(v);
         match last_signature[v] {
             None => failed.unheard.push(id),
             Some(Signature::Invalid) => failed.other_key.push(id),

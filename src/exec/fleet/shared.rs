@@ -13,7 +13,7 @@ use super::{FleetConfig, FleetError};
 use mavlink::dialects::common::COMMAND_ACK_DATA;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
-use swarm_px4::{lock, system_id, Clock};
+use swarm_px4::{lock, Clock, VehicleAddr};
 use tokio::sync::{broadcast, Notify};
 
 /// State shared by the [`super::Fleet`] handle and its tasks.
@@ -72,8 +72,13 @@ impl Shared {
         }
     }
 
+    /// Where `vehicle` is on the air.
+    pub(crate) fn addr(&self, vehicle: usize) -> VehicleAddr {
+        self.config.layout.addr(vehicle)
+    }
+
     pub(super) fn lost_error(&self, vehicle: usize) -> FleetError {
-        FleetError::Lost { vehicle, system_id: system_id(vehicle), after_s: self.config.lost_after_s }
+        FleetError::Lost { vehicle, addr: self.addr(vehicle), after_s: self.config.lost_after_s }
     }
 
     /// Waits up to `timeout_s` for `f` to hold, re-checking on every change; false on timeout.

@@ -22,7 +22,7 @@ use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use swarm_px4::{lock, system_id, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{lock, AUTOPILOT_COMPONENT_ID};
 
 /// Position with velocity and acceleration feed-forward; yaw and yaw rate ignored
 /// (0b0000_1100_0000_0000).
@@ -120,10 +120,11 @@ impl RateMeter {
     }
 }
 
-/// The setpoint message for the carrot's `motion`, or `None` if it has no global position.
+/// The setpoint message to `system_id` for the carrot's `motion`, or `None` if it has no global
+/// position.
 /// Velocity and acceleration are NED, as the message wants them.
 #[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, see below
-pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, motion: Motion, time_boot_ms: u32) -> Option<MavMessage> {
+pub(crate) fn setpoint(system_id: u8, origin: &GeoOrigin, motion: Motion, time_boot_ms: u32) -> Option<MavMessage> {
     let Motion { position, velocity: v, acceleration: a } = motion;
     let (lat_int, lon_int) = global_from_horizontal(origin, position.x, position.y)?;
     if !(position.up.is_finite() && v.is_finite() && a.is_finite()) {
@@ -141,7 +142,7 @@ pub(crate) fn setpoint(vehicle: usize, origin: &GeoOrigin, motion: Motion, time_
         afy: a.x as f32,
         afz: -a.up as f32,
         type_mask: PositionTargetTypemask::from_bits_retain(POSITION_VELOCITY_ACCELERATION),
-        target_system: system_id(vehicle),
+        target_system: system_id,
         target_component: AUTOPILOT_COMPONENT_ID,
         // Altitude relative to home: independent of each vehicle's AMSL estimate and local
         // origin. The `_INT` frame is deprecated in MAVLink in favour of its plain synonym,
@@ -205,7 +206,7 @@ fn tick(shared: &Shared, vehicle: usize) {
     let Some(target) = stream.target else { return };
     stream.armed_seen |= armed;
     if stream.armed_seen && landed_and_disarmed {
-        tracing::info!(vehicle, system_id = system_id(vehicle), "landed and disarmed: setpoint stream stopped");
+        tracing::info!(vehicle, addr = %shared.addr(vehicle), "landed and disarmed: setpoint stream stopped");
         stream.stop();
         return;
     }
@@ -215,7 +216,8 @@ fn tick(shared: &Shared, vehicle: usize) {
         stream.last_sent_s = None;
         return;
     }
-    let Some(msg) = setpoint(vehicle, &shared.config.origin, target.at(now), (now * 1e3) as u32) else {
+    let system_id = shared.addr(vehicle).system_id;
+    let Some(msg) = setpoint(system_id, &shared.config.origin, target.at(now), (now * 1e3) as u32) else {
         tracing::warn!(vehicle, ?target, "target has no global position; stream stopped");
         stream.stop();
         return;
@@ -239,7 +241,7 @@ mod tests {
             velocity: Enu::new(4.0, 3.0, 0.5),
             acceleration: Enu::new(-1.0, 2.0, 0.0),
         };
-        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(2, &ORIGIN, motion, 1234) else {
+        let Some(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp)) = setpoint(3, &ORIGIN, motion, 1234) else {
             panic!("no setpoint")
         };
         assert_eq!((sp.target_system, sp.target_component), (3, 1));
@@ -251,7 +253,7 @@ mod tests {
         assert_eq!((sp.vx, sp.vy, sp.vz), (3.0, 4.0, -0.5), "north, east, down");
         assert_eq!((sp.afx, sp.afy, sp.afz), (2.0, -1.0, 0.0));
         let nan = Motion { position: Enu::new(0.0, 0.0, f64::NAN), ..motion };
-        assert!(setpoint(0, &ORIGIN, nan, 0).is_none());
+        assert!(setpoint(1, &ORIGIN, nan, 0).is_none());
     }
 
     #[test]

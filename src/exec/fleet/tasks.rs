@@ -8,7 +8,7 @@ use super::stream;
 use mavlink::dialects::common::{MavMessage, MavSeverity};
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use swarm_px4::{lock, system_id};
+use swarm_px4::lock;
 use tokio::task::JoinHandle;
 
 const HEARTBEAT_PERIOD_S: f64 = 1.0;
@@ -78,9 +78,9 @@ impl Shared {
                         | MAV_SEVERITY_ERROR
                         | MAV_SEVERITY_WARNING
                 ) {
-                    tracing::warn!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
+                    tracing::warn!(vehicle, addr = %self.addr(vehicle), "PX4: {text}");
                 } else {
-                    tracing::debug!(vehicle, system_id = system_id(vehicle), "PX4: {text}");
+                    tracing::debug!(vehicle, addr = %self.addr(vehicle), "PX4: {text}");
                 }
             }
             _ => {}
@@ -91,14 +91,14 @@ impl Shared {
             t.apply(&msg, now, &self.config.origin, &self.plausibility);
             (before, (t.mode(), t.armed))
         };
-        let sysid = system_id(vehicle);
+        let addr = self.addr(vehicle);
         if let (Some(from), Some(to)) = (before.0, after.0) {
             if from != to {
-                tracing::info!(vehicle, system_id = sysid, "mode {from} -> {to}");
+                tracing::info!(vehicle, %addr, "mode {from} -> {to}");
             }
         }
         if before.0.is_some() && before.1 != after.1 {
-            tracing::info!(vehicle, system_id = sysid, "{}", if after.1 { "armed" } else { "disarmed" });
+            tracing::info!(vehicle, %addr, "{}", if after.1 { "armed" } else { "disarmed" });
         }
         self.notify.notify_waiters();
     }
@@ -143,9 +143,9 @@ async fn watch_lost(shared: Arc<Shared>) {
                 was_lost[v] = lost;
                 changed = true;
                 if lost {
-                    tracing::warn!(vehicle = v, system_id = system_id(v), "lost: no telemetry for {silent_s:.1} s");
+                    tracing::warn!(vehicle = v, addr = %shared.addr(v), "lost: no telemetry for {silent_s:.1} s");
                 } else {
-                    tracing::info!(vehicle = v, system_id = system_id(v), "heard again");
+                    tracing::info!(vehicle = v, addr = %shared.addr(v), "heard again");
                 }
             }
         }

@@ -8,13 +8,15 @@ use super::frame::{horizontal_from_global, velocity_from_ned_cm, Enu};
 use super::plausibility::Plausibility;
 use crate::mission::GeoOrigin;
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag};
-use swarm_px4::{system_id, FlightMode, LandedState};
+use swarm_px4::{FlightMode, LandedState, NetworkId, VehicleAddr};
 
 /// A snapshot of one vehicle ([`super::Fleet::status`]). Times are mission seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleStatus {
-    /// Index in the fleet (0-based); the system id is `vehicle + 1`.
+    /// Index in the fleet (0-based, the mission's agent id).
     pub vehicle: usize,
+    /// Its network and its system id there ([`swarm_px4::Layout::addr`]).
+    pub network: NetworkId,
     pub system_id: u8,
     /// From GLOBAL_POSITION_INT: mission x, y; `up` = relative altitude above home.
     pub position: Enu,
@@ -123,10 +125,11 @@ impl Telemetry {
     /// The public snapshot. Before the first HEARTBEAT and position, which only happens before
     /// [`super::Fleet::connect`] returns, the mode reads `Other { main: 0, sub: 0 }` and the
     /// position the origin.
-    pub fn status(&self, vehicle: usize, now_s: f64, lost_after_s: f64) -> VehicleStatus {
+    pub fn status(&self, vehicle: usize, addr: VehicleAddr, now_s: f64, lost_after_s: f64) -> VehicleStatus {
         VehicleStatus {
             vehicle,
-            system_id: system_id(vehicle),
+            network: addr.network,
+            system_id: addr.system_id,
             position: self.position.unwrap_or_default(),
             velocity: self.velocity,
             armed: self.armed,
@@ -245,8 +248,8 @@ mod tests {
         );
         let home = t.home.unwrap();
         assert!(home.x.abs() < 1e-6 && home.y.abs() < 1e-6 && home.up == 0.0);
-        let s = t.status(2, 4.0, 2.0);
-        assert_eq!((s.vehicle, s.system_id, s.last_heard_s, s.lost), (2, 3, 3.5, false));
+        let s = t.status(2, VehicleAddr { network: NetworkId(1), system_id: 3 }, 4.0, 2.0);
+        assert_eq!((s.vehicle, s.network, s.system_id, s.last_heard_s, s.lost), (2, NetworkId(1), 3, 3.5, false));
     }
 
     #[test]
@@ -280,6 +283,6 @@ mod tests {
         t.apply(&heartbeat(0, false), 10.0, &ORIGIN, &P);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));
-        assert!(t.status(0, 12.5, 2.0).lost);
+        assert!(t.status(0, VehicleAddr { network: NetworkId(0), system_id: 1 }, 12.5, 2.0).lost);
     }
 }
