@@ -47,27 +47,46 @@ pub fn wait(child: &mut Child, wall_s: u64) -> ExitStatus {
     }
 }
 
-/// A `swarm-exec sim` process and the port its shared socket bound; killed on drop.
+/// A `swarm-exec sim` process and the ports it bound; killed on drop.
 pub struct Sim {
     pub child: Child,
+    /// The first vehicle's port (its network's shared socket, by default).
     pub port: u16,
+    /// Each network's first vehicle's (its `sysid 1` line's) port, in network order.
+    pub networks: Vec<u16>,
 }
 
 impl Sim {
+    /// Starts the stub and reads its port lines, up to its ready line.
     pub fn start(args: &[&str]) -> Sim {
         let mut child = swarm().arg("sim").args(args).stdout(Stdio::piped()).spawn().expect("sim starts");
         let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-        let first = lines.next().expect("sim prints its ports").unwrap();
-        let addr: std::net::SocketAddr = first
-            .split("listening ")
-            .nth(1)
-            .and_then(|rest| rest.split(' ').next())
-            .and_then(|a| a.parse().ok())
-            .unwrap_or_else(|| panic!("no address in {first:?}"));
-        assert_ne!(addr.port(), 0, "the bound ephemeral port is printed");
+        let (mut ports, mut networks) = (Vec::new(), Vec::new());
+        for line in lines.by_ref() {
+            let line = line.unwrap();
+            if line.starts_with("swarm-sitl ready") {
+                break;
+            }
+            let Some(rest) = line.split("listening ").nth(1) else { continue };
+            let addr: std::net::SocketAddr =
+                rest.split(' ').next().and_then(|a| a.parse().ok()).unwrap_or_else(|| panic!("no address in {line:?}"));
+            assert_ne!(addr.port(), 0, "the bound ephemeral port is printed");
+            ports.push(addr.port());
+            if line.contains(" sysid 1: listening ") {
+                networks.push(addr.port());
+            }
+        }
+        assert!(!ports.is_empty(), "sim prints its ports");
         // Keep draining stdout so the stub never blocks on a full pipe.
         std::thread::spawn(move || lines.for_each(drop));
-        Sim { child, port: addr.port() }
+        Sim { child, port: ports[0], networks }
+    }
+
+    /// The executor's `--connect` flags for every network of this stub, `NET=udpout://…`.
+    pub fn connect_networks(&self) -> Vec<String> {
+        (self.networks.iter().enumerate())
+            .flat_map(|(k, port)| ["--connect".to_string(), format!("{k}=udpout://127.0.0.1:{port}")])
+            .collect()
     }
 
     /// The executor's `--connect` for this stub.
