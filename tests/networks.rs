@@ -68,12 +68,15 @@ fn a_mission_flies_over_two_networks_each_with_system_ids_from_1() {
 }
 
 #[test]
-fn a_dry_run_splits_its_fleet_over_networks() {
+fn a_signed_dry_run_splits_its_fleet_over_networks() {
     let dir = scratch("networks-dry");
-    let report = dir.join("report.json");
+    let (key, report) = (dir.join("key"), dir.join("report.json"));
+    assert!(swarm().arg("keygen").arg(&key).status().unwrap().success());
     let out = swarm()
         .args(["--mission", &with_fleet("small.json", 4, &dir), "--dry-run", "--speedup", "10", "--policy", "greedy"])
-        .args(["--vehicles-per-network", "2", "--report"])
+        .args(["--vehicles-per-network", "2", "--signing-key"])
+        .arg(&key)
+        .arg("--report")
         .arg(&report)
         .env("RUST_LOG", "swarm_exec=info")
         .env("NO_COLOR", "1")
@@ -83,6 +86,7 @@ fn a_dry_run_splits_its_fleet_over_networks() {
     assert_eq!(out.status.code(), Some(0), "{}\n{err}", String::from_utf8_lossy(&out.stdout));
     assert_complete(&read_json(&report), 4);
     assert!(err.lines().any(|l| l.contains("connected") && l.contains("vehicle=3 addr=network 1 sysid 2")), "{err}");
+    assert!(!err.contains("not authenticated"), "signed on every network: {err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
