@@ -8,7 +8,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Endpoint, Enu, Fleet, FleetConfig, Layout};
+use swarm_exec::exec::fleet::{
+    install_key, Endpoint, Enu, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr,
+};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::mission::{self, geodesy, GeoOrigin, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
@@ -533,6 +535,45 @@ fn setup_signing_keys_the_stub_as_px4_rules_say() {
         let owner = a.signer(3);
         send(&signing::setup_signing(1, None), Some(&owner));
         assert_eq!(signed_as(&a), Some(Signature::Unsigned), "the signed blank key switches signing off");
+        sitl.shutdown().await;
+    });
+}
+
+#[test]
+fn setup_signing_keys_every_network_by_its_own_system_ids_and_a_keyed_fleet_connects() {
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        // Network 0: sysids 1, 2; network 1: sysid 1; each network on its own shared socket.
+        let stub = SitlConfig { vehicles: 3, vehicles_per_network: Some(2), speedup: K, ..SitlConfig::default() };
+        let sitl = start(stub).await.unwrap();
+        let layout = Layout::new(3, 2).unwrap();
+        let networks: Vec<Vec<Endpoint>> = (0..2)
+            .map(|k| {
+                let first = layout.vehicles_on(NetworkId(k)).start;
+                vec![Endpoint::UdpOut { remote: sitl.endpoints()[first].local }]
+            })
+            .collect();
+        let key = swarm_sitl::SigningKey::generate();
+        let setup =
+            SigningSetup { networks: &networks, layout, system_id: 200, key: &key, timeout: Duration::from_secs(20) };
+        let keyed = install_key(setup).await.unwrap();
+        // A network's socket is one PX4 link: keying one of its vehicles may key its neighbours.
+        let mut all = [keyed.installed, keyed.already].concat();
+        all.sort();
+        let at = |network, system_id| VehicleAddr { network: NetworkId(network), system_id };
+        assert_eq!(all, [at(0, 1), at(0, 2), at(1, 1)]);
+        let config = FleetConfig {
+            networks,
+            speedup: K,
+            connect_timeout_s: 30.0,
+            security: Security { signing_key: Some(key), ..Security::default() },
+            ..FleetConfig::px4_sitl(layout, ORIGIN)
+        };
+        let fleet = Fleet::connect(config).await.unwrap();
+        let ids: Vec<(usize, u8)> = fleet.status().iter().map(|s| (s.network.0, s.system_id)).collect();
+        assert_eq!(ids, [(0, 1), (0, 2), (1, 1)]);
+        assert!(fleet.stats().vehicles.iter().all(|v| v.received > 0 && v.spoofed == 0), "{:?}", fleet.stats());
+        drop(fleet);
         sitl.shutdown().await;
     });
 }

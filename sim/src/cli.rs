@@ -11,6 +11,7 @@ use crate::geo::GeoPoint;
 use std::net::IpAddr;
 use std::path::PathBuf;
 use std::str::FromStr;
+use swarm_px4::MAX_VEHICLES_PER_NETWORK;
 
 /// `VEH@T`: vehicle index and sim time in seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,10 +176,18 @@ impl SimArgs {
     /// [`SitlError::Flag`] naming its flag.
     pub fn to_config(&self) -> Result<SitlConfig, SitlError> {
         self.config().map_err(|e| match e {
-            SitlError::Config { field, msg } => match flag_of(&field) {
-                Some(flag) => SitlError::Flag { flag, msg },
-                None => SitlError::Config { field, msg },
-            },
+            SitlError::Config { field, mut msg } => {
+                if field == "vehicles"
+                    && self.vehicles > MAX_VEHICLES_PER_NETWORK
+                    && self.vehicles_per_network.is_none()
+                {
+                    msg += "; more need several networks: --vehicles-per-network N";
+                }
+                match flag_of(&field) {
+                    Some(flag) => SitlError::Flag { flag, msg },
+                    None => SitlError::Config { field, msg },
+                }
+            }
             other => other,
         })
     }
@@ -368,6 +377,8 @@ mod tests {
         let c = c.sim.to_config().unwrap();
         assert_eq!((c.vehicles, c.vehicles_per_network, c.ports), (300, Some(150), Ports::EPHEMERAL));
         assert_eq!(c.layout().unwrap().networks(), 2);
+        let e = Cli::try_parse_from(["sim", "--vehicles", "300"]).unwrap().sim.to_config().unwrap_err();
+        assert!(e.to_string().ends_with("more need several networks: --vehicles-per-network N"), "{e}");
     }
 
     #[test]

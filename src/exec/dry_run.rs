@@ -127,3 +127,21 @@ pub async fn dry_run(
     report.min_separation_m = record.min_separation_m();
     Ok((report, record))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fleet_above_one_id_space_is_split_over_networks() {
+        let dry = DryRun::default();
+        let of = |dry: &DryRun, n| dry.layout(n).map(|l| (l.networks(), l.per_network(), l.largest_system_id()));
+        assert_eq!(of(&dry, 10), Ok((1, 10, 10)));
+        assert_eq!(of(&dry, 253), Ok((1, 253, 253)), "the executor's own id, 254, stays free");
+        assert_eq!(of(&dry, 300), Ok((2, 150, 150)));
+        let flag = DryRun { vehicles_per_network: Some(2), ..DryRun::default() };
+        assert_eq!(of(&flag, 5), Ok((3, 2, 2)));
+        let too_many = DryRun { vehicles_per_network: Some(255), ..DryRun::default() };
+        assert_eq!(too_many.layout(300), Err(LayoutError::NetworkTooLarge(255)));
+    }
+}

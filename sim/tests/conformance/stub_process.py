@@ -2,7 +2,7 @@
 
 Shared by the conformance scripts: the stub is started with `--listen-base-port 0` (PX4's
 per-vehicle layout, each vehicle on an ephemeral port of its own, silent until a client speaks)
-and prints `vehicle I sysid S: listening HOST:PORT sending to ...` per vehicle, then a ready
+and prints `vehicle I network N sysid S: listening HOST:PORT sending to ...` per vehicle, then a ready
 line. Clients connect with `udpout://HOST:PORT`, so nothing here binds a fixed port and the
 checks run beside any other flight on the machine.
 """
