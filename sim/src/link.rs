@@ -1,10 +1,11 @@
 //! The radio: UDP sockets, MAVLink 2 framing, and the link faults (loss, latency).
 //!
 //! Owns the sockets (one per vehicle, or one per network shared by its vehicles), the address
-//! each socket replies to, encoding outgoing messages as MAVLink 2 frames (one frame per datagram, each vehicle
-//! with its own sequence counter, component MAV_COMP_ID_AUTOPILOT1), decoding received
-//! datagrams (MAVLink 1 or 2; malformed or unknown frames are dropped and logged), routing
-//! them to vehicles, and per-vehicle packet loss and latency in both directions.
+//! each socket replies to, encoding outgoing messages as MAVLink 2 frames (one frame per
+//! datagram, each vehicle with its own sequence counter, component MAV_COMP_ID_AUTOPILOT1),
+//! decoding received datagrams (MAVLink 1 or 2; malformed or unknown frames are dropped and
+//! logged), routing them to vehicles, and per-vehicle packet loss and latency in both
+//! directions.
 //!
 //! Reply address: a socket first sends to its configured remote; once it receives a valid
 //! MAVLink frame it replies to that frame's source address instead (PX4 does the same), so a
@@ -28,10 +29,11 @@
 //! of the network it came in on.
 //!
 //! The GCS link ([`SitlConfig::gcs`]), as PX4 SITL's link to a ground station on 14550: one
-//! more socket per network, sending that network's vehicles' telemetry to the ground station (and moving its reply
-//! address as the others do); what arrives there is dispatched by target system and handled
-//! like anything else, and the replies go back on the link the message came in on. Link
-//! faults model the executor's radio; the GCS link has none.
+//! more socket per network, sending that network's vehicles' telemetry to the ground station
+//! (and moving its reply address as the others do); what arrives there is dispatched by target
+//! system among that network's vehicles and handled like anything else, and the replies go
+//! back on the link the message came in on. Link faults model the executor's radio; the GCS
+//! link has none.
 //!
 //! Loss is decided per MAVLink message by a ChaCha8 RNG seeded with the config seed, one
 //! stream per vehicle and direction, so a run is reproducible for a given seed and traffic.

@@ -1,9 +1,10 @@
 //! The radio: UDP sockets, MAVLink 2 framing and signing, and routing by (network, system id).
 //!
-//! Owns the bound sockets (one per [`Endpoint`], each on the network it was given for), encoding what the executor sends (MAVLink 2,
-//! as its own [`Identity`], signed when a key is configured), decoding what arrives (MAVLink 1
-//! or 2; malformed frames are dropped and logged at debug), the per-vehicle message counters,
-//! and the [`Ingress`] that judges each frame (pinned routes, signatures).
+//! Owns the bound sockets (one per [`Endpoint`], each on the network it was given for),
+//! encoding what the executor sends (MAVLink 2, as its own [`Identity`], signed when a key is
+//! configured), decoding what arrives (MAVLink 1 or 2; malformed frames are dropped and logged
+//! at debug), the per-vehicle message counters, and the [`Ingress`] that judges each frame
+//! (pinned routes, signatures).
 //!
 //! Vehicles are keyed by network and system id, not by socket: one socket may carry many
 //! system ids of its network (behind mavlink-router, or with every PX4 instance sending to one
