@@ -94,7 +94,6 @@ fn a_signed_dry_run_splits_its_fleet_over_networks() {
 fn bad_layouts_are_exit_2_naming_the_flag_before_anything_connects() {
     let dir = scratch("networks-bad");
     let (four, three_hundred) = (with_fleet("small.json", 4, &dir), with_fleet("site-a.json", 300, &dir));
-    let started = Instant::now();
     for (mission, args, expected) in [
         (
             &four,
@@ -138,10 +137,13 @@ fn bad_layouts_are_exit_2_naming_the_flag_before_anything_connects() {
             "--vehicles-per-network: 255 vehicles on one network",
         ),
     ] {
+        let started = Instant::now();
         let out = swarm().args(["--mission", mission]).args(args).output().unwrap();
         let err = stderr(&out);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(expected), "{args:?}: no {expected:?} in {err}");
+        // Connecting would wait up to the 30 s connect time-out.
+        assert!(started.elapsed() < Duration::from_secs(15), "{args:?}: refused before connecting");
     }
     for (args, flag) in [
         (&["--vehicles", "300"][..], "--vehicles"),
@@ -151,6 +153,5 @@ fn bad_layouts_are_exit_2_naming_the_flag_before_anything_connects() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
         assert!(stderr(&out).contains(flag), "{args:?}: {}", stderr(&out));
     }
-    assert!(started.elapsed() < Duration::from_secs(20), "refused before connecting");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -55,15 +55,17 @@ fn per_vehicle_ephemeral_ports_are_printed() {
 #[test]
 fn each_network_prints_its_own_port_and_counts_its_system_ids_from_1() {
     let out = Command::new(env!("CARGO_BIN_EXE_swarm-sitl"))
-        .args(["--vehicles", "5", "--vehicles-per-network", "3", "--speedup", "20", "--duration-s", "1"])
+        .args(["--vehicles", "300", "--vehicles-per-network", "150", "--speedup", "20", "--duration-s", "1"])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     let ports = listening(&stdout);
-    assert_eq!(ports.len(), 5, "{stdout}");
-    assert!(ports[0] == ports[2] && ports[3] == ports[4] && ports[0] != ports[3], "{stdout}");
-    for (i, network, sysid, port) in [(0, 0, 1, ports[0]), (3, 1, 1, ports[3]), (4, 1, 2, ports[3])] {
+    assert_eq!(ports.len(), 300, "{stdout}");
+    assert!(ports[0] == ports[149] && ports[150] == ports[299] && ports[0] != ports[150], "{stdout}");
+    for (i, network, sysid, port) in
+        [(0, 0, 1, ports[0]), (149, 0, 150, ports[0]), (150, 1, 1, ports[150]), (299, 1, 150, ports[150])]
+    {
         let line = format!("vehicle {i} network {network} sysid {sysid}: listening {port} ");
         assert!(stdout.contains(&line), "missing {line:?} in:\n{stdout}");
     }
