@@ -126,6 +126,7 @@ fn bad_layouts_are_exit_2_naming_the_flag_before_anything_connects() {
             "--connect: 2 network(s) given, but 4 vehicles at 1 per network are 4",
         ),
         (&four, &["--connect", "1=udpout://127.0.0.1:9"], "--connect: network 0 has no endpoint"),
+        (&four, &["--vehicles-per-network", "2"], "--vehicles-per-network 2 splits fleet.size 4 over 2 networks"),
         (
             &four,
             &["--connect", "udpout://127.0.0.1:9", "--vehicle-address", "1:1=127.0.0.1:5"],

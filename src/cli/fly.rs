@@ -176,7 +176,15 @@ fn fleet_config(
                 "fleet.size {size} does not fit PX4 SITL's per-vehicle ports (14540+i reaches instance 0's 14580 above {PX4_SITL_MAX_VEHICLES} vehicles): use one shared port, e.g. --connect 0.0.0.0:14550 behind mavlink-router or with every PX4 instance sending to that GCS port",
             )));
         }
-        FleetConfig::px4_sitl(networks::layout(&fleet, size, 1, args.vehicles_per_network)?, mission.frame_origin())
+        let layout = networks::layout(&fleet, size, 1, args.vehicles_per_network)?;
+        if layout.networks() > 1 {
+            return Err(input(anyhow::anyhow!(
+                "--vehicles-per-network {} splits fleet.size {size} over {} networks, but PX4 SITL's default ports are one network (instance i is sysid i + 1): give each network's endpoints with --connect NET=ENDPOINT",
+                layout.per_network(),
+                layout.networks()
+            )));
+        }
+        FleetConfig::px4_sitl(layout, mission.frame_origin())
     } else {
         let (networks, layout) = networks::networks(&args.connect, &fleet, size, args.vehicles_per_network)?;
         FleetConfig { networks, ..FleetConfig::px4_sitl(layout, mission.frame_origin()) }
