@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::airspace::SEPARATION;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
-use swarm_exec::exec::fleet::{Fleet, FleetConfig, Security, PX4_SITL_MAX_VEHICLES};
+use swarm_exec::exec::fleet::{Fleet, FleetConfig, Layout, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
@@ -156,8 +156,18 @@ fn parse_serve(s: &str) -> Result<SocketAddr, String> {
 
 /// Where a flight goes, decided (and every input checked) before anything binds or connects.
 enum Target {
-    DryRun(DryRun),
+    /// With its layout (checked).
+    DryRun(DryRun, Layout),
     Vehicles(FleetConfig),
+}
+
+impl Target {
+    fn layout(&self) -> Layout {
+        match self {
+            Target::DryRun(_, layout) => *layout,
+            Target::Vehicles(config) => config.layout,
+        }
+    }
 }
 
 /// The fleet of real vehicles (or PX4 SITL) the flags describe.
@@ -285,8 +295,9 @@ pub fn fly(args: FlyArgs) -> CliResult {
             vehicles_per_network: args.vehicles_per_network,
             ..DryRun::default()
         };
-        dry.layout(mission.fleet.size).map_err(|e| input(anyhow::anyhow!("--vehicles-per-network: {e}")))?;
-        Target::DryRun(dry)
+        let layout =
+            dry.layout(mission.fleet.size).map_err(|e| input(anyhow::anyhow!("--vehicles-per-network: {e}")))?;
+        Target::DryRun(dry, layout)
     } else {
         if mission.origin.is_none() {
             return Err(input(anyhow::anyhow!(
@@ -299,7 +310,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
     if let Some(addr) = args.serve {
         let (bound, feed) = runtime
-            .block_on(serve(addr, mission.clone()))
+            .block_on(serve(addr, mission.clone(), target.layout()))
             .map_err(|e| input(anyhow::anyhow!("--serve {addr}: cannot listen: {e}")))?;
         eprintln!("live view: http://{bound}/");
         options.live = Some(feed);
@@ -310,7 +321,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
         Interrupts::unix_signals().map_err(|e| CliError::Failed(anyhow::anyhow!("cannot handle signals: {e}")))?
     };
     let report = match target {
-        Target::DryRun(dry) => runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r),
+        Target::DryRun(dry, _) => runtime.block_on(dry_run(&mission, &options, &dry, interrupts)).map(|(r, _)| r),
         Target::Vehicles(config) => {
             let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
             // Before arming: mission time runs at --speedup only on vehicles simulated that fast.

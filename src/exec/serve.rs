@@ -20,6 +20,7 @@ use std::convert::Infallible;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
+use swarm_px4::Layout;
 use tokio::sync::watch;
 
 /// How often a client gets the latest frame (wall time).
@@ -41,12 +42,14 @@ impl LiveFeed {
 #[derive(Clone)]
 struct Served {
     mission: Arc<Mission>,
+    layout: Layout,
     frames: watch::Receiver<Frame>,
 }
 
-/// Binds `addr` (port 0: an ephemeral one) and serves the live view of `mission` from a task of
-/// its own; the bound address and the feed for the flight loop.
-pub async fn serve(addr: SocketAddr, mission: Mission) -> std::io::Result<(SocketAddr, LiveFeed)> {
+/// Binds `addr` (port 0: an ephemeral one) and serves the live view of `mission`, its fleet on
+/// the networks of `layout`, from a task of its own; the bound address and the feed for the
+/// flight loop.
+pub async fn serve(addr: SocketAddr, mission: Mission, layout: Layout) -> std::io::Result<(SocketAddr, LiveFeed)> {
     let listener = tokio::net::TcpListener::bind(addr).await?;
     let bound = listener.local_addr()?;
     if !bound.ip().is_loopback() {
@@ -57,7 +60,7 @@ pub async fn serve(addr: SocketAddr, mission: Mission) -> std::io::Result<(Socke
         .route("/", get(index))
         .route("/events", get(events))
         .route("/frame", get(current))
-        .with_state(Served { mission: Arc::new(mission), frames: rx });
+        .with_state(Served { mission: Arc::new(mission), layout, frames: rx });
     tokio::spawn(async move {
         if let Err(e) = axum::serve(listener, app).await {
             tracing::warn!("live view stopped: {e}");
@@ -68,7 +71,7 @@ pub async fn serve(addr: SocketAddr, mission: Mission) -> std::io::Result<(Socke
 
 async fn index(State(s): State<Served>) -> Html<String> {
     let frame = s.frames.borrow().clone();
-    Html(page(&s.mission, &frame))
+    Html(page(&s.mission, s.layout, &frame))
 }
 
 async fn current(State(s): State<Served>) -> impl IntoResponse {

@@ -16,6 +16,7 @@ use maud::{html, PreEscaped, DOCTYPE};
 use serde::Serialize;
 use svg::node::element::{Circle, Group, Title};
 use svg::Node;
+use swarm_px4::Layout;
 
 /// The mission at one instant.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -80,8 +81,9 @@ apply(JSON.parse(document.getElementById("first-frame").textContent));
 new EventSource("events").onmessage = (e) => apply(JSON.parse(e.data));
 "#;
 
-/// The live page of `mission`, showing `first` until the first event arrives.
-pub fn page(mission: &Mission, first: &Frame) -> String {
+/// The live page of `mission`, its vehicles named by index and by (network, system id) of
+/// `layout`, showing `first` until the first event arrives.
+pub fn page(mission: &Mission, layout: Layout, first: &Frame) -> String {
     let frame = MapFrame::of(mission);
     let n = mission.fleet.size;
     let name = mission.name.as_deref().unwrap_or("mission");
@@ -103,7 +105,7 @@ pub fn page(mission: &Mission, first: &Frame) -> String {
                 h1 { "Live: " (name) }
                 div.sub id="progress" { "waiting for the first frame" }
                 div.side {
-                    (PreEscaped(map_svg(mission, &frame, first)))
+                    (PreEscaped(map_svg(mission, layout, &frame, first)))
                     div.scroll {
                         table {
                             thead { tr { th.l { "task" } th.l { "state" } th { "arrived/committed" } th { "needs" } } }
@@ -123,7 +125,7 @@ pub fn page(mission: &Mission, first: &Frame) -> String {
                             tbody {
                                 @for v in 0..n {
                                     tr id={"vehicle-row-" (v)} {
-                                        td.l { span.swatch style={"background:" (vehicle_colour(v, n))} {} " " (v) " (sysid " (v + 1) ")" }
+                                        td.l { span.swatch style={"background:" (vehicle_colour(v, n))} {} " " (v) " (" (layout.addr(v)) ")" }
                                         td.l {} td.l {} td {}
                                     }
                                 }
@@ -140,7 +142,7 @@ pub fn page(mission: &Mission, first: &Frame) -> String {
 }
 
 /// The map with the depot, the tasks and a marker per vehicle (ids `task-K`, `vehicle-V`).
-fn map_svg(mission: &Mission, frame: &MapFrame, first: &Frame) -> String {
+fn map_svg(mission: &Mission, layout: Layout, frame: &MapFrame, first: &Frame) -> String {
     let n = mission.fleet.size;
     let mut svg = canvas();
     svg.append(depot(frame, mission));
@@ -161,10 +163,25 @@ fn map_svg(mission: &Mission, frame: &MapFrame, first: &Frame) -> String {
                 .set("id", format!("vehicle-{v}"))
                 .set("class", "vehicle")
                 .add(Circle::new().set("cx", x).set("cy", y).set("r", 5).set("fill", vehicle_colour(v, n)))
-                .add(Title::new(format!("vehicle {v} (sysid {})", v + 1))),
+                .add(Title::new(format!("vehicle {v} ({})", layout.addr(v)))),
         );
     }
     svg.append(vehicles);
     svg.append(scale_bar(frame));
     svg.to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vehicles_are_named_by_network_and_system_id() {
+        let mission = crate::mission::parse(include_str!("../../mission/small.json")).unwrap();
+        let html = page(&mission, Layout::new(3, 2).unwrap(), &Frame::default());
+        for name in ["0 (network 0 sysid 1)", "1 (network 0 sysid 2)", "2 (network 1 sysid 1)"] {
+            assert!(html.contains(name), "no {name:?}");
+        }
+        assert!(html.contains("vehicle 2 (network 1 sysid 1)"), "the map's hover text");
+    }
 }
