@@ -416,8 +416,8 @@ impl TelemetryRates {
     }
 }
 
-/// A fault to inject. Vehicles are named by index (0-based; system id = index + 1);
-/// times are sim seconds since the stub started.
+/// A fault to inject. Vehicles are named by index (0-based, across networks; on one network the
+/// system id is index + 1); times are sim seconds since the stub started.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fault {
     /// Each MAVLink packet on the link is dropped with this probability, independently in
