@@ -8,7 +8,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{Endpoint, Fleet, FleetConfig};
+use swarm_exec::exec::fleet::{
+    install_key, Endpoint, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr,
+};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
 use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
@@ -83,7 +85,12 @@ fn layout(n: usize) -> (SitlConfig, FleetConfig) {
     };
     let endpoints =
         (0..n).map(|i| Endpoint::Udp { listen: SocketAddr::from(([127, 0, 0, 1], base + (n + i) as u16)) }).collect();
-    let config = FleetConfig { endpoints, speedup: K, connect_timeout_s: 30.0, ..FleetConfig::px4_sitl(n, ORIGIN) };
+    let config = FleetConfig {
+        networks: vec![endpoints],
+        speedup: K,
+        connect_timeout_s: 30.0,
+        ..FleetConfig::px4_sitl(Layout::one_network(n).unwrap(), ORIGIN)
+    };
     (stub, config)
 }
 
@@ -211,7 +218,7 @@ fn fly_attacked_with(attack: Attack, key: Option<swarm_sitl::SigningKey>, direct
         let (mut stub, mut config) = layout(2);
         stub.signing_key = key.clone();
         config.security.signing_key = key;
-        let Endpoint::Udp { listen } = config.endpoints[1] else { unreachable!("layout() listens per vehicle") };
+        let Endpoint::Udp { listen } = config.networks[0][1] else { unreachable!("layout() listens per vehicle") };
         let sitl = start(stub).await.unwrap();
         let fleet = tokio::time::timeout(Duration::from_secs(60), Fleet::connect(config)).await.unwrap().unwrap();
         let fake = Enu::new(-40.0, 50.0, options().layers.take_off(1));
@@ -532,6 +539,45 @@ fn setup_signing_keys_the_stub_as_px4_rules_say() {
     });
 }
 
+#[test]
+fn setup_signing_keys_every_network_by_its_own_system_ids_and_a_keyed_fleet_connects() {
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        // Network 0: sysids 1, 2; network 1: sysid 1; each network on its own shared socket.
+        let stub = SitlConfig { vehicles: 3, vehicles_per_network: Some(2), speedup: K, ..SitlConfig::default() };
+        let sitl = start(stub).await.unwrap();
+        let layout = Layout::new(3, 2).unwrap();
+        let networks: Vec<Vec<Endpoint>> = (0..2)
+            .map(|k| {
+                let first = layout.vehicles_on(NetworkId(k)).start;
+                vec![Endpoint::UdpOut { remote: sitl.endpoints()[first].local }]
+            })
+            .collect();
+        let key = swarm_sitl::SigningKey::generate();
+        let setup =
+            SigningSetup { networks: &networks, layout, system_id: 200, key: &key, timeout: Duration::from_secs(20) };
+        let keyed = install_key(setup).await.unwrap();
+        // A network's socket is one PX4 link: keying one of its vehicles may key its neighbours.
+        let mut all = [keyed.installed, keyed.already].concat();
+        all.sort();
+        let at = |network, system_id| VehicleAddr { network: NetworkId(network), system_id };
+        assert_eq!(all, [at(0, 1), at(0, 2), at(1, 1)]);
+        let config = FleetConfig {
+            networks,
+            speedup: K,
+            connect_timeout_s: 30.0,
+            security: Security { signing_key: Some(key), ..Security::default() },
+            ..FleetConfig::px4_sitl(layout, ORIGIN)
+        };
+        let fleet = Fleet::connect(config).await.unwrap();
+        let ids: Vec<(usize, u8)> = fleet.status().iter().map(|s| (s.network.0, s.system_id)).collect();
+        assert_eq!(ids, [(0, 1), (0, 2), (1, 1)]);
+        assert!(fleet.stats().vehicles.iter().all(|v| v.received > 0 && v.spoofed == 0), "{:?}", fleet.stats());
+        drop(fleet);
+        sitl.shutdown().await;
+    });
+}
+
 fn gcs_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA { mavtype: MavType::MAV_TYPE_GCS, ..Default::default() })
 }
@@ -567,13 +613,22 @@ fn setup_signing_keys_the_vehicles_which_then_fly_signed() {
     let out = setup(&key, "30");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stdout.contains("installed on [1, 2, 3]"), "{stdout}");
+    assert!(stdout.contains("installed on [network 0 sysid 1, network 0 sysid 2, network 0 sysid 3]"), "{stdout}");
     let out = setup(&key, "30");
-    assert!(String::from_utf8_lossy(&out.stdout).contains("already there on [1, 2, 3]"), "{}", stderr(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stdout)
+            .contains("already there on [network 0 sysid 1, network 0 sysid 2, network 0 sysid 3]"),
+        "{}",
+        stderr(&out)
+    );
     // Keyed vehicles take no other key, and do not even answer it.
     let out = setup(&other, "3");
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
-    assert!(stderr(&out).contains("never heard from system ids 1, 2, 3"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("never heard from network 0 sysid 1, network 0 sysid 2, network 0 sysid 3"),
+        "{}",
+        stderr(&out)
+    );
     // The executor with the key flies them; everything it believed was signed.
     let report = dir.join("report.json");
     let out = sim.flight("small.json", &report).arg("--signing-key").arg(&key).output().unwrap();
