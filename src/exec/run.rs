@@ -898,6 +898,7 @@ impl<'m> Loop<'m> {
                 .iter()
                 .zip(self.sim.agents())
                 .map(|(s, a)| LiveVehicle {
+                    network: s.network,
                     system_id: s.system_id,
                     x: s.position.east(),
                     y: s.position.north(),

@@ -17,7 +17,7 @@ use serde::Serialize;
 use svg::node::element::{Circle, Group, Title};
 use svg::Node;
 use swarm_geo::Enu;
-use swarm_px4::Layout;
+use swarm_px4::{Layout, NetworkId};
 
 /// The mission at one instant.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -41,6 +41,8 @@ pub struct LiveTask {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct LiveVehicle {
+    /// Its MAVLink network and system id there.
+    pub network: NetworkId,
     pub system_id: u8,
     /// Mission frame, m.
     pub x: f64,
