@@ -39,7 +39,7 @@ def main():
     port = gcs.port.getsockname()[1]
     report_path = tempfile.mkstemp(suffix=".json")[1]
     executor = subprocess.Popen(
-        [args.executor, "--mission", args.mission, "--dry-run", "--speedup", "10", "--policy", "greedy",
+        [args.executor, "--mission", args.mission, "--dry-run", "--speedup", "5", "--policy", "greedy",
          "--gcs", f"127.0.0.1:{port}", "--report", report_path],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
@@ -66,7 +66,7 @@ def main():
             positions.add(sysid)
         elif kind == "COMMAND_ACK" and sysid == RTL_SYSID and m.command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             ack = m
-        # A few seconds (wall, at 10x) into the mission, the ground station calls the vehicle back.
+        # A few seconds (wall, at 5x) into the mission, the ground station calls the vehicle back.
         if rtl_sent is None and offboard_since is not None and time.monotonic() - offboard_since > 8:
             gcs.mav.command_long_send(RTL_SYSID, 1, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0)
             rtl_sent = time.monotonic()
