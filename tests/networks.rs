@@ -25,6 +25,28 @@ fn assert_complete(report: &serde_json::Value, vehicles: usize) {
     assert!(report["tasks"].as_array().unwrap().iter().all(|t| !t["finish"].is_null()), "{report}");
 }
 
+/// Flies small.json with 4 vehicles, 2 a network, at 10× with `extra` (where the vehicles
+/// are); asserts exit 0 and every task done and vehicle down; returns the executor's log.
+fn fly_four_on_two_networks<S: AsRef<std::ffi::OsStr>>(
+    dir: &std::path::Path,
+    extra: impl IntoIterator<Item = S>,
+) -> String {
+    let report = dir.join("report.json");
+    let out = swarm()
+        .args(["--mission", &with_fleet("small.json", 4, dir), "--speedup", "10", "--policy", "greedy"])
+        .args(extra)
+        .args(["--vehicles-per-network", "2", "--report"])
+        .arg(&report)
+        .env("RUST_LOG", "swarm_exec=info")
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(0), "{}\n{err}", String::from_utf8_lossy(&out.stdout));
+    assert_complete(&read_json(&report), 4);
+    err
+}
+
 #[test]
 fn a_mission_flies_over_two_networks_each_with_system_ids_from_1() {
     let dir = scratch("networks-two");
@@ -37,19 +59,7 @@ fn a_mission_flies_over_two_networks_each_with_system_ids_from_1() {
     );
     assert_eq!(sim.networks.len(), 2, "one port line per network's sysid 1");
     assert_ne!(sim.networks[0], sim.networks[1], "each network on its own socket");
-    let report = dir.join("report.json");
-    let out = swarm()
-        .args(["--mission", &with_fleet("small.json", 4, &dir), "--speedup", "10", "--policy", "greedy"])
-        .args(sim.connect_networks())
-        .args(["--vehicles-per-network", "2", "--report"])
-        .arg(&report)
-        .env("RUST_LOG", "swarm_exec=info")
-        .env("NO_COLOR", "1")
-        .output()
-        .unwrap();
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(0), "{}\n{err}", String::from_utf8_lossy(&out.stdout));
-    assert_complete(&read_json(&report), 4);
+    let err = fly_four_on_two_networks(&dir, sim.connect_networks());
     // The executor found vehicles 2 and 3 as sysids 1 and 2 of network 1.
     for (vehicle, addr) in
         [(0, "network 0 sysid 1"), (1, "network 0 sysid 2"), (2, "network 1 sysid 1"), (3, "network 1 sysid 2")]
@@ -70,21 +80,10 @@ fn a_mission_flies_over_two_networks_each_with_system_ids_from_1() {
 #[test]
 fn a_signed_dry_run_splits_its_fleet_over_networks() {
     let dir = scratch("networks-dry");
-    let (key, report) = (dir.join("key"), dir.join("report.json"));
+    let key = dir.join("key");
     assert!(swarm().arg("keygen").arg(&key).status().unwrap().success());
-    let out = swarm()
-        .args(["--mission", &with_fleet("small.json", 4, &dir), "--dry-run", "--speedup", "10", "--policy", "greedy"])
-        .args(["--vehicles-per-network", "2", "--signing-key"])
-        .arg(&key)
-        .arg("--report")
-        .arg(&report)
-        .env("RUST_LOG", "swarm_exec=info")
-        .env("NO_COLOR", "1")
-        .output()
-        .unwrap();
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(0), "{}\n{err}", String::from_utf8_lossy(&out.stdout));
-    assert_complete(&read_json(&report), 4);
+    let err =
+        fly_four_on_two_networks(&dir, [std::ffi::OsStr::new("--dry-run"), "--signing-key".as_ref(), key.as_os_str()]);
     assert!(err.lines().any(|l| l.contains("connected") && l.contains("vehicle=3 addr=network 1 sysid 2")), "{err}");
     assert!(!err.contains("not authenticated"), "signed on every network: {err}");
     std::fs::remove_dir_all(&dir).unwrap();

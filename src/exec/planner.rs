@@ -139,21 +139,27 @@ mod tests {
     use crate::alloc::AgentId;
     use crate::policy::Planner;
 
-    #[tokio::test]
-    async fn the_replica_plans_from_the_same_state() {
+    /// site-a, its problem, and greedy planning options in `mode`.
+    fn site_a(mode: Mode) -> (crate::mission::Mission, Problem, PlanOptions) {
         let mission =
             crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json"))
                 .unwrap();
         let problem = Problem::from_mission(&mission);
         let options = PlanOptions {
             planner: Planner::Greedy,
-            mode: Mode::LeaderFollower,
+            mode,
             budget: std::time::Duration::from_millis(10),
             seed: 0,
             threads: 1,
             samples: 0,
             with_search: false,
         };
+        (mission, problem, options)
+    }
+
+    #[tokio::test]
+    async fn the_replica_plans_from_the_same_state() {
+        let (mission, problem, options) = site_a(Mode::LeaderFollower);
         let thread = PlannerThread::start(&problem, Mode::LeaderFollower).unwrap();
         let before = thread.plan(&options).await.unwrap();
         assert_eq!(format!("{before:?}"), format!("{:?}", plan(&problem, &options).unwrap().outcome));
@@ -182,19 +188,7 @@ mod tests {
 
     #[test]
     fn a_plan_flown_stays_unless_the_new_one_is_better() {
-        let mission =
-            crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json"))
-                .unwrap();
-        let problem = Problem::from_mission(&mission);
-        let options = PlanOptions {
-            planner: Planner::Greedy,
-            mode: Mode::Independent,
-            budget: std::time::Duration::from_millis(10),
-            seed: 0,
-            threads: 1,
-            samples: 0,
-            with_search: false,
-        };
+        let (_, problem, options) = site_a(Mode::Independent);
         let start = Sim::new(&problem, Mode::Independent);
         // The same plan as a re-plan would make: as good, so it stays (the same Arc).
         let flown = Arc::new(plan_from(&start, &options).unwrap());
