@@ -118,8 +118,8 @@ pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
     let world = Arc::new(Mutex::new(World::new(&config, layout)));
     let (stop, stop_rx) = watch::channel(false);
     let (to_world, inbound) = mpsc::unbounded_channel();
-    let (outbound, mut tasks) = network.start(&config, to_world, stop_rx.clone());
     let clock = Clock::start(config.speedup);
+    let (outbound, mut tasks) = network.start(&config, clock, to_world, stop_rx.clone());
     // One tick per physics step, but no faster than 1 ms of wall time; `advance_to` catches up
     // on several steps when the tick is slower than the steps.
     let ticker = clock.interval(1.0 / config.physics_rate_hz);
@@ -128,6 +128,10 @@ pub async fn start(config: SitlConfig) -> Result<SitlHandle, SitlError> {
 }
 
 /// The world loop: physics and telemetry on every tick, replies as soon as messages arrive.
+///
+/// Each message is handled at its arrival time ([`World::deliver_at`]), also when the loop
+/// runs late (a busy machine): a tick first hands the world what arrived before it, so that a
+/// late loop catching up never runs a vehicle past setpoints it was sent in time.
 async fn run_world(
     world: Arc<Mutex<World>>,
     clock: Clock,
@@ -139,15 +143,22 @@ async fn run_world(
     loop {
         tokio::select! {
             _ = ticker.tick() => {
-                lock(&world).advance_to(clock.now_s(), &mut |v, msg| outbound.send(v, msg));
-            }
-            Some(m) = inbound.recv() => {
-                for reply in lock(&world).deliver(m.vehicle, m.header, &m.msg) {
-                    outbound.reply(m.link, m.vehicle, &reply);
+                let mut world = lock(&world);
+                while let Ok(m) = inbound.try_recv() {
+                    deliver(&mut world, m, &mut outbound);
                 }
+                world.advance_to(clock.now_s(), &mut |v, msg| outbound.send(v, msg));
             }
+            Some(m) = inbound.recv() => deliver(&mut lock(&world), m, &mut outbound),
             _ = stop.changed() => break,
         }
+    }
+}
+
+fn deliver(world: &mut World, m: link::Inbound, outbound: &mut link::Outbound) {
+    let replies = world.deliver_at(m.at_s, m.vehicle, m.header, &m.msg, &mut |v, msg| outbound.send(v, msg));
+    for reply in replies {
+        outbound.reply(m.link, m.vehicle, &reply);
     }
 }
 

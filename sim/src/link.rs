@@ -50,7 +50,7 @@ use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use swarm_px4::signing::{self, Signature, SigningKey};
-use swarm_px4::{lock, Layout, VehicleAddr, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{lock, udp, Clock, Layout, VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::net::UdpSocket;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -80,6 +80,8 @@ pub(crate) enum Link {
 /// A decoded message for one vehicle.
 #[derive(Debug, Clone)]
 pub(crate) struct Inbound {
+    /// Sim time it arrived (after the link's latency): the world handles it at this time.
+    pub at_s: f64,
     pub vehicle: usize,
     pub link: Link,
     pub header: MavHeader,
@@ -123,13 +125,15 @@ struct Socket {
 impl Socket {
     /// Binds `listen`, first sending to `remote`; link ids as PX4's: one per MAVLink instance,
     /// here the socket's number `index`.
+    /// `vehicles`: how many vehicles the socket carries (for its buffer's warning).
     async fn bind(
         listen: SocketAddr,
         remote: Option<SocketAddr>,
         index: usize,
+        vehicles: usize,
         config: &SitlConfig,
     ) -> Result<Arc<Socket>, SitlError> {
-        let socket = UdpSocket::bind(listen).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
+        let socket = udp::bind(listen, vehicles).await.map_err(|source| SitlError::Bind { addr: listen, source })?;
         let local = socket.local_addr().map_err(|source| SitlError::Bind { addr: listen, source })?;
         tracing::debug!(%local, ?remote, "bound");
         let link_id = u8::try_from(index).unwrap_or(u8::MAX);
@@ -260,12 +264,14 @@ impl Network {
         };
         let mut sockets = Vec::with_capacity(layout.len());
         for &(listen, remote) in &layout {
-            sockets.push(Socket::bind(listen, remote, sockets.len(), config).await?);
+            let vehicles = socket_of.iter().filter(|&&s| s == sockets.len()).count();
+            sockets.push(Socket::bind(listen, remote, sockets.len(), vehicles, config).await?);
         }
         let mut gcs = Vec::new();
         if let Some(to) = config.gcs {
             for _ in 0..ids.networks() {
-                gcs.push(Socket::bind(addr(0), Some(to), sockets.len() + gcs.len(), config).await?);
+                let index = sockets.len() + gcs.len();
+                gcs.push(Socket::bind(addr(0), Some(to), index, ids.per_network(), config).await?);
             }
         }
         let endpoints = (0..n)
@@ -290,6 +296,7 @@ impl Network {
     pub fn start(
         self,
         config: &SitlConfig,
+        clock: Clock,
         to_world: mpsc::UnboundedSender<Inbound>,
         shutdown: watch::Receiver<bool>,
     ) -> (Outbound, Vec<JoinHandle<()>>) {
@@ -302,8 +309,8 @@ impl Network {
                     let q = self.quality[v];
                     let delay = wall_delay(q.latency_s, config.speedup).map(|d| {
                         let tx = to_world.clone();
-                        DelayLine::spawn(d, move |m| {
-                            let _ = tx.send(m);
+                        DelayLine::spawn(d, move |m: Inbound| {
+                            let _ = tx.send(Inbound { at_s: clock.now_s(), ..m });
                         })
                     });
                     let path = Path::new(config.seed, 2 * v as u64 + 1, q.loss, delay);
@@ -316,6 +323,7 @@ impl Network {
                 shared: matches!(config.ports, Ports::Shared { .. }),
                 paths,
                 to_world: to_world.clone(),
+                clock,
             };
             receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
         }
@@ -327,8 +335,14 @@ impl Network {
                     path: Path::new(config.seed, 0, 0.0, None),
                 })
                 .collect();
-            let receiver =
-                Receiver { socket: gcs.clone(), link: Link::Gcs, shared: true, paths, to_world: to_world.clone() };
+            let receiver = Receiver {
+                socket: gcs.clone(),
+                link: Link::Gcs,
+                shared: true,
+                paths,
+                to_world: to_world.clone(),
+                clock,
+            };
             receivers.push(tokio::spawn(receiver.run(shutdown.clone())));
         }
         let paths = (0..n)
@@ -430,6 +444,7 @@ struct Receiver {
     /// The vehicles on this socket, all of one network.
     paths: Vec<Listener>,
     to_world: mpsc::UnboundedSender<Inbound>,
+    clock: Clock,
 }
 
 impl Receiver {
@@ -448,6 +463,7 @@ impl Receiver {
     }
 
     fn datagram(&mut self, datagram: &[u8], from: SocketAddr) {
+        let at_s = self.clock.now_s();
         let signer = self.socket.signer();
         let (frames, malformed) = signing::decode(datagram, signer.as_deref());
         if malformed > 0 {
@@ -481,7 +497,7 @@ impl Receiver {
                 if path.lost() {
                     continue;
                 }
-                let inbound = Inbound { vehicle: *vehicle, link: self.link, header, msg: msg.clone() };
+                let inbound = Inbound { at_s, vehicle: *vehicle, link: self.link, header, msg: msg.clone() };
                 match &path.delay {
                     Some(line) => line.push(inbound),
                     None => {

@@ -146,8 +146,18 @@ impl World {
         }
     }
 
-    /// A message received for `vehicle`; returns its replies (none once the link is silent).
-    pub fn deliver(&mut self, vehicle: usize, from: MavHeader, msg: &MavMessage) -> Vec<MavMessage> {
+    /// A message that arrived for `vehicle` at sim time `at_s`, handled there: the world first
+    /// steps up to it if it is behind (telemetry due on the way to `emit`). Returns the replies.
+    pub fn deliver_at(
+        &mut self,
+        at_s: f64,
+        vehicle: usize,
+        from: MavHeader,
+        msg: &MavMessage,
+        emit: &mut dyn FnMut(usize, &MavMessage),
+    ) -> Vec<MavMessage> {
+        self.advance_to(at_s, emit);
+        // None once the link is silent.
         if self.is_silent(vehicle) {
             return Vec::new();
         }
@@ -222,6 +232,67 @@ mod tests {
         assert_eq!(heartbeats[1], 2, "only before t = 2 s");
         assert!(world.is_silent(1) && !world.is_silent(0));
         assert!(world.snapshot()[1].link_silent);
+    }
+
+    /// A vehicle in OFFBOARD, hovering at 5 m at sim time 10 s, and its setpoint at time `t`.
+    fn offboard_at_ten_seconds() -> (World, impl Fn(f64) -> (f64, MavMessage)) {
+        use mavlink::dialects::common::{MavCmd, MavFrame, COMMAND_LONG_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA};
+        let config = SitlConfig { vehicles: 1, ..Default::default() };
+        let mut world = World::new(&config, config.layout().unwrap());
+        let command = |command, [param1, param2, param7]: [f32; 3]| {
+            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command,
+                param1,
+                param2,
+                param7,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            })
+        };
+        let setpoint = |t: f64| {
+            let sp = SET_POSITION_TARGET_LOCAL_NED_DATA {
+                z: -5.0,
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            };
+            (t, MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp))
+        };
+        let gcs = MavHeader { system_id: 254, component_id: 190, sequence: 0 };
+        let mut quiet = |_: usize, _: &MavMessage| {};
+        world.deliver_at(0.0, 0, gcs, &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0]), &mut quiet);
+        world.deliver_at(0.0, 0, gcs, &command(MavCmd::MAV_CMD_NAV_TAKEOFF, [f32::NAN; 3]), &mut quiet);
+        world.deliver_at(5.0, 0, gcs, &setpoint(5.0).1, &mut quiet);
+        world.deliver_at(5.0, 0, gcs, &command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 6.0, 0.0]), &mut quiet);
+        for i in 1..=100 {
+            let (t, sp) = setpoint(5.0 + f64::from(i) * 0.05);
+            world.deliver_at(t, 0, gcs, &sp, &mut quiet);
+        }
+        let s = &world.snapshot()[0];
+        assert_eq!((s.mode, s.armed, s.landed_state), (FlightMode::Offboard, true, LandedState::InAir));
+        (world, move |t| (t, setpoint(t).1))
+    }
+
+    #[test]
+    fn messages_are_handled_at_their_arrival_time_when_the_world_runs_late() {
+        let gcs = MavHeader { system_id: 254, component_id: 190, sequence: 0 };
+        let mut quiet = |_: usize, _: &MavMessage| {};
+        // The world loop was held off from 10 s to 13 s while setpoints kept arriving: handled
+        // at their times, none is older than COM_OF_LOSS_T (1 s) when the world steps on.
+        let (mut world, setpoint) = offboard_at_ten_seconds();
+        for i in 1..=60 {
+            let (t, sp) = setpoint(10.0 + f64::from(i) * 0.05);
+            world.deliver_at(t, 0, gcs, &sp, &mut quiet);
+        }
+        assert_eq!((world.time_s(), world.snapshot()[0].mode), (13.0, FlightMode::Offboard));
+        // Stepping to 13 s before handling them is the offboard loss a late loop would fake.
+        let (mut world, setpoint) = offboard_at_ten_seconds();
+        world.advance_to(13.0, &mut quiet);
+        let (t, sp) = setpoint(13.0);
+        world.deliver_at(t, 0, gcs, &sp, &mut quiet);
+        assert_eq!(world.snapshot()[0].mode, FlightMode::AutoRtl);
     }
 
     #[test]

@@ -12,13 +12,14 @@
 //! - [`signing`]: the wire format: a MAVLink 2 frame encoded (signed with a key, or not), a
 //!   datagram decoded into frames that say whether their signature verified, the key and its
 //!   file, SETUP_SIGNING, and what a keyed PX4 accepts unsigned;
+//! - [`udp`]: a MAVLink UDP socket, bound with buffers sized for a fleet on one socket;
 //! - [`clock`]: mission time, wall time × speedup ([`Clock`]), in which every time of either
 //!   side is measured;
 //! - [`lock`]: a poison-tolerant `Mutex` lock, the one both sides use for plain data.
 //!
-//! Not here: what either side does with the protocol. Sockets, routing, retries and the
-//! flight procedures are the executor's; PX4's behaviour (arming, mode rules, failsafes,
-//! physics, telemetry streams) is the stub's. Nothing here does I/O but the key file, and
+//! Not here: what either side does with the protocol. Routing, retries and the flight
+//! procedures are the executor's; PX4's behaviour (arming, mode rules, failsafes,
+//! physics, telemetry streams) is the stub's. Nothing here does I/O but the key file and binding a socket, and
 //! nothing holds state but the [`Clock`]'s start.
 //!
 //! Where PX4's documentation and its source disagree, the source is followed; the items cite
@@ -29,6 +30,7 @@ pub mod ids;
 pub mod mode;
 pub mod signing;
 pub mod sitl;
+pub mod udp;
 
 pub use clock::Clock;
 pub use ids::{Layout, LayoutError, NetworkId, VehicleAddr, AUTOPILOT_COMPONENT_ID, MAX_VEHICLES_PER_NETWORK};

@@ -20,7 +20,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use swarm_px4::signing::{self, SigningKey};
-use swarm_px4::{lock, Clock};
+use swarm_px4::{lock, udp, Clock};
 use swarm_px4::{Layout, NetworkId};
 use tokio::net::UdpSocket;
 
@@ -112,8 +112,8 @@ pub(crate) struct Bound {
     pub remotes: Vec<Route>,
 }
 
-/// One socket per endpoint of each network.
-pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>]) -> Result<Bound, FleetError> {
+/// One socket per endpoint of each network, whose `vehicles_per_network` vehicles it may carry.
+pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>], vehicles_per_network: usize) -> Result<Bound, FleetError> {
     let mut sockets = Vec::new();
     let mut of = Vec::new();
     let mut remotes = Vec::new();
@@ -130,7 +130,8 @@ pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>]) -> Result<Bound, 
                 SocketAddr::new(unspecified, 0)
             }
         };
-        let socket = UdpSocket::bind(listen).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
+        let socket =
+            udp::bind(listen, vehicles_per_network).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
         tracing::debug!(%listen, %network, "listening");
         sockets.push(socket);
         of.push(network);
@@ -140,7 +141,7 @@ pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>]) -> Result<Bound, 
 
 impl Link {
     pub async fn bind(networks: &[Vec<Endpoint>], setup: LinkSetup<'_>) -> Result<Link, FleetError> {
-        let Bound { sockets, networks, remotes } = bind_endpoints(networks).await?;
+        let Bound { sockets, networks, remotes } = bind_endpoints(networks, setup.layout.per_network()).await?;
         let n = setup.layout.vehicles();
         Ok(Link {
             sockets,

@@ -93,7 +93,7 @@ fn describe(keyed: &Keyed, failed: &Failed) -> String {
 
 /// Sends SETUP_SIGNING with `setup.key` to every vehicle until each signs with it.
 pub async fn install_key(setup: SigningSetup<'_>) -> Result<Keyed, SetupError> {
-    let Bound { sockets, networks, remotes } = bind_endpoints(setup.networks).await?;
+    let Bound { sockets, networks, remotes } = bind_endpoints(setup.networks, setup.layout.per_network()).await?;
     let sockets: Vec<Arc<UdpSocket>> = sockets.into_iter().map(Arc::new).collect();
     let identity = Identity { system_id: setup.system_id, component_id: Identity::COMPONENT_ID };
     // Signs what we send and verifies what arrives (link id 0, as the fleet's).
