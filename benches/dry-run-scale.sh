@@ -16,9 +16,10 @@ B=${SWARM_EXEC:-target/release/swarm-exec}
 MISSION=$1 SPEEDUP=$2 PER=${3:-253} RUNS=${4:-1}
 OUT=benches/results/dry-run-scale.txt
 N=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['fleet']['size'])" "mission/$MISSION.json")
+# The last run's logs and report stay here (the stub's record, large, does not).
 TMP=$(mktemp -d)
 SIM=
-trap '[ -n "$SIM" ] && kill "$SIM" 2>/dev/null; rm -rf "$TMP"' EXIT
+trap '[ -n "$SIM" ] && kill "$SIM" 2>/dev/null; rm -f "$TMP/record.json"; echo "logs: $TMP" >&2' EXIT
 {
     echo "# $(date -u +%F) $(git rev-parse --short HEAD) ($B, $(nproc) cores)"
     echo "mission vehicles networks speedup run executed_s simulated_s ratio holds hold_s max_hold_s min_separation_m highest_m max_setpoint_gap_ms tasks_done exec_cpu_s stub_cpu_s wall_s"

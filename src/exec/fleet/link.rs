@@ -185,7 +185,20 @@ impl Link {
     /// datagram (a full send buffer counts as a lost packet: every protocol on top retries or
     /// streams).
     pub fn send(&self, vehicle: usize, msg: &MavMessage) -> bool {
-        let Some(route) = lock(&self.ingress).route(vehicle) else {
+        let route = lock(&self.ingress).route(vehicle);
+        self.send_on(vehicle, route, msg)
+    }
+
+    /// Every vehicle's route (index = vehicle), taken under one lock of the ingress that the
+    /// receivers hold for every datagram: for a sender of many messages at once.
+    pub fn routes(&self) -> Vec<Option<Route>> {
+        let ingress = lock(&self.ingress);
+        (0..self.sent.len()).map(|v| ingress.route(v)).collect()
+    }
+
+    /// [`Link::send`] on a route already looked up (`None`: not heard yet, nothing sent).
+    pub fn send_on(&self, vehicle: usize, route: Option<Route>, msg: &MavMessage) -> bool {
+        let Some(route) = route else {
             return false;
         };
         let ok = self.send_to(route, msg);

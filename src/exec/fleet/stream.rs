@@ -17,6 +17,7 @@
 
 use super::carrot::{Carrot, Motion};
 use super::frame::global_from_horizontal;
+use super::ingress::Route;
 use super::shared::Shared;
 use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -170,7 +171,8 @@ impl StreamThread {
                 let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
                 while !stopped.load(Ordering::Relaxed) {
                     ticker.tick().await;
-                    (0..shared.vehicles.len()).for_each(|v| tick(&shared, v));
+                    let routes = shared.link.routes();
+                    routes.into_iter().enumerate().for_each(|(v, route)| tick(&shared, v, route));
                 }
             })
         })?;
@@ -195,7 +197,7 @@ impl Drop for StreamThread {
     }
 }
 
-fn tick(shared: &Shared, vehicle: usize) {
+fn tick(shared: &Shared, vehicle: usize, route: Option<Route>) {
     let now = shared.clock.now_s();
     let slot = &shared.vehicles[vehicle];
     let (lost, armed, landed_and_disarmed) = {
@@ -222,7 +224,7 @@ fn tick(shared: &Shared, vehicle: usize) {
         stream.stop();
         return;
     };
-    if shared.link.send(vehicle, &msg) {
+    if shared.link.send_on(vehicle, route, &msg) {
         stream.record_sent(now);
     }
 }
