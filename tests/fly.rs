@@ -6,8 +6,8 @@
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
-use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_mission::Mission;
 use swarm_sitl::{Fault, LandedState, SitlRecord};
 
 const SPEEDUP: f64 = 10.0;
@@ -20,7 +20,7 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn site_a() -> Mission {
-    mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap()
+    swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap()
 }
 
 fn options(planner: Planner) -> ExecOptions {
@@ -148,7 +148,8 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
 #[test]
 fn twenty_percent_packet_loss() {
     let _turn = one_at_a_time();
-    let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
+    let mission =
+        swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert!(report.lost_vehicles.is_empty());
@@ -183,7 +184,8 @@ fn sigint_mid_flight_brings_everyone_home() {
 #[test]
 fn flies_a_fixed_plan() {
     let _turn = one_at_a_time();
-    let mission = mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
+    let mission =
+        swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
     let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
     let routes = swarm_exec::policy::routes::Routes(planned.routes.clone());
@@ -202,7 +204,7 @@ fn flies_a_fixed_plan() {
 fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
     let _turn = one_at_a_time();
     // Two drones; "pair" needs both. Drone 1 goes silent early, so "pair" can never start.
-    let mission = mission::parse(
+    let mission = swarm_mission::parse(
         r#"{"version": 1, "name": "unstaffable", "fleet": {"size": 2, "speed_mps": 5.0, "altitude_m": 10.0},
             "depot": {"x": 0, "y": 0},
             "tasks": [{"id": "solo", "x": 60, "y": 0, "requirement": 1, "duration_s": 30},
@@ -221,7 +223,7 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
 fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_state() {
     let _turn = one_at_a_time();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mission = mission::load(&root.join("mission/small.json")).unwrap();
+    let mission = swarm_mission::load(&root.join("mission/small.json")).unwrap();
     let problem = swarm_exec::alloc::Problem::from_mission(&mission);
     let runtime = swarm_exec::policy::onnx::Runtime::new(&swarm_exec::policy::onnx::Backend::Tract).unwrap();
     let model = runtime.load(&swarm_exec::policy::onnx::Source::BuiltIn).unwrap();

@@ -343,14 +343,14 @@ proptest! {
     #[test]
     fn the_mission_parser_never_panics_on_bytes(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
         let text = String::from_utf8_lossy(&bytes);
-        if let Err(e) = swarm_exec::mission::parse(&text) {
+        if let Err(e) = swarm_mission::parse(&text) {
             prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
         }
     }
 
     #[test]
     fn the_mission_parser_never_panics_on_json(value in json_value()) {
-        if let Err(e) = swarm_exec::mission::parse(&value.to_string()) {
+        if let Err(e) = swarm_mission::parse(&value.to_string()) {
             prop_assert!(!e.to_string().chars().any(char::is_control), "{:?}", e.to_string());
         }
     }
@@ -382,7 +382,7 @@ proptest! {
             _ => &mut m["tasks"],
         };
         *slot = value;
-        if let Ok(mission) = swarm_exec::mission::parse(&m.to_string()) {
+        if let Ok(mission) = swarm_mission::parse(&m.to_string()) {
             // Whatever is accepted is within the bounds.
             prop_assert!(mission.fleet.speed_mps > 0.0 && mission.fleet.speed_mps <= 100.0);
             prop_assert!((1..=254 * 16).contains(&mission.fleet.size));

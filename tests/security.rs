@@ -12,9 +12,9 @@ use swarm_exec::exec::fleet::{
     install_key, Endpoint, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr,
 };
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
-use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_geo::{Enu, Geodetic, LocalFrame};
+use swarm_mission::Mission;
 use swarm_sitl::{start, LandedState, Ports, SitlConfig, SitlHandle};
 
 use mavlink::dialects::common::*;
@@ -25,7 +25,7 @@ const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 
 /// Two vehicles, three single-vehicle tasks; the attacker fakes vehicle 1 (sysid 2) at `mid`, its first task.
 fn mission() -> Mission {
-    mission::parse(
+    swarm_mission::parse(
         r#"{"version": 1, "name": "attacked",
             "origin": {"lat": 47.397742, "lon": 8.545594, "alt_m": 488.0},
             "fleet": {"size": 2, "speed_mps": 5.0, "altitude_m": 15.0},

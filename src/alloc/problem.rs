@@ -3,8 +3,8 @@
 //!
 //! Node indices follow the paper: node 0 is the depot, node `k + 1` is task `k`.
 use super::observe::Scale;
-use crate::mission::Mission;
 use swarm_geo::Enu;
+use swarm_mission::Mission;
 
 /// Seconds of mission time.
 pub type Seconds = f64;

@@ -1,13 +1,13 @@
 //! The paper's benchmark: its instance distribution, its Table II scenarios and rows
 //! (`paper-table2.json`, copied from the paper), and our runs beside them.
 use crate::alloc::{Mode, Problem};
-use crate::mission::{Fleet, Mission, Task};
 use crate::policy::{plan, PlanOptions, Planner};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use swarm_geo::Enu;
+use swarm_mission::{Fleet, Mission, Task};
 
 const PAPER_TABLE: &str = include_str!("paper-table2.json");
 

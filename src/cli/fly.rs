@@ -173,7 +173,7 @@ impl Target {
 /// The fleet of real vehicles (or PX4 SITL) the flags describe.
 fn fleet_config(
     args: &FlyArgs,
-    mission: &swarm_exec::mission::Mission,
+    mission: &swarm_mission::Mission,
     speedup: f64,
     lost_after_s: f64,
     signing_key: Option<SigningKey>,

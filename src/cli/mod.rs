@@ -10,9 +10,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::Path;
 use std::process::ExitCode;
 use swarm_exec::alloc::Mode;
-use swarm_exec::mission::{self, Mission};
 use swarm_exec::policy::onnx::{self, Backend};
 use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_mission::Mission;
 
 /// Errors by exit code: bad input (2) or a run that could not be done (1).
 #[derive(Debug)]
@@ -205,7 +205,7 @@ impl PlannerArgs {
 }
 
 pub fn load_mission(path: &Path) -> Result<Mission, CliError> {
-    mission::load(path).map_err(|e| input(anyhow::Error::new(e).context(format!("mission {}", path.display()))))
+    swarm_mission::load(path).map_err(|e| input(anyhow::Error::new(e).context(format!("mission {}", path.display()))))
 }
 
 pub fn run(args: Args) -> CliResult {

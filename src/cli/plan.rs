@@ -5,9 +5,9 @@ use std::process::ExitCode;
 use swarm_exec::alloc::report::{Report, RunInfo};
 use swarm_exec::alloc::{Mode, Problem, Sim};
 use swarm_exec::bench::paper_table;
-use swarm_exec::mission::Mission;
 use swarm_exec::policy::plan as plan_mission;
 use swarm_exec::policy::routes::Routes;
+use swarm_mission::Mission;
 
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {

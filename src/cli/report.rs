@@ -4,7 +4,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use swarm_exec::mission::Mission;
+use swarm_mission::Mission;
 
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {

@@ -13,8 +13,8 @@
 use super::fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId};
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
-use crate::mission::Mission;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_mission::Mission;
 use swarm_px4::MAX_VEHICLES_PER_NETWORK;
 use swarm_sitl::{Fault, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
 

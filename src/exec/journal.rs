@@ -11,7 +11,6 @@
 //! milliseconds to sync, and the flight loop must never wait for one. What a `kill -9` can lose
 //! is the entry being handed over at that instant, never one already on disk.
 use crate::alloc::Seconds;
-use crate::mission::Mission;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::fs::{File, OpenOptions};
@@ -19,6 +18,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
+use swarm_mission::Mission;
 
 /// The journal format this code writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
@@ -409,7 +409,7 @@ mod tests {
 
     #[test]
     fn a_journal_of_another_mission_is_refused() {
-        let mission = crate::mission::parse(
+        let mission = swarm_mission::parse(
             r#"{"version":1,"fleet":{"size":2,"speed_mps":1},"depot":{"x":0,"y":0},"tasks":[{"id":"a","x":1,"y":0,"requirement":1,"duration_s":1}]}"#
         )
         .unwrap();
@@ -423,7 +423,7 @@ mod tests {
 
     #[test]
     fn the_hash_ignores_layout_but_not_content() {
-        let parse = |s: &str| crate::mission::parse(s).unwrap();
+        let parse = |s: &str| swarm_mission::parse(s).unwrap();
         let a = parse(r#"{"version":1,"fleet":{"size":2,"speed_mps":1},"depot":{"x":0,"y":0},"tasks":[]}"#);
         let b = parse("{\n  \"version\": 1, \"depot\": {\"y\": 0, \"x\": 0},\n \"fleet\": {\"speed_mps\": 1, \"size\": 2}, \"tasks\": []}");
         let c = parse(r#"{"version":1,"fleet":{"size":3,"speed_mps":1},"depot":{"x":0,"y":0},"tasks":[]}"#);

@@ -358,7 +358,7 @@ mod tests {
     /// site-a's problem and task ids.
     fn site_a() -> (Problem, Vec<String>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json");
-        let mission = crate::mission::load(&path).unwrap();
+        let mission = swarm_mission::load(&path).unwrap();
         (Problem::from_mission(&mission), mission.tasks.iter().map(|t| t.id.clone()).collect())
     }
 

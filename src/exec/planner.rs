@@ -140,10 +140,9 @@ mod tests {
     use crate::policy::Planner;
 
     /// site-a, its problem, and greedy planning options in `mode`.
-    fn site_a(mode: Mode) -> (crate::mission::Mission, Problem, PlanOptions) {
+    fn site_a(mode: Mode) -> (swarm_mission::Mission, Problem, PlanOptions) {
         let mission =
-            crate::mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json"))
-                .unwrap();
+            swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap();
         let problem = Problem::from_mission(&mission);
         let options = PlanOptions {
             planner: Planner::Greedy,

@@ -45,7 +45,6 @@ use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence};
 use super::serve::LiveFeed;
 use crate::alloc::report::{Report, RunInfo};
 use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, SimEvent, TaskId};
-use crate::mission::Mission;
 use crate::policy::greedy::Greedy;
 use crate::policy::onnx::Model;
 use crate::policy::routes::{FollowPlan, FollowRoutes, Routes};
@@ -56,6 +55,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use swarm_geo::Enu;
+use swarm_mission::Mission;
 
 #[derive(Debug, Clone)]
 pub struct ExecOptions {

@@ -7,8 +7,8 @@
 //!
 //! Positions are `swarm_geo::Enu` in the mission frame, `up` above the depot's ground.
 use crate::alloc::Metres;
-use crate::mission::Mission;
 use swarm_geo::Enu;
+use swarm_mission::Mission;
 
 /// Default transit altitude of the lowest layer when the mission names none.
 pub const DEFAULT_ALTITUDE_M: Metres = 15.0;
@@ -163,7 +163,7 @@ mod tests {
             above.to_string().contains("--ceiling-m 14") && above.to_string().contains("fleet.altitude_m 15"),
             "{above}"
         );
-        let mission = crate::mission::parse(
+        let mission = swarm_mission::parse(
             r#"{"version": 1, "fleet": {"size": 7, "speed_mps": 5}, "depot": {"x": 0, "y": 0},
                 "tasks": [{"id": "a", "x": 100, "y": 50, "requirement": 1, "duration_s": 1}]}"#,
         )

@@ -8,7 +8,6 @@
 //! - `GET /`: the page ([`crate::view::live::page`]), drawn with the current frame;
 //! - `GET /events`: `text/event-stream`, one `data:` line of frame JSON per period;
 //! - `GET /frame`: the current frame as JSON.
-use crate::mission::Mission;
 use crate::view::live::{page, Frame};
 use axum::extract::State;
 use axum::http::header::CONTENT_TYPE;
@@ -20,6 +19,7 @@ use std::convert::Infallible;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
+use swarm_mission::Mission;
 use swarm_px4::Layout;
 use tokio::sync::watch;
 

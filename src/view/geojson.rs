@@ -5,14 +5,14 @@
 //! indices); one LineString per vehicle that leaves the depot (`"role": "route"`, `vehicle`,
 //! depot → its tasks in order → depot). The collection's `properties` carry the mission's
 //! `name`, `fleet`, `max_wait_s` and `origin`, so the file reads back as its mission
-//! ([`crate::mission::geojson`]), and the plan's `makespan`, `policy` and `mode` (`plan`, which
+//! ([`swarm_mission::geojson`]), and the plan's `makespan`, `policy` and `mode` (`plan`, which
 //! the mission reader skips). Coordinates are WGS-84 `[lon, lat]` through the mission's origin
 //! (PX4 SITL's default home when it names none, as a dry run flies it).
 use crate::alloc::report::Report;
-use crate::mission::Mission;
 use geojson::{Feature, FeatureCollection, Geometry, JsonObject};
 use serde_json::{json, Value};
 use swarm_geo::Enu;
+use swarm_mission::Mission;
 
 /// The plan `report` of `mission` as a GeoJSON FeatureCollection (pretty-printed text).
 pub fn plan(mission: &Mission, report: &Report) -> String {

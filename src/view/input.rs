@@ -4,8 +4,8 @@
 //! file format, not on those types, and reads reports written by earlier runs.
 use super::ViewError;
 use crate::exec::live::TimelineEvent;
-use crate::mission::Mission;
 use serde::Deserialize;
+use swarm_mission::Mission;
 
 #[derive(Debug, Clone, Deserialize)]
 pub struct ReportView {

@@ -11,12 +11,12 @@
 use super::map::{canvas, depot, scale_bar, task_marker, Frame as MapFrame, MARGIN};
 use super::page::CSS;
 use super::{task_colour, vehicle_colour};
-use crate::mission::Mission;
 use maud::{html, PreEscaped, DOCTYPE};
 use serde::Serialize;
 use svg::node::element::{Circle, Group, Title};
 use svg::Node;
 use swarm_geo::Enu;
+use swarm_mission::Mission;
 use swarm_px4::{Layout, NetworkId};
 
 /// The mission at one instant.
@@ -180,7 +180,7 @@ mod tests {
 
     #[test]
     fn vehicles_are_named_by_network_and_system_id() {
-        let mission = crate::mission::parse(include_str!("../../mission/small.json")).unwrap();
+        let mission = swarm_mission::parse(include_str!("../../mission/small.json")).unwrap();
         let html = page(&mission, Layout::new(3, 2).unwrap(), &Frame::default());
         for name in ["0 (network 0 sysid 1)", "1 (network 0 sysid 2)", "2 (network 1 sysid 1)"] {
             assert!(html.contains(name), "no {name:?}");

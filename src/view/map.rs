@@ -4,10 +4,10 @@
 //! and a ring where two vehicles came closest.
 use super::input::ReportView;
 use super::{nice_step, seconds, task_colour, vehicle_colour};
-use crate::mission::{Mission, Task};
 use svg::node::element::{Circle, Element, Group, Line, Polyline, Rectangle, Text, Title};
 use svg::Node;
 use swarm_geo::Enu;
+use swarm_mission::{Mission, Task};
 
 /// Drawing width and height of the map, px.
 const SIZE: f64 = 640.0;

@@ -19,8 +19,8 @@ pub mod page;
 pub mod schedule;
 
 use crate::alloc::{Problem, SimError};
-use crate::mission::Mission;
 use crate::policy::routes::{Routes, RoutesError};
+use swarm_mission::Mission;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ViewError {

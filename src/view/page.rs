@@ -4,9 +4,9 @@
 use super::input::ReportView;
 use super::schedule::Schedule;
 use super::{gantt::gantt, map::map, seconds, vehicle_colour};
-use crate::mission::Mission;
 use maud::{html, Markup, PreEscaped, DOCTYPE};
 use swarm_geo::{Enu, LocalFrame};
+use swarm_mission::Mission;
 
 /// Everything the page shows.
 pub struct View<'a> {

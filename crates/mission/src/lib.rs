@@ -1,12 +1,15 @@
-//! The mission: what the swarm has to do, where, and with how many vehicles.
+//! swarm-mission: the mission file, what the swarm has to do, where, and with how many vehicles.
 //!
-//! This module owns the in-memory [`Mission`] (every position already in local metres), the
-//! errors of reading one ([`MissionError`]), and the entry points [`load`], [`parse`] and
-//! [`Mission::to_json_pretty`]. The version-1 JSON file format and its validation live in
+//! It owns the in-memory [`Mission`] (every position already in local metres), the errors of
+//! reading one ([`MissionError`], each naming the field), and the entry points [`load`], [`parse`]
+//! and [`Mission::to_json_pretty`]. The version-1 JSON file format and its validation live in
 //! `file`; GeoJSON missions (a FeatureCollection read as that format) in [`self::geojson`].
 //! Positions are `swarm_geo::Enu` on the ground (`up` = 0) of the mission frame, tangent to
-//! WGS-84 at the mission's origin (`swarm_geo::LocalFrame`). The format is
-//! documented in `mission/schema.json`; `mission/*.json` are example missions:
+//! WGS-84 at the mission's origin (`swarm_geo::LocalFrame`).
+//!
+//! It does not own the allocation problem a mission poses nor the random missions of the
+//! paper's distribution (both belong to the rules); it knows nothing of planning or flying. The format is documented in `mission/schema.json`;
+//! `mission/*.json` are example missions:
 //!
 //! - `site-a.json`: a realistic site around PX4 SITL's default home, 10 vehicles, 20 tasks.
 //! - `small.json`: 3 vehicles, 4 tasks, one of them given by lat/lon.
@@ -179,7 +182,7 @@ mod tests {
     /// A small valid mission that each error test breaks in one place (shared with
     /// tests/hostile_missions.rs).
     fn valid() -> Value {
-        serde_json::from_str(include_str!("../../tests/fixtures/valid-mission.json")).unwrap()
+        serde_json::from_str(include_str!("../../../tests/fixtures/valid-mission.json")).unwrap()
     }
 
     /// The error message for `mission`, which must fail to parse.
@@ -201,7 +204,7 @@ mod tests {
     }
 
     fn example(name: &str) -> Mission {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("mission").join(name);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../mission").join(name);
         load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
     }
 
