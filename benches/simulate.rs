@@ -1,14 +1,13 @@
 //! Simulator + greedy speed: one full greedy plan of paper-distribution missions.
 use criterion::{criterion_group, criterion_main, Criterion};
-use swarm_exec::alloc::{Mode, Problem, Sim};
-use swarm_exec::bench::paper_table;
-use swarm_exec::policy::greedy::Greedy;
-use swarm_exec::policy::search::rollout;
+use swarm_rules::distribution::Generator;
+use swarm_rules::greedy::Greedy;
+use swarm_rules::search::rollout;
+use swarm_rules::{Mode, Problem, Sim};
 
 fn greedy_plans(c: &mut Criterion) {
-    let table = paper_table();
     for (agents, tasks) in [(20, 50), (40, 200), (300, 1000)] {
-        let problem = Problem::from_mission(&table.generator.mission(agents, tasks, 1));
+        let problem = Problem::from_mission(&Generator::PAPER.mission(agents, tasks, 1));
         let mut group = c.benchmark_group(format!("greedy-n{agents}-m{tasks}"));
         if agents >= 300 {
             group.sample_size(10);

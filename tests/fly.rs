@@ -28,7 +28,7 @@ fn options(planner: Planner) -> ExecOptions {
         replan_budget: Duration::from_millis(20),
         ..ExecOptions::new(PlanOptions {
             planner,
-            mode: swarm_exec::alloc::Mode::LeaderFollower,
+            mode: swarm_rules::Mode::LeaderFollower,
             budget: Duration::from_millis(300),
             seed: 0,
             threads: 1,
@@ -186,16 +186,16 @@ fn flies_a_fixed_plan() {
     let _turn = one_at_a_time();
     let mission =
         swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
-    let problem = swarm_exec::alloc::Problem::from_mission(&mission);
+    let problem = swarm_rules::Problem::from_mission(&mission);
     let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
-    let routes = swarm_exec::policy::routes::Routes(planned.routes.clone());
+    let routes = swarm_rules::routes::Routes(planned.routes.clone());
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert_eq!(report.executed.policy, "routes");
-    let ids = |r: &Vec<swarm_exec::alloc::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
+    let ids = |r: &Vec<swarm_rules::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
     assert_eq!(report.executed.routes, planned.routes.iter().map(ids).collect::<Vec<_>>());
     all_landed_and_disarmed(&record, &[]);
 }
@@ -224,7 +224,7 @@ fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_sta
     let _turn = one_at_a_time();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mission = swarm_mission::load(&root.join("mission/small.json")).unwrap();
-    let problem = swarm_exec::alloc::Problem::from_mission(&mission);
+    let problem = swarm_rules::Problem::from_mission(&mission);
     let runtime = swarm_exec::policy::onnx::Runtime::new(&swarm_exec::policy::onnx::Backend::Tract).unwrap();
     let model = runtime.load(&swarm_exec::policy::onnx::Source::BuiltIn).unwrap();
     let mut opts = options(Planner::Onnx(std::sync::Arc::new(model)));
@@ -240,7 +240,7 @@ fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_sta
     // The first tasks are the plan's (decided at take-off); later decisions follow re-plans
     // from the live state, which may differ.
     let first = |routes: &[Vec<String>]| routes.iter().map(|r| r.first().cloned()).collect::<Vec<_>>();
-    let ids = |r: &Vec<swarm_exec::alloc::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
+    let ids = |r: &Vec<swarm_rules::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
     assert_eq!(first(&report.executed.routes), first(&planned.routes.iter().map(ids).collect::<Vec<_>>()));
     all_landed_and_disarmed(&record, &[]);
 }

@@ -8,10 +8,10 @@ use std::path::Path;
 use std::process::Command;
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::alloc::{Mode, Problem};
-use swarm_exec::bench::paper_table;
 use swarm_exec::policy::onnx::{Backend, Runtime, Source};
 use swarm_exec::policy::{plan, PlanOptions, Planner};
+use swarm_rules::distribution::Generator;
+use swarm_rules::{Mode, Problem};
 
 fn tract() -> &'static Runtime {
     parity::runtime(Backend::Tract)
@@ -40,7 +40,7 @@ fn greedy_episodes_reproduce_pytorch_makespans() {
 #[test]
 fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
     let model = Arc::new(parity::committed(tract()));
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let options = |samples| PlanOptions {
         planner: Planner::Onnx(model.clone()),
         mode: Mode::LeaderFollower,
@@ -69,7 +69,7 @@ fn sampling_is_never_worse_than_greedy_decoding_and_is_seeded() {
 #[test]
 fn search_on_top_is_never_worse_than_greedy_decoding_or_the_greedy_heuristic() {
     let model = Planner::Onnx(Arc::new(parity::committed(tract())));
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let options = |planner: &Planner, samples, with_search| PlanOptions {
         planner: planner.clone(),
         mode: Mode::LeaderFollower,

@@ -3,11 +3,13 @@ use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
-use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
-use swarm_exec::policy::routes::Routes;
-use swarm_exec::policy::{plan, PlanOptions, Planner, Policy};
+use swarm_exec::policy::{plan, PlanOptions, Planner};
 use swarm_geo::Enu;
+use swarm_rules::distribution::Generator;
+use swarm_rules::observe::Observation;
+use swarm_rules::routes::Routes;
+use swarm_rules::Policy;
+use swarm_rules::{AgentId, Choice, Failure, Mode, Outcome, Problem, Sim, SimEvent, TaskId, TaskSpec};
 
 fn mission() -> impl Strategy<Value = Problem> {
     (1usize..8, 0usize..12, prop::option::of(1.0f64..20.0)).prop_flat_map(|(agents, tasks, max_wait)| {
@@ -94,10 +96,9 @@ proptest! {
 /// ratios where coalitions compete for few agents: the heuristic never deadlocks.
 #[test]
 fn greedy_succeeds_on_paper_instances() {
-    let table = swarm_exec::bench::paper_table();
     for (agents, tasks) in [(10, 50), (10, 100), (20, 100)] {
         for seed in 0..40 {
-            let problem = Problem::from_mission(&table.generator.mission(agents, tasks, seed));
+            let problem = Problem::from_mission(&Generator::PAPER.mission(agents, tasks, seed));
             for mode in [Mode::Independent, Mode::LeaderFollower] {
                 let out = plan(&problem, &options(Planner::Greedy, mode)).unwrap().outcome;
                 assert!(out.success(), "n{agents}-m{tasks} seed {seed} {mode:?}: {:?}", out.failure);
@@ -109,7 +110,7 @@ fn greedy_succeeds_on_paper_instances() {
 /// Drives a live simulation with the arrival times the simulator itself predicts: it must
 /// reproduce the offline run exactly, so the executor's loop and the planner share one set of
 /// rules. Also returns every event the live calls returned, in order.
-fn drive_live(problem: &Problem, mode: Mode) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
+fn drive_live(problem: &Problem, mode: Mode) -> (swarm_rules::Outcome, Vec<SimEvent>) {
     drive_live_losing(problem, mode, None)
 }
 
@@ -118,9 +119,9 @@ fn drive_live_losing(
     problem: &Problem,
     mode: Mode,
     loss: Option<(usize, usize)>,
-) -> (swarm_exec::alloc::Outcome, Vec<SimEvent>) {
-    use swarm_exec::alloc::AgentState;
-    use swarm_exec::policy::{greedy::Greedy, Policy};
+) -> (swarm_rules::Outcome, Vec<SimEvent>) {
+    use swarm_rules::greedy::Greedy;
+    use swarm_rules::AgentState;
     let mut sim = Sim::live(problem, mode);
     let mut greedy = Greedy::new();
     let mut events = Vec::new();

@@ -44,7 +44,7 @@ fn options() -> ExecOptions {
         replan_budget: Duration::from_millis(20),
         ..ExecOptions::new(PlanOptions {
             planner: Planner::Greedy,
-            mode: swarm_exec::alloc::Mode::Independent,
+            mode: swarm_rules::Mode::Independent,
             budget: Duration::from_millis(100),
             seed: 0,
             threads: 1,

@@ -39,7 +39,7 @@ SNAPSHOTS = "baselines"
 # The code the model depends on: its hash goes into the model card.
 CODE_FILES = ["models/train/net.py", "models/train/train.py", "models/train/recipe.py", "models/train/episodes.py",
               "models/train/simenv/src/lib.rs",
-              "src/alloc/sim.rs", "src/alloc/observe.rs", "src/alloc/fill.rs", "src/alloc/estimate.rs", "src/alloc/problem.rs"]
+              "crates/rules/src/sim.rs", "crates/rules/src/observe.rs", "crates/rules/src/fill.rs", "crates/rules/src/estimate.rs", "crates/rules/src/problem.rs"]
 
 
 def git(*args):
@@ -185,7 +185,7 @@ def export_run(checkpoint, out, note=None):
         },
         "features": {
             "version": simenv.FEATURE_VERSION,
-            "source": "src/alloc/observe.rs (Observation::build)",
+            "source": "crates/rules/src/observe.rs (Observation::build)",
             "normalisation": "lengths / mission extent L (larger side of the depot+tasks bounding box), "
                              "times / (L / speed); counts raw; positions relative to the deciding agent's node",
         },
@@ -200,7 +200,7 @@ def export_run(checkpoint, out, note=None):
             "stage_reached": f"{reached[-1]['name']}, {reached[-1]['done']} of {reached[-1]['iterations']} iterations"
                              if reached else None,
             "finished": bool(ckpt.get("final")),
-            "generator": "swarm_exec::bench paper generator (unit square, c 1..5, w U[0,5], v 0.2)",
+            "generator": "swarm_rules::distribution::Generator::PAPER (unit square, c 1..5, w U[0,5], v 0.2)",
             "imitation": {"iterations": stages[0]["done"], "wall_s": state.get("il_wall_s")},
             "reinforce": {"iterations": state["iteration"] if state["phase"] == "rl" else 0,
                           "wall_s": state.get("rl_wall_s"), "baseline_updates": state["baseline_updates"]},

@@ -1,6 +1,6 @@
 """The paper's attention policy (Section IV-C), in PyTorch.
 
-Inputs are exactly swarm-exec's observation (`src/alloc/observe.rs`, FEATURE_VERSION 3), already
+Inputs are exactly swarm-exec's observation (`crates/rules/src/observe.rs`, FEATURE_VERSION 3), already
 normalised there (lengths by the mission's extent, times by its crossing time):
   tasks  [B, M+1, 6]  depot row first: (dx, dy, c, w, c - g, s), s the estimated start if the
                       deciding agent went there now (the greedy heuristic's estimate; not in the paper)
@@ -32,7 +32,7 @@ from torch import nn
 
 TASK_FEATURES = 6
 AGENT_FEATURES = 6
-ESTIMATED_START = 5  # the task feature the ablation drops (src/alloc/observe.rs)
+ESTIMATED_START = 5  # the task feature the ablation drops (crates/rules/src/observe.rs)
 MASKED = -1e9
 CLIP = 10.0
 SCORE_BOUND = 60.0  # exp(60) · 1000 keys is far below f32's maximum; exp(-60) is far above 0

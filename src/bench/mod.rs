@@ -1,30 +1,17 @@
-//! The paper's benchmark: its instance distribution, its Table II scenarios and rows
-//! (`paper-table2.json`, copied from the paper), and our runs beside them.
-use crate::alloc::{Mode, Problem};
+//! The paper's benchmark: its Table II scenarios and rows (`paper-table2.json`, copied from the
+//! paper), and our runs beside them on instances of the paper's distribution
+//! (`swarm_rules::distribution`).
 use crate::policy::{plan, PlanOptions, Planner};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use swarm_geo::Enu;
-use swarm_mission::{Fleet, Mission, Task};
+use swarm_rules::distribution::{instance_seed, Generator};
+use swarm_rules::{Mode, Problem};
 
 const PAPER_TABLE: &str = include_str!("paper-table2.json");
 
 #[derive(Debug, Clone, Deserialize)]
 pub struct PaperTable {
-    pub generator: Generator,
     pub scenarios: Vec<Scenario>,
-}
-
-/// The paper's instance distribution.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Generator {
-    pub square: [f64; 2],
-    pub requirement: [usize; 2],
-    pub duration: [f64; 2],
-    pub speed: f64,
-    pub instances_per_scenario: usize,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -46,40 +33,6 @@ pub struct PaperRow {
 
 pub fn paper_table() -> PaperTable {
     serde_json::from_str(PAPER_TABLE).expect("the embedded paper table is valid JSON")
-}
-
-impl Generator {
-    /// A mission drawn from the distribution: depot and tasks uniform in the square, requirement
-    /// uniform in its range (capped at the fleet size), duration uniform in its range.
-    pub fn mission(&self, agents: usize, tasks: usize, seed: u64) -> Mission {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let [lo, hi] = self.square;
-        let point = |rng: &mut ChaCha8Rng| Enu::ground(rng.gen_range(lo..hi), rng.gen_range(lo..hi));
-        let name = format!("paper-n{agents}-m{tasks}-seed{seed}");
-        let depot = point(&mut rng);
-        let tasks = (0..tasks)
-            .map(|k| Task {
-                id: format!("t{}", k + 1),
-                pos: point(&mut rng),
-                requirement: rng.gen_range(self.requirement[0]..=self.requirement[1]).min(agents),
-                duration_s: rng.gen_range(self.duration[0]..self.duration[1]),
-            })
-            .collect();
-        Mission {
-            name: Some(name),
-            origin: None,
-            fleet: Fleet { size: agents, speed_mps: self.speed, altitude_m: None },
-            depot,
-            max_wait_s: None,
-            tasks,
-        }
-    }
-}
-
-/// Seed of instance `i` of a scenario: instances differ across scenarios and seeds.
-pub fn instance_seed(seed: u64, scenario: &Scenario, i: usize) -> u64 {
-    let tag = (scenario.agents as u64) << 32 | scenario.tasks as u64;
-    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ tag.wrapping_mul(0xBF58_476D_1CE4_E5B9) ^ i as u64
 }
 
 /// Mean and (population) standard deviation.
@@ -164,7 +117,6 @@ pub fn paper_best(scenario: &Scenario) -> Option<(&str, f64)> {
 
 /// Runs `options` on `instances` instances of `scenario`; `tick` is called after each one.
 pub fn run_scenario(
-    table: &PaperTable,
     scenario: &Scenario,
     instances: usize,
     seed: u64,
@@ -176,7 +128,11 @@ pub fn run_scenario(
     let mut times = Vec::new();
     let mut per_decision = Vec::new();
     for i in 0..instances {
-        let mission = table.generator.mission(scenario.agents, scenario.tasks, instance_seed(seed, scenario, i));
+        let mission = Generator::PAPER.mission(
+            scenario.agents,
+            scenario.tasks,
+            instance_seed(seed, scenario.agents, scenario.tasks, i),
+        );
         let problem = Problem::from_mission(&mission);
         let result = plan(&problem, options)?;
         times.push(result.plan_time.as_secs_f64());

@@ -34,7 +34,7 @@ pub fn bench(args: BenchArgs) -> CliResult {
     let mut rows: Vec<Row> = Vec::new();
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
-        let row = run_scenario(&table, scenario, args.instances, args.planner.seed, &options, || bar.inc(1));
+        let row = run_scenario(scenario, args.instances, args.planner.seed, &options, || bar.inc(1));
         rows.push(row.map_err(CliError::Failed)?);
     }
     bar.finish_and_clear();

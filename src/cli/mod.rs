@@ -9,10 +9,10 @@ mod report;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::Path;
 use std::process::ExitCode;
-use swarm_exec::alloc::Mode;
 use swarm_exec::policy::onnx::{self, Backend};
 use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_mission::Mission;
+use swarm_rules::Mode;
 
 /// Errors by exit code: bad input (2) or a run that could not be done (1).
 #[derive(Debug)]

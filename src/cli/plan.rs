@@ -2,12 +2,12 @@
 use super::{input, load_mission, CliError, CliResult, PlannerArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use swarm_exec::alloc::report::{Report, RunInfo};
-use swarm_exec::alloc::{Mode, Problem, Sim};
-use swarm_exec::bench::paper_table;
 use swarm_exec::policy::plan as plan_mission;
-use swarm_exec::policy::routes::Routes;
 use swarm_mission::Mission;
+use swarm_rules::distribution::Generator;
+use swarm_rules::report::{Report, RunInfo};
+use swarm_rules::routes::Routes;
+use swarm_rules::{Mode, Problem, Sim};
 
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
@@ -103,7 +103,7 @@ pub fn generate(args: GenerateArgs) -> CliResult {
     if args.agents == 0 {
         return Err(input(anyhow::anyhow!("--agents must be at least 1")));
     }
-    let mission = paper_table().generator.mission(args.agents, args.tasks, args.seed);
+    let mission = Generator::PAPER.mission(args.agents, args.tasks, args.seed);
     super::print(&format!("{}\n", mission.to_json_pretty()))?;
     Ok(ExitCode::SUCCESS)
 }

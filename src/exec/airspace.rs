@@ -32,8 +32,8 @@
 //! can close in that time), so far-apart pairs cost a few steps.
 use super::fleet::{Carrot, Motion};
 use super::safety::Layers;
-use crate::alloc::Seconds;
 use swarm_geo::Enu;
+use swarm_rules::Seconds;
 
 /// The planned separation: 2 m (the separation warning) plus what PX4's tracking of a
 /// feed-forward carrot leaves (0.3 m measured at 5 m/s) with room to spare. Neighbouring homes

@@ -10,7 +10,6 @@
 //! [`JournalWriter`] writes on a thread of its own and fsyncs after every entry: a disk can take
 //! milliseconds to sync, and the flight loop must never wait for one. What a `kill -9` can lose
 //! is the entry being handed over at that instant, never one already on disk.
-use crate::alloc::Seconds;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::fs::{File, OpenOptions};
@@ -19,6 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use swarm_mission::Mission;
+use swarm_rules::Seconds;
 
 /// The journal format this code writes and reads.
 pub const FORMAT_VERSION: u32 = 1;

@@ -9,9 +9,9 @@
 //!   replaying the recorded inputs in order gives the state the crashed executor had, and the
 //!   replay checks that it reproduces the recorded events.
 use super::journal::{Entry, JournalWriter, Record};
-use crate::alloc::{AgentId, Choice, Mode, Problem, Seconds, Sim, SimError, SimEvent, TaskId};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
+use swarm_rules::{AgentId, Choice, Mode, Problem, Seconds, Sim, SimError, SimEvent, TaskId};
 
 /// One change of the live simulator, as made by the flight loop.
 #[derive(Debug, Clone, Copy)]
@@ -352,8 +352,8 @@ impl<'p> std::ops::Deref for LiveSim<'p> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::greedy::Greedy;
-    use crate::policy::Policy;
+    use swarm_rules::greedy::Greedy;
+    use swarm_rules::Policy;
 
     /// site-a's problem and task ids.
     fn site_a() -> (Problem, Vec<String>) {

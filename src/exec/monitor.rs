@@ -10,10 +10,10 @@
 //! background task that ends with the monitor.
 use super::fleet::{Fleet, VehicleStatus};
 use super::safety::{separations, SEPARATION_WARNING_M};
-use crate::alloc::Seconds;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use swarm_geo::Enu;
+use swarm_rules::Seconds;
 
 /// Sampling period, mission seconds: at 5 m/s a vehicle moves 0.25 m between samples.
 const SAMPLE_PERIOD_S: f64 = 0.05;

@@ -8,12 +8,12 @@
 //! logs every change ([`Change`]), and each re-plan request carries the changes since the
 //! last one. The simulator is deterministic, so the replica is the same state.
 use super::live::{change, Change, LiveSim};
-use crate::alloc::{Mode, Outcome, Problem, Sim};
-use crate::policy::greedy::Greedy;
-use crate::policy::routes::FollowPlan;
 use crate::policy::{plan, plan_from, Plan, PlanOptions};
 use std::sync::mpsc;
 use std::sync::Arc;
+use swarm_rules::greedy::Greedy;
+use swarm_rules::routes::FollowPlan;
+use swarm_rules::{Mode, Outcome, Problem, Sim};
 use tokio::sync::oneshot;
 
 enum Request {
@@ -136,8 +136,8 @@ fn lower_priority() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::AgentId;
     use crate::policy::Planner;
+    use swarm_rules::AgentId;
 
     /// site-a, its problem, and greedy planning options in `mode`.
     fn site_a(mode: Mode) -> (swarm_mission::Mission, Problem, PlanOptions) {
@@ -165,11 +165,11 @@ mod tests {
         // Two rounds of decisions with arrivals, a loss and time in between, as in flight.
         let ids = mission.tasks.iter().map(|t| t.id.clone()).collect();
         let mut live = LiveSim::new(&problem, Mode::LeaderFollower, ids, None);
-        let mut greedy = crate::policy::greedy::Greedy::new();
+        let mut greedy = swarm_rules::greedy::Greedy::new();
         for (round, t) in [(0, 0.0), (1, 40.0)] {
             live.advance(t);
             while let Some(agent) = live.next_turn() {
-                let choice = crate::policy::Policy::decide(&mut greedy, &live, agent);
+                let choice = swarm_rules::Policy::decide(&mut greedy, &live, agent);
                 live.apply(agent, choice).unwrap();
             }
             if round == 0 {

@@ -43,12 +43,8 @@ use super::monitor::Monitor;
 use super::planner::{PlannerError, PlannerThread};
 use super::safety::{slot, AboveCeiling, Geofence, Layers, OutsideFence};
 use super::serve::LiveFeed;
-use crate::alloc::report::{Report, RunInfo};
-use crate::alloc::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, SimEvent, TaskId};
-use crate::policy::greedy::Greedy;
 use crate::policy::onnx::Model;
-use crate::policy::routes::{FollowPlan, FollowRoutes, Routes};
-use crate::policy::{Plan, PlanOptions, Planner, Policy};
+use crate::policy::{Plan, PlanOptions, Planner};
 use crate::view::live::{Frame as LiveFrame, LiveTask, LiveVehicle};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -56,6 +52,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use swarm_geo::Enu;
 use swarm_mission::Mission;
+use swarm_rules::greedy::Greedy;
+use swarm_rules::report::{Report, RunInfo};
+use swarm_rules::routes::{FollowPlan, FollowRoutes, Routes};
+use swarm_rules::Policy;
+use swarm_rules::{AgentId, AgentState, Choice, Mode, Outcome, Problem, Seconds, Sim, SimEvent, TaskId};
 
 #[derive(Debug, Clone)]
 pub struct ExecOptions {
@@ -198,7 +199,7 @@ pub enum ExecError {
     #[error(transparent)]
     Ceiling(#[from] AboveCeiling),
     #[error("the policy chose what the rules forbid: {0}")]
-    Rules(#[from] crate::alloc::SimError),
+    Rules(#[from] swarm_rules::SimError),
     #[error("SITL stub: {0}")]
     Sitl(String),
     #[error(transparent)]

@@ -6,9 +6,9 @@
 //! - the distances between vehicles, and the one below which a pair is a warning.
 //!
 //! Positions are `swarm_geo::Enu` in the mission frame, `up` above the depot's ground.
-use crate::alloc::Metres;
 use swarm_geo::Enu;
 use swarm_mission::Mission;
+use swarm_rules::Metres;
 
 /// Default transit altitude of the lowest layer when the mission names none.
 pub const DEFAULT_ALTITUDE_M: Metres = 15.0;

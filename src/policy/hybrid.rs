@@ -13,9 +13,9 @@
 //! most scenarios at 1 s (models/README.md, "Sampling with search on top").
 use super::onnx::OnnxPolicy;
 use super::sample::{replay, sample, SampleConfig};
-use super::search::{search, SearchConfig};
-use crate::alloc::{Outcome, Sim};
 use std::time::Instant;
+use swarm_rules::search::{search, SearchConfig};
+use swarm_rules::{Outcome, Sim};
 
 /// The share of the budget spent sampling before search takes over.
 pub const SAMPLE_SHARE: f64 = 0.3;

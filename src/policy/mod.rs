@@ -1,25 +1,16 @@
-//! Who decides where a free agent goes next.
+//! The learned policy, and the one dispatch over every planner.
 //!
-//! A [`Policy`] sees the whole simulator state (everything the paper's observation holds, in
-//! structured form; [`crate::alloc::observe`] flattens it for learned policies) and returns a
-//! [`Choice`]. Planners that look ahead ([`search`]) produce a policy that replays their plan.
+//! The rules' planners (greedy, search, routes) live in `swarm_rules`; this module adds the
+//! learned policy and [`plan`], which runs whichever [`Planner`] is chosen.
 //!
-//! - [`greedy`]: the coalition-aware heuristic.
-//! - [`search`]: randomised greedy rollouts with local search, under a time budget.
-//! - [`routes`]: follows fixed per-agent routes (`evaluate`, `--routes`).
 //! - [`onnx`]: the learned attention policy (`models/dcmrta.onnx`) through `ort`.
 //! - [`sample`]: many rollouts drawn from the learned policy, the best kept (`--samples`).
 //! - [`hybrid`]: sampling with search on top (`--samples K --with-search`).
-pub mod greedy;
 pub mod hybrid;
 pub mod onnx;
-pub mod routes;
 pub mod sample;
-pub mod search;
 
-/// What every policy implements; it belongs to the rules ([`Sim::run`](crate::alloc::Sim::run)
-/// takes one), so it is defined there.
-pub use crate::alloc::Policy;
+use swarm_rules::{greedy, search};
 
 /// A planner: how `plan`, `bench` and the executor get a schedule.
 #[derive(Debug, Clone)]
@@ -47,7 +38,7 @@ impl std::fmt::Display for Planner {
 #[derive(Debug, Clone)]
 pub struct PlanOptions {
     pub planner: Planner,
-    pub mode: crate::alloc::Mode,
+    pub mode: swarm_rules::Mode,
     pub budget: std::time::Duration,
     pub seed: u64,
     pub threads: usize,
@@ -61,21 +52,21 @@ pub struct PlanOptions {
 /// A finished plan and how long planning took.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    pub outcome: crate::alloc::Outcome,
+    pub outcome: swarm_rules::Outcome,
     pub plan_time: std::time::Duration,
     /// The greedy bias that replays this plan (all zeros for plain greedy).
     pub bias: Vec<f64>,
 }
 
 /// Plans `problem` from t = 0 with the chosen planner.
-pub fn plan(problem: &crate::alloc::Problem, options: &PlanOptions) -> anyhow::Result<Plan> {
-    plan_from(&crate::alloc::Sim::new(problem, options.mode), options)
+pub fn plan(problem: &swarm_rules::Problem, options: &PlanOptions) -> anyhow::Result<Plan> {
+    plan_from(&swarm_rules::Sim::new(problem, options.mode), options)
 }
 
 /// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
 /// own mode is used. The learned policy's sessions (one per thread when sampling) are taken
 /// before the clock starts.
-pub fn plan_from(start: &crate::alloc::Sim<'_>, options: &PlanOptions) -> anyhow::Result<Plan> {
+pub fn plan_from(start: &swarm_rules::Sim<'_>, options: &PlanOptions) -> anyhow::Result<Plan> {
     let ((outcome, bias), plan_time) = match &options.planner {
         Planner::Greedy => timed(|| Ok((search::rollout(start, &mut greedy::Greedy::new()), Vec::new())))?,
         Planner::Search => timed(|| {
@@ -105,10 +96,10 @@ fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, std::ti
 /// The learned policy's plan from `start`: greedy decoding, or sampling (with search on top)
 /// on one session per thread.
 fn learned(
-    start: &crate::alloc::Sim<'_>,
+    start: &swarm_rules::Sim<'_>,
     sessions: &mut [onnx::OnnxPolicy],
     options: &PlanOptions,
-) -> anyhow::Result<crate::alloc::Outcome> {
+) -> anyhow::Result<swarm_rules::Outcome> {
     if options.samples == 0 {
         return sessions[0].decode(start);
     }

@@ -17,8 +17,6 @@
 //!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
 //!   [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
 //!   [`super::sample`], uses it).
-use crate::alloc::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_FEATURES};
-use crate::alloc::{AgentId, Choice, Outcome, Sim, TaskId};
 use anyhow::{anyhow, bail, Context};
 use ort::environment::Environment;
 use ort::session::builder::GraphOptimizationLevel;
@@ -27,6 +25,8 @@ use ort::value::TensorRef;
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use swarm_rules::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_FEATURES};
+use swarm_rules::{AgentId, Choice, Outcome, Sim, TaskId};
 
 /// The model built into this binary (`--policy onnx`): `models/dcmrta.onnx` and its card as they
 /// were at build time, so the default needs no file beside the binary.

@@ -13,12 +13,12 @@
 //! first rollout of thread 0 decodes greedily (argmax) and always runs to the end, so sampling is
 //! never worse than greedy decoding and always returns a plan.
 use super::onnx::{best_node, node_choice, OnnxPolicy};
-use crate::alloc::observe::Observation;
-use crate::alloc::{AgentId, Outcome, Sim};
 use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
+use swarm_rules::observe::Observation;
+use swarm_rules::{AgentId, Outcome, Sim};
 
 #[derive(Debug, Clone)]
 pub struct SampleConfig {
@@ -241,9 +241,10 @@ fn sample_node(logits: &[f32], mask: &[f32], rng: &mut impl Rng) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::{Choice, Mode, Problem};
-    use crate::bench::paper_table;
-    use crate::policy::{greedy::Greedy, Policy};
+    use swarm_rules::distribution::Generator;
+    use swarm_rules::greedy::Greedy;
+    use swarm_rules::Policy;
+    use swarm_rules::{Choice, Mode, Problem};
 
     /// Greedy, writing down its choices as nodes.
     struct Recording(Greedy, Vec<usize>);
@@ -258,7 +259,7 @@ mod tests {
 
     #[test]
     fn replaying_a_rollouts_choices_reproduces_it() {
-        let mission = paper_table().generator.mission(10, 20, 3);
+        let mission = Generator::PAPER.mission(10, 20, 3);
         let problem = Problem::from_mission(&mission);
         for mode in [Mode::Independent, Mode::LeaderFollower] {
             let start = Sim::new(&problem, mode);

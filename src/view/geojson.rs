@@ -8,11 +8,11 @@
 //! ([`swarm_mission::geojson`]), and the plan's `makespan`, `policy` and `mode` (`plan`, which
 //! the mission reader skips). Coordinates are WGS-84 `[lon, lat]` through the mission's origin
 //! (PX4 SITL's default home when it names none, as a dry run flies it).
-use crate::alloc::report::Report;
 use geojson::{Feature, FeatureCollection, Geometry, JsonObject};
 use serde_json::{json, Value};
 use swarm_geo::Enu;
 use swarm_mission::Mission;
+use swarm_rules::report::Report;
 
 /// The plan `report` of `mission` as a GeoJSON FeatureCollection (pretty-printed text).
 pub fn plan(mission: &Mission, report: &Report) -> String {

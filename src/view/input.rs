@@ -1,6 +1,6 @@
 //! The report JSON as the view reads it: the fields of a `plan`/`evaluate` report, and the
 //! optional fields a flight report adds (docs/flying.md, "Output"). Read-only
-//! mirrors of `alloc::report::Report` and `exec::run::ExecReport`, so the view depends on the
+//! mirrors of `swarm_rules::report::Report` and `exec::run::ExecReport`, so the view depends on the
 //! file format, not on those types, and reads reports written by earlier runs.
 use super::ViewError;
 use crate::exec::live::TimelineEvent;

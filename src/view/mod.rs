@@ -18,9 +18,9 @@ pub mod map;
 pub mod page;
 pub mod schedule;
 
-use crate::alloc::{Problem, SimError};
-use crate::policy::routes::{Routes, RoutesError};
 use swarm_mission::Mission;
+use swarm_rules::routes::{Routes, RoutesError};
+use swarm_rules::{Problem, SimError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ViewError {

@@ -3,11 +3,11 @@
 //!
 //! The replay drives [`Sim`] with [`Routes`]' policy and reads each leg off the simulator's
 //! state (an agent's arrival time as it sets out, the tasks' starts and finishes), so the rules
-//! stay in `alloc::sim` alone.
+//! stay in `swarm_rules::sim` alone.
 use super::input::ReportView;
-use crate::alloc::{AgentState, Mode, Outcome, Problem, Seconds, Sim, SimError};
-use crate::policy::routes::Routes;
-use crate::policy::Policy;
+use swarm_rules::routes::Routes;
+use swarm_rules::Policy;
+use swarm_rules::{AgentState, Mode, Outcome, Problem, Seconds, Sim, SimError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Activity {

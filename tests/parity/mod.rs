@@ -9,10 +9,10 @@
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{Mode, Problem, Sim};
-use swarm_exec::bench::paper_table;
 use swarm_exec::policy::onnx::{Backend, Model, Runtime, Source};
+use swarm_rules::distribution::Generator;
+use swarm_rules::observe::Observation;
+use swarm_rules::{Mode, Problem, Sim};
 
 pub fn models() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
@@ -68,7 +68,7 @@ pub fn logits_match_pytorch_on_recorded_observations(runtime: &Runtime) {
 
 pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
     let fixture = fixture();
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
     let episodes = fixture["episodes"].as_array().unwrap();
@@ -88,7 +88,7 @@ pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
 }
 
 pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let problem = Problem::from_mission(&generator.mission(6, 12, 5));
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
@@ -124,7 +124,7 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
 /// tract's exp saturates instead). The logits must stay finite and inside the 10·tanh clip,
 /// so greedy decoding still picks a real node.
 pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
-    use swarm_exec::alloc::observe::{AGENT_FEATURES, TASK_FEATURES};
+    use swarm_rules::observe::{AGENT_FEATURES, TASK_FEATURES};
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
     let policy = &mut sessions[0];

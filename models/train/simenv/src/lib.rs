@@ -1,10 +1,10 @@
-//! Python bindings of swarm-exec's simulator, for training the learned policy.
+//! Python bindings of swarm-exec's simulator (`swarm-rules`), for training the learned policy.
 //!
 //! [`BatchEnv`] owns a batch of instances from the paper's distribution and steps them in
 //! lockstep: `observe()` gives, for every instance, the observation of the agent whose turn it is
 //! (exactly [`Observation::build`]'s features, so training sees what `OnnxPolicy` sees in Rust),
 //! `step(actions)` applies one choice per instance and advances each to its next decision. The
-//! rules live in `swarm_exec::alloc::sim` only; nothing here re-implements them.
+//! rules live in `swarm_rules::sim` only; nothing here re-implements them.
 //!
 //! Every instance of one batch has the same fleet size n and task count m (drawn per `reset`),
 //! so the arrays need no padding: instances whose run is over have `valid = False`, zero
@@ -18,12 +18,12 @@ use pyo3::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use self_cell::self_cell;
-use swarm_exec::alloc::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_FEATURES};
-use swarm_exec::alloc::{AgentId, Choice, Mode, Problem, Sim, TaskId};
-use swarm_exec::bench::{instance_seed, paper_table, Scenario};
-use swarm_exec::policy::greedy::Greedy;
-use swarm_exec::policy::search::{rollout, search, SearchConfig};
-use swarm_exec::policy::Policy;
+use swarm_rules::observe::{Observation, AGENT_FEATURES, FEATURE_VERSION, TASK_FEATURES};
+use swarm_rules::{AgentId, Choice, Mode, Problem, Sim, TaskId};
+use swarm_rules::distribution::{instance_seed, Generator};
+use swarm_rules::greedy::Greedy;
+use swarm_rules::search::{rollout, search, SearchConfig};
+use swarm_rules::Policy;
 
 type SimOf<'a> = Sim<'a>;
 
@@ -121,7 +121,7 @@ impl BatchEnv {
 
     /// Instances with n agents and m tasks from the paper's generator, one per mission seed.
     fn reset_missions(&mut self, n: usize, m: usize, seeds: Vec<u64>) {
-        let generator = paper_table().generator;
+        let generator = Generator::PAPER;
         self.n = n;
         self.m = m;
         self.batch = seeds.len();
@@ -296,8 +296,7 @@ impl BatchEnv {
 /// (so Python can evaluate on exactly the benchmark's instances).
 #[pyfunction]
 fn bench_seeds(n: usize, m: usize, instances: usize, seed: u64) -> Vec<u64> {
-    let scenario = Scenario { name: String::new(), agents: n, tasks: m, trained: false, results: Default::default() };
-    (0..instances).map(|i| instance_seed(seed, &scenario, i)).collect()
+    (0..instances).map(|i| instance_seed(seed, n, m, i)).collect()
 }
 
 #[pymodule]

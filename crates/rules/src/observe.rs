@@ -3,7 +3,7 @@
 //! Layout version [`FEATURE_VERSION`]; with m tasks and n agents, relative to the ego agent a:
 //! - `tasks`: (m + 1) rows of [`TASK_FEATURES`], row-major, the depot first:
 //!   depot `(dx, dy, 0, 0, 0, 0)`, task k `(dx, dy, c_k, w_k, c_k − g_k, s_k)`, where s_k is the
-//!   estimated start of open task k if a went there now, minus now ([`crate::alloc::estimate`],
+//!   estimated start of open task k if a went there now, minus now ([`crate::estimate`],
 //!   the greedy heuristic's estimate), capped at [`START_CAP`] and [`START_CAP`] when too few
 //!   agents can still come; 0 for a closed task;
 //! - `agents`: n rows of [`AGENT_FEATURES`], in agent order: `(dx, dy, b, d, e, n)` where b is the
@@ -23,12 +23,11 @@
 //! s_k is not in the paper (layout 3; layout 2 had the paper's five task features): it hands the
 //! network the quantity the greedy heuristic ranks tasks by, which attention over positions and
 //! times alone has to rebuild.
-use super::estimate::{Others, INCOMPLETE_PENALTY};
-use super::fill::FillGuard;
-use super::problem::{Metres, Seconds, TaskId, TaskSpec};
-use super::sim::{AgentState, Sim};
-use crate::alloc::AgentId;
-use swarm_geo::Enu;
+use crate::estimate::{Others, INCOMPLETE_PENALTY};
+use crate::fill::FillGuard;
+use crate::problem::{Seconds, TaskId};
+use crate::sim::{AgentState, Sim};
+use crate::AgentId;
 
 pub const FEATURE_VERSION: u32 = 3;
 pub const TASK_FEATURES: usize = 6;
@@ -36,30 +35,6 @@ pub const TASK_FEATURES: usize = 6;
 /// agents can reach.
 pub const START_CAP: f32 = 4.0;
 pub const AGENT_FEATURES: usize = 6;
-
-/// The length and time scales that normalise a mission.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Scale {
-    pub length: Metres,
-    pub time: Seconds,
-}
-
-impl Scale {
-    /// Extent: the larger side of the bounding box of depot and tasks (1 m if they coincide).
-    pub fn of(depot: Enu, tasks: &[TaskSpec], speed: f64) -> Scale {
-        let points = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos));
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-        for p in points {
-            x0 = x0.min(p.east());
-            x1 = x1.max(p.east());
-            y0 = y0.min(p.north());
-            y1 = y1.max(p.north());
-        }
-        let extent = (x1 - x0).max(y1 - y0);
-        let length = if extent > 0.0 { extent } else { 1.0 };
-        Scale { length, time: length / speed }
-    }
-}
 
 /// One agent's observation; buffers are reused between calls.
 #[derive(Debug, Clone, Default)]
@@ -134,7 +109,8 @@ impl Observation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::{Choice, Mode, Problem};
+    use crate::{Choice, Mode, Problem, Scale, TaskSpec};
+    use swarm_geo::Enu;
 
     #[test]
     fn features_follow_the_documented_layout_and_scales() {

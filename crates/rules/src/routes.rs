@@ -5,8 +5,8 @@
 //! A task with fixed routes starts when every agent whose route holds it has arrived, so the
 //! routes are evaluated on a copy of the problem whose requirements are the route counts (never
 //! below c_k: an understaffed task simply never starts, and the simulator reports the deadlock).
-use super::Policy;
-use crate::alloc::{AgentId, Choice, Problem, Sim, TaskId};
+use crate::Policy;
+use crate::{AgentId, Choice, Problem, Sim, TaskId};
 use serde::Deserialize;
 use std::collections::HashMap;
 
@@ -67,7 +67,7 @@ impl Routes {
             .tasks
             .iter()
             .zip(counts)
-            .map(|(t, n)| crate::alloc::TaskSpec { requirement: t.requirement.max(n), ..t.clone() })
+            .map(|(t, n)| crate::TaskSpec { requirement: t.requirement.max(n), ..t.clone() })
             .collect();
         Problem::new(problem.depot, tasks, problem.agents, problem.speed, None).with_timeout(problem.timeout)
     }
@@ -91,7 +91,7 @@ impl Policy for FollowRoutes<'_> {
     }
 }
 
-/// Follows a plan's routes (each agent's whole route, as [`crate::alloc::Outcome`] has them) from
+/// Follows a plan's routes (each agent's whole route, as [`crate::Outcome`] has them) from
 /// any state of the run the plan was made for: an agent goes to the next task of its route after
 /// those in its route so far, home where its route ends. Where that task is no longer open (the
 /// live state went another way), `otherwise` decides.
@@ -120,13 +120,13 @@ impl<P: Policy> Policy for FollowPlan<'_, P> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::Mode;
-    use crate::bench::paper_table;
-    use crate::policy::greedy::Greedy;
+    use crate::distribution::Generator;
+    use crate::greedy::Greedy;
+    use crate::Mode;
 
     #[test]
     fn following_a_plan_from_its_start_or_midway_gives_the_plan() {
-        let problem = Problem::from_mission(&paper_table().generator.mission(10, 30, 4));
+        let problem = Problem::from_mission(&Generator::PAPER.mission(10, 30, 4));
         let start = Sim::new(&problem, Mode::Independent);
         let plan = start.clone().run(&mut Greedy::new()).unwrap();
         let again = start.clone().run(&mut FollowPlan::new(&plan.routes, Greedy::new())).unwrap();

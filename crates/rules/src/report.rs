@@ -1,6 +1,6 @@
 //! The run report: what `plan --json`, `evaluate --json` and the executor write.
-use super::problem::Seconds;
-use super::sim::Outcome;
+use crate::problem::Seconds;
+use crate::sim::Outcome;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,7 +9,7 @@
 //!   agent can come from where and when it will next be free: now for agents free at this
 //!   instant, the end of its task for a working agent, the expected end of its task for an agent
 //!   flying to or waiting at a task (plus a penalty when that coalition is not complete yet).
-use super::{AgentId, AgentState, Seconds, Sim, TaskId};
+use crate::{AgentId, AgentState, Seconds, Sim, TaskId};
 
 /// The penalty for coming from an incomplete coalition, in crossing times (the greedy heuristic's
 /// default weight).

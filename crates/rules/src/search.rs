@@ -7,8 +7,8 @@
 //! when the makespan is no worse; now and then it restarts from a fresh random bias. Threads
 //! start from the unbiased greedy plan, so search is never worse than greedy. The result is
 //! the bias of the best plan, and [`Greedy::with_bias`] replays it decision by decision.
-use super::greedy::Greedy;
-use crate::alloc::{Outcome, Sim};
+use crate::greedy::Greedy;
+use crate::{Outcome, Sim};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};

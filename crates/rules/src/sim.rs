@@ -32,12 +32,13 @@
 //! methods return those produced since the last call (see [`Sim::take_events`]), so the
 //! executor, its timeline and its journal consume events instead of diffing states. Offline runs
 //! record nothing (the planners' hot path).
-use super::problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId};
+use crate::problem::{AgentId, Choice, Metres, Problem, Seconds, TaskId};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
 
-/// Who decides where a free agent goes next: the interface of every planner's policy
-/// (`crate::policy`), and what [`Sim::run`] runs.
+/// Who decides where a free agent goes next: the interface of every planner's policy (greedy,
+/// the search's replay, routes here; the learned policy in `swarm-learned`), and what
+/// [`Sim::run`] runs.
 pub trait Policy {
     /// The choice of `agent`, whose turn it is in `sim`. Must pick an open task or the depot.
     fn decide(&mut self, sim: &Sim<'_>, agent: AgentId) -> Choice;
@@ -850,7 +851,7 @@ mod tests {
     //! Each rule on a small instance whose answer is worked out by hand (speed 1 m/s, so
     //! distances are seconds).
     use super::*;
-    use crate::alloc::TaskSpec;
+    use crate::TaskSpec;
     use swarm_geo::Enu;
 
     fn task(x: f64, y: f64, requirement: usize, duration: f64) -> TaskSpec {
@@ -1193,10 +1194,10 @@ mod tests {
         // Visits: B (0), A's first run (0, 0), A again: agent 0 waits 6 → 13, agent 2 none.
         close(out.average_waiting_time, 7.0 / 5.0);
         assert_eq!((predicted.makespan, predicted.tasks.clone()), (out.makespan, out.tasks.clone()));
-        let report = super::super::report::Report::new(
+        let report = crate::report::Report::new(
             &out,
             &["a".into(), "b".into()],
-            super::super::report::RunInfo { policy: "script".into(), mode: "ia".into(), seed: 0, plan_time_ms: 0.0 },
+            crate::report::RunInfo { policy: "script".into(), mode: "ia".into(), seed: 0, plan_time_ms: 0.0 },
         );
         assert_eq!((report.tasks[0].members.clone(), report.interruptions), (vec![0, 2], 1));
     }

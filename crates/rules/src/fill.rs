@@ -8,9 +8,9 @@
 //! coalition's members to the pool once it is done. A choice is allowed when that succeeds.
 //!
 //! Both the greedy heuristic and the learned policy's observation mask use it.
-use super::problem::TaskId;
-use super::sim::{AgentState, Mode, Sim};
-use super::AgentId;
+use crate::problem::TaskId;
+use crate::sim::{AgentState, Mode, Sim};
+use crate::AgentId;
 
 #[derive(Debug, Clone, Default)]
 pub struct FillGuard {
@@ -129,7 +129,7 @@ impl FillGuard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::alloc::{Choice, Problem, TaskSpec};
+    use crate::{Choice, Problem, TaskSpec};
     use swarm_geo::Enu;
 
     fn task(x: f64, requirement: usize) -> TaskSpec {

@@ -2,7 +2,6 @@
 //! requirement and a duration, straight-line travel at one speed.
 //!
 //! Node indices follow the paper: node 0 is the depot, node `k + 1` is task `k`.
-use super::observe::Scale;
 use swarm_geo::Enu;
 use swarm_mission::Mission;
 
@@ -140,5 +139,32 @@ impl Problem {
             self.tasks.iter().enumerate().map(|(k, t)| 2.0 * self.travel(0, k + 1) + t.duration).fold(0.0, f64::max);
         let work: f64 = self.tasks.iter().map(|t| t.requirement as f64 * t.duration).sum::<f64>() / self.agents as f64;
         trip.max(work)
+    }
+}
+
+/// The mission's length and time scales: its extent and the time to cross it. The greedy
+/// heuristic and the search express their penalties in crossing times, and the learned policy's
+/// observation ([`crate::observe`]) divides lengths and times by them, so a paper instance (unit
+/// square, 0.2 m/s) and a 500 m site at 5 m/s look alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scale {
+    pub length: Metres,
+    pub time: Seconds,
+}
+
+impl Scale {
+    /// Extent: the larger side of the bounding box of depot and tasks (1 m if they coincide).
+    pub fn of(depot: Enu, tasks: &[TaskSpec], speed: f64) -> Scale {
+        let points = std::iter::once(depot).chain(tasks.iter().map(|t| t.pos));
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in points {
+            x0 = x0.min(p.east());
+            x1 = x1.max(p.east());
+            y0 = y0.min(p.north());
+            y1 = y1.max(p.north());
+        }
+        let extent = (x1 - x0).max(y1 - y0);
+        let length = if extent > 0.0 { extent } else { 1.0 };
+        Scale { length, time: length / speed }
     }
 }

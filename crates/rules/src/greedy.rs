@@ -1,7 +1,7 @@
 //! The coalition-aware greedy heuristic.
 //!
 //! For the deciding agent, every open task k gets an *estimated start time*
-//! ([`crate::alloc::estimate`]): the latest of its own arrival, the committed agents' arrivals,
+//! ([`crate::estimate`]): the latest of its own arrival, the committed agents' arrivals,
 //! and the arrival of the (c_k − g_k − 1)-th earliest other agent that can still come.
 //!
 //! The score is that start time plus small terms for the agent's own travel and wait and a
@@ -13,10 +13,10 @@
 //!   and would start its best task no later without it.
 //!
 //! `bias` adds a per-task offset (seconds) to the scores: the search planner perturbs it.
-use super::Policy;
-use crate::alloc::estimate::{committed_arrival, Others, INCOMPLETE_PENALTY};
-use crate::alloc::fill::FillGuard;
-use crate::alloc::{AgentId, Choice, Seconds, Sim, TaskId};
+use crate::estimate::{committed_arrival, Others, INCOMPLETE_PENALTY};
+use crate::fill::FillGuard;
+use crate::Policy;
+use crate::{AgentId, Choice, Seconds, Sim, TaskId};
 
 /// Weights of the score terms (dimensionless, multiplying seconds) and the penalty for agents
 /// whose coalition is not complete, as a fraction of the mission's crossing time.
