@@ -1,8 +1,16 @@
-//! swarm-exec: coalition-aware task allocation for drone swarms, and the MAVLink executor that flies it.
+//! swarm-exec: the MAVLink executor that flies coalition-aware plans on PX4 swarms, and what the
+//! `swarm-exec` binary (`src/main.rs`, `src/cli/`) needs beside it.
 //!
-//! - [`policy`]: the learned policy and the dispatch over every planner.
-//! - [`view`]: the self-contained HTML report of a plan or a flight.
+//! - [`exec`]: the flight: the allocation loop driving the live simulator from telemetry, the
+//!   planner thread, the journal, the airspace and landing, the fleet's links and procedures,
+//!   safety, the dry run on the stub, the live view's server.
+//! - [`view`]: the self-contained HTML report of a plan or a flight, and the live page.
+//! - [`bench`]: the paper's Table II, and our planners' rows beside it.
+//!
+//! What it does not own: the rules and the greedy and search planners (`swarm-rules`), the
+//! learned policy and the choice of planner (`swarm-learned`), the mission file
+//! (`swarm-mission`), PX4's protocol (`swarm-px4`), positions and geodesy (`swarm-geo`), the
+//! SITL stub (`swarm-sitl`).
 pub mod bench;
 pub mod exec;
-pub mod policy;
 pub mod view;

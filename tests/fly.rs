@@ -6,7 +6,7 @@
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
-use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_learned::{PlanOptions, Planner};
 use swarm_mission::Mission;
 use swarm_sitl::{Fault, LandedState, SitlRecord};
 
@@ -187,7 +187,7 @@ fn flies_a_fixed_plan() {
     let mission =
         swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let problem = swarm_rules::Problem::from_mission(&mission);
-    let planned = swarm_exec::policy::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
+    let planned = swarm_learned::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
     let routes = swarm_rules::routes::Routes(planned.routes.clone());
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
@@ -225,13 +225,13 @@ fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_sta
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mission = swarm_mission::load(&root.join("mission/small.json")).unwrap();
     let problem = swarm_rules::Problem::from_mission(&mission);
-    let runtime = swarm_exec::policy::onnx::Runtime::new(&swarm_exec::policy::onnx::Backend::Tract).unwrap();
-    let model = runtime.load(&swarm_exec::policy::onnx::Source::BuiltIn).unwrap();
+    let runtime = swarm_learned::onnx::Runtime::new(&swarm_learned::onnx::Backend::Tract).unwrap();
+    let model = runtime.load(&swarm_learned::onnx::Source::BuiltIn).unwrap();
     let mut opts = options(Planner::Onnx(std::sync::Arc::new(model)));
     // The sample count, not the clock, ends the plan before take-off: the executor's is this one.
     opts.planner.samples = 8;
     opts.planner.budget = Duration::from_secs(120);
-    let planned = swarm_exec::policy::plan(&problem, &opts.planner).unwrap().outcome;
+    let planned = swarm_learned::plan(&problem, &opts.planner).unwrap().outcome;
     let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();

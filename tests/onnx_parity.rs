@@ -8,8 +8,8 @@ use std::path::Path;
 use std::process::Command;
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::policy::onnx::{Backend, Runtime, Source};
-use swarm_exec::policy::{plan, PlanOptions, Planner};
+use swarm_learned::onnx::{Backend, Runtime, Source};
+use swarm_learned::{plan, PlanOptions, Planner};
 use swarm_rules::distribution::Generator;
 use swarm_rules::{Mode, Problem};
 

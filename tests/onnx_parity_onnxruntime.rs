@@ -5,7 +5,7 @@
 mod parity;
 
 use std::process::Command;
-use swarm_exec::policy::onnx::{Backend, Runtime};
+use swarm_learned::onnx::{Backend, Runtime};
 
 fn onnxruntime() -> &'static Runtime {
     let path = std::env::var_os("ORT_DYLIB_PATH")

@@ -12,8 +12,8 @@ use swarm_exec::exec::fleet::{
     install_key, Endpoint, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr,
 };
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
-use swarm_exec::policy::{PlanOptions, Planner};
 use swarm_geo::{Enu, Geodetic, LocalFrame};
+use swarm_learned::{PlanOptions, Planner};
 use swarm_mission::Mission;
 use swarm_sitl::{start, LandedState, Ports, SitlConfig, SitlHandle};
 

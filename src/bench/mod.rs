@@ -1,9 +1,9 @@
 //! The paper's benchmark: its Table II scenarios and rows (`paper-table2.json`, copied from the
 //! paper), and our runs beside them on instances of the paper's distribution
 //! (`swarm_rules::distribution`).
-use crate::policy::{plan, PlanOptions, Planner};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use swarm_learned::{plan, PlanOptions, Planner};
 use swarm_rules::distribution::{instance_seed, Generator};
 use swarm_rules::{Mode, Problem};
 
@@ -92,8 +92,8 @@ pub fn method_label(options: &PlanOptions) -> String {
         Planner::Search => format!("search {}ms ({mode})", options.budget.as_millis()),
         Planner::Onnx(model) => {
             let backend = match model.backend() {
-                crate::policy::onnx::Backend::Tract => "",
-                crate::policy::onnx::Backend::OnnxRuntime(_) => "/ort",
+                swarm_learned::onnx::Backend::Tract => "",
+                swarm_learned::onnx::Backend::OnnxRuntime(_) => "/ort",
             };
             let sampling = match (options.samples, options.with_search) {
                 (0, _) => String::new(),

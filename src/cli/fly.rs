@@ -14,7 +14,7 @@ use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
-use swarm_exec::policy::PlanOptions;
+use swarm_learned::PlanOptions;
 use swarm_rules::routes::Routes;
 use swarm_sitl::SigningKey;
 

@@ -9,8 +9,8 @@ mod report;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::Path;
 use std::process::ExitCode;
-use swarm_exec::policy::onnx::{self, Backend};
-use swarm_exec::policy::{PlanOptions, Planner};
+use swarm_learned::onnx::{self, Backend};
+use swarm_learned::{PlanOptions, Planner};
 use swarm_mission::Mission;
 use swarm_rules::Mode;
 

@@ -2,7 +2,7 @@
 use super::{input, load_mission, CliError, CliResult, PlannerArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use swarm_exec::policy::plan as plan_mission;
+use swarm_learned::plan as plan_mission;
 use swarm_mission::Mission;
 use swarm_rules::distribution::Generator;
 use swarm_rules::report::{Report, RunInfo};

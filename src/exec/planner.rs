@@ -8,9 +8,9 @@
 //! logs every change ([`Change`]), and each re-plan request carries the changes since the
 //! last one. The simulator is deterministic, so the replica is the same state.
 use super::live::{change, Change, LiveSim};
-use crate::policy::{plan, plan_from, Plan, PlanOptions};
 use std::sync::mpsc;
 use std::sync::Arc;
+use swarm_learned::{plan, plan_from, Plan, PlanOptions};
 use swarm_rules::greedy::Greedy;
 use swarm_rules::routes::FollowPlan;
 use swarm_rules::{Mode, Outcome, Problem, Sim};
@@ -136,7 +136,7 @@ fn lower_priority() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::Planner;
+    use swarm_learned::Planner;
     use swarm_rules::AgentId;
 
     /// site-a, its problem, and greedy planning options in `mode`.

@@ -9,7 +9,7 @@
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use swarm_exec::policy::onnx::{Backend, Model, Runtime, Source};
+use swarm_learned::onnx::{Backend, Model, Runtime, Source};
 use swarm_rules::distribution::Generator;
 use swarm_rules::observe::Observation;
 use swarm_rules::{Mode, Problem, Sim};
@@ -104,8 +104,8 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
         tasks.extend_from_slice(&obs.tasks);
         agents.extend_from_slice(&obs.agents);
         mask.extend_from_slice(&obs.mask);
-        let node = swarm_exec::policy::onnx::best_node(singles.last().unwrap(), &obs.mask);
-        sim.apply(agent, swarm_exec::policy::onnx::node_choice(node)).unwrap();
+        let node = swarm_learned::onnx::best_node(singles.last().unwrap(), &obs.mask);
+        sim.apply(agent, swarm_learned::onnx::node_choice(node)).unwrap();
     }
     let batched = policy.logits_batch(singles.len(), &tasks, &agents, &mask).unwrap();
     assert_ne!(singles[0], singles[4], "the states differ");
@@ -138,6 +138,6 @@ pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
     for (i, &l) in logits.iter().enumerate() {
         assert!(l == -1e9 || clipped(l), "node {i}: logit {l}");
     }
-    let node = swarm_exec::policy::onnx::best_node(&logits, &mask);
+    let node = swarm_learned::onnx::best_node(&logits, &mask);
     assert!(mask[node] < 0.5 && clipped(logits[node]), "greedy picks node {node}, logit {}", logits[node]);
 }

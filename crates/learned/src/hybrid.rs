@@ -11,8 +11,8 @@
 //! Search's greedy rollouts are about 75× cheaper than the policy's, so it polishes the end of
 //! a plan the policy began well; measured better than sampling alone and than search alone on
 //! most scenarios at 1 s (models/README.md, "Sampling with search on top").
-use super::onnx::OnnxPolicy;
-use super::sample::{replay, sample, SampleConfig};
+use crate::onnx::OnnxPolicy;
+use crate::sample::{replay, sample, SampleConfig};
 use std::time::Instant;
 use swarm_rules::search::{search, SearchConfig};
 use swarm_rules::{Outcome, Sim};

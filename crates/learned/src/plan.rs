@@ -1,15 +1,8 @@
-//! The learned policy, and the one dispatch over every planner.
-//!
-//! The rules' planners (greedy, search, routes) live in `swarm_rules`; this module adds the
-//! learned policy and [`plan`], which runs whichever [`Planner`] is chosen.
-//!
-//! - [`onnx`]: the learned attention policy (`models/dcmrta.onnx`) through `ort`.
-//! - [`sample`]: many rollouts drawn from the learned policy, the best kept (`--samples`).
-//! - [`hybrid`]: sampling with search on top (`--samples K --with-search`).
-pub mod hybrid;
-pub mod onnx;
-pub mod sample;
-
+//! The one dispatch over every planner: [`Planner`] names one (as `--policy` does), [`plan`]
+//! and [`plan_from`] run it. It lives here because this is the one crate that sees them all:
+//! greedy and search from `swarm_rules`, the learned policy from [`crate::onnx`],
+//! [`crate::sample`] and [`crate::hybrid`].
+use crate::{hybrid, onnx, sample};
 use swarm_rules::{greedy, search};
 
 /// A planner: how `plan`, `bench` and the executor get a schedule.

@@ -12,7 +12,7 @@
 //! Threads each own a model session and a share of the samples, and all stop at the budget. The
 //! first rollout of thread 0 decodes greedily (argmax) and always runs to the end, so sampling is
 //! never worse than greedy decoding and always returns a plan.
-use super::onnx::{best_node, node_choice, OnnxPolicy};
+use crate::onnx::{best_node, node_choice, OnnxPolicy};
 use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -1,5 +1,5 @@
-//! The learned policy: the DCMRTA paper's attention network, trained by `models/train/` on this
-//! crate's simulator and exported to ONNX (`models/dcmrta.onnx`, model card `models/dcmrta.json`).
+//! The learned policy: the DCMRTA paper's attention network, trained by `models/train/` on
+//! `swarm-rules`' simulator and exported to ONNX (`models/dcmrta.onnx`, model card `models/dcmrta.json`).
 //!
 //! - [`Runtime`]: ort on one [`Backend`]. ort holds one API table and one environment per
 //!   process (`ort::set_api`, `EnvironmentBuilder::build`), so a program makes one runtime at
@@ -16,7 +16,7 @@
 //! - [`OnnxPolicy`]: one session. It builds the deciding agent's [`Observation`], runs the
 //!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
 //!   [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
-//!   [`super::sample`], uses it).
+//!   [`crate::sample`], uses it).
 use anyhow::{anyhow, bail, Context};
 use ort::environment::Environment;
 use ort::session::builder::GraphOptimizationLevel;
@@ -30,8 +30,8 @@ use swarm_rules::{AgentId, Choice, Outcome, Sim, TaskId};
 
 /// The model built into this binary (`--policy onnx`): `models/dcmrta.onnx` and its card as they
 /// were at build time, so the default needs no file beside the binary.
-const BUILT_IN: &[u8] = include_bytes!("../../models/dcmrta.onnx");
-const BUILT_IN_CARD: &str = include_str!("../../models/dcmrta.json");
+const BUILT_IN: &[u8] = include_bytes!("../../../models/dcmrta.onnx");
+const BUILT_IN_CARD: &str = include_str!("../../../models/dcmrta.json");
 
 /// Which model to load.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -230,8 +230,8 @@ impl Runtime {
     }
 
     /// Loads a model, with one session so that a bad file is an error now. Its model card (for
-    /// a file, the file with extension `.json`, if there) must be for this crate's feature
-    /// layout, [`FEATURE_VERSION`].
+    /// a file, the file with extension `.json`, if there) must be for the feature layout that
+    /// `swarm-rules` builds, [`FEATURE_VERSION`].
     pub fn load(&self, source: &Source) -> anyhow::Result<Model> {
         let bytes = match source {
             Source::BuiltIn => {
