@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """The results table of docs/results.md (markdown) from `swarm-exec bench --json` outputs, beside the
-paper's Table II rows (src/bench/paper-table2.json): python3 benches/table.py FILE.json ..."""
+paper's Table II rows (crates/bench/src/paper-table2.json): python3 benches/table.py FILE.json ..."""
 import json
 import sys
 from pathlib import Path
 
-paper = json.loads((Path(__file__).resolve().parent.parent / "src/bench/paper-table2.json").read_text())
+paper = json.loads((Path(__file__).resolve().parent.parent / "crates/bench/src/paper-table2.json").read_text())
 ours = {}
 for path in sys.argv[1:]:
     for row in json.loads(Path(path).read_text()):

@@ -5,12 +5,10 @@
 //!   planner thread, the journal, the airspace and landing, the fleet's links and procedures,
 //!   safety, the dry run on the stub, the live view's server.
 //! - [`view`]: the self-contained HTML report of a plan or a flight, and the live page.
-//! - [`bench`]: the paper's Table II, and our planners' rows beside it.
 //!
 //! What it does not own: the rules and the greedy and search planners (`swarm-rules`), the
-//! learned policy and the choice of planner (`swarm-learned`), the mission file
-//! (`swarm-mission`), PX4's protocol (`swarm-px4`), positions and geodesy (`swarm-geo`), the
-//! SITL stub (`swarm-sitl`).
-pub mod bench;
+//! learned policy and the choice of planner (`swarm-learned`), the paper's benchmark
+//! (`swarm-bench`), the mission file (`swarm-mission`), PX4's protocol (`swarm-px4`), positions
+//! and geodesy (`swarm-geo`), the SITL stub (`swarm-sitl`).
 pub mod exec;
 pub mod view;

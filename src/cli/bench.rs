@@ -2,7 +2,7 @@
 use super::{input, CliError, CliResult, PlannerArgs};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
-use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row, Scenario};
+use swarm_bench::{paper_best, paper_table, run_scenario, Row, Scenario};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {

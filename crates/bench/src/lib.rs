@@ -1,6 +1,14 @@
-//! The paper's benchmark: its Table II scenarios and rows (`paper-table2.json`, copied from the
-//! paper), and our runs beside them on instances of the paper's distribution
-//! (`swarm_rules::distribution`).
+//! swarm-bench: the paper's benchmark, and our planners' rows beside it.
+//!
+//! What it owns: the paper's Table II, its scenarios (fleet and task counts) and its published
+//! rows (`paper-table2.json`, copied from the paper, embedded); [`run_scenario`], which plans
+//! each instance of a scenario with one planner and sums it up as a [`Row`] (mean and spread of
+//! the makespan and the waiting time, plan times, each instance's makespan for paired
+//! comparisons); the labels that name a row's method; the paper's best row per scenario.
+//!
+//! What it does not own: the instances (drawn from the paper's distribution,
+//! `swarm_rules::distribution`, so training and the tests see the same ones), the planners
+//! (`swarm-learned`'s dispatch) and the printing (`swarm-exec bench`).
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use swarm_learned::{plan, PlanOptions, Planner};
@@ -164,4 +172,23 @@ pub fn run_scenario(
         vs_paper_best: paper_best(scenario).map(|(_, best)| makespan / best - 1.0),
         makespans: per_instance,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_table_has_table_two_with_a_best_row_per_scenario() {
+        let table = paper_table();
+        let names: Vec<&str> = table.scenarios.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["n10-m20", "n10-m50", "n20-m50", "n10-m100", "n20-m100", "n30-m100", "n40-m100", "n40-m200"]
+        );
+        for scenario in &table.scenarios {
+            assert_eq!(scenario.name, format!("n{}-m{}", scenario.agents, scenario.tasks));
+            assert!(paper_best(scenario).is_some(), "{}", scenario.name);
+        }
+    }
 }
