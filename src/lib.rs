@@ -1,12 +1,14 @@
-//! swarm-exec: coalition-aware task allocation for drone swarms, and the MAVLink executor that flies it.
+//! swarm-exec: the MAVLink executor that flies coalition-aware plans on PX4 swarms, and what the
+//! `swarm-exec` binary (`src/main.rs`, `src/cli/`) needs beside it.
 //!
-//! - [`mission`]: the mission file (format, validation; positions and geodesy are `swarm_geo`'s).
-//! - [`alloc`]: the rules of the allocation problem: the event-driven simulator, observations, metrics.
-//! - [`policy`]: who picks the next task: greedy heuristic, search.
-//! - [`view`]: the self-contained HTML report of a plan or a flight.
-pub mod alloc;
-pub mod bench;
+//! - [`exec`]: the flight: the allocation loop driving the live simulator from telemetry, the
+//!   planner thread, the journal, the airspace and landing, the fleet's links and procedures,
+//!   safety, the dry run on the stub, the live view's server.
+//! - [`view`]: the self-contained HTML report of a plan or a flight, and the live page.
+//!
+//! What it does not own: the rules and the greedy and search planners (`swarm-rules`), the
+//! learned policy and the choice of planner (`swarm-learned`), the paper's benchmark
+//! (`swarm-bench`), the mission file (`swarm-mission`), PX4's protocol (`swarm-px4`), positions
+//! and geodesy (`swarm-geo`), the SITL stub (`swarm-sitl`).
 pub mod exec;
-pub mod mission;
-pub mod policy;
 pub mod view;

@@ -2,7 +2,7 @@
 use super::{input, CliError, CliResult, PlannerArgs};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
-use swarm_exec::bench::{paper_best, paper_table, run_scenario, Row, Scenario};
+use swarm_bench::{paper_best, paper_table, run_scenario, Row, Scenario};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -34,7 +34,7 @@ pub fn bench(args: BenchArgs) -> CliResult {
     let mut rows: Vec<Row> = Vec::new();
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
-        let row = run_scenario(&table, scenario, args.instances, args.planner.seed, &options, || bar.inc(1));
+        let row = run_scenario(scenario, args.instances, args.planner.seed, &options, || bar.inc(1));
         rows.push(row.map_err(CliError::Failed)?);
     }
     bar.finish_and_clear();

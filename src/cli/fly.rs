@@ -14,8 +14,8 @@ use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
-use swarm_exec::policy::routes::Routes;
-use swarm_exec::policy::PlanOptions;
+use swarm_learned::PlanOptions;
+use swarm_rules::routes::Routes;
 use swarm_sitl::SigningKey;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -173,7 +173,7 @@ impl Target {
 /// The fleet of real vehicles (or PX4 SITL) the flags describe.
 fn fleet_config(
     args: &FlyArgs,
-    mission: &swarm_exec::mission::Mission,
+    mission: &swarm_mission::Mission,
     speedup: f64,
     lost_after_s: f64,
     signing_key: Option<SigningKey>,

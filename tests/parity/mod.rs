@@ -9,10 +9,10 @@
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use swarm_exec::alloc::observe::Observation;
-use swarm_exec::alloc::{Mode, Problem, Sim};
-use swarm_exec::bench::paper_table;
-use swarm_exec::policy::onnx::{Backend, Model, Runtime, Source};
+use swarm_learned::onnx::{Backend, Model, Runtime, Source};
+use swarm_rules::distribution::Generator;
+use swarm_rules::observe::Observation;
+use swarm_rules::{Mode, Problem, Sim};
 
 pub fn models() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
@@ -68,7 +68,7 @@ pub fn logits_match_pytorch_on_recorded_observations(runtime: &Runtime) {
 
 pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
     let fixture = fixture();
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
     let episodes = fixture["episodes"].as_array().unwrap();
@@ -88,7 +88,7 @@ pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
 }
 
 pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
-    let generator = paper_table().generator;
+    let generator = Generator::PAPER;
     let problem = Problem::from_mission(&generator.mission(6, 12, 5));
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
@@ -104,8 +104,8 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
         tasks.extend_from_slice(&obs.tasks);
         agents.extend_from_slice(&obs.agents);
         mask.extend_from_slice(&obs.mask);
-        let node = swarm_exec::policy::onnx::best_node(singles.last().unwrap(), &obs.mask);
-        sim.apply(agent, swarm_exec::policy::onnx::node_choice(node)).unwrap();
+        let node = swarm_learned::onnx::best_node(singles.last().unwrap(), &obs.mask);
+        sim.apply(agent, swarm_learned::onnx::node_choice(node)).unwrap();
     }
     let batched = policy.logits_batch(singles.len(), &tasks, &agents, &mask).unwrap();
     assert_ne!(singles[0], singles[4], "the states differ");
@@ -124,7 +124,7 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
 /// tract's exp saturates instead). The logits must stay finite and inside the 10·tanh clip,
 /// so greedy decoding still picks a real node.
 pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
-    use swarm_exec::alloc::observe::{AGENT_FEATURES, TASK_FEATURES};
+    use swarm_rules::observe::{AGENT_FEATURES, TASK_FEATURES};
     let model = committed(runtime);
     let mut sessions = model.sessions(1).unwrap();
     let policy = &mut sessions[0];
@@ -138,6 +138,6 @@ pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
     for (i, &l) in logits.iter().enumerate() {
         assert!(l == -1e9 || clipped(l), "node {i}: logit {l}");
     }
-    let node = swarm_exec::policy::onnx::best_node(&logits, &mask);
+    let node = swarm_learned::onnx::best_node(&logits, &mask);
     assert!(mask[node] < 0.5 && clipped(logits[node]), "greedy picks node {node}, logit {}", logits[node]);
 }
