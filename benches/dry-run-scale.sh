@@ -21,7 +21,7 @@ TMP=$(mktemp -d)
 SIM=
 trap '[ -n "$SIM" ] && kill "$SIM" 2>/dev/null; rm -f "$TMP/record.json"; echo "logs: $TMP" >&2' EXIT
 {
-    echo "# $(date -u +%F) $(git rev-parse --short HEAD) ($B, $(nproc) cores)"
+    echo "# $(date -u +%F) $(git describe --always --dirty) ($B, $(nproc) cores)"
     echo "mission vehicles networks speedup run executed_s simulated_s ratio holds hold_s max_hold_s min_separation_m highest_m max_setpoint_gap_ms tasks_done exec_cpu_s stub_cpu_s wall_s"
     for run in $(seq "$RUNS"); do
         /usr/bin/time -f "%U %S %e" -o "$TMP/sim.time" $B sim --vehicles "$N" --vehicles-per-network "$PER" \
