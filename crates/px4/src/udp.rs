@@ -46,7 +46,8 @@ mod tests {
     #[tokio::test]
     async fn buffers_are_raised_above_the_default() {
         let socket = bind("127.0.0.1:0".parse().unwrap(), 1).await.unwrap();
-        let default = socket2::SockRef::from(&std::net::UdpSocket::bind("127.0.0.1:0").unwrap()).recv_buffer_size().unwrap();
+        let default =
+            socket2::SockRef::from(&std::net::UdpSocket::bind("127.0.0.1:0").unwrap()).recv_buffer_size().unwrap();
         let granted = socket2::SockRef::from(&socket).recv_buffer_size().unwrap();
         let cap = std::fs::read_to_string("/proc/sys/net/core/rmem_max").map_or(0, |s| s.trim().parse().unwrap_or(0));
         if cap > default {

@@ -113,7 +113,10 @@ pub(crate) struct Bound {
 }
 
 /// One socket per endpoint of each network, whose `vehicles_per_network` vehicles it may carry.
-pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>], vehicles_per_network: usize) -> Result<Bound, FleetError> {
+pub(crate) async fn bind_endpoints(
+    networks: &[Vec<Endpoint>],
+    vehicles_per_network: usize,
+) -> Result<Bound, FleetError> {
     let mut sockets = Vec::new();
     let mut of = Vec::new();
     let mut remotes = Vec::new();
@@ -130,8 +133,9 @@ pub(crate) async fn bind_endpoints(networks: &[Vec<Endpoint>], vehicles_per_netw
                 SocketAddr::new(unspecified, 0)
             }
         };
-        let socket =
-            udp::bind(listen, vehicles_per_network).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
+        let socket = udp::bind(listen, vehicles_per_network)
+            .await
+            .map_err(|source| FleetError::Bind { addr: listen, source })?;
         tracing::debug!(%listen, %network, "listening");
         sockets.push(socket);
         of.push(network);
