@@ -32,6 +32,11 @@
 //! time since start. Every vehicle reports the speedup as the read-only parameter
 //! `SIM_SPEEDUP` ([`params`]).
 //!
+//! A received message is handled at the sim time its socket's receiver read it, also when the
+//! world loop runs late on a busy machine: the loop then steps up to each message's time before
+//! handling it. A receiver that itself runs late stamps late: on an overloaded machine that is
+//! what a vehicle's offboard-loss failsafe sees.
+//!
 //! ## Frames
 //! Internally everything is ENU metres in one frame centred on the depot ([`SitlConfig::origin`],
 //! ground at `up = 0`), converted to geodetic with PX4's own map projection (`swarm_geo::MapProjection`). Vehicles
