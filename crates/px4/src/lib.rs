@@ -18,9 +18,9 @@
 //! - [`lock`]: a poison-tolerant `Mutex` lock, the one both sides use for plain data.
 //!
 //! Not here: what either side does with the protocol. Routing, retries and the flight
-//! procedures are the executor's; PX4's behaviour (arming, mode rules, failsafes,
-//! physics, telemetry streams) is the stub's. Nothing here does I/O but the key file and binding a socket, and
-//! nothing holds state but the [`Clock`]'s start.
+//! procedures are the executor's; PX4's behaviour (arming, mode rules, failsafes, physics,
+//! telemetry streams) is the stub's. Nothing here does I/O but the key file and binding a
+//! socket, and nothing holds state but the [`Clock`]'s start.
 //!
 //! Where PX4's documentation and its source disagree, the source is followed; the items cite
 //! the files.

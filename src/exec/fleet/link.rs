@@ -112,7 +112,8 @@ pub(crate) struct Bound {
     pub remotes: Vec<Route>,
 }
 
-/// One socket per endpoint of each network, whose `vehicles_per_network` vehicles it may carry.
+/// One socket per endpoint of each network; a network's `vehicles_per_network` vehicles are
+/// shared among its sockets (for the buffer's warning).
 pub(crate) async fn bind_endpoints(
     networks: &[Vec<Endpoint>],
     vehicles_per_network: usize,
@@ -120,8 +121,11 @@ pub(crate) async fn bind_endpoints(
     let mut sockets = Vec::new();
     let mut of = Vec::new();
     let mut remotes = Vec::new();
-    let endpoints = networks.iter().enumerate().flat_map(|(k, e)| e.iter().map(move |e| (NetworkId(k), e)));
-    for (network, endpoint) in endpoints {
+    let endpoints = networks.iter().enumerate().flat_map(|(k, e)| {
+        let per_socket = vehicles_per_network.div_ceil(e.len().max(1));
+        e.iter().map(move |e| (NetworkId(k), e, per_socket))
+    });
+    for (network, endpoint, per_socket) in endpoints {
         let listen = match *endpoint {
             Endpoint::Udp { listen } => listen,
             Endpoint::UdpOut { remote } => {
@@ -133,9 +137,7 @@ pub(crate) async fn bind_endpoints(
                 SocketAddr::new(unspecified, 0)
             }
         };
-        let socket = udp::bind(listen, vehicles_per_network)
-            .await
-            .map_err(|source| FleetError::Bind { addr: listen, source })?;
+        let socket = udp::bind(listen, per_socket).await.map_err(|source| FleetError::Bind { addr: listen, source })?;
         tracing::debug!(%listen, %network, "listening");
         sockets.push(socket);
         of.push(network);
