@@ -49,7 +49,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use swarm_geo::Enu;
-use swarm_learned::onnx::Model;
+use swarm_learned::onnx::{Model, Shapes};
 use swarm_learned::{Plan, PlanOptions, Planner};
 use swarm_mission::Mission;
 use swarm_rules::greedy::Greedy;
@@ -339,7 +339,7 @@ struct Loop<'m> {
 
 /// The learned policy's own (greedy-decoded) choice for `agent` in `sim`.
 fn learned_choice(model: &Model, sim: &Sim<'_>, agent: AgentId) -> Result<Choice, ExecError> {
-    let mut sessions = model.sessions(1).map_err(|e| ExecError::Learned(format!("{e:#}")))?;
+    let mut sessions = model.sessions(1, Shapes::Fixed).map_err(|e| ExecError::Learned(format!("{e:#}")))?;
     sessions[0].choose(sim, agent).map_err(|e| ExecError::Learned(format!("{e:#}")))
 }
 

@@ -2,14 +2,14 @@
 //! export (`models/dcmrta.fixture.json`, written by `models/train/export.py`); shared by the
 //! backends' test files (`onnx_parity.rs`: tract, `onnx_parity_onnxruntime.rs`: ONNX Runtime):
 //! - logits on recorded observations agree within the fixture's tolerance, masked entries are
-//!   masked, and the greedy choice is the same;
+//!   masked, and the greedy choice is the same, in sessions of both [`Shapes`];
 //! - a batch of observations gives each one's own logits;
 //! - whole greedy-decoded episodes give PyTorch's makespan exactly (same decisions all the way);
 //! - wild observations (features of ±10⁴) still give finite, clipped logits.
 #![allow(dead_code)] // each test binary uses its own subset
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use swarm_learned::onnx::{Backend, Model, Runtime, Source};
+use swarm_learned::onnx::{Backend, Model, Runtime, Shapes, Source};
 use swarm_rules::distribution::Generator;
 use swarm_rules::observe::Observation;
 use swarm_rules::{Mode, Problem, Sim};
@@ -46,23 +46,25 @@ pub fn logits_match_pytorch_on_recorded_observations(runtime: &Runtime) {
     let tolerance = fixture["tolerance"].as_f64().unwrap() as f32;
     // The model built into the binary is the committed file as it was at build time.
     let model = runtime.load(&Source::BuiltIn).unwrap();
-    let mut sessions = model.sessions(1).unwrap();
-    let policy = &mut sessions[0];
     let cases = fixture["cases"].as_array().unwrap();
     assert!(!cases.is_empty());
-    for (c, case) in cases.iter().enumerate() {
+    for ((c, case), shapes) in cases.iter().enumerate().flat_map(|c| [(c, Shapes::Varying), (c, Shapes::Fixed)]) {
+        let mut sessions = model.sessions(1, shapes).unwrap();
+        let policy = &mut sessions[0];
         let mask = floats(&case["mask"]);
         let logits = policy.logits(&floats(&case["tasks"]), &floats(&case["agents"]), &mask).unwrap();
         let expected = case["logits"].as_array().unwrap();
-        assert_eq!(logits.len(), expected.len(), "case {c}");
+        assert_eq!(logits.len(), expected.len(), "case {c} ({shapes:?})");
         for (i, (got, want)) in logits.iter().zip(expected).enumerate() {
             match want.as_f64() {
-                None => assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} node {i}: masked entry gave {got}"),
-                Some(w) => assert!((got - w as f32).abs() <= tolerance, "case {c} node {i}: {got} vs PyTorch {w}"),
+                None => assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} ({shapes:?}) node {i}: masked entry gave {got}"),
+                Some(w) => {
+                    assert!((got - w as f32).abs() <= tolerance, "case {c} ({shapes:?}) node {i}: {got} vs PyTorch {w}")
+                }
             }
         }
         let argmax = (0..logits.len()).fold(0, |b, i| if logits[i] > logits[b] { i } else { b });
-        assert_eq!(argmax as u64, case["argmax"].as_u64().unwrap(), "case {c}");
+        assert_eq!(argmax as u64, case["argmax"].as_u64().unwrap(), "case {c} ({shapes:?})");
     }
 }
 
@@ -70,7 +72,8 @@ pub fn greedy_episodes_reproduce_pytorch_makespans(runtime: &Runtime) {
     let fixture = fixture();
     let generator = Generator::PAPER;
     let model = committed(runtime);
-    let mut sessions = model.sessions(1).unwrap();
+    // Greedy decoding as `plan` runs it: one observation at a time, a plan per mission size.
+    let mut sessions = model.sessions(1, Shapes::Fixed).unwrap();
     let episodes = fixture["episodes"].as_array().unwrap();
     assert!(!episodes.is_empty());
     for episode in episodes {
@@ -91,7 +94,7 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
     let generator = Generator::PAPER;
     let problem = Problem::from_mission(&generator.mission(6, 12, 5));
     let model = committed(runtime);
-    let mut sessions = model.sessions(1).unwrap();
+    let mut sessions = model.sessions(1, Shapes::Varying).unwrap();
     let policy = &mut sessions[0];
     // Observations of successive decisions of one run: same shapes, different states.
     let mut sim = Sim::new(&problem, Mode::Independent);
@@ -126,7 +129,7 @@ pub fn a_batch_gives_each_observation_its_own_logits(runtime: &Runtime) {
 pub fn extreme_observations_give_finite_logits(runtime: &Runtime) {
     use swarm_rules::observe::{AGENT_FEATURES, TASK_FEATURES};
     let model = committed(runtime);
-    let mut sessions = model.sessions(1).unwrap();
+    let mut sessions = model.sessions(1, Shapes::Varying).unwrap();
     let policy = &mut sessions[0];
     let (nodes, n) = (21, 10);
     // Deterministic values of both signs up to 10⁴.

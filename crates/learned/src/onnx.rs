@@ -12,7 +12,10 @@
 //! - [`Model`]: a loaded model, from a file or the one built into the binary ([`Source`]), owned
 //!   by the planner that uses it (`Planner::Onnx`). It keeps
 //!   its sessions, one per planning thread, loaded as first needed, so `plan`/`bench` load a
-//!   model once and their plan times exclude loading.
+//!   model once and their plan times exclude loading. Sessions are of two [`Shapes`]: greedy
+//!   decoding runs one observation at a time, always of the mission's size, and on tract gets a
+//!   plan specialised to that size (25–35 % faster per inference than one plan for every size,
+//!   `benches/learned.sh`); sampling runs batches of every size through one plan.
 //! - [`OnnxPolicy`]: one session. It builds the deciding agent's [`Observation`], runs the
 //!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
 //!   [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
@@ -91,6 +94,17 @@ impl std::fmt::Display for Backend {
     }
 }
 
+/// The shapes a session's inferences have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shapes {
+    /// One observation at a time of one mission (greedy decoding, a flight's decisions): on
+    /// tract a plan per input shape, optimised for it at the first inference of that shape
+    /// (≈ 50 ms; ort-tract patched for it, `vendor/ort-tract`), and kept.
+    Fixed,
+    /// Batches of any size (sampling): one plan over symbolic sizes.
+    Varying,
+}
+
 /// One session of a [`Model`]: the network, ready to run, and the observation buffers it reuses.
 pub struct OnnxPolicy {
     session: Session,
@@ -105,16 +119,17 @@ impl std::fmt::Debug for OnnxPolicy {
 
 impl OnnxPolicy {
     /// One session of the model in `bytes` (an ONNX file's contents).
-    fn open(runtime: &Runtime, bytes: &[u8]) -> anyhow::Result<OnnxPolicy> {
+    fn open(runtime: &Runtime, bytes: &[u8], shapes: Shapes) -> anyhow::Result<OnnxPolicy> {
         let onnxruntime = matches!(runtime.backend, Backend::OnnxRuntime(_));
-        let mut builder = Session::builder(&runtime.env)
-            .map_err(|e| anyhow!("{e}"))?
-            .with_optimization_level(if onnxruntime {
-                GraphOptimizationLevel::All
-            } else {
-                GraphOptimizationLevel::Level3
-            })
-            .map_err(|e| anyhow!("{e}"))?;
+        // ONNX Runtime handles every shape in one session. ort-tract (patched) reads `All` as
+        // "a plan per input shape" and `Level3` as one optimised plan over symbolic sizes.
+        let level = if onnxruntime || shapes == Shapes::Fixed {
+            GraphOptimizationLevel::All
+        } else {
+            GraphOptimizationLevel::Level3
+        };
+        let mut builder =
+            Session::builder(&runtime.env).map_err(|e| anyhow!("{e}"))?.with_optimization_level(level).map_err(|e| anyhow!("{e}"))?;
         if onnxruntime {
             // One thread per session: planners run one session per thread themselves, and this
             // network is too small to gain from splitting an inference.
@@ -186,6 +201,16 @@ impl OnnxPolicy {
         Ok(node_choice(node?))
     }
 
+    /// Runs the first decision's inference from `start` and discards it: a [`Shapes::Fixed`]
+    /// session then has its plan for the mission's size before a timed plan starts.
+    pub fn prepare(&mut self, start: &Sim<'_>) -> anyhow::Result<()> {
+        let mut sim = start.clone();
+        match sim.next_decision() {
+            Some(agent) => self.choose(&sim, agent).map(drop),
+            None => Ok(()),
+        }
+    }
+
     /// The plan from `start` by greedy decoding, every decision this policy's.
     pub fn decode(&mut self, start: &Sim<'_>) -> anyhow::Result<Outcome> {
         let mut sim = start.clone();
@@ -246,8 +271,14 @@ impl Runtime {
                 Cow::Owned(std::fs::read(path).with_context(|| format!("loading ONNX model {}", path.display()))?)
             }
         };
-        let first = OnnxPolicy::open(self, &bytes).with_context(|| format!("loading ONNX model {source}"))?;
-        Ok(Model { source: source.clone(), bytes, runtime: self.clone(), idle: Mutex::new(vec![first]) })
+        let first = OnnxPolicy::open(self, &bytes, Shapes::Varying).with_context(|| format!("loading ONNX model {source}"))?;
+        Ok(Model {
+            source: source.clone(),
+            bytes,
+            runtime: self.clone(),
+            idle: Mutex::new(vec![first]),
+            idle_fixed: Mutex::new(Vec::new()),
+        })
     }
 }
 
@@ -256,8 +287,9 @@ pub struct Model {
     source: Source,
     bytes: Cow<'static, [u8]>,
     runtime: Runtime,
-    /// Sessions not in use by a planning thread.
+    /// Sessions not in use by a planning thread: [`Shapes::Varying`] and [`Shapes::Fixed`].
     idle: Mutex<Vec<OnnxPolicy>>,
+    idle_fixed: Mutex<Vec<OnnxPolicy>>,
 }
 
 impl std::fmt::Debug for Model {
@@ -275,24 +307,34 @@ impl Model {
         &self.runtime.backend
     }
 
-    /// `count` (at least one) sessions, one per planning thread, for as long as the returned
-    /// value lives; sessions are loaded as first needed and kept for the next caller.
-    pub fn sessions(&self, count: usize) -> anyhow::Result<Sessions<'_>> {
+    fn idle(&self, shapes: Shapes) -> std::sync::MutexGuard<'_, Vec<OnnxPolicy>> {
+        let idle = match shapes {
+            Shapes::Varying => &self.idle,
+            Shapes::Fixed => &self.idle_fixed,
+        };
+        idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// `count` (at least one) sessions for `shapes`, one per planning thread, for as long as
+    /// the returned value lives; sessions are loaded as first needed and kept for the next
+    /// caller (with the plans they made).
+    pub fn sessions(&self, count: usize, shapes: Shapes) -> anyhow::Result<Sessions<'_>> {
         let mut taken = {
-            let mut idle = self.idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            let mut idle = self.idle(shapes);
             let keep = idle.len().saturating_sub(count.max(1));
             idle.split_off(keep)
         };
         while taken.len() < count.max(1) {
-            taken.push(OnnxPolicy::open(&self.runtime, &self.bytes)?);
+            taken.push(OnnxPolicy::open(&self.runtime, &self.bytes, shapes)?);
         }
-        Ok(Sessions { model: self, taken })
+        Ok(Sessions { model: self, shapes, taken })
     }
 }
 
 /// Sessions taken from a [`Model`]; they go back to it when this is dropped.
 pub struct Sessions<'m> {
     model: &'m Model,
+    shapes: Shapes,
     taken: Vec<OnnxPolicy>,
 }
 
@@ -311,8 +353,7 @@ impl std::ops::DerefMut for Sessions<'_> {
 
 impl Drop for Sessions<'_> {
     fn drop(&mut self) {
-        let mut idle = self.model.idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        idle.append(&mut self.taken);
+        self.model.idle(self.shapes).append(&mut self.taken);
     }
 }
 
@@ -373,16 +414,19 @@ mod tests {
         let err = Runtime::new(&Backend::Tract).unwrap_err().to_string();
         assert!(err.contains("one Runtime"), "{err}");
         let model = runtime.load(&Source::BuiltIn).unwrap();
-        assert_eq!(model.idle.lock().unwrap().len(), 1, "loading opens one session");
+        let idle = |shapes| model.idle(shapes).len();
+        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (1, 0), "loading opens one session");
         {
-            let three = model.sessions(3).unwrap();
+            let three = model.sessions(3, Shapes::Varying).unwrap();
             assert_eq!(three.len(), 3);
-            assert!(model.idle.lock().unwrap().is_empty(), "all taken");
+            assert_eq!(idle(Shapes::Varying), 0, "all taken");
         }
-        assert_eq!(model.idle.lock().unwrap().len(), 3, "back when dropped");
-        let two = model.sessions(2).unwrap();
-        assert_eq!((two.len(), model.idle.lock().unwrap().len()), (2, 1), "reused, none opened");
+        assert_eq!(idle(Shapes::Varying), 3, "back when dropped");
+        let two = model.sessions(2, Shapes::Varying).unwrap();
+        assert_eq!((two.len(), idle(Shapes::Varying)), (2, 1), "reused, none opened");
         drop(two);
+        drop(model.sessions(1, Shapes::Fixed).unwrap());
+        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (3, 1), "each kind to its own pool");
         let bad = runtime.load(&Source::File("Cargo.toml".into())).unwrap_err();
         assert!(format!("{bad:#}").contains("Cargo.toml"), "{bad:#}");
     }

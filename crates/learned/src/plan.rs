@@ -57,8 +57,9 @@ pub fn plan(problem: &swarm_rules::Problem, options: &PlanOptions) -> anyhow::Re
 }
 
 /// Plans from any simulator state (t = 0, or a live state through `Sim::predict`); the state's
-/// own mode is used. The learned policy's sessions (one per thread when sampling) are taken
-/// before the clock starts.
+/// own mode is used. The learned policy's sessions (one per thread when sampling) are taken,
+/// and greedy decoding's fitted to the mission's size ([`onnx::Shapes::Fixed`]), before the
+/// clock starts.
 pub fn plan_from(start: &swarm_rules::Sim<'_>, options: &PlanOptions) -> anyhow::Result<Plan> {
     let ((outcome, bias), plan_time) = match &options.planner {
         Planner::Greedy => timed(|| Ok((search::rollout(start, &mut greedy::Greedy::new()), Vec::new())))?,
@@ -73,7 +74,11 @@ pub fn plan_from(start: &swarm_rules::Sim<'_>, options: &PlanOptions) -> anyhow:
                 (_, false) => options.threads,
                 (_, true) => hybrid::sampling_threads(options.threads),
             };
-            let mut sessions = model.sessions(threads)?;
+            let shapes = if options.samples == 0 { onnx::Shapes::Fixed } else { onnx::Shapes::Varying };
+            let mut sessions = model.sessions(threads, shapes)?;
+            if shapes == onnx::Shapes::Fixed {
+                sessions[0].prepare(start)?;
+            }
             timed(|| Ok((learned(start, &mut sessions, options)?, Vec::new())))?
         }
     };
