@@ -57,7 +57,9 @@ pub fn logits_match_pytorch_on_recorded_observations(runtime: &Runtime) {
         assert_eq!(logits.len(), expected.len(), "case {c} ({shapes:?})");
         for (i, (got, want)) in logits.iter().zip(expected).enumerate() {
             match want.as_f64() {
-                None => assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} ({shapes:?}) node {i}: masked entry gave {got}"),
+                None => {
+                    assert!(mask[i] > 0.5 && *got <= -1e8, "case {c} ({shapes:?}) node {i}: masked entry gave {got}")
+                }
                 Some(w) => {
                     assert!((got - w as f32).abs() <= tolerance, "case {c} ({shapes:?}) node {i}: {got} vs PyTorch {w}")
                 }

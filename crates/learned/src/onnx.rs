@@ -128,8 +128,10 @@ impl OnnxPolicy {
         } else {
             GraphOptimizationLevel::Level3
         };
-        let mut builder =
-            Session::builder(&runtime.env).map_err(|e| anyhow!("{e}"))?.with_optimization_level(level).map_err(|e| anyhow!("{e}"))?;
+        let mut builder = Session::builder(&runtime.env)
+            .map_err(|e| anyhow!("{e}"))?
+            .with_optimization_level(level)
+            .map_err(|e| anyhow!("{e}"))?;
         if onnxruntime {
             // One thread per session: planners run one session per thread themselves, and this
             // network is too small to gain from splitting an inference.
@@ -271,7 +273,8 @@ impl Runtime {
                 Cow::Owned(std::fs::read(path).with_context(|| format!("loading ONNX model {}", path.display()))?)
             }
         };
-        let first = OnnxPolicy::open(self, &bytes, Shapes::Varying).with_context(|| format!("loading ONNX model {source}"))?;
+        let first =
+            OnnxPolicy::open(self, &bytes, Shapes::Varying).with_context(|| format!("loading ONNX model {source}"))?;
         Ok(Model {
             source: source.clone(),
             bytes,
