@@ -256,7 +256,8 @@ impl Runtime {
         &self.backend
     }
 
-    /// Loads a model, with one session so that a bad file is an error now. Its model card (for
+    /// Loads a model, with one session so that a bad file is an error now (a [`Shapes::Fixed`]
+    /// one: on tract it parses the model and leaves optimising to the first inference). Its model card (for
     /// a file, the file with extension `.json`, if there) must be for the feature layout that
     /// `swarm-rules` builds, [`FEATURE_VERSION`].
     pub fn load(&self, source: &Source) -> anyhow::Result<Model> {
@@ -274,13 +275,13 @@ impl Runtime {
             }
         };
         let first =
-            OnnxPolicy::open(self, &bytes, Shapes::Varying).with_context(|| format!("loading ONNX model {source}"))?;
+            OnnxPolicy::open(self, &bytes, Shapes::Fixed).with_context(|| format!("loading ONNX model {source}"))?;
         Ok(Model {
             source: source.clone(),
             bytes,
             runtime: self.clone(),
-            idle: Mutex::new(vec![first]),
-            idle_fixed: Mutex::new(Vec::new()),
+            idle: Mutex::new(Vec::new()),
+            idle_fixed: Mutex::new(vec![first]),
         })
     }
 }
@@ -418,7 +419,7 @@ mod tests {
         assert!(err.contains("one Runtime"), "{err}");
         let model = runtime.load(&Source::BuiltIn).unwrap();
         let idle = |shapes| model.idle(shapes).len();
-        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (1, 0), "loading opens one session");
+        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (0, 1), "loading opens one session");
         {
             let three = model.sessions(3, Shapes::Varying).unwrap();
             assert_eq!(three.len(), 3);
@@ -429,7 +430,7 @@ mod tests {
         assert_eq!((two.len(), idle(Shapes::Varying)), (2, 1), "reused, none opened");
         drop(two);
         drop(model.sessions(1, Shapes::Fixed).unwrap());
-        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (3, 1), "each kind to its own pool");
+        assert_eq!((idle(Shapes::Varying), idle(Shapes::Fixed)), (3, 1), "each kind to its own pool, none opened");
         let bad = runtime.load(&Source::File("Cargo.toml".into())).unwrap_err();
         assert!(format!("{bad:#}").contains("Cargo.toml"), "{bad:#}");
     }
