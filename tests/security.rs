@@ -8,10 +8,8 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{
-    install_key, Endpoint, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr,
-};
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport};
+use swarm_fleet::{install_key, Endpoint, Fleet, FleetConfig, Layout, NetworkId, Security, SigningSetup, VehicleAddr};
 use swarm_geo::{Enu, Geodetic, LocalFrame};
 use swarm_learned::{PlanOptions, Planner};
 use swarm_mission::Mission;

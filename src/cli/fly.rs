@@ -8,12 +8,12 @@ use std::process::ExitCode;
 use std::time::Duration;
 use swarm_exec::exec::airspace::SEPARATION;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
-use swarm_exec::exec::fleet::{Fleet, FleetConfig, Layout, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
+use swarm_fleet::{Fleet, FleetConfig, Layout, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_learned::PlanOptions;
 use swarm_rules::routes::Routes;
 use swarm_sitl::SigningKey;
@@ -118,7 +118,7 @@ pub struct FlyArgs {
     #[arg(long, default_value_t = 2.0)]
     pub lost_after_s: f64,
     /// Our MAVLink system id (1..=254, not a vehicle's); the component is 190.
-    #[arg(long, default_value_t = swarm_exec::exec::fleet::DEFAULT_SYSTEM_ID)]
+    #[arg(long, default_value_t = swarm_fleet::DEFAULT_SYSTEM_ID)]
     pub system_id: u8,
     /// MAVLink 2 signing with the key in FILE (64 hex characters or 32 raw bytes, mode 0600;
     /// `swarm-exec keygen FILE` makes one); in a dry run the stub holds the same key.

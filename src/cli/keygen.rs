@@ -4,7 +4,7 @@ use super::{input, CliError, CliResult};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
-use swarm_exec::exec::fleet::{install_key, SigningSetup, VehicleAddr, DEFAULT_SYSTEM_ID};
+use swarm_fleet::{install_key, SigningSetup, VehicleAddr, DEFAULT_SYSTEM_ID};
 use swarm_sitl::{KeyError, SigningKey};
 
 #[derive(Debug, clap::Args)]

@@ -5,7 +5,7 @@
 //! anything binds or connects.
 use super::{input, CliError};
 use std::net::SocketAddr;
-use swarm_exec::exec::fleet::{check_networks, Endpoint, Layout, NetworkId, VehicleAddr};
+use swarm_fleet::{check_networks, Endpoint, Layout, NetworkId, VehicleAddr};
 
 /// `ENDPOINT`: `HOST:PORT` / `udpin://HOST:PORT` to listen on, `udpout://HOST:PORT` to speak
 /// first to.

@@ -30,8 +30,8 @@
 //! vertically. The check steps along both trajectories as far as neither gap can close at
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
-use super::fleet::{Carrot, Motion};
 use super::safety::Layers;
+use swarm_fleet::{Carrot, Motion};
 use swarm_geo::Enu;
 use swarm_rules::Seconds;
 

@@ -10,10 +10,10 @@
 //! Networks: a fleet too large for one MAVLink id space beside the executor's own id is split
 //! over networks ([`DryRun::layout`]), the stub serving each on its own sockets and the
 //! executor connecting to each as a network of its own.
-use super::fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId};
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use swarm_fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId};
 use swarm_mission::Mission;
 use swarm_px4::MAX_VEHICLES_PER_NETWORK;
 use swarm_sitl::{Fault, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};

@@ -9,9 +9,9 @@
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
 use super::airspace::{Airspace, RETRY_S};
-use super::fleet::{AtHome, Carrot, Fleet, FleetError};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
+use swarm_fleet::{AtHome, Carrot, Fleet, FleetError};
 use swarm_geo::Enu;
 use tokio::sync::Notify;
 

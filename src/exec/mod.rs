@@ -1,7 +1,6 @@
-//! The executor: flies a mission with a PX4 fleet over MAVLink.
+//! The executor: flies a mission with a PX4 fleet over MAVLink (the fleet's links, telemetry,
+//! setpoint streams, commands and procedures are `swarm_fleet`'s).
 //!
-//! - [`fleet`]: the MAVLink side — links, telemetry per vehicle, setpoint streams, commands,
-//!   the take-off, landing and return procedures.
 //! - [`run`]: the allocation loop in flight, and the flight around it (take-off or resume,
 //!   landing, report).
 //! - [`live`]: the live simulator the loop drives, its record, and its replay from a journal.
@@ -17,11 +16,10 @@
 //! - [`dry_run`]: the same, against the built-in SITL stub on loopback.
 //! - [`serve`]: the live view's HTTP server (`--serve`), fed one frame per loop tick.
 //!
-//! Threads besides the async runtime: the setpoint streams (raised priority), the planner
-//! (lowered), the journal writer; [`set_thread_niceness`] sets the first two.
+//! Threads besides the async runtime: the fleet's setpoint streams (raised priority), the
+//! planner (lowered), the journal writer; `swarm_fleet::set_thread_niceness` sets the first two.
 pub mod airspace;
 pub mod dry_run;
-pub mod fleet;
 pub mod interrupt;
 pub mod journal;
 pub mod landing;
@@ -31,13 +29,3 @@ pub mod planner;
 pub mod run;
 pub mod safety;
 pub mod serve;
-
-/// Sets the calling thread's niceness (Linux: per thread; threads it spawns inherit it).
-/// Raising priority (below 0) needs CAP_SYS_NICE or root; callers log a refusal and go on.
-pub(crate) fn set_thread_niceness(nice: i32) -> std::io::Result<()> {
-    // SAFETY: setpriority() has no memory effects; `who` 0 is the calling thread on Linux.
-    match unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } {
-        0 => Ok(()),
-        _ => Err(std::io::Error::last_os_error()),
-    }
-}

@@ -8,10 +8,10 @@
 //!
 //! [`Watch`] is the pure state, fed snapshots; [`Monitor`] samples the fleet into it from a
 //! background task that ends with the monitor.
-use super::fleet::{Fleet, VehicleStatus};
 use super::safety::{separations, SEPARATION_WARNING_M};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+use swarm_fleet::{Fleet, VehicleStatus};
 use swarm_geo::Enu;
 use swarm_rules::Seconds;
 
@@ -182,7 +182,7 @@ impl Drop for Monitor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::exec::fleet::{FlightMode, LandedState};
+    use swarm_fleet::{FlightMode, LandedState};
     use swarm_geo::Enu;
 
     fn vehicle(v: usize, x: f64, up: f64, armed: bool) -> VehicleStatus {

@@ -128,7 +128,7 @@ const PLANNER_NICE: i32 = 10;
 /// Lowers the calling thread's scheduling priority; the search's worker threads, spawned
 /// from here, inherit it.
 fn lower_priority() {
-    if let Err(e) = super::set_thread_niceness(PLANNER_NICE) {
+    if let Err(e) = swarm_fleet::set_thread_niceness(PLANNER_NICE) {
         tracing::warn!("planner thread: nice {PLANNER_NICE} refused: {e}");
     }
 }

@@ -34,7 +34,6 @@
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
 use super::airspace::{Airspace, Holds, RETRY_S};
-use super::fleet::{Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
@@ -48,6 +47,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use swarm_fleet::{Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
 use swarm_geo::Enu;
 use swarm_learned::onnx::Model;
 use swarm_learned::{Plan, PlanOptions, Planner};
@@ -193,7 +193,7 @@ pub struct ExecReport {
 #[derive(Debug, thiserror::Error)]
 pub enum ExecError {
     #[error(transparent)]
-    Fleet(#[from] super::fleet::FleetError),
+    Fleet(#[from] swarm_fleet::FleetError),
     #[error(transparent)]
     Fence(#[from] OutsideFence),
     #[error(transparent)]

@@ -1,17 +1,23 @@
-//! The executor's MAVLink side: flies N PX4 vehicles in OFFBOARD over UDP, on one MAVLink
-//! network or several ([`FleetConfig::networks`]): vehicle `i` of the fleet (the mission's
-//! agent `i`) is the system id [`Layout::addr`] gives it on its network, and a frame speaks for
-//! the vehicle with its system id on the network it came in on.
+//! # swarm-fleet: the executor's PX4 fleet over MAVLink
+//!
+//! Flies N PX4 vehicles in OFFBOARD over UDP, on one MAVLink network or several
+//! ([`FleetConfig::networks`]): vehicle `i` of the fleet (the mission's agent `i`) is the system
+//! id [`Layout::addr`] gives it on its network, and a frame speaks for the vehicle with its
+//! system id on the network it came in on.
 //!
 //! [`Fleet`] is the whole interface: [`Fleet::connect`], [`Fleet::take_off`],
 //! [`Fleet::set_target`], telemetry ([`Fleet::status`], [`Fleet::changed`], [`Fleet::lost`]),
 //! [`Fleet::fly_home`] and [`Fleet::land`] (or both, [`Fleet::land_at_home`]), the failsafes
 //! [`Fleet::return_one`] and [`Fleet::return_all`], and [`Fleet::stats`]. Positions
 //! are `swarm_geo::Enu` in the mission frame; every time, timeout and rate is in mission seconds
-//! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition).
+//! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition). Beside it:
+//! [`install_key`] (`swarm-exec setup-signing`), [`check_networks`], and
+//! [`set_thread_niceness`], which the setpoint thread and the executor's planner thread use.
 //!
-//! PX4's protocol itself (flight modes and their `custom_mode`, ids, frame encoding and
-//! signing, the clock) is `swarm_px4`'s, the one definition the SITL stub uses too.
+//! Not here: what to fly (the mission, the allocation, the airspace that clears every flight
+//! and the coordination of a fleet's landing are `swarm-exec`'s); PX4's protocol itself
+//! (flight modes and their `custom_mode`, ids, frame encoding and signing, the clock), which is
+//! `swarm_px4`'s, the one definition the SITL stub (`swarm-sitl`) uses too.
 //!
 //! Modules, one concern each:
 //! - `link`: UDP sockets (each on one network), encoding and decoding with our identity and
@@ -31,7 +37,8 @@
 //! - `config`: what the fleet connects to, and the checks of it;
 //! - `shared`: the state the handle, the tasks and the procedures share, and the waits on it;
 //! - `tasks`: the receivers, the HEARTBEAT and the watchdog;
-//! - `error`.
+//! - `error`: [`FleetError`], each naming its vehicle, and [`Missing`];
+//! - `fuzz` (tests only): the receive path against hostile input.
 //!
 //! Tasks (stopped when the last clone of the [`Fleet`] is dropped): one receiver per socket,
 //! the executor's HEARTBEAT at 1 Hz (MAV_TYPE_GCS, [`Security::system_id`], component 190:
@@ -87,7 +94,6 @@ mod vehicle;
 pub use carrot::{Carrot, Motion};
 pub use config::{check_networks, Endpoint, FleetConfig, NetworkError, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
-
 pub use param::{SpeedupError, SpeedupMismatch};
 pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
@@ -100,6 +106,16 @@ use shared::Shared;
 use std::sync::Arc;
 use swarm_px4::lock;
 use tasks::Tasks;
+
+/// Sets the calling thread's niceness (Linux: per thread; threads it spawns inherit it).
+/// Raising priority (below 0) needs CAP_SYS_NICE or root; callers log a refusal and go on.
+pub fn set_thread_niceness(nice: i32) -> std::io::Result<()> {
+    // SAFETY: setpriority() has no memory effects; `who` 0 is the calling thread on Linux.
+    match unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) } {
+        0 => Ok(()),
+        _ => Err(std::io::Error::last_os_error()),
+    }
+}
 
 /// Link statistics of one vehicle.
 #[derive(Debug, Clone, PartialEq)]

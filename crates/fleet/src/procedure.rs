@@ -2,8 +2,8 @@
 //! the flight home and the landing over it, and the RTL failsafe (see the parent module's
 //! "Flight sequence").
 //!
-//! Going home is two steps so that a caller can coordinate a whole fleet's landing
-//! (`crate::exec::landing`): [`Fleet::fly_home`] ends hovering, centred over home at the
+//! Going home is two steps so that a caller can coordinate a whole fleet's landing, e.g. keep
+//! descents out of occupied layers: [`Fleet::fly_home`] ends hovering, centred over home at the
 //! vehicle's own transit altitude; [`Fleet::land`] descends from there. PX4 lands where the
 //! vehicle is (NAV_LAND with NaN coordinates, navigator's land mode), so the centring decides
 //! where it touches down.
@@ -95,8 +95,8 @@ impl Fleet {
         self.shared.return_one(vehicle).await
     }
 
-    /// One vehicle's whole way home: [`Fleet::fly_home`], then [`Fleet::land`]. A fleet lands
-    /// through `crate::exec::landing`, which keeps descents out of occupied layers.
+    /// One vehicle's whole way home: [`Fleet::fly_home`], then [`Fleet::land`], with no regard
+    /// for the others; a fleet's landing is coordinated by the caller (see the module docs).
     pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
         if self.fly_home(vehicle, None).await? == AtHome::Hovering {
             self.land(vehicle).await?;

@@ -181,12 +181,13 @@ impl StreamThread {
 }
 
 /// Niceness the setpoint thread asks for: on a busy machine its sends come first (they are
-/// what PX4's offboard-loss time-out watches), then telemetry, then the planner (nice 10).
+/// what PX4's offboard-loss time-out watches), then telemetry, then whatever the process runs
+/// at a lower priority (the executor's planner: nice 10).
 const STREAM_NICE: i32 = -10;
 
 /// Raises the calling thread's scheduling priority, where the process may (CAP_SYS_NICE).
 fn raise_priority() {
-    if let Err(e) = crate::exec::set_thread_niceness(STREAM_NICE) {
+    if let Err(e) = super::set_thread_niceness(STREAM_NICE) {
         tracing::debug!("setpoint thread: nice {STREAM_NICE} refused ({e}); default priority");
     }
 }

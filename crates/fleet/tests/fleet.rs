@@ -4,7 +4,7 @@
 //! no test binds a fixed port; each runs at 10× speed.
 
 use std::time::Duration;
-use swarm_exec::exec::fleet::{
+use swarm_fleet::{
     Carrot, Endpoint, Fleet, FleetConfig, FleetError, FlightMode, Layout, Missing, NetworkId, VehicleAddr,
 };
 use swarm_geo::{Enu, Geodetic};
@@ -318,7 +318,7 @@ async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
         }
         let last_heard = fleet.status().iter().map(|s| s.last_heard_s).fold(f64::MIN, f64::max);
         let after = fleet.clock().now_s() - last_heard;
-        let floor = swarm_exec::exec::fleet::STALL_FLOOR_WALL_S * K;
+        let floor = swarm_fleet::STALL_FLOOR_WALL_S * K;
         assert!(after >= 2.0 + floor && after <= 2.0 + floor + 3.0, "lost after {after} s of silence");
     })
     .await;
