@@ -1,8 +1,10 @@
 //! The MAVLink command protocol: COMMAND_LONG, its COMMAND_ACK, retries, and confirmation of
 //! the effect in telemetry.
 //!
-//! Owns [`Command`] and [`run`]. Over UDP the command or its ACK may be lost, so a command
-//! without an ACK is resent (`confirmation` counts the retransmissions, as the protocol asks).
+//! Owns [`Command`], the commands the fleet sends (HOME_POSITION's request, arming and
+//! disarming, OFFBOARD, NAV_LAND, RTL) and [`run`]. Over UDP the command or its ACK may be
+//! lost, so a command without an ACK is resent (`confirmation` counts the retransmissions, as
+//! the protocol asks).
 //! An ACK is not the effect: PX4 may accept a mode change and then leave the mode, and an ACK
 //! can be lost while the effect happened. So a command is done only when its `done` check on
 //! the vehicle's telemetry holds (e.g. the HEARTBEAT shows the mode), and is resent until then
@@ -17,9 +19,10 @@ use super::error::FleetError;
 use super::shared::Shared;
 use super::vehicle::Telemetry;
 use mavlink::dialects::common::{
-    MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HOME_POSITION_DATA,
+    MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HOME_POSITION_DATA,
 };
 use mavlink::MessageData;
+use swarm_px4::mode::main_mode;
 use swarm_px4::{lock, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
 
@@ -30,6 +33,8 @@ const ACK_TIMEOUT_S: f64 = 1.0;
 const CONFIRM_TIMEOUT_S: f64 = 2.5;
 /// Pause after TEMPORARILY_REJECTED (mission seconds).
 const RETRY_DELAY_S: f64 = 0.5;
+/// Deadline of one command of the flight procedures, including its retries (mission seconds).
+pub(super) const COMMAND_TIMEOUT_S: f64 = 20.0;
 
 /// A COMMAND_LONG to send, with a name for logs and errors.
 #[derive(Debug, Clone, Copy)]
@@ -45,6 +50,37 @@ pub(super) const REQUEST_HOME: Command = Command {
     id: MavCmd::MAV_CMD_REQUEST_MESSAGE,
     params: [HOME_POSITION_DATA::ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
 };
+
+pub(super) fn arm_command(arm: bool) -> Command {
+    Command {
+        what: if arm { "arming" } else { "disarming" },
+        id: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        params: [if arm { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    }
+}
+
+pub(super) const OFFBOARD: Command = Command {
+    what: "switch to OFFBOARD",
+    id: MavCmd::MAV_CMD_DO_SET_MODE,
+    params: [
+        MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32,
+        main_mode::OFFBOARD as f32,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ],
+};
+
+/// NaN: keep the heading, land where the vehicle is.
+pub(super) const LAND: Command = Command {
+    what: "NAV_LAND",
+    id: MavCmd::MAV_CMD_NAV_LAND,
+    params: [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+};
+
+pub(super) const RTL: Command = Command { what: "RTL", id: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, params: [0.0; 7] };
 
 enum Reply {
     Done,
@@ -187,5 +223,10 @@ mod tests {
     #[test]
     fn request_home_names_home_position() {
         assert_eq!(REQUEST_HOME.params[0], 242.0);
+    }
+
+    #[test]
+    fn offboard_command_is_px4_custom_mode_6() {
+        assert_eq!(OFFBOARD.params[..3], [1.0, 6.0, 0.0]);
     }
 }

@@ -28,9 +28,12 @@
 //! - `vehicle`: telemetry per system id (pure);
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
 //! - `stream`: the setpoint streams, on a thread of their own;
-//! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry;
+//! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry, and the commands
+//!   the procedures send;
 //! - `preflight`: [`Fleet::connect`] and the checks before anything flies;
-//! - `procedure`: take-off, the flight home, landing and RTL;
+//! - `takeoff`: the take-off, the relaunch, and taking a flying vehicle back into OFFBOARD;
+//! - `landing`: the flight home and the landing over it;
+//! - `failsafe`: RTL (or LAND, or a disarm) for one vehicle or all, until they are down;
 //! - `carrot`: the moving target a vehicle follows;
 //! - `param`: parameter reads and the SIM_SPEEDUP check;
 //! - `setup_signing`: putting the key on the vehicles;
@@ -75,27 +78,29 @@ mod carrot;
 mod command;
 mod config;
 mod error;
+mod failsafe;
 mod frame;
 #[cfg(test)]
 mod fuzz;
 mod ingress;
+mod landing;
 mod link;
 mod param;
 mod plausibility;
 mod preflight;
-mod procedure;
 mod security;
 mod setup_signing;
 mod shared;
 mod stream;
+mod takeoff;
 mod tasks;
 mod vehicle;
 
 pub use carrot::{Carrot, Motion};
 pub use config::{check_networks, Endpoint, FleetConfig, NetworkError, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
+pub use landing::{AtHome, HOME_CENTRE_M};
 pub use param::{SpeedupError, SpeedupMismatch};
-pub use procedure::{AtHome, HOME_CENTRE_M};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;

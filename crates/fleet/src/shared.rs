@@ -32,6 +32,10 @@ pub(crate) struct Shared {
     pub last_received_s: AtomicU64,
 }
 
+/// Slack of every flight phase's time-out (the climb, the flight home, the descent), beyond
+/// its distance at a deliberately slow rate.
+pub(crate) const PHASE_SLACK_S: f64 = 30.0;
+
 /// With the whole fleet silent at once, a vehicle is lost only after this much more wall time
 /// (the executor's own stall, not theirs, is the likelier cause).
 pub const STALL_FLOOR_WALL_S: f64 = 2.0;
@@ -115,5 +119,18 @@ impl Shared {
             f(&t, self.is_lost(&t))
         })
         .await
+    }
+
+    /// Waits until `vehicle` is on the ground and disarmed.
+    pub(super) async fn wait_down(&self, vehicle: usize, timeout_s: f64, what: &'static str) -> Result<(), FleetError> {
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| t.landed_and_disarmed() || lost).await;
+        let t = self.telemetry(vehicle);
+        if t.landed_and_disarmed() {
+            Ok(())
+        } else if self.is_lost(&t) {
+            Err(self.lost_error(vehicle))
+        } else {
+            Err(FleetError::Timeout { vehicle, addr: self.addr(vehicle), what, timeout_s })
+        }
     }
 }

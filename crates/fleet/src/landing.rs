@@ -1,0 +1,145 @@
+//! Going home and landing, each confirmed by telemetry: [`Fleet::fly_home`], [`Fleet::land`],
+//! and both in one, [`Fleet::land_at_home`].
+//!
+//! Going home is two steps so that a caller can coordinate a whole fleet's landing, e.g. keep
+//! descents out of occupied layers: [`Fleet::fly_home`] ends hovering, centred over home at the
+//! vehicle's own transit altitude ([`AtHome::Hovering`]); [`Fleet::land`] descends from there.
+//! PX4 lands where the vehicle is (NAV_LAND with NaN coordinates, navigator's land mode), so
+//! the centring ([`HOME_CENTRE_M`]) decides where it touches down. A vehicle found outside
+//! OFFBOARD at either step is brought down with RTL instead (the `failsafe` module).
+
+use super::carrot::Carrot;
+use super::command::{self, COMMAND_TIMEOUT_S, LAND, REQUEST_HOME};
+use super::shared::{Shared, PHASE_SLACK_S};
+use super::vehicle::Telemetry;
+use super::{Fleet, FleetError};
+use swarm_px4::{lock, FlightMode};
+
+/// Over home: within this horizontal distance and slower than this, the vehicle may land.
+/// Neighbouring homes are a spawn spacing (3 m) apart, and PX4 lands where the vehicle is.
+pub const HOME_CENTRE_M: f64 = 0.3;
+const HOME_SPEED_MPS: f64 = 0.3;
+/// Time-outs of the flight home and the descent: the distance at these (deliberately slow)
+/// rates, plus slack.
+const MIN_CRUISE_SPEED_MPS: f64 = 1.0;
+const MIN_DESCENT_RATE_MPS: f64 = 0.3;
+
+/// How [`Fleet::fly_home`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AtHome {
+    /// Hovering over home at its transit altitude, in OFFBOARD: ready for [`Fleet::land`].
+    Hovering,
+    /// Already down and disarmed, or brought down by RTL (it was not in OFFBOARD).
+    Down,
+}
+
+impl Fleet {
+    /// Flies `vehicle` home and waits until it hovers centred over home (see [`AtHome`]): on
+    /// `cleared`, a flight home that departs when its current target comes to rest (it keeps
+    /// that target until then); without one, straight home from where it is at its current
+    /// setpoint's altitude. A vehicle outside OFFBOARD is brought down with RTL instead.
+    pub async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
+        self.shared.check_index(vehicle)?;
+        self.shared.fly_home(vehicle, cleared).await
+    }
+
+    /// Lands `vehicle` where it is (after [`Fleet::fly_home`]) and waits until it is down and
+    /// disarmed; RTL instead if it is no longer in OFFBOARD.
+    pub async fn land(&self, vehicle: usize) -> Result<(), FleetError> {
+        self.shared.check_index(vehicle)?;
+        self.shared.land(vehicle).await
+    }
+
+    /// One vehicle's whole way home: [`Fleet::fly_home`], then [`Fleet::land`], with no regard
+    /// for the others; a fleet's landing is coordinated by the caller (see the module docs).
+    pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
+        if self.fly_home(vehicle, None).await? == AtHome::Hovering {
+            self.land(vehicle).await?;
+        }
+        Ok(())
+    }
+}
+
+impl Shared {
+    async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
+        let addr = self.addr(vehicle);
+        let slot = &self.vehicles[vehicle];
+        let t = self.telemetry(vehicle);
+        if t.landed_and_disarmed() {
+            lock(&slot.stream).stop();
+            return Ok(AtHome::Down);
+        }
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}): returning with RTL instead");
+            return self.return_one(vehicle).await.map(|()| AtHome::Down);
+        }
+        let home = match t.home {
+            Some(home) => home,
+            None => {
+                command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), COMMAND_TIMEOUT_S).await?;
+                self.telemetry(vehicle).home.unwrap_or_default()
+            }
+        };
+        let position = t.position.unwrap_or_default();
+        let leg = match cleared {
+            Some(leg) => {
+                self.clock.sleep_until(leg.depart_s()).await;
+                leg
+            }
+            None => {
+                let transit_up = lock(&slot.stream).target().map_or(position.up(), |target| target.end().up());
+                let from = position.with_up(transit_up);
+                let home = home.with_up(transit_up);
+                Carrot::leg(from, home, self.clock.now_s(), self.config.cruise_speed_mps)
+            }
+        };
+        lock(&slot.stream).set_target(leg);
+        let centred = |t: &Telemetry| {
+            t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_CENTRE_M)
+                && t.velocity.norm() <= HOME_SPEED_MPS
+        };
+        let timeout_s = leg.start().horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| centred(t) || lost || t.mode() != Some(FlightMode::Offboard))
+            .await;
+        let t = self.telemetry(vehicle);
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            tracing::warn!(
+                vehicle,
+                %addr,
+                "left OFFBOARD on the way home ({mode}): returning with RTL instead"
+            );
+            return self.return_one(vehicle).await.map(|()| AtHome::Down);
+        }
+        if !centred(&t) {
+            return Err(FleetError::Timeout { vehicle, addr, what: "flight home", timeout_s });
+        }
+        Ok(AtHome::Hovering)
+    }
+
+    async fn land(&self, vehicle: usize) -> Result<(), FleetError> {
+        let addr = self.addr(vehicle);
+        let t = self.telemetry(vehicle);
+        if t.landed_and_disarmed() {
+            lock(&self.vehicles[vehicle].stream).stop();
+            return Ok(());
+        }
+        if self.is_lost(&t) {
+            return Err(self.lost_error(vehicle));
+        }
+        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}) to land: RTL instead");
+            return self.return_one(vehicle).await;
+        }
+        let landing = |t: &Telemetry| t.mode() == Some(FlightMode::AutoLand) || t.landed_and_disarmed();
+        command::run(self, vehicle, LAND, landing, COMMAND_TIMEOUT_S).await?;
+        lock(&self.vehicles[vehicle].stream).stop();
+        let descent_s = t.position.map_or(0.0, |p| p.up().max(0.0)) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
+        self.wait_down(vehicle, descent_s, "landing at home").await
+    }
+}
