@@ -1,6 +1,6 @@
 //! # swarm-px4: PX4's MAVLink as both sides of swarm-exec speak it
 //!
-//! The executor's fleet (`swarm-exec`, `src/exec/fleet`) commands PX4 vehicles; the SITL stub
+//! The executor's fleet (`swarm-fleet`, `crates/fleet`) commands PX4 vehicles; the SITL stub
 //! (`swarm-sitl`, `sim/`) plays them. Both speak the same protocol, and this crate is its one
 //! definition, so the two cannot drift apart:
 //!
@@ -18,7 +18,7 @@
 //! - [`lock`]: a poison-tolerant `Mutex` lock, the one both sides use for plain data.
 //!
 //! Not here: what either side does with the protocol. Routing, retries and the flight
-//! procedures are the executor's; PX4's behaviour (arming, mode rules, failsafes, physics,
+//! procedures are the fleet's; PX4's behaviour (arming, mode rules, failsafes, physics,
 //! telemetry streams) is the stub's. Nothing here does I/O but the key file and binding a
 //! socket, and nothing holds state but the [`Clock`]'s start.
 //!
