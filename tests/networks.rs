@@ -37,7 +37,7 @@ fn fly_four_on_two_networks<S: AsRef<std::ffi::OsStr>>(
         .args(extra)
         .args(["--vehicles-per-network", "2", "--report"])
         .arg(&report)
-        .env("RUST_LOG", "swarm_exec=info")
+        .env("RUST_LOG", "swarm_exec=info,swarm_fleet=info")
         .env("NO_COLOR", "1")
         .output()
         .unwrap();
