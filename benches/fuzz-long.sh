@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A long fuzzing run of the MAVLink receive path (src/exec/fleet/fuzz.rs) and the mission parser
+# A long fuzzing run of the MAVLink receive path (crates/fleet/src/fuzz.rs) and the mission parser
 # (tests/properties.rs): batches with distinct seeds until MINUTES have passed (default 60),
 # at low priority, one thread. Prints one line per batch and a total; exit 1 on any failure.
 set -u
@@ -9,9 +9,13 @@ bins=$(cargo test --release --workspace --no-run --message-format=json 2>/dev/nu
   | python3 -c 'import json,sys
 for l in sys.stdin:
     m=json.loads(l)
-    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("swarm_exec","properties") and m["target"]["kind"]!=["bin"]:
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["name"] in ("swarm_fleet","properties") and m["target"]["kind"]!=["bin"]:
         print(m["target"]["name"], m["executable"])')
-lib=$(echo "$bins" | awk '$1=="swarm_exec"{print $2}'); props=$(echo "$bins" | awk '$1=="properties"{print $2}')
+lib=$(echo "$bins" | awk '$1=="swarm_fleet"{print $2}'); props=$(echo "$bins" | awk '$1=="properties"{print $2}')
+# A filter that matches nothing passes: make sure both selections hold tests.
+for check in "$lib fuzz::" "$props the_mission_parser"; do
+  $check --list 2>/dev/null | grep -q ': test$' || { echo "no tests found for: $check" >&2; exit 1; }
+done
 start=$(date +%s); batch=0; ingress=0; parser=0; fails=0
 while [ $(( $(date +%s) - start )) -lt $(( MINUTES * 60 )) ]; do
   batch=$((batch + 1))
