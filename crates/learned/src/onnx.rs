@@ -14,8 +14,8 @@
 //!   its sessions, one per planning thread, loaded as first needed, so `plan`/`bench` load a
 //!   model once and their plan times exclude loading. Sessions are of two [`Shapes`]: greedy
 //!   decoding runs one observation at a time, always of the mission's size, and on tract gets a
-//!   plan specialised to that size (25–35 % faster per inference than one plan for every size,
-//!   `benches/learned.sh`); sampling runs batches of every size through one plan.
+//!   plan specialised to that size (30–50 % less time per inference than one plan for every
+//!   size, `benches/learned-speed.sh`); sampling runs batches of every size through one plan.
 //! - [`OnnxPolicy`]: one session. It builds the deciding agent's [`Observation`], runs the
 //!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
 //!   [`OnnxPolicy::logits_batch`] runs many observations in one inference (the sampler,
@@ -257,9 +257,9 @@ impl Runtime {
     }
 
     /// Loads a model, with one session so that a bad file is an error now (a [`Shapes::Fixed`]
-    /// one: on tract it parses the model and leaves optimising to the first inference). Its model card (for
-    /// a file, the file with extension `.json`, if there) must be for the feature layout that
-    /// `swarm-rules` builds, [`FEATURE_VERSION`].
+    /// one: on tract it parses the model and leaves optimising to the first inference). Its
+    /// model card (for a file, the file with extension `.json`, if there) must be for the
+    /// feature layout that `swarm-rules` builds, [`FEATURE_VERSION`].
     pub fn load(&self, source: &Source) -> anyhow::Result<Model> {
         let bytes = match source {
             Source::BuiltIn => {
