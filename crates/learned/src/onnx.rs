@@ -14,7 +14,7 @@
 //!   its sessions, one per planning thread, loaded as first needed, so `plan`/`bench` load a
 //!   model once and their plan times exclude loading. Sessions are of two [`Shapes`]: greedy
 //!   decoding runs one observation at a time, always of the mission's size, and on tract gets a
-//!   plan specialised to that size (30–50 % less time per inference than one plan for every
+//!   plan specialised to that size (13–50 % less time per inference than one plan for every
 //!   size, `benches/learned-speed.sh`); sampling runs batches of every size through one plan.
 //! - [`OnnxPolicy`]: one session. It builds the deciding agent's [`Observation`], runs the
 //!   network and takes the best unmasked node (greedy decoding, as the paper does at inference);
