@@ -280,7 +280,7 @@ impl Runtime {
             source: source.clone(),
             bytes,
             runtime: self.clone(),
-            idle: Mutex::new(Vec::new()),
+            idle_varying: Mutex::new(Vec::new()),
             idle_fixed: Mutex::new(vec![first]),
         })
     }
@@ -291,8 +291,8 @@ pub struct Model {
     source: Source,
     bytes: Cow<'static, [u8]>,
     runtime: Runtime,
-    /// Sessions not in use by a planning thread: [`Shapes::Varying`] and [`Shapes::Fixed`].
-    idle: Mutex<Vec<OnnxPolicy>>,
+    /// Sessions not in use by a planning thread, one pool per [`Shapes`].
+    idle_varying: Mutex<Vec<OnnxPolicy>>,
     idle_fixed: Mutex<Vec<OnnxPolicy>>,
 }
 
@@ -313,7 +313,7 @@ impl Model {
 
     fn idle(&self, shapes: Shapes) -> std::sync::MutexGuard<'_, Vec<OnnxPolicy>> {
         let idle = match shapes {
-            Shapes::Varying => &self.idle,
+            Shapes::Varying => &self.idle_varying,
             Shapes::Fixed => &self.idle_fixed,
         };
         idle.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
