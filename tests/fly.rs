@@ -1,23 +1,15 @@
 //! The executor end to end: dry runs against the SITL stub over loopback UDP (real MAVLink
-//! bytes), with faults. The stub binds ephemeral ports (no test binds a fixed one), but the
-//! flights take turns (`one_at_a_time`):
-//! at 10× time PX4's 1 s offboard-loss failsafe is 0.1 s of wall time, which several concurrent
-//! 10-vehicle flights on a 2-core machine can starve, and then every vehicle is rightly lost.
+//! bytes), with faults, in lockstep: the stub, the fleet and the flight loop on one paused
+//! current-thread runtime (`Pace::Lockstep`), so the flights run in parallel, faster than real
+//! time, and fly the same under any load. Wall-time flights of the executor process are in
+//! tests/signals.rs, tests/resume.rs, tests/rejoin.rs and tests/security.rs.
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
+use swarm_fleet::Pace;
 use swarm_learned::{PlanOptions, Planner};
 use swarm_mission::Mission;
 use swarm_sitl::{Fault, LandedState, SitlRecord};
-
-const SPEEDUP: f64 = 10.0;
-
-/// Held for the whole of a flight test.
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    // A failed test poisons the lock; the next flight is still valid.
-    FLIGHTS.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 fn site_a() -> Mission {
     swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/site-a.json")).unwrap()
@@ -38,10 +30,15 @@ fn options(planner: Planner) -> ExecOptions {
     }
 }
 
+/// A dry run of `mission` in lockstep, its stub's packet-loss generators seeded with 7.
+fn fly_with(mission: &Mission, options: &ExecOptions, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
+    let dry = DryRun { pace: Pace::Lockstep, faults, seed: 7, ..DryRun::default() };
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().start_paused(true).build().unwrap();
+    runtime.block_on(dry_run(mission, options, &dry, std::future::pending())).expect("the dry run flies")
+}
+
 fn fly(mission: &Mission, planner: Planner, faults: Vec<Fault>) -> (ExecReport, SitlRecord) {
-    let dry = DryRun { speedup: SPEEDUP, faults, seed: 7, ..DryRun::default() };
-    let runtime = tokio::runtime::Runtime::new().unwrap();
-    runtime.block_on(dry_run(mission, &options(planner), &dry, std::future::pending())).expect("the dry run flies")
+    fly_with(mission, &options(planner), faults)
 }
 
 fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
@@ -55,7 +52,6 @@ fn all_landed_and_disarmed(record: &SitlRecord, except: &[usize]) {
 
 #[test]
 fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
-    let _turn = one_at_a_time();
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Search, vec![]);
     let r = &report.executed;
@@ -78,15 +74,11 @@ fn full_dry_run_of_ten_vehicles_and_twenty_tasks() {
 
 #[test]
 fn ten_vehicles_sharing_five_levels_keep_their_separation_and_finish() {
-    let _turn = one_at_a_time();
     let mission = site_a();
     let mut options = options(Planner::Greedy);
     // Five levels, 15 to 25 m: two vehicles to a level, every flight cleared.
     options.layers.ceiling = 25.0;
-    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
-    let runtime = tokio::runtime::Runtime::new().unwrap();
-    let (report, record) =
-        runtime.block_on(dry_run(&mission, &options, &dry, std::future::pending())).expect("the dry run flies");
+    let (report, record) = fly_with(&mission, &options, vec![]);
     let r = &report.executed;
     assert!(r.success, "{:?}", r.failure);
     for (t, spec) in r.tasks.iter().zip(&mission.tasks) {
@@ -104,7 +96,6 @@ fn ten_vehicles_sharing_five_levels_keep_their_separation_and_finish() {
 
 #[test]
 fn a_vehicle_lost_mid_mission_releases_its_work() {
-    let _turn = one_at_a_time();
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::Silent { vehicle: 3, at_s: 80.0 }]);
     assert_eq!(report.lost_vehicles, vec![3]);
@@ -122,7 +113,6 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
 /// done again in full by a coalition without vehicle 7, which landed early: done, not lost.
 #[test]
 fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
-    let _turn = one_at_a_time();
     let mission = site_a();
     let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::BatteryFailure { vehicle: 7, at_s: 85.0 }]);
     let r = &report.executed;
@@ -147,7 +137,6 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
 
 #[test]
 fn twenty_percent_packet_loss() {
-    let _turn = one_at_a_time();
     let mission =
         swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]);
@@ -156,43 +145,15 @@ fn twenty_percent_packet_loss() {
     all_landed_and_disarmed(&record, &[]);
 }
 
-#[cfg(unix)]
-#[test]
-fn sigint_mid_flight_brings_everyone_home() {
-    let _turn = one_at_a_time();
-    let dir = std::env::temp_dir().join(format!("swarm-exec-sigint-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let report_path = dir.join("report.json");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_swarm-exec"))
-        .args(["--mission", &format!("{}/mission/site-a.json", env!("CARGO_MANIFEST_DIR"))])
-        .args(["--dry-run", "--speedup", "10", "--policy", "greedy", "--report"])
-        .arg(&report_path)
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_secs(8));
-    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(status.success());
-    let exit = child.wait().unwrap();
-    assert_eq!(exit.code(), Some(1), "an interrupted mission is not a success");
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
-    assert_eq!(report["interrupted"], true);
-    assert_eq!(report["vehicles_landed"], 10);
-    // Everyone flew home at its own layer: no two vehicles came close.
-    assert!(report["min_separation_m"].as_f64().unwrap() >= 2.0, "{}", report["min_separation_m"]);
-}
-
 #[test]
 fn flies_a_fixed_plan() {
-    let _turn = one_at_a_time();
     let mission =
         swarm_mission::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mission/small.json")).unwrap();
     let problem = swarm_rules::Problem::from_mission(&mission);
     let planned = swarm_learned::plan(&problem, &options(Planner::Greedy).planner).unwrap().outcome;
     let routes = swarm_rules::routes::Routes(planned.routes.clone());
-    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
     let opts = ExecOptions { routes: Some(routes), ..options(Planner::Greedy) };
-    let runtime = tokio::runtime::Runtime::new().unwrap();
-    let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
+    let (report, record) = fly_with(&mission, &opts, vec![]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert_eq!(report.executed.policy, "routes");
     let ids = |r: &Vec<swarm_rules::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
@@ -202,7 +163,6 @@ fn flies_a_fixed_plan() {
 
 #[test]
 fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
-    let _turn = one_at_a_time();
     // Two drones; "pair" needs both. Drone 1 goes silent early, so "pair" can never start.
     let mission = swarm_mission::parse(
         r#"{"version": 1, "name": "unstaffable", "fleet": {"size": 2, "speed_mps": 5.0, "altitude_m": 10.0},
@@ -221,7 +181,6 @@ fn a_task_that_can_no_longer_be_staffed_is_reported_not_waited_on() {
 
 #[test]
 fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_state() {
-    let _turn = one_at_a_time();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mission = swarm_mission::load(&root.join("mission/small.json")).unwrap();
     let problem = swarm_rules::Problem::from_mission(&mission);
@@ -232,9 +191,7 @@ fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_sta
     opts.planner.samples = 8;
     opts.planner.budget = Duration::from_secs(120);
     let planned = swarm_learned::plan(&problem, &opts.planner).unwrap().outcome;
-    let dry = DryRun { speedup: SPEEDUP, seed: 7, ..DryRun::default() };
-    let runtime = tokio::runtime::Runtime::new().unwrap();
-    let (report, record) = runtime.block_on(dry_run(&mission, &opts, &dry, std::future::pending())).unwrap();
+    let (report, record) = fly_with(&mission, &opts, vec![]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
     assert_eq!(report.executed.policy, "onnx");
     // The first tasks are the plan's (decided at take-off); later decisions follow re-plans
@@ -243,4 +200,21 @@ fn the_learned_policy_with_sampling_flies_its_plan_and_replans_from_the_live_sta
     let ids = |r: &Vec<swarm_rules::TaskId>| r.iter().map(|k| mission.tasks[k.0].id.clone()).collect::<Vec<_>>();
     assert_eq!(first(&report.executed.routes), first(&planned.routes.iter().map(ids).collect::<Vec<_>>()));
     all_landed_and_disarmed(&record, &[]);
+}
+
+/// In lockstep a flight depends on its inputs alone: flown twice (here while other flights
+/// share the machine), it is the same to the bit, down to every vehicle's track.
+#[test]
+fn a_flight_in_lockstep_is_the_same_every_time() {
+    let mission = site_a();
+    let faults = || vec![Fault::PacketLoss { vehicle: None, probability: 0.1 }];
+    let (a, a_stub) = fly(&mission, Planner::Greedy, faults());
+    let (mut b, b_stub) = fly(&mission, Planner::Greedy, faults());
+    assert!(a.executed.success, "{:?}", a.executed.failure);
+    b.executed.plan_time_ms = a.executed.plan_time_ms; // the planner's wall time
+    assert_eq!(format!("{:?}", a.executed), format!("{:?}", b.executed));
+    assert_eq!(format!("{:?}", a.timeline), format!("{:?}", b.timeline));
+    assert_eq!(a.tracks, b.tracks);
+    assert_eq!(format!("{:?}", a_stub.tracks), format!("{:?}", b_stub.tracks));
+    assert_eq!(a.all_landed_s, b.all_landed_s);
 }

@@ -1,10 +1,12 @@
-//! Interrupts and fatal errors of the executor process, end to end: SIGTERM and SIGHUP mid-flight,
+//! Interrupts and fatal errors of the executor process, end to end: SIGINT, SIGTERM and SIGHUP
+//! mid-flight,
 //! a double signal, and the stub (a separate `swarm-exec sim` process) killed mid-flight. Each
 //! run must end with the report written and, where vehicles remain, everyone landed with
 //! separation kept (the stub's own record in a dry run).
 //!
-//! Dry runs take turns (`one_at_a_time`, as in tests/fly.rs); the separate stub binds an
-//! ephemeral port.
+//! Dry runs at 10× wall time take turns (`one_at_a_time`): PX4's 1 s offboard-loss failsafe is
+//! then 0.1 s of wall time, which several concurrent 10-vehicle flights on a 2-core machine can
+//! starve. The separate stub binds an ephemeral port.
 #![cfg(unix)]
 
 mod common;
@@ -53,9 +55,9 @@ fn assert_aborted_safely(r: &serde_json::Value) {
 }
 
 #[test]
-fn sigterm_and_sighup_mid_flight_bring_everyone_home() {
+fn sigint_sigterm_and_sighup_mid_flight_bring_everyone_home() {
     let _turn = one_at_a_time();
-    for name in ["TERM", "HUP"] {
+    for name in ["INT", "TERM", "HUP"] {
         let path = scratch(name).join("report.json");
         let mut child = dry_run(&path);
         std::thread::sleep(Duration::from_secs(8));

@@ -7,13 +7,17 @@
 //! ([`Endpoint::UdpOut`]). So any fleet size fits, and dry runs and tests run side by side with
 //! each other and with a real flight on PX4's ports.
 //!
+//! Pace: wall time × speedup ([`DryRun::speedup`]), or in lockstep on a paused runtime
+//! ([`DryRun::pace`]), as the tests fly: the stub, the fleet and the flight loop then advance
+//! together in mission time over the same sockets, and planning takes no mission time.
+//!
 //! Networks: a fleet too large for one MAVLink id space beside the executor's own id is split
 //! over networks ([`DryRun::layout`]), the stub serving each on its own sockets and the
 //! executor connecting to each as a network of its own.
 use super::interrupt::Interrupts;
 use super::run::{execute, ExecError, ExecOptions, ExecReport};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use swarm_fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId};
+use swarm_fleet::{Endpoint, Fleet, FleetConfig, FleetError, Layout, LayoutError, NetworkId, Pace};
 use swarm_mission::Mission;
 use swarm_px4::MAX_VEHICLES_PER_NETWORK;
 use swarm_sitl::{Fault, Ports, SigningKey, SitlConfig, SitlRecord, VehicleParams};
@@ -25,6 +29,10 @@ pub const DRY_RUN_MAX_PER_NETWORK: usize = MAX_VEHICLES_PER_NETWORK - 1;
 #[derive(Debug, Clone)]
 pub struct DryRun {
     pub speedup: f64,
+    /// [`Pace::Lockstep`]: the stub and the executor share the calling runtime's paused clock
+    /// (a current-thread runtime with Tokio's `start_paused`), so the flight is the same on
+    /// any machine under any load, and takes as long as its computation.
+    pub pace: Pace,
     /// The stub's socket layout on loopback: [`Ports::EPHEMERAL`] (one socket, the default) or
     /// PX4's per-vehicle layout on ephemeral ports (`PerVehicle { listen_base: 0, remote_base:
     /// None }`). Fixed ports work too, but then two dry runs collide.
@@ -58,6 +66,7 @@ impl Default for DryRun {
     fn default() -> Self {
         DryRun {
             speedup: 1.0,
+            pace: Pace::Wall,
             ports: Ports::EPHEMERAL,
             faults: Vec::new(),
             seed: 0,
@@ -106,6 +115,7 @@ pub async fn dry_run(
     let mut config = FleetConfig {
         networks,
         speedup: dry.speedup,
+        pace: dry.pace,
         cruise_speed_mps: mission.fleet.speed_mps,
         ..FleetConfig::px4_sitl(layout, mission.frame_origin())
     };

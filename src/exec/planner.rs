@@ -73,20 +73,28 @@ impl PlannerThread {
         Ok(PlannerThread { requests })
     }
 
-    fn ask<T>(
+    /// Sends a request and waits for its answer on Tokio's blocking pool, not as a future: on
+    /// a paused runtime (a dry run in lockstep) a blocking call holds the clock still, so that
+    /// planning takes no mission time there, whatever the machine's speed; at wall pace the two
+    /// waits are the same.
+    async fn ask<T: Send + 'static>(
         &self,
         request: impl FnOnce(oneshot::Sender<anyhow::Result<T>>) -> Request,
-    ) -> Result<oneshot::Receiver<anyhow::Result<T>>, PlannerError> {
+        lost: &'static str,
+    ) -> Result<T, PlannerError> {
         let (reply, answer) = oneshot::channel();
         self.requests.send(request(reply)).map_err(|_| PlannerError::Stopped("it does not take requests"))?;
-        Ok(answer)
+        let answer = tokio::task::spawn_blocking(move || answer.blocking_recv())
+            .await
+            .map_err(|_| PlannerError::Stopped(lost))?
+            .map_err(|_| PlannerError::Stopped(lost))?;
+        answer.map_err(|e| PlannerError::Failed(format!("{e:#}")))
     }
 
     /// The plan before take-off.
     pub async fn plan(&self, options: &PlanOptions) -> Result<Outcome, PlannerError> {
         let options = options.clone();
-        let answer = self.ask(|reply| Request::Plan { options, reply })?;
-        answered(answer.await.map_err(|_| PlannerError::Stopped("no plan came back"))?)
+        self.ask(|reply| Request::Plan { options, reply }, "no plan came back").await
     }
 
     /// A plan from `live`'s current state. With an `incumbent` (a plan whose routes are being
@@ -98,8 +106,7 @@ impl PlannerThread {
         incumbent: Option<Arc<Plan>>,
     ) -> Result<Arc<Plan>, PlannerError> {
         let (changes, options) = (live.take_log(), options.clone());
-        let answer = self.ask(|reply| Request::Replan { changes, options, incumbent, reply })?;
-        answered(answer.await.map_err(|_| PlannerError::Stopped("no re-plan came back"))?)
+        self.ask(|reply| Request::Replan { changes, options, incumbent, reply }, "no re-plan came back").await
     }
 }
 
@@ -115,10 +122,6 @@ fn replan(start: &Sim<'_>, options: &PlanOptions, incumbent: Option<Arc<Plan>>) 
         }
     }
     Ok(Arc::new(fresh))
-}
-
-fn answered<T>(answer: anyhow::Result<T>) -> Result<T, PlannerError> {
-    answer.map_err(|e| PlannerError::Failed(format!("{e:#}")))
 }
 
 /// Niceness of the planner thread: on a loaded machine the setpoint streams (and PX4's 1 s

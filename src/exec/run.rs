@@ -568,8 +568,12 @@ impl<'m> Loop<'m> {
         }
         let tick = 1.0 / self.options.tick_hz;
         let mut last_progress = Instant::now();
+        let mut woken_for = 0.0;
         loop {
-            let now = self.now();
+            // Not before the time slept to: the clock's `t0 + wake - t0` can round to just
+            // under `wake`, and then the event due at `wake` would not fire, the sleep to it
+            // would end at once, and so on (forever where the clock is paused, in lockstep).
+            let now = self.now().max(woken_for);
             let status = self.fleet.status();
             // Out of the mission: silent, or no longer in OFFBOARD (a PX4 failsafe such as a
             // low battery, or a pilot taking over).
@@ -616,6 +620,7 @@ impl<'m> Loop<'m> {
             }
             let wake = self.sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
             self.fleet.clock().sleep_until(self.t0 + wake).await;
+            woken_for = wake;
         }
     }
 

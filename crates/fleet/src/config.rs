@@ -8,7 +8,7 @@ use std::fmt;
 use std::net::{Ipv4Addr, SocketAddr};
 use swarm_geo::Geodetic;
 use swarm_px4::sitl::{MAX_INSTANCES, OFFBOARD_REMOTE_BASE_PORT};
-use swarm_px4::{Layout, NetworkId};
+use swarm_px4::{Layout, NetworkId, Pace};
 
 /// Above this many vehicles 14540 + i reaches PX4 instance 0's own port 14580.
 pub const PX4_SITL_MAX_VEHICLES: usize = MAX_INSTANCES;
@@ -80,8 +80,11 @@ pub struct FleetConfig {
     pub layout: Layout,
     /// Origin of the mission frame.
     pub origin: Geodetic,
-    /// Mission time = wall time × speedup.
+    /// Mission time = the runtime's time × speedup.
     pub speedup: f64,
+    /// Whether the runtime's time is wall time or a paused clock that the fleet shares in
+    /// lockstep with whatever else runs on that runtime (a dry run's stub).
+    pub pace: Pace,
     /// Setpoints per mission second, ≥ 10.
     pub setpoint_rate_hz: f64,
     /// Speed of the flights home ([`super::Fleet::fly_home`]), m/s: the mission's fleet speed.
@@ -114,6 +117,7 @@ impl FleetConfig {
             layout,
             origin,
             speedup: 1.0,
+            pace: Pace::Wall,
             setpoint_rate_hz: 20.0,
             // PX4's MPC_XY_CRUISE default.
             cruise_speed_mps: 5.0,

@@ -10,9 +10,10 @@
 //! [`Fleet::fly_home`] and [`Fleet::land`] (or both, [`Fleet::land_at_home`]), the failsafes
 //! [`Fleet::return_one`] and [`Fleet::return_all`], and [`Fleet::stats`]. Positions
 //! are `swarm_geo::Enu` in the mission frame; every time, timeout and rate is in mission seconds
-//! ([`Clock`]: wall time × speedup, shared with the SITL stub's definition). Beside it:
+//! ([`Clock`]: the runtime's time × speedup, shared with the SITL stub's definition). Beside it:
 //! [`install_key`] (`swarm-exec setup-signing`), [`check_networks`], and
-//! [`set_thread_niceness`], which the setpoint thread and the executor's planner thread use.
+//! [`set_thread_niceness`], which the setpoint streams' thread and the executor's planner
+//! thread use.
 //!
 //! Not here: what to fly (the mission, the allocation, the airspace that clears every flight
 //! and the coordination of a fleet's landing are `swarm-exec`'s); PX4's protocol itself
@@ -27,7 +28,7 @@
 //! - `security`: the identity, key and limits of [`Security`];
 //! - `vehicle`: telemetry per system id (pure);
 //! - `frame`: the mission frame ↔ MAVLink positions (pure);
-//! - `stream`: the setpoint streams, on a thread of their own;
+//! - `stream`: the setpoint streams, on a thread of their own (in lockstep, a task);
 //! - `command`: COMMAND_LONG with ACK, retry and confirmation in telemetry, and the commands
 //!   the procedures send;
 //! - `preflight`: [`Fleet::connect`] and the checks before anything flies;
@@ -48,6 +49,13 @@
 //! routers and PX4 only send to peers they have heard), a lost-vehicle watchdog, and the
 //! setpoint streams of every vehicle on their own OS thread, so that nothing else the process
 //! does (the flight loop, a dry run's stub, telemetry) can delay them.
+//!
+//! ## Lockstep
+//! With [`FleetConfig::pace`] [`Pace::Lockstep`], on a current-thread runtime with paused time
+//! (Tokio's `start_paused`), the setpoint streams are a task beside the others, so the fleet
+//! and a stub on the same runtime advance together in mission time, over the same UDP
+//! sockets: nothing depends on how loaded the machine is, and a flight takes as long as its
+//! computation. The tests fly that way (`tests/fleet.rs`); real vehicles fly at wall pace.
 //!
 //! ## Flight sequence, and the PX4 behaviour it relies on
 //! - **Take-off is OFFBOARD from the ground**, not NAV_TAKEOFF then OFFBOARD: the stream starts
@@ -104,7 +112,7 @@ pub use param::{SpeedupError, SpeedupMismatch};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;
-pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, VehicleAddr};
+pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, Pace, VehicleAddr};
 pub use vehicle::VehicleStatus;
 
 use shared::Shared;

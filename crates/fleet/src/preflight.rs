@@ -62,7 +62,7 @@ impl Fleet {
             params: broadcast::channel(64).0,
         });
         let tasks = Tasks::start(&shared)
-            .map_err(|e| FleetError::Internal(format!("cannot start the setpoint thread: {e}")))?;
+            .map_err(|e| FleetError::Internal(format!("cannot start the setpoint streams: {e}")))?;
         // From here on, an early return drops `fleet` and so stops the tasks.
         let fleet = Fleet { shared, _tasks: Arc::new(tasks) };
         fleet.shared.wait_connected().await?;

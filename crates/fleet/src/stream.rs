@@ -1,10 +1,10 @@
 //! Setpoint streams: every vehicle's position target sent as SET_POSITION_TARGET_GLOBAL_INT
-//! at the configured rate, from one OS thread of their own ([`StreamThread`]: a single-threaded
-//! runtime whose one ticker sends every vehicle's setpoint), so that the flight loop, a dry
-//! run's stub or a burst of telemetry on the main runtime never delays them.
+//! at the configured rate by one ticker ([`Streams`]). At wall pace the ticker has an OS thread
+//! of its own (a single-threaded runtime), so that the flight loop, a dry run's stub or a burst
+//! of telemetry on the main runtime never delays it; in lockstep it is a task beside them.
 //!
 //! Owns [`StreamState`] (the [`Carrot`] it follows, since when it has been streaming without a
-//! gap, the achieved rate, the largest interval between two setpoints), the thread and the
+//! gap, the achieved rate, the largest interval between two setpoints), the ticker and the
 //! message builder [`setpoint`]: each setpoint is the carrot's position, velocity and
 //! acceleration at the moment it is sent.
 //!
@@ -23,7 +23,7 @@ use mavlink::dialects::common::{MavFrame, MavMessage, PositionTargetTypemask, SE
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use swarm_geo::Geodetic;
-use swarm_px4::{lock, AUTOPILOT_COMPONENT_ID};
+use swarm_px4::{lock, Pace, AUTOPILOT_COMPONENT_ID};
 
 /// Position with velocity and acceleration feed-forward; yaw and yaw rate ignored
 /// (0b0000_1100_0000_0000).
@@ -153,30 +153,39 @@ pub(crate) fn setpoint(system_id: u8, origin: &Geodetic, motion: Motion, time_bo
     }))
 }
 
-/// The setpoint thread; it stops (within one setpoint period) when this is dropped.
-pub(crate) struct StreamThread {
+/// The setpoint streams' ticker; it stops (within one setpoint period) when this is dropped.
+pub(crate) struct Streams {
     stop: Arc<AtomicBool>,
 }
 
-impl StreamThread {
-    /// Starts the thread: one tick per setpoint period, each sending every vehicle's setpoint.
-    /// Sending needs no reactor of its own (a non-blocking send on the main runtime's sockets).
-    pub fn start(shared: Arc<Shared>) -> std::io::Result<StreamThread> {
+impl Streams {
+    /// Starts the ticker: one tick per setpoint period, each sending every vehicle's setpoint.
+    /// At [`Pace::Wall`] on an OS thread of its own (sending needs no reactor of its own: a
+    /// non-blocking send on the main runtime's sockets); at [`Pace::Lockstep`] as a task on the
+    /// calling runtime, whose paused clock is the only one that mission time may follow.
+    pub fn start(shared: Arc<Shared>) -> std::io::Result<Streams> {
         let stop = Arc::new(AtomicBool::new(false));
-        let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
-        let stopped = stop.clone();
-        std::thread::Builder::new().name("setpoints".into()).spawn(move || {
-            raise_priority();
-            runtime.block_on(async {
-                let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
-                while !stopped.load(Ordering::Relaxed) {
-                    ticker.tick().await;
-                    let routes = shared.link.routes();
-                    routes.into_iter().enumerate().for_each(|(v, route)| tick(&shared, v, route));
-                }
-            })
-        })?;
-        Ok(StreamThread { stop })
+        let ticker = run(shared.clone(), stop.clone());
+        match shared.config.pace {
+            Pace::Wall => {
+                let runtime = tokio::runtime::Builder::new_current_thread().enable_time().build()?;
+                std::thread::Builder::new().name("setpoints".into()).spawn(move || {
+                    raise_priority();
+                    runtime.block_on(ticker)
+                })?;
+            }
+            Pace::Lockstep => drop(tokio::spawn(ticker)),
+        }
+        Ok(Streams { stop })
+    }
+}
+
+async fn run(shared: Arc<Shared>, stop: Arc<AtomicBool>) {
+    let mut ticker = shared.clock.interval(1.0 / shared.config.setpoint_rate_hz);
+    while !stop.load(Ordering::Relaxed) {
+        ticker.tick().await;
+        let routes = shared.link.routes();
+        routes.into_iter().enumerate().for_each(|(v, route)| tick(&shared, v, route));
     }
 }
 
@@ -192,7 +201,7 @@ fn raise_priority() {
     }
 }
 
-impl Drop for StreamThread {
+impl Drop for Streams {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
     }

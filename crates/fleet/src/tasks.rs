@@ -1,6 +1,6 @@
 //! The fleet's background work: one receiver per socket, which takes every message into its
 //! vehicle's telemetry ([`Shared::on_message`]), the executor's HEARTBEAT, and the
-//! lost-vehicle watchdog; [`Tasks`] stops them, and the setpoint thread, when dropped.
+//! lost-vehicle watchdog; [`Tasks`] stops them, and the setpoint streams, when dropped.
 
 use super::link::{self, Received};
 use super::shared::Shared;
@@ -13,10 +13,10 @@ use tokio::task::JoinHandle;
 
 const HEARTBEAT_PERIOD_S: f64 = 1.0;
 
-/// The fleet's async tasks and its setpoint thread, stopped together on drop.
+/// The fleet's async tasks and its setpoint streams, stopped together on drop.
 pub(super) struct Tasks {
     tasks: Vec<JoinHandle<()>>,
-    _streams: stream::StreamThread,
+    _streams: stream::Streams,
 }
 
 impl Drop for Tasks {
@@ -28,13 +28,13 @@ impl Drop for Tasks {
 }
 
 impl Tasks {
-    /// Starts the receivers, the HEARTBEAT, the watchdog and the setpoint thread.
+    /// Starts the receivers, the HEARTBEAT, the watchdog and the setpoint streams.
     pub(super) fn start(shared: &Arc<Shared>) -> std::io::Result<Tasks> {
         let mut tasks: Vec<JoinHandle<()>> =
             (0..shared.link.sockets()).map(|socket| tokio::spawn(receive(shared.clone(), socket))).collect();
         tasks.push(tokio::spawn(heartbeat(shared.clone())));
         tasks.push(tokio::spawn(watch_lost(shared.clone())));
-        match stream::StreamThread::start(shared.clone()) {
+        match stream::Streams::start(shared.clone()) {
             Ok(streams) => Ok(Tasks { tasks, _streams: streams }),
             Err(e) => {
                 tasks.iter().for_each(JoinHandle::abort);

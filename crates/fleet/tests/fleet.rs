@@ -1,16 +1,31 @@
 //! The fleet against the SITL stub over real loopback UDP: take-off, goto, landing, a silent
 //! vehicle, the return failsafe, a missing vehicle, packet loss, and one socket for all.
 //! The stub binds ephemeral ports and the fleet speaks first to them (`Endpoint::UdpOut`), so
-//! no test binds a fixed port; each runs at 10× speed.
+//! no test binds a fixed port.
+//!
+//! Most tests fly in lockstep ([`LOCKSTEP`]): the stub and the fleet on the test's paused
+//! current-thread runtime, so that they run in parallel, as fast as the CPU allows, and the
+//! same under any load. Two keep wall time ([`WALL`], 10×): the first flight again, and the
+//! stall of the executor's runtime, which only wall time can show.
 
 use std::time::Duration;
 use swarm_fleet::{
-    Carrot, Endpoint, Fleet, FleetConfig, FleetError, FlightMode, Layout, Missing, NetworkId, VehicleAddr,
+    Carrot, Endpoint, Fleet, FleetConfig, FleetError, FlightMode, Layout, Missing, NetworkId, Pace, VehicleAddr,
 };
 use swarm_geo::{Enu, Geodetic};
 use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
 
-const K: f64 = 10.0;
+/// How a test's stub and fleet keep time.
+#[derive(Debug, Clone, Copy)]
+struct Time {
+    pace: Pace,
+    speedup: f64,
+}
+
+/// 10× wall time, on a multi-thread runtime.
+const WALL: Time = Time { pace: Pace::Wall, speedup: 10.0 };
+/// Mission time is the paused runtime's time (`#[tokio::test(start_paused = true)]`).
+const LOCKSTEP: Time = Time { pace: Pace::Lockstep, speedup: 1.0 };
 
 fn trace() {
     let _ = tracing_subscriber::fmt()
@@ -29,13 +44,15 @@ fn endpoints_of(sitl: &SitlHandle) -> Vec<Endpoint> {
 /// PX4's per-vehicle layout on ephemeral ports, silent until the fleet speaks.
 const PER_VEHICLE: Ports = Ports::PerVehicle { listen_base: 0, remote_base: None };
 
-fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) -> FleetConfig {
+/// The fleet for `stub` (whose speedup it shares), at `pace`.
+fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize, pace: Pace) -> FleetConfig {
     let o = stub.origin;
     FleetConfig {
         networks: vec![endpoints],
         layout: Layout::one_network(vehicles).unwrap(),
         origin: Geodetic::new(o.lat_deg, o.lon_deg, o.alt_m),
-        speedup: K,
+        speedup: stub.speedup,
+        pace,
         setpoint_rate_hz: 20.0,
         cruise_speed_mps: 5.0,
         lost_after_s: 2.0,
@@ -45,19 +62,24 @@ fn fleet_config(stub: &SitlConfig, endpoints: Vec<Endpoint>, vehicles: usize) ->
     }
 }
 
+/// The stub's configuration for `n` vehicles in `time`.
+fn stub(n: usize, time: Time) -> SitlConfig {
+    SitlConfig { vehicles: n, speedup: time.speedup, ..SitlConfig::default() }
+}
+
 /// `n` stub vehicles, each on its own port pair (PX4's layout), and a fleet connected to them.
-async fn fly(n: usize, faults: Vec<Fault>) -> (SitlHandle, Fleet) {
+async fn fly(n: usize, faults: Vec<Fault>, time: Time) -> (SitlHandle, Fleet) {
     trace();
-    let stub = SitlConfig { vehicles: n, speedup: K, ports: PER_VEHICLE, faults, seed: 7, ..SitlConfig::default() };
+    let stub = SitlConfig { ports: PER_VEHICLE, faults, seed: 7, ..stub(n, time) };
     let sitl = start(stub.clone()).await.unwrap();
-    let config = fleet_config(&stub, endpoints_of(&sitl), n);
+    let config = fleet_config(&stub, endpoints_of(&sitl), n, time.pace);
     let fleet = Fleet::connect(config).await.unwrap();
     (sitl, fleet)
 }
 
-/// Fails the test instead of hanging it.
-async fn within<T>(wall_s: u64, f: impl std::future::Future<Output = T>) -> T {
-    tokio::time::timeout(Duration::from_secs(wall_s), f).await.expect("test timed out")
+/// Fails the test instead of hanging it: `f` gets `mission_s` seconds of mission time.
+async fn within<T>(time: Time, mission_s: f64, f: impl std::future::Future<Output = T>) -> T {
+    tokio::time::timeout(Duration::from_secs_f64(mission_s / time.speedup), f).await.expect("test timed out")
 }
 
 /// Waits (on telemetry, mission time) until vehicle `v` of `targets` is within 1 m of its
@@ -86,10 +108,19 @@ fn assert_airborne_at(fleet: &Fleet, altitudes: &[f64]) {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn three_vehicles_take_off_fly_and_land_at_home() {
-    within(90, async {
-        let (sitl, fleet) = fly(3, vec![]).await;
+    take_off_fly_and_land(LOCKSTEP).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_vehicles_take_off_fly_and_land_at_home_in_wall_time() {
+    take_off_fly_and_land(WALL).await;
+}
+
+async fn take_off_fly_and_land(time: Time) {
+    within(time, 900.0, async {
+        let (sitl, fleet) = fly(3, vec![], time).await;
         let altitudes = [10.0, 13.0, 16.0];
         fleet.take_off(&altitudes).await.unwrap();
         assert_airborne_at(&fleet, &altitudes);
@@ -155,11 +186,11 @@ async fn three_vehicles_take_off_fly_and_land_at_home() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
-    within(90, async {
+    within(LOCKSTEP, 900.0, async {
         const SILENT_AT_S: f64 = 30.0;
-        let (sitl, fleet) = fly(3, vec![Fault::Silent { vehicle: 2, at_s: SILENT_AT_S }]).await;
+        let (sitl, fleet) = fly(3, vec![Fault::Silent { vehicle: 2, at_s: SILENT_AT_S }], LOCKSTEP).await;
         fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
         assert!(sitl.sim_time() < SILENT_AT_S - 2.0, "take-off took too long for this test");
         assert!(fleet.lost().is_empty());
@@ -198,10 +229,10 @@ async fn a_silent_vehicle_is_lost_and_the_others_fly_on() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn return_all_mid_flight_lands_everyone_at_home() {
-    within(120, async {
-        let (sitl, fleet) = fly(3, vec![]).await;
+    within(LOCKSTEP, 1200.0, async {
+        let (sitl, fleet) = fly(3, vec![], LOCKSTEP).await;
         fleet.take_off(&[10.0, 13.0, 16.0]).await.unwrap();
         for v in 0..3 {
             fleet.set_target(v, Carrot::fixed(Enu::new(40.0, 30.0 - 30.0 * v as f64, 10.0 + 3.0 * v as f64)));
@@ -220,13 +251,14 @@ async fn return_all_mid_flight_lands_everyone_at_home() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn connect_names_the_missing_vehicle() {
-    within(30, async {
+    within(LOCKSTEP, 300.0, async {
         trace();
-        let stub = SitlConfig { vehicles: 2, speedup: K, ports: PER_VEHICLE, ..SitlConfig::default() };
+        let stub = SitlConfig { ports: PER_VEHICLE, ..stub(2, LOCKSTEP) };
         let sitl = start(stub.clone()).await.unwrap();
-        let config = FleetConfig { connect_timeout_s: 3.0, ..fleet_config(&stub, endpoints_of(&sitl), 3) };
+        let config =
+            FleetConfig { connect_timeout_s: 3.0, ..fleet_config(&stub, endpoints_of(&sitl), 3, Pace::Lockstep) };
         let err = Fleet::connect(config).await.err().expect("sysid 3 does not exist");
         match &err {
             FleetError::ConnectTimeout { missing, .. } => {
@@ -241,10 +273,10 @@ async fn connect_names_the_missing_vehicle() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn twenty_percent_packet_loss_is_retried_through() {
-    within(90, async {
-        let (sitl, fleet) = fly(2, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }]).await;
+    within(LOCKSTEP, 900.0, async {
+        let (sitl, fleet) = fly(2, vec![Fault::PacketLoss { vehicle: None, probability: 0.2 }], LOCKSTEP).await;
         fleet.take_off(&[10.0, 13.0]).await.unwrap();
         assert_airborne_at(&fleet, &[10.0, 13.0]);
         let targets = [(0, Enu::new(25.0, 10.0, 10.0)), (1, Enu::new(-25.0, 10.0, 13.0))];
@@ -261,14 +293,14 @@ async fn twenty_percent_packet_loss_is_retried_through() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn one_socket_carries_every_vehicle() {
-    within(60, async {
+    within(LOCKSTEP, 600.0, async {
         trace();
         // As behind mavlink-router: one stub socket for all, one fleet socket.
-        let stub = SitlConfig { vehicles: 3, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() };
+        let stub = SitlConfig { ports: Ports::EPHEMERAL, ..stub(3, LOCKSTEP) };
         let sitl = start(stub.clone()).await.unwrap();
-        let config = fleet_config(&stub, endpoints_of(&sitl), 3);
+        let config = fleet_config(&stub, endpoints_of(&sitl), 3, Pace::Lockstep);
         assert_eq!(config.networks[0].len(), 1);
         let fleet = Fleet::connect(config).await.unwrap();
         let altitudes = [5.0, 7.0, 9.0];
@@ -284,14 +316,14 @@ async fn one_socket_carries_every_vehicle() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[tokio::test(start_paused = true)]
 async fn more_than_forty_vehicles_connect_on_one_ephemeral_socket() {
-    within(60, async {
+    within(LOCKSTEP, 600.0, async {
         trace();
         // 41: PX4's per-vehicle ports would collide here (14540 + 40 = 14580).
-        let stub = SitlConfig { vehicles: 41, speedup: K, ports: Ports::EPHEMERAL, ..SitlConfig::default() };
+        let stub = SitlConfig { ports: Ports::EPHEMERAL, ..stub(41, LOCKSTEP) };
         let sitl = start(stub.clone()).await.unwrap();
-        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 41)).await.unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 41, Pace::Lockstep)).await.unwrap();
         let status = fleet.status();
         assert_eq!(status.len(), 41);
         assert!(fleet.lost().is_empty(), "every vehicle heard: {:?}", fleet.lost());
@@ -305,10 +337,10 @@ async fn more_than_forty_vehicles_connect_on_one_ephemeral_socket() {
 /// gone) is lost after the stall floor.
 #[tokio::test(flavor = "current_thread")]
 async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
-    within(90, async {
-        let (sitl, fleet) = fly(3, vec![]).await;
+    within(WALL, 900.0, async {
+        let (sitl, fleet) = fly(3, vec![], WALL).await;
         assert!(fleet.lost().is_empty());
-        std::thread::sleep(Duration::from_secs_f64(10.0 / K)); // the whole runtime stalls
+        std::thread::sleep(Duration::from_secs_f64(10.0 / WALL.speedup)); // the whole runtime stalls
         assert!(fleet.lost().is_empty(), "a stall of 10 s is not 3 lost vehicles");
         sitl.shutdown().await;
         let start = fleet.clock().now_s();
@@ -318,7 +350,7 @@ async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
         }
         let last_heard = fleet.status().iter().map(|s| s.last_heard_s).fold(f64::MIN, f64::max);
         let after = fleet.clock().now_s() - last_heard;
-        let floor = swarm_fleet::STALL_FLOOR_WALL_S * K;
+        let floor = swarm_fleet::STALL_FLOOR_WALL_S * WALL.speedup;
         assert!(after >= 2.0 + floor && after <= 2.0 + floor + 3.0, "lost after {after} s of silence");
     })
     .await;

@@ -1,14 +1,34 @@
-//! Mission time: wall time since a start × speedup.
+//! Mission time: the runtime's time since a start × speedup.
 //!
-//! Owns [`Clock`]. Every duration and rate of the executor's fleet and of the SITL stub is in
-//! these seconds, so one clock converts them to wall time. Each side starts its own (the fleet
-//! when it connects, the stub when it starts); the two differ only by the gap between the two
-//! starts. Built on Tokio's clock, so a runtime with paused time drives it too.
+//! Owns [`Clock`] and [`Pace`]. Every duration and rate of the executor's fleet and of the SITL
+//! stub is in these seconds, so one clock converts them to the runtime's time. Each side starts
+//! its own (the fleet when it connects, the stub when it starts); the two differ only by the
+//! gap between the two starts.
+//!
+//! Built on Tokio's clock, which runs at one of two paces:
+//! - [`Pace::Wall`]: wall time. Real vehicles, PX4 SITL, `swarm-exec sim`.
+//! - [`Pace::Lockstep`]: Tokio's paused clock (a current-thread runtime built with
+//!   `start_paused`, Tokio's `test-util`). Time stands still while any task of the runtime can
+//!   run or a `spawn_blocking` call is working, and otherwise jumps to the next timer. A fleet
+//!   and a stub on one such runtime then advance together, step by step: mission time is
+//!   independent of how fast or loaded the machine is, and runs as fast as the CPU allows.
+//!   The clock reads either the same way; what must know the pace is whatever keeps time on a
+//!   thread of its own (the fleet's setpoint stream), so the pace is part of its configuration.
 
 use std::time::Duration;
 use tokio::time::Instant;
 
-/// Mission seconds = wall seconds since the clock started × speedup. Cheap to copy.
+/// What drives the runtime's time, and so mission time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Pace {
+    /// Wall time × speedup.
+    #[default]
+    Wall,
+    /// The runtime's paused clock × speedup: every side on the one runtime, in lockstep.
+    Lockstep,
+}
+
+/// Mission seconds = the runtime's seconds since the clock started × speedup. Cheap to copy.
 #[derive(Debug, Clone, Copy)]
 pub struct Clock {
     start: Instant,
@@ -81,5 +101,13 @@ mod tests {
         assert!((2.0..3.0).contains(&t), "{t}");
         c.sleep_until(1.0).await; // in the past: returns at once
         assert!(c.now_s() - t < 0.5);
+    }
+
+    /// On a paused runtime an hour of mission time passes at once, and exactly.
+    #[tokio::test(start_paused = true)]
+    async fn a_lockstep_clock_reads_the_paused_runtime() {
+        let c = Clock::start(2.0);
+        c.sleep_until(3600.0).await;
+        assert_eq!(c.now_s(), 3600.0);
     }
 }

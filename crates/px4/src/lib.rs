@@ -13,8 +13,8 @@
 //!   datagram decoded into frames that say whether their signature verified, the key and its
 //!   file, SETUP_SIGNING, and what a keyed PX4 accepts unsigned;
 //! - [`udp`]: a MAVLink UDP socket, bound with buffers sized for a fleet on one socket;
-//! - [`clock`]: mission time, wall time × speedup ([`Clock`]), in which every time of either
-//!   side is measured;
+//! - [`clock`]: mission time, the runtime's time × speedup ([`Clock`]), in which every time of
+//!   either side is measured, at wall pace or in lockstep on a paused runtime ([`Pace`]);
 //! - [`lock`]: a poison-tolerant `Mutex` lock, the one both sides use for plain data.
 //!
 //! Not here: what either side does with the protocol. Routing, retries and the flight
@@ -32,7 +32,7 @@ pub mod signing;
 pub mod sitl;
 pub mod udp;
 
-pub use clock::Clock;
+pub use clock::{Clock, Pace};
 pub use ids::{Layout, LayoutError, NetworkId, VehicleAddr, AUTOPILOT_COMPONENT_ID, MAX_VEHICLES_PER_NETWORK};
 pub use mode::{FlightMode, LandedState};
 pub use signing::{KeyError, SigningKey};
