@@ -238,13 +238,15 @@ impl<E: Into<ExecError>> From<E> for Stop {
     }
 }
 
-/// A leg: where a vehicle flies now, from where and since when.
 /// How long a leg may wait for its clearance before the flight ends: far longer than any
 /// flight the airspace holds it for (mission s).
 pub const STUCK_S: Seconds = 120.0;
 /// Wall time a tick may spend on clearances.
 const CLEARING_BUDGET: Duration = Duration::from_millis(10);
+/// Mission seconds between two samples of every vehicle's setpoint rate (the report's mean).
+const RATE_SAMPLE_S: Seconds = 2.0;
 
+/// A leg: where a vehicle flies now, from where and since when.
 #[derive(Debug, Clone, Copy)]
 struct Leg {
     to: Enu,
@@ -324,7 +326,7 @@ struct Loop<'m> {
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
     planner: &'m PlannerThread,
-    /// Per vehicle: sum and count of setpoint-rate samples.
+    /// Per vehicle: sum and count of setpoint-rate samples (every [`RATE_SAMPLE_S`]).
     rates: Vec<(f64, u32)>,
     /// With fixed routes: the policy that follows them.
     follow: Option<FollowRoutes<'m>>,
@@ -568,6 +570,7 @@ impl<'m> Loop<'m> {
         }
         let tick = 1.0 / self.options.tick_hz;
         let mut last_progress = Instant::now();
+        let mut next_rate_sample = 0.0;
         let mut woken_for = 0.0;
         loop {
             // Not before the time slept to: the clock's `t0 + wake - t0` can round to just
@@ -601,9 +604,14 @@ impl<'m> Loop<'m> {
             if let Some(feed) = &self.options.live {
                 feed.publish(self.live_frame(&status, now));
             }
+            // Progress for whoever watches, in wall time; the rate samples in mission time, so
+            // that a flight in lockstep, over in less than one wall second, has them too.
             if last_progress.elapsed() > Duration::from_secs(2) {
                 last_progress = Instant::now();
                 progress(&self.sim, now);
+            }
+            if now >= next_rate_sample {
+                next_rate_sample = now + RATE_SAMPLE_S;
                 for link in self.fleet.stats().vehicles {
                     if link.setpoint_rate_hz > 0.0 {
                         let (sum, n) = &mut self.rates[link.vehicle];
