@@ -186,3 +186,41 @@ fn a_reader_that_goes_away_early_is_no_error() {
     assert!(head.starts_with(b"{"), "{head:?}");
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// `--dry-run --lockstep`: the stub and the executor on one paused clock. The same flags fly
+/// the same flight (the report's times, routes, timeline and tracks), and the flag is refused
+/// without a dry run or beside one of the wall-time flags.
+#[test]
+fn a_lockstep_dry_run_flies_the_same_flight_twice() {
+    let fly = |name: &str| {
+        let report = std::env::temp_dir().join(format!("swarm-exec-cli-{}-{name}.json", std::process::id()));
+        let out = swarm(&[
+            "--mission",
+            &example("site-a.json"),
+            "--dry-run",
+            "--lockstep",
+            "--policy",
+            "greedy",
+            "--report",
+            report.to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let mut r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        r["plan_time_ms"] = 0.into(); // the planner's wall time
+        r
+    };
+    let (a, b) = (fly("lockstep-a"), fly("lockstep-b"));
+    assert_eq!(a["success"], true);
+    assert_eq!(a["vehicles_landed"], 10);
+    assert!(a["min_separation_m"].as_f64().unwrap() >= 2.0, "{}", a["min_separation_m"]);
+    assert!(a["tracks"].as_array().unwrap().iter().all(|t| !t.as_array().unwrap().is_empty()));
+    assert_eq!(a, b);
+    for refused in [
+        &["--lockstep"][..],
+        &["--dry-run", "--lockstep", "--speedup", "10"],
+        &["--dry-run", "--lockstep", "--serve", "0"],
+    ] {
+        let out = swarm(&[&["--mission", &example("small.json")][..], refused].concat());
+        assert_eq!(out.status.code(), Some(2), "{refused:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}

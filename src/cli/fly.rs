@@ -13,7 +13,7 @@ use swarm_exec::exec::journal;
 use swarm_exec::exec::run::{execute, ExecOptions, ExecReport, JournalOptions};
 use swarm_exec::exec::safety::{Layers, DEFAULT_ALTITUDE_M};
 use swarm_exec::exec::serve::serve;
-use swarm_fleet::{Fleet, FleetConfig, Layout, Security, PX4_SITL_MAX_VEHICLES};
+use swarm_fleet::{Fleet, FleetConfig, Layout, Pace, Security, PX4_SITL_MAX_VEHICLES};
 use swarm_learned::PlanOptions;
 use swarm_rules::routes::Routes;
 use swarm_sitl::SigningKey;
@@ -37,6 +37,12 @@ pub struct FlyArgs {
     /// Fly against the built-in SITL stub on loopback UDP instead of real vehicles.
     #[arg(long)]
     pub dry_run: bool,
+    /// With --dry-run: the stub and the executor in lockstep on one paused clock instead of
+    /// wall time: the flight takes as long as its computation, planning takes no mission time,
+    /// and the same flags fly the same flight on any machine (budgeted planners excepted: they
+    /// stop on wall time).
+    #[arg(long, requires = "dry_run", conflicts_with_all = ["speedup", "serve", "gcs"])]
+    pub lockstep: bool,
     /// Planner in flight: greedy, search, or onnx[:PATH] (the learned policy; by default with
     /// --samples and search on top, the best that `bench` measures), re-planned from the live
     /// state within --replan-ms whenever a vehicle is free.
@@ -289,6 +295,7 @@ pub fn fly(args: FlyArgs) -> CliResult {
         let battery_endurance_s = positive("battery-endurance-s", args.battery_endurance_s)?;
         let dry = DryRun {
             speedup,
+            pace: if args.lockstep { Pace::Lockstep } else { Pace::Wall },
             signing_key,
             battery_endurance_s,
             gcs: args.gcs,
@@ -307,7 +314,12 @@ pub fn fly(args: FlyArgs) -> CliResult {
         }
         Target::Vehicles(fleet_config(&args, &mission, speedup, lost_after_s, signing_key)?)
     };
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failed(e.into()))?;
+    let runtime = match args.lockstep {
+        // Paused time drives one thread's runtime only (swarm_px4::clock).
+        true => tokio::runtime::Builder::new_current_thread().enable_all().start_paused(true).build(),
+        false => tokio::runtime::Runtime::new(),
+    }
+    .map_err(|e| CliError::Failed(e.into()))?;
     if let Some(addr) = args.serve {
         let (bound, feed) = runtime
             .block_on(serve(addr, mission.clone(), target.layout()))
