@@ -1,5 +1,7 @@
 //! End-to-end tests over real loopback UDP: the stub on one side, a raw rust-mavlink ground
-//! station on the other. Each test takes its own free port block and runs time-accelerated.
+//! station on the other, each test on ephemeral ports. Both sides run on the test's paused
+//! runtime (`start_paused`), in lockstep: time moves only when both wait, so the tests run in
+//! parallel, in a fraction of a second, and the same under any load.
 
 mod common;
 
@@ -26,8 +28,8 @@ async fn gcs(handle: &SitlHandle, i: usize) -> Gcs {
     Gcs::connect(handle.endpoints()[i].local).await
 }
 
-/// Wall time for `sim_s` at `speedup`, plus slack for a loaded 2-core machine.
-fn wall(sim_s: f64, speedup: f64) -> Duration {
+/// How long to wait for `sim_s` of stub time at `speedup`, plus 2 s (paused time: no one waits).
+fn budget(sim_s: f64, speedup: f64) -> Duration {
     Duration::from_secs_f64(sim_s / speedup + 2.0)
 }
 
@@ -38,7 +40,7 @@ fn heartbeat(m: &MavMessage) -> Option<HEARTBEAT_DATA> {
     }
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
     let handle = start(config(3, 5.0)).await.unwrap();
     for i in 0..3u16 {
@@ -46,7 +48,7 @@ async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
         assert_eq!((e.addr.network.0, e.addr.system_id, e.remote), (0, i as u8 + 1, None));
         assert_ne!(e.local.port(), 0, "the bound ephemeral port is reported");
         let mut gcs = gcs(&handle, usize::from(i)).await;
-        let (h, hb) = gcs.wait_for(wall(2.0, 5.0), "heartbeat", |h, m| heartbeat(m).map(|hb| (*h, hb))).await;
+        let (h, hb) = gcs.wait_for(budget(2.0, 5.0), "heartbeat", |h, m| heartbeat(m).map(|hb| (*h, hb))).await;
         assert_eq!(h.system_id, u32::from(i) + 1);
         assert_eq!(h.component_id, 1, "MAV_COMP_ID_AUTOPILOT1");
         assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
@@ -60,12 +62,12 @@ async fn heartbeats_identify_each_vehicle_as_a_px4_quadrotor() {
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn arm_takeoff_offboard_setpoint_land_disarm() {
     const K: f64 = 8.0;
     let handle = start(config(1, K)).await.unwrap();
     let mut gcs = gcs(&handle, 0).await;
-    let t = |sim_s| wall(sim_s, K);
+    let t = |sim_s| budget(sim_s, K);
     gcs.wait_for(t(2.0), "heartbeat", |_, m| heartbeat(m)).await;
 
     assert_eq!(
@@ -161,7 +163,7 @@ async fn arm_takeoff_offboard_setpoint_land_disarm() {
     assert!(record.tracks[0].samples.iter().any(|s| s.position_enu_m.up() > 9.5));
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn each_network_has_its_socket_and_its_own_system_ids() {
     const K: f64 = 5.0;
     let config = SitlConfig { vehicles: 5, vehicles_per_network: Some(3), speedup: K, ..Default::default() };
@@ -173,7 +175,7 @@ async fn each_network_has_its_socket_and_its_own_system_ids() {
     // Network 1's socket carries network 1's vehicles only, numbered from 1.
     let mut gcs = gcs(&handle, 3).await;
     let mut seen = BTreeSet::new();
-    gcs.wait_for(wall(3.0, K), "heartbeats of network 1", |h, m| {
+    gcs.wait_for(budget(3.0, K), "heartbeats of network 1", |h, m| {
         if heartbeat(m).is_some() {
             seen.insert(h.system_id);
         }
@@ -182,19 +184,19 @@ async fn each_network_has_its_socket_and_its_own_system_ids() {
     .await;
     assert_eq!(seen, BTreeSet::from([1, 2]));
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, K)).await,
+        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), budget(1.0, K)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     let armed: Vec<bool> = handle.snapshot().iter().map(|s| s.armed).collect();
     assert_eq!(armed, [false, false, false, true, false], "sysid 1 of network 1, not of network 0");
     // Sysid 3 is network 0's: on network 1 it is nobody.
     gcs.send(&command_long(3, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true))).await;
-    tokio::time::sleep(wall(0.5, K)).await;
+    tokio::time::sleep(budget(0.5, K)).await;
     assert!(!handle.snapshot()[2].armed, "a command on network 1 never reaches network 0");
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn shared_port_dispatches_by_target_system() {
     const K: f64 = 5.0;
     let handle =
@@ -204,7 +206,7 @@ async fn shared_port_dispatches_by_target_system() {
     assert!(handle.endpoints().iter().all(|e| e.local == shared && e.remote.is_none()));
     let mut gcs = gcs(&handle, 0).await;
     let mut seen = BTreeSet::new();
-    gcs.wait_for(wall(3.0, K), "heartbeats of all three", |h, m| {
+    gcs.wait_for(budget(3.0, K), "heartbeats of all three", |h, m| {
         if heartbeat(m).is_some() {
             seen.insert(h.system_id);
         }
@@ -214,7 +216,7 @@ async fn shared_port_dispatches_by_target_system() {
     assert_eq!(seen, BTreeSet::from([1, 2, 3]));
 
     assert_eq!(
-        gcs.command(2, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, K)).await,
+        gcs.command(2, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), budget(1.0, K)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     let armed: Vec<bool> = handle.snapshot().iter().map(|s| s.armed).collect();
@@ -224,7 +226,7 @@ async fn shared_port_dispatches_by_target_system() {
     gcs.send(&command_long(0, MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])).await;
     let mut acks = BTreeSet::new();
     let mut versions = BTreeSet::new();
-    gcs.wait_for(wall(1.0, K), "three ACKs and AUTOPILOT_VERSIONs", |h, m| {
+    gcs.wait_for(budget(1.0, K), "three ACKs and AUTOPILOT_VERSIONs", |h, m| {
         match m {
             MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_REQUEST_MESSAGE => {
                 assert_eq!(a.result, MavResult::MAV_RESULT_ACCEPTED);
@@ -256,7 +258,7 @@ async fn count_positions(gcs: &mut Gcs, window: Duration) -> (usize, usize) {
     (n, gaps)
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn packet_loss_is_per_vehicle_and_both_directions() {
     const K: f64 = 10.0;
     let handle = start(SitlConfig {
@@ -290,26 +292,26 @@ async fn packet_loss_is_per_vehicle_and_both_directions() {
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn latency_delays_both_directions() {
     const K: f64 = 2.0;
     let handle = start(SitlConfig { faults: vec![Fault::Latency { vehicle: None, seconds: 0.3 }], ..config(1, K) })
         .await
         .unwrap();
     let mut gcs = gcs(&handle, 0).await;
-    gcs.wait_for(wall(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
+    gcs.wait_for(budget(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
     let sent = tokio::time::Instant::now();
     let result =
-        gcs.command(1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], wall(2.0, K)).await;
+        gcs.command(1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], budget(2.0, K)).await;
     let round_trip = sent.elapsed().as_secs_f64();
     assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
-    // 0.3 sim s each way at K = 2 is 0.15 s of wall time each way.
+    // 0.3 sim s each way at K = 2 is 0.15 s of the runtime's time each way.
     assert!(round_trip >= 0.29, "round trip {round_trip} s");
     assert!(round_trip < 1.0, "round trip {round_trip} s");
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn silent_vehicle_stops_sending_and_receiving() {
     const K: f64 = 5.0;
     let handle =
@@ -319,19 +321,19 @@ async fn silent_vehicle_stops_sending_and_receiving() {
     handle.clock().sleep_until(3.5).await;
     while silent.recv(Duration::ZERO).await.is_some() {} // what it said before going silent
     silent.send(&command_long(2, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true))).await;
-    assert!(silent.recv(wall(2.0, K) - Duration::from_secs(1)).await.is_none(), "nothing after t = 3 s");
+    assert!(silent.recv(budget(2.0, K) - Duration::from_secs(1)).await.is_none(), "nothing after t = 3 s");
     assert!(!handle.snapshot()[1].armed, "and nothing got in");
     assert!(handle.snapshot()[1].link_silent);
-    talking.wait_for(wall(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
+    talking.wait_for(budget(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn malformed_input_is_dropped_and_the_link_survives() {
     const K: f64 = 5.0;
     let handle = start(config(1, K)).await.unwrap();
     let mut gcs = gcs(&handle, 0).await;
-    gcs.wait_for(wall(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
+    gcs.wait_for(budget(2.0, K), "heartbeat", |_, m| heartbeat(m)).await;
 
     let good = encode(&command_long(1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
     let mut bad_crc = good.clone();
@@ -348,15 +350,15 @@ async fn malformed_input_is_dropped_and_the_link_survives() {
         gcs.socket.send_to(junk, gcs.stub).await.unwrap();
     }
     let result =
-        gcs.command(1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], wall(1.0, K)).await;
+        gcs.command(1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], budget(1.0, K)).await;
     assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
     // Unknown (but well-formed) commands are answered UNSUPPORTED.
-    let result = gcs.command(1, MavCmd::MAV_CMD_DO_SET_SERVO, [0.0; 7], wall(1.0, K)).await;
+    let result = gcs.command(1, MavCmd::MAV_CMD_DO_SET_SERVO, [0.0; 7], budget(1.0, K)).await;
     assert_eq!(result, MavResult::MAV_RESULT_UNSUPPORTED);
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn battery_failure_makes_the_vehicle_land() {
     const K: f64 = 10.0;
     let handle = start(SitlConfig { faults: vec![Fault::BatteryFailure { vehicle: 0, at_s: 6.0 }], ..config(1, K) })
@@ -364,29 +366,29 @@ async fn battery_failure_makes_the_vehicle_land() {
         .unwrap();
     let mut gcs = gcs(&handle, 0).await;
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, K)).await,
+        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), budget(1.0, K)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     // Takeoff to 10 m above home (param7 is AMSL).
     let mut takeoff = TAKEOFF_DEFAULTS;
     takeoff[6] = 498.0;
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff, wall(1.0, K)).await,
+        gcs.command(1, MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff, budget(1.0, K)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
-    gcs.wait_for(wall(8.0, K), "AUTO.LAND after the battery failure", |_, m| {
+    gcs.wait_for(budget(8.0, K), "AUTO.LAND after the battery failure", |_, m| {
         heartbeat(m).filter(|hb| hb.custom_mode == FlightMode::AutoLand.custom_mode())
     })
     .await;
     assert!(handle.sim_time() >= 6.0);
-    gcs.wait_for(wall(2.0, K), "SYS_STATUS with an empty battery", |_, m| match m {
+    gcs.wait_for(budget(2.0, K), "SYS_STATUS with an empty battery", |_, m| match m {
         MavMessage::SYS_STATUS(s) => (s.battery_remaining == 0).then_some(()),
         _ => None,
     })
     .await;
-    let result = gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(4, 3), wall(1.0, K)).await;
+    let result = gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(4, 3), budget(1.0, K)).await;
     assert_eq!(result, MavResult::MAV_RESULT_DENIED, "no leaving the battery failsafe");
-    gcs.wait_for(wall(25.0, K), "disarm on the ground", |_, m| {
+    gcs.wait_for(budget(25.0, K), "disarm on the ground", |_, m| {
         heartbeat(m).filter(|hb| !hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
     })
     .await;
@@ -394,7 +396,7 @@ async fn battery_failure_makes_the_vehicle_land() {
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn records_tracks_and_minimum_separation() {
     const K: f64 = 10.0;
     let handle = start(config(2, K)).await.unwrap();
@@ -402,11 +404,11 @@ async fn records_tracks_and_minimum_separation() {
     for (i, g) in gcs.iter_mut().enumerate() {
         let id = i as u8 + 1;
         assert_eq!(
-            g.command(id, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, K)).await,
+            g.command(id, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), budget(1.0, K)).await,
             MavResult::MAV_RESULT_ACCEPTED
         );
         assert_eq!(
-            g.command(id, MavCmd::MAV_CMD_NAV_TAKEOFF, TAKEOFF_DEFAULTS, wall(1.0, K)).await,
+            g.command(id, MavCmd::MAV_CMD_NAV_TAKEOFF, TAKEOFF_DEFAULTS, budget(1.0, K)).await,
             MavResult::MAV_RESULT_ACCEPTED
         );
     }
@@ -429,20 +431,20 @@ async fn records_tracks_and_minimum_separation() {
 /// Takes vehicle 1 off to MIS_TAKEOFF_ALT and waits for the hold.
 async fn take_off(gcs: &mut Gcs, k: f64) {
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), wall(1.0, k)).await,
+        gcs.command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm_params(true), budget(1.0, k)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_NAV_TAKEOFF, TAKEOFF_DEFAULTS, wall(1.0, k)).await,
+        gcs.command(1, MavCmd::MAV_CMD_NAV_TAKEOFF, TAKEOFF_DEFAULTS, budget(1.0, k)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
-    gcs.wait_for(wall(20.0, k), "the hold after take-off", |_, m| {
+    gcs.wait_for(budget(20.0, k), "the hold after take-off", |_, m| {
         heartbeat(m).filter(|hb| hb.custom_mode == FlightMode::AutoLoiter.custom_mode())
     })
     .await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn one_setpoint_then_offboard_as_mavsdk_does_and_loss_returns_home() {
     const K: f64 = 2.0;
     let handle = start(config(1, K)).await.unwrap();
@@ -451,7 +453,7 @@ async fn one_setpoint_then_offboard_as_mavsdk_does_and_loss_returns_home() {
     // MAVSDK's example: one setpoint, then offboard.start(). PX4 (offboardCheck.cpp) accepts.
     gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), wall(1.0, K)).await,
+        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), budget(1.0, K)).await,
         MavResult::MAV_RESULT_ACCEPTED
     );
     // Keep streaming for 2 sim s, then go quiet.
@@ -472,7 +474,7 @@ async fn one_setpoint_then_offboard_as_mavsdk_does_and_loss_returns_home() {
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn the_strict_stream_rule_is_an_option() {
     const K: f64 = 2.0;
     let mut c = config(1, K);
@@ -482,14 +484,14 @@ async fn the_strict_stream_rule_is_an_option() {
     take_off(&mut gcs, K).await;
     gcs.send(&position_setpoint(1, 0.0, 0.0, -2.5)).await;
     assert_eq!(
-        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), wall(1.0, K)).await,
+        gcs.command(1, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(6, 0), budget(1.0, K)).await,
         MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         "one setpoint is not a 1 s stream"
     );
     handle.shutdown().await;
 }
 
-#[tokio::test]
+#[tokio::test(start_paused = true)]
 async fn sim_speedup_is_readable_over_the_parameter_protocol() {
     const K: f64 = 7.0;
     let handle = start(config(1, K)).await.unwrap();
@@ -502,7 +504,7 @@ async fn sim_speedup_is_readable_over_the_parameter_protocol() {
     }))
     .await;
     let value = gcs
-        .wait_for(wall(2.0, K), "PARAM_VALUE", |h, m| match m {
+        .wait_for(budget(2.0, K), "PARAM_VALUE", |h, m| match m {
             MavMessage::PARAM_VALUE(v) if h.system_id == 1 => {
                 Some((v.param_id.to_str().unwrap().to_string(), v.param_value))
             }

@@ -57,7 +57,7 @@ impl Gcs {
         self.socket.send_to(&encode(msg, self.seq), self.stub).await.unwrap();
     }
 
-    /// Next frame, or `None` after `timeout` (wall time).
+    /// Next frame, or `None` after `timeout` (the runtime's time).
     pub async fn recv(&mut self, timeout: Duration) -> Option<(MavHeader, MavMessage)> {
         let deadline = Instant::now() + timeout;
         let mut buf = vec![0u8; 65_536];
@@ -75,7 +75,7 @@ impl Gcs {
         self.pending.pop_front()
     }
 
-    /// Waits (wall `timeout`) for the first frame for which `f` returns `Some`.
+    /// Waits (`timeout`, the runtime's time) for the first frame for which `f` returns `Some`.
     pub async fn wait_for<T>(
         &mut self,
         timeout: Duration,
