@@ -12,18 +12,7 @@ use common::{read_json, scratch, stderr, Sim};
 fn a_vehicle_silent_for_5_s_comes_back_and_rejoins() {
     let dir = scratch("rejoin");
     let record = dir.join("stub.json");
-    let sim = Sim::start(&[
-        "--vehicles",
-        "10",
-        "--speedup",
-        "10",
-        "--offboard-loss-action",
-        "hold",
-        "--dropout",
-        "4@40+5",
-        "--record",
-        record.to_str().unwrap(),
-    ]);
+    let sim = Sim::holding(&record, &["--dropout", "4@40+5"]);
     let report = dir.join("report.json");
     let out = sim.flight("site-a.json", &report).output().unwrap();
     sim.stop();

@@ -1,8 +1,8 @@
-//! Interrupts and fatal errors of the executor process, end to end: SIGINT, SIGTERM and SIGHUP
-//! mid-flight,
-//! a double signal, and the stub (a separate `swarm-exec sim` process) killed mid-flight. Each
-//! run must end with the report written and, where vehicles remain, everyone landed with
-//! separation kept (the stub's own record in a dry run).
+//! Interrupts, stalls and fatal errors of the executor process, end to end: SIGINT, SIGTERM
+//! and SIGHUP mid-flight, a double signal, the executor stopped (SIGSTOP) long enough for every
+//! vehicle's offboard-loss failsafe to fire, and the stub (a separate `swarm-exec sim` process)
+//! killed mid-flight. Each run must end with the report written and, where vehicles remain,
+//! everyone landed with separation kept (the stub's own record).
 //!
 //! Dry runs at 10× wall time take turns (`one_at_a_time`): PX4's 1 s offboard-loss failsafe is
 //! then 0.1 s of wall time, which several concurrent 10-vehicle flights on a 2-core machine can
@@ -13,7 +13,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -100,4 +100,66 @@ fn the_stub_killed_mid_flight_still_writes_the_report() {
     assert!(failure.contains("lost vehicles"), "{failure}");
     assert_eq!(r["lost_vehicles"].as_array().unwrap().len(), 10);
     assert!(r["all_landed_s"].is_null(), "nobody was seen landing");
+}
+
+/// Waits until the executor's progress line (on its stderr, in `log`) shows a task done: the
+/// flight loop runs, past the take-off.
+fn wait_for_a_task_done(executor: &mut Child, log: &Path) {
+    let until = Instant::now() + Duration::from_secs(120);
+    let done = |line: &str| line.split("tasks ").nth(1).and_then(|t| t.split('/').next()?.parse::<u32>().ok());
+    loop {
+        let text = std::fs::read_to_string(log).unwrap_or_default();
+        if text.lines().filter_map(done).any(|n| n >= 1) {
+            return;
+        }
+        assert!(executor.try_wait().unwrap().is_none(), "the executor ended early: {text}");
+        assert!(Instant::now() < until, "no task done after 120 s: {text}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn an_executor_stopped_mid_flight_takes_back_the_fleet_its_stall_put_in_hold() {
+    let _turn = one_at_a_time();
+    let dir = scratch("stall");
+    let record = dir.join("stub.json");
+    let sim = common::Sim::holding(&record, &[]);
+    let (report, log) = (dir.join("report.json"), dir.join("stderr.log"));
+    let mut executor = sim.flight("site-a.json", &report).stderr(std::fs::File::create(&log).unwrap()).spawn().unwrap();
+    wait_for_a_task_done(&mut executor, &log);
+    // 1.5 s of wall time is 15 mission seconds without a setpoint: every vehicle holds.
+    signal(&executor, "STOP");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&executor, "CONT");
+    let exit = common::wait(&mut executor, 300);
+    sim.stop();
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(exit.code(), Some(0), "{stderr}");
+    let r = common::read_json(&report);
+    assert_eq!(r["success"], true, "{}", r["failure"]);
+    assert!(
+        r["max_setpoint_gap_ms"].as_f64().unwrap() >= 10_000.0,
+        "the stall is in the report: {}",
+        r["max_setpoint_gap_ms"]
+    );
+    let timeline = r["timeline"].as_array().unwrap();
+    let events = |v: u64| -> Vec<&str> {
+        timeline.iter().filter(|e| e["vehicle"] == v).map(|e| e["event"].as_str().unwrap()).collect()
+    };
+    let held: Vec<u64> = (0..10)
+        .filter(|&v| events(v).iter().any(|e| e.starts_with("lost: held by its offboard-loss failsafe")))
+        .collect();
+    assert!(!held.is_empty(), "nobody held: {timeline:?}");
+    for v in held {
+        let after_loss: Vec<&str> = events(v).into_iter().skip_while(|e| !e.starts_with("lost")).collect();
+        assert!(after_loss.contains(&"rejoined") && after_loss.contains(&"home"), "vehicle {v}: {after_loss:?}");
+    }
+    assert!(!stderr.contains("RTL"), "a held vehicle was sent RTL, uncoordinated: {stderr}");
+    assert_eq!(r["lost_vehicles"], serde_json::json!([]));
+    assert_eq!(r["vehicles_landed"], 10);
+    for t in r["tasks"].as_array().unwrap() {
+        assert!(!t["finish"].is_null(), "{t}");
+    }
+    let closest = common::read_json(&record)["closest_approach"]["distance_m"].as_f64().unwrap();
+    assert!(closest >= 2.0, "closest approach {closest} m");
 }

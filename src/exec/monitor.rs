@@ -200,6 +200,7 @@ mod tests {
             battery_pct: None,
             last_heard_s: 0.0,
             lost: false,
+            starved: false,
             home: None,
         }
     }

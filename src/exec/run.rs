@@ -283,8 +283,10 @@ enum Control {
     /// Out of the mission: out of OFFBOARD, down while the executor was not running, silent
     /// and not taken back. It stays out.
     Out,
-    /// Out for silence in this flight: taken back once heard again, flying and ours to fly.
-    Silent,
+    /// Out in this flight through nobody's choice: silent, or held by its offboard-loss
+    /// failsafe because the executor's setpoints lapsed. Taken back once heard, flying and ours
+    /// to fly.
+    Dropped,
     /// Heard again: being taken back into OFFBOARD.
     TakingBack(tokio::task::JoinHandle<Result<bool, FleetError>>),
 }
@@ -579,14 +581,25 @@ impl<'m> Loop<'m> {
             let now = self.now().max(woken_for);
             let status = self.fleet.status();
             // Out of the mission: silent, or no longer in OFFBOARD (a PX4 failsafe such as a
-            // low battery, or a pilot taking over).
+            // low battery, a pilot taking over, or the offboard-loss failsafe after a stall).
             for (v, s) in status.iter().enumerate() {
-                let left_offboard = s.mode != FlightMode::Offboard;
-                if self.control[v].flown() && (s.lost || left_offboard) {
-                    self.control[v] = if s.lost { Control::Silent } else { Control::Out };
-                    let why = if s.lost { "lost".to_string() } else { format!("lost: left offboard ({})", s.mode) };
-                    self.events.extend(self.sim.lose(AgentId(v), now, why));
+                if !self.control[v].flown() || !(s.lost || s.mode != FlightMode::Offboard) {
+                    continue;
                 }
+                let held = !s.lost && s.starved && s.mode == FlightMode::AutoLoiter;
+                let why = if s.lost {
+                    "lost".to_string()
+                } else if held {
+                    "lost: held by its offboard-loss failsafe (the executor's setpoints lapsed)".to_string()
+                } else {
+                    format!("lost: left offboard ({})", s.mode)
+                };
+                self.control[v] = if s.lost || held { Control::Dropped } else { Control::Out };
+                if held {
+                    // It holds where it stopped, not on the flight it was cleared for.
+                    self.hover_where_it_is(v, s.position, now, "held");
+                }
+                self.events.extend(self.sim.lose(AgentId(v), now, why));
             }
             self.rejoin(&status, now).await;
             self.detect_arrivals(&status, now);
@@ -621,9 +634,11 @@ impl<'m> Loop<'m> {
                 }
             }
             // Pending timers of tasks that nobody waits for cannot change anything once every
-            // vehicle is home or lost.
+            // vehicle is home or lost; but one being taken back may fly on (its rejoin undoes
+            // a failure its loss made), as after a stall that dropped the whole fleet.
             let all_back = self.sim.agents().iter().all(|a| matches!(a.state, AgentState::Home | AgentState::Lost));
-            if self.sim.is_over() || all_back {
+            let taking_back = self.control.iter().any(|c| matches!(c, Control::TakingBack(_)));
+            if (self.sim.is_over() || all_back) && !taking_back {
                 return Ok(());
             }
             let wake = self.sim.next_event_time().map_or(now + tick, |t| t.min(now + tick));
@@ -855,14 +870,15 @@ impl<'m> Loop<'m> {
         }
     }
 
-    /// Vehicles lost for silence that are heard again, flying and still ours to fly (in
-    /// OFFBOARD, or in the Hold of PX4's offboard-loss failsafe; not returning, landing or in a
-    /// pilot's mode) are taken back into OFFBOARD in the background; once there they rejoin:
-    /// free where they are, at their own layer, deciding next.
+    /// Vehicles dropped (silent, or held after a lapse of the executor's setpoints) that are
+    /// heard, flying and still ours to fly (in OFFBOARD, or in the Hold of PX4's offboard-loss
+    /// failsafe; not returning, landing or in a pilot's mode) are taken back into OFFBOARD in
+    /// the background; once there they rejoin: free where they are, at their own layer,
+    /// deciding next.
     async fn rejoin(&mut self, status: &[VehicleStatus], now: Seconds) {
         for (v, s) in status.iter().enumerate() {
             let ours = matches!(s.mode, FlightMode::Offboard | FlightMode::AutoLoiter);
-            if matches!(self.control[v], Control::Silent) && !s.lost && s.armed && !s.landed && ours {
+            if matches!(self.control[v], Control::Dropped) && !s.lost && s.armed && !s.landed && ours {
                 tracing::info!(vehicle = v, "heard again, flying: taking it back into OFFBOARD");
                 let fleet = self.fleet.clone();
                 self.control[v] = Control::TakingBack(tokio::spawn(async move { fleet.take_back(v).await }));

@@ -82,6 +82,14 @@ impl Sim {
         Sim { child, port: ports[0], networks }
     }
 
+    /// Site-a's 10 vehicles at 10×, holding where they are on offboard loss (PX4 with
+    /// COM_OBL_RC_ACT = 5), the run recorded to `record`; `extra` flags besides.
+    pub fn holding(record: &std::path::Path, extra: &[&str]) -> Sim {
+        let record = record.to_str().expect("a UTF-8 scratch path");
+        let flags = ["--vehicles", "10", "--speedup", "10", "--offboard-loss-action", "hold", "--record", record];
+        Sim::start(&[&flags[..], extra].concat())
+    }
+
     /// The executor's `--connect` flags for every network of this stub, `NET=udpout://…`.
     pub fn connect_networks(&self) -> Vec<String> {
         (self.networks.iter().enumerate())

@@ -6,7 +6,9 @@
 //! vehicle's own transit altitude ([`AtHome::Hovering`]); [`Fleet::land`] descends from there.
 //! PX4 lands where the vehicle is (NAV_LAND with NaN coordinates, navigator's land mode), so
 //! the centring ([`HOME_CENTRE_M`]) decides where it touches down. A vehicle found outside
-//! OFFBOARD at either step is brought down with RTL instead (the `failsafe` module).
+//! OFFBOARD at either step is brought down with RTL instead (the `failsafe` module), unless it
+//! is in the Hold that its offboard-loss failsafe chose because the executor's setpoints lapsed
+//! (a stall of the executor's): that one is taken back into OFFBOARD where it holds, and goes on.
 
 use super::carrot::Carrot;
 use super::command::{self, COMMAND_TIMEOUT_S, LAND, REQUEST_HOME};
@@ -72,7 +74,7 @@ impl Shared {
         if self.is_lost(&t) {
             return Err(self.lost_error(vehicle));
         }
-        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+        if let Err(mode) = self.flies_offboard(vehicle).await {
             tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}): returning with RTL instead");
             return self.return_one(vehicle).await.map(|()| AtHome::Down);
         }
@@ -132,7 +134,7 @@ impl Shared {
         if self.is_lost(&t) {
             return Err(self.lost_error(vehicle));
         }
-        if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+        if let Err(mode) = self.flies_offboard(vehicle).await {
             tracing::warn!(vehicle, %addr, "not in OFFBOARD ({mode}) to land: RTL instead");
             return self.return_one(vehicle).await;
         }
@@ -141,5 +143,30 @@ impl Shared {
         lock(&self.vehicles[vehicle].stream).stop();
         let descent_s = t.position.map_or(0.0, |p| p.up().max(0.0)) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
         self.wait_down(vehicle, descent_s, "landing at home").await
+    }
+
+    /// `Ok` if `vehicle` flies the executor's setpoints: in OFFBOARD, or taken back into it
+    /// from the Hold (AUTO.LOITER) of its offboard-loss failsafe, where that fired because the
+    /// executor's setpoints lapsed ([`super::VehicleStatus::starved`]). Otherwise its mode:
+    /// RTL, a pilot's choice, or a Hold the executor did not cause, all left to the caller.
+    async fn flies_offboard(&self, vehicle: usize) -> Result<(), FlightMode> {
+        let mode = self.telemetry(vehicle).mode().unwrap_or(FlightMode::Other { main: 0, sub: 0 });
+        let starved = lock(&self.vehicles[vehicle].stream).starved(self.clock.now_s());
+        match mode {
+            FlightMode::Offboard => Ok(()),
+            FlightMode::AutoLoiter if starved => {
+                let addr = self.addr(vehicle);
+                tracing::warn!(vehicle, %addr, "in Hold after its setpoints lapsed: taking it back into OFFBOARD");
+                match self.take_back(vehicle).await {
+                    Ok(true) => Ok(()),
+                    Ok(false) => Err(self.telemetry(vehicle).mode().unwrap_or(mode)),
+                    Err(e) => {
+                        tracing::warn!(vehicle, %addr, "not taken back: {e}");
+                        Err(self.telemetry(vehicle).mode().unwrap_or(mode))
+                    }
+                }
+            }
+            _ => Err(mode),
+        }
     }
 }

@@ -78,7 +78,15 @@
 //!   failsafe (hold, then land or RTL) takes a vehicle the executor can no longer watch. When
 //!   nothing at all was received for that long, the executor itself may have stalled (its
 //!   messages wait in the socket), so the time-out then grows by [`STALL_FLOOR_WALL_S`] of wall
-//!   time: one silent vehicle among talking ones is lost at once, a stall loses nobody.
+//!   time, and stays grown for that long once messages come again (the first of the backlog
+//!   comes before the others): one silent vehicle among talking ones is lost at once, a stall
+//!   loses nobody.
+//! - **Held after a lapse**: a vehicle that drops into Hold (AUTO.LOITER, COM_OBL_RC_ACT = 5)
+//!   while, or right after, the executor's setpoints to it lapsed ([`VehicleStatus::starved`])
+//!   was put there by its offboard-loss failsafe, so by the executor, not by a pilot: the
+//!   landing takes it back into OFFBOARD where it holds instead of sending it RTL, and the
+//!   executor's flight loop does the same mid-mission. Any other mode outside OFFBOARD is left
+//!   to PX4 and the pilot.
 //! - **return_all**: NAV_RETURN_TO_LAUNCH to every vehicle not landed (NAV_LAND if RTL is
 //!   refused, disarm if still on the ground), then waits until they are down and disarmed.
 
@@ -112,6 +120,7 @@ pub use param::{SpeedupError, SpeedupMismatch};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;
+pub use stream::{STARVED_GAP_S, STARVED_RECENT_S};
 pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, Pace, VehicleAddr};
 pub use vehicle::VehicleStatus;
 
@@ -204,7 +213,10 @@ impl Fleet {
         s.vehicles
             .iter()
             .enumerate()
-            .map(|(v, slot)| lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now)))
+            .map(|(v, slot)| {
+                let starved = lock(&slot.stream).starved(now);
+                lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now), starved)
+            })
             .collect()
     }
 

@@ -53,6 +53,7 @@ impl Fleet {
         let shared = Arc::new(Shared {
             plausibility: Plausibility::for_fleet_speed(config.security.fleet_speed_mps),
             last_received_s: AtomicU64::new(0f64.to_bits()),
+            silence_ended_s: AtomicU64::new(f64::NEG_INFINITY.to_bits()),
             clock,
             vehicles: (0..config.layout.vehicles()).map(|_| Slot::default()).collect(),
             config,

@@ -30,15 +30,29 @@ pub(crate) struct Shared {
     pub plausibility: Plausibility,
     /// Mission time of the last message from any vehicle (f64 bits).
     pub last_received_s: AtomicU64,
+    /// Mission time at which messages came again after the whole fleet was silent for longer
+    /// than `lost_after_s` (f64 bits).
+    pub silence_ended_s: AtomicU64,
 }
 
 /// Slack of every flight phase's time-out (the climb, the flight home, the descent), beyond
 /// its distance at a deliberately slow rate.
 pub(crate) const PHASE_SLACK_S: f64 = 30.0;
 
-/// With the whole fleet silent at once, a vehicle is lost only after this much more wall time
-/// (the executor's own stall, not theirs, is the likelier cause).
+/// With the whole fleet silent at once, and for as long after messages come again (the
+/// others' wait in the socket behind the first), a vehicle is lost only after this much more
+/// wall time: the executor's own stall, not theirs, is the likelier cause.
 pub const STALL_FLOOR_WALL_S: f64 = 2.0;
+
+/// The silence after which a vehicle is lost at `now`: `after_s`, grown by `floor_s` while
+/// nothing at all has been received for `after_s` and for `floor_s` after messages came again
+/// (at `silence_ended`).
+fn lost_after(after_s: f64, floor_s: f64, now: f64, last_received: f64, silence_ended: f64) -> f64 {
+    match now - last_received > after_s || now - silence_ended < floor_s {
+        true => after_s + floor_s,
+        false => after_s,
+    }
+}
 
 #[derive(Default)]
 pub(crate) struct Slot {
@@ -60,11 +74,17 @@ impl Shared {
 
     /// The silence after which a vehicle is lost at `now` (see the module docs).
     pub(crate) fn lost_after_s(&self, now: f64) -> f64 {
-        let after_s = self.config.lost_after_s;
         let last = f64::from_bits(self.last_received_s.load(Ordering::Relaxed));
-        match now - last > after_s {
-            true => after_s + STALL_FLOOR_WALL_S * self.clock.speedup(),
-            false => after_s,
+        let ended = f64::from_bits(self.silence_ended_s.load(Ordering::Relaxed));
+        let floor_s = STALL_FLOOR_WALL_S * self.clock.speedup();
+        lost_after(self.config.lost_after_s, floor_s, now, last, ended)
+    }
+
+    /// Notes a message received at `now` (see [`Shared::lost_after_s`]).
+    pub(crate) fn note_received(&self, now: f64) {
+        let last = f64::from_bits(self.last_received_s.swap(now.to_bits(), Ordering::Relaxed));
+        if now - last > self.config.lost_after_s {
+            self.silence_ended_s.store(now.to_bits(), Ordering::Relaxed);
         }
     }
 
@@ -132,5 +152,21 @@ impl Shared {
         } else {
             Err(FleetError::Timeout { vehicle, addr: self.addr(vehicle), what, timeout_s })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lost_after;
+
+    #[test]
+    fn a_fleet_wide_silence_grows_the_time_out_until_a_floor_after_it_ended() {
+        let (after, floor) = (2.0, 20.0);
+        assert_eq!(lost_after(after, floor, 100.0, 99.9, f64::NEG_INFINITY), 2.0, "the fleet talks");
+        assert_eq!(lost_after(after, floor, 100.0, 97.0, f64::NEG_INFINITY), 22.0, "nothing heard for 3 s");
+        // Messages came again at 100 s after 15 s of silence: the others' are still in the socket.
+        assert_eq!(lost_after(after, floor, 100.1, 100.05, 100.0), 22.0);
+        assert_eq!(lost_after(after, floor, 119.9, 119.8, 100.0), 22.0);
+        assert_eq!(lost_after(after, floor, 120.0, 119.9, 100.0), 2.0, "the floor is over");
     }
 }

@@ -30,6 +30,12 @@ use swarm_px4::{lock, Pace, AUTOPILOT_COMPONENT_ID};
 const POSITION_VELOCITY_ACCELERATION: u16 = 0x0C00;
 /// Window over which the achieved setpoint rate is measured (mission seconds).
 const RATE_WINDOW_S: f64 = 1.0;
+/// A vehicle's setpoints lapsed when none was sent for longer than this (mission seconds):
+/// half PX4's default COM_OF_LOSS_T (1 s), ten setpoint periods at 20 Hz.
+pub const STARVED_GAP_S: f64 = 0.5;
+/// For this long after its setpoints resumed (mission seconds), a vehicle counts as starved
+/// still: its HEARTBEAT (1 Hz) showing the failsafe's mode may come that much later.
+pub const STARVED_RECENT_S: f64 = 5.0;
 
 #[derive(Debug, Clone, Default)]
 pub(crate) struct StreamState {
@@ -44,6 +50,11 @@ pub(crate) struct StreamState {
     /// The largest interval between two consecutive setpoints of one run, mission seconds:
     /// what PX4's offboard-loss time-out (COM_OF_LOSS_T) sees of the executor's scheduling.
     max_gap_s: f64,
+    /// Mission time of the last setpoint sent, kept through a pause while the vehicle is silent
+    /// (None while stopped): what the vehicle last received from the executor.
+    last_fed_s: Option<f64>,
+    /// Mission time at which setpoints resumed after a lapse longer than [`STARVED_GAP_S`].
+    resumed_after_lapse_s: Option<f64>,
 }
 
 impl StreamState {
@@ -60,6 +71,8 @@ impl StreamState {
         self.target = None;
         self.streaming_since_s = None;
         self.last_sent_s = None;
+        self.last_fed_s = None;
+        self.resumed_after_lapse_s = None;
     }
 
     pub fn target(&self) -> Option<Carrot> {
@@ -79,10 +92,31 @@ impl StreamState {
         self.max_gap_s
     }
 
-    fn record_sent(&mut self, now_s: f64) {
+    /// Whether the stream has a target and its setpoints lapsed (none sent for longer than
+    /// [`STARVED_GAP_S`], for a gap of the executor's or a pause while the vehicle was silent)
+    /// now or within the last [`STARVED_RECENT_S`]. A vehicle that drops out of OFFBOARD then
+    /// does so through its offboard-loss failsafe: the executor's doing, not a pilot's.
+    pub fn starved(&self, now_s: f64) -> bool {
+        let lapsing = self.last_fed_s.is_some_and(|t| now_s - t > STARVED_GAP_S);
+        let lapsed = self.resumed_after_lapse_s.is_some_and(|t| now_s - t <= STARVED_RECENT_S);
+        self.target.is_some() && (lapsing || lapsed)
+    }
+
+    /// Counts the time since the last setpoint of this run into the largest gap: at every tick,
+    /// before anything decides whether to send, so that a stall of the executor's is a gap
+    /// even where the vehicle looks silent after it (and its stream pauses).
+    fn note_gap(&mut self, now_s: f64) {
         if let Some(last) = self.last_sent_s {
             self.max_gap_s = self.max_gap_s.max(now_s - last);
         }
+    }
+
+    fn record_sent(&mut self, now_s: f64) {
+        self.note_gap(now_s);
+        if self.last_fed_s.is_some_and(|t| now_s - t > STARVED_GAP_S) {
+            self.resumed_after_lapse_s = Some(now_s);
+        }
+        self.last_fed_s = Some(now_s);
         self.last_sent_s = Some(now_s);
         self.streaming_since_s.get_or_insert(now_s);
         self.meter.record(now_s);
@@ -216,6 +250,7 @@ fn tick(shared: &Shared, vehicle: usize, route: Option<Route>) {
     };
     let mut stream = lock(&slot.stream);
     let Some(target) = stream.target else { return };
+    stream.note_gap(now);
     stream.armed_seen |= armed;
     if stream.armed_seen && landed_and_disarmed {
         tracing::info!(vehicle, addr = %shared.addr(vehicle), "landed and disarmed: setpoint stream stopped");
@@ -288,5 +323,31 @@ mod tests {
         s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
         s.record_sent(20.0);
         assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "a stopped stream's pause is no gap");
+    }
+
+    #[test]
+    fn a_lapse_of_the_setpoints_starves_the_vehicle_for_a_while() {
+        let mut s = StreamState::default();
+        s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
+        for i in 0..=20 {
+            s.record_sent(f64::from(i) * 0.05);
+        }
+        assert!(!s.starved(1.0) && !s.starved(1.0 + STARVED_GAP_S), "streaming, or a gap still short");
+        assert!(s.starved(1.0 + STARVED_GAP_S + 0.01), "no setpoint for longer than the lapse");
+        // A pause while the vehicle is silent (`last_sent_s` cleared) is a lapse too: it got nothing.
+        s.last_sent_s = None;
+        let resumed = 3.0;
+        let mut now = resumed;
+        while now < resumed + STARVED_RECENT_S + 0.1 {
+            s.record_sent(now);
+            assert_eq!(s.starved(now), now - resumed <= STARVED_RECENT_S, "at {now} s");
+            now += 0.05;
+        }
+        assert!((s.max_gap_s() - 0.05).abs() < 1e-9, "a pause while silent is not a gap of the stream");
+        s.stop();
+        assert!(!s.starved(100.0), "a stopped stream starves nobody");
+        s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
+        s.record_sent(200.0);
+        assert!(!s.starved(200.1), "a stream started again after a stop is no lapse");
     }
 }

@@ -175,7 +175,7 @@ impl Shared {
         }
     }
 
-    async fn take_back(&self, vehicle: usize) -> Result<bool, FleetError> {
+    pub(super) async fn take_back(&self, vehicle: usize) -> Result<bool, FleetError> {
         let t = self.telemetry(vehicle);
         let flying = t.armed && t.landed_state == LandedState::InAir && t.mode() != Some(FlightMode::AutoLand);
         let Some(position) = t.position.filter(|_| flying && !self.is_lost(&t)) else { return Ok(false) };

@@ -6,7 +6,6 @@ use super::link::{self, Received};
 use super::shared::Shared;
 use super::stream;
 use mavlink::dialects::common::{MavMessage, MavSeverity};
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use swarm_px4::lock;
 use tokio::task::JoinHandle;
@@ -48,7 +47,7 @@ impl Shared {
     /// A message from `vehicle`'s autopilot.
     fn on_message(&self, received: Received) {
         let now = self.clock.now_s();
-        self.last_received_s.store(now.to_bits(), Ordering::Relaxed);
+        self.note_received(now);
         let Received { vehicle, msg, alive_only } = received;
         if alive_only {
             lock(&self.vehicles[vehicle].telemetry).last_heard_s = Some(now);

@@ -32,6 +32,9 @@ pub struct VehicleStatus {
     pub last_heard_s: f64,
     /// Silent for longer than [`super::FleetConfig::lost_after_s`].
     pub lost: bool,
+    /// The executor's setpoints to it lapsed, now or a moment ago ([`super::STARVED_GAP_S`],
+    /// [`super::STARVED_RECENT_S`]): a drop out of OFFBOARD now is its offboard-loss failsafe.
+    pub starved: bool,
     /// HOME_POSITION in the mission frame (`up` is 0 by the frame's definition).
     pub home: Option<Enu>,
 }
@@ -119,10 +122,17 @@ impl Telemetry {
         }
     }
 
-    /// The public snapshot. Before the first HEARTBEAT and position, which only happens before
-    /// [`super::Fleet::connect`] returns, the mode reads `Other { main: 0, sub: 0 }` and the
-    /// position the origin.
-    pub fn status(&self, vehicle: usize, addr: VehicleAddr, now_s: f64, lost_after_s: f64) -> VehicleStatus {
+    /// The public snapshot, `starved` from its setpoint stream. Before the first HEARTBEAT and
+    /// position, which only happens before [`super::Fleet::connect`] returns, the mode reads
+    /// `Other { main: 0, sub: 0 }` and the position the origin.
+    pub fn status(
+        &self,
+        vehicle: usize,
+        addr: VehicleAddr,
+        now_s: f64,
+        lost_after_s: f64,
+        starved: bool,
+    ) -> VehicleStatus {
         VehicleStatus {
             vehicle,
             network: addr.network,
@@ -136,6 +146,7 @@ impl Telemetry {
             battery_pct: self.battery_pct,
             last_heard_s: self.last_heard_s.unwrap_or(f64::NEG_INFINITY),
             lost: self.is_lost(now_s, lost_after_s),
+            starved,
             home: self.home,
         }
     }
@@ -245,7 +256,7 @@ mod tests {
         );
         let home = t.home.unwrap();
         assert!(home.east().abs() < 1e-6 && home.north().abs() < 1e-6 && home.up() == 0.0);
-        let s = t.status(2, VehicleAddr { network: NetworkId(1), system_id: 3 }, 4.0, 2.0);
+        let s = t.status(2, VehicleAddr { network: NetworkId(1), system_id: 3 }, 4.0, 2.0, false);
         assert_eq!((s.vehicle, s.network, s.system_id, s.last_heard_s, s.lost), (2, NetworkId(1), 3, 3.5, false));
     }
 
@@ -280,6 +291,6 @@ mod tests {
         t.apply(&heartbeat(0, false), 10.0, &ORIGIN, &P);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));
-        assert!(t.status(0, VehicleAddr { network: NetworkId(0), system_id: 1 }, 12.5, 2.0).lost);
+        assert!(t.status(0, VehicleAddr { network: NetworkId(0), system_id: 1 }, 12.5, 2.0, false).lost);
     }
 }
