@@ -102,32 +102,38 @@ fn the_stub_killed_mid_flight_still_writes_the_report() {
     assert!(r["all_landed_s"].is_null(), "nobody was seen landing");
 }
 
-/// Waits until the executor's progress line (on its stderr, in `log`) shows a task done: the
-/// flight loop runs, past the take-off.
-fn wait_for_a_task_done(executor: &mut Child, log: &Path) {
-    let until = Instant::now() + Duration::from_secs(120);
-    let done = |line: &str| line.split("tasks ").nth(1).and_then(|t| t.split('/').next()?.parse::<u32>().ok());
+/// Waits until a line of the executor's stderr (in `log`) passes `moment`.
+fn wait_for(executor: &mut Child, log: &Path, moment: impl Fn(&str) -> bool) {
+    let until = Instant::now() + Duration::from_secs(150);
     loop {
         let text = std::fs::read_to_string(log).unwrap_or_default();
-        if text.lines().filter_map(done).any(|n| n >= 1) {
+        if text.lines().any(&moment) {
             return;
         }
-        assert!(executor.try_wait().unwrap().is_none(), "the executor ended early: {text}");
-        assert!(Instant::now() < until, "no task done after 120 s: {text}");
+        assert!(executor.try_wait().unwrap().is_none(), "the executor ended before the moment: {text}");
+        assert!(Instant::now() < until, "not there after 150 s: {text}");
         std::thread::sleep(Duration::from_millis(100));
     }
 }
 
-#[test]
-fn an_executor_stopped_mid_flight_takes_back_the_fleet_its_stall_put_in_hold() {
+/// Site-a against a stub whose vehicles hold on offboard loss (COM_OBL_RC_ACT = 5), the
+/// executor stopped (SIGSTOP) for 1.5 s of wall time, 15 mission seconds without a setpoint,
+/// at `moment` (a line of its stderr, fleet logs at info). The flight must succeed with every
+/// task done, everyone landed, separation kept, the stall in the report, and nobody sent RTL:
+/// whoever the stall put in Hold was taken back. Returns the report and the stderr.
+fn stopped_at(name: &str, moment: impl Fn(&str) -> bool) -> (serde_json::Value, String) {
     let _turn = one_at_a_time();
-    let dir = scratch("stall");
+    let dir = scratch(name);
     let record = dir.join("stub.json");
     let sim = common::Sim::holding(&record, &[]);
     let (report, log) = (dir.join("report.json"), dir.join("stderr.log"));
-    let mut executor = sim.flight("site-a.json", &report).stderr(std::fs::File::create(&log).unwrap()).spawn().unwrap();
-    wait_for_a_task_done(&mut executor, &log);
-    // 1.5 s of wall time is 15 mission seconds without a setpoint: every vehicle holds.
+    let mut executor = sim
+        .flight("site-a.json", &report)
+        .env("RUST_LOG", "swarm_fleet=info")
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    wait_for(&mut executor, &log, moment);
     signal(&executor, "STOP");
     std::thread::sleep(Duration::from_millis(1500));
     signal(&executor, "CONT");
@@ -137,11 +143,27 @@ fn an_executor_stopped_mid_flight_takes_back_the_fleet_its_stall_put_in_hold() {
     assert_eq!(exit.code(), Some(0), "{stderr}");
     let r = common::read_json(&report);
     assert_eq!(r["success"], true, "{}", r["failure"]);
-    assert!(
-        r["max_setpoint_gap_ms"].as_f64().unwrap() >= 10_000.0,
-        "the stall is in the report: {}",
-        r["max_setpoint_gap_ms"]
-    );
+    let gap_ms = r["max_setpoint_gap_ms"].as_f64().unwrap();
+    assert!(gap_ms >= 10_000.0, "the stall is in the report: {gap_ms} ms");
+    assert!(!stderr.contains("RTL"), "a held vehicle was sent RTL, uncoordinated: {stderr}");
+    assert_eq!(r["lost_vehicles"], serde_json::json!([]));
+    assert_eq!(r["vehicles_landed"], 10);
+    for t in r["tasks"].as_array().unwrap() {
+        assert!(!t["finish"].is_null(), "{t}");
+    }
+    let closest = common::read_json(&record)["closest_approach"]["distance_m"].as_f64().unwrap();
+    assert!(closest >= 2.0, "closest approach {closest} m");
+    (r, stderr)
+}
+
+#[test]
+fn an_executor_stopped_mid_mission_takes_back_the_fleet_its_stall_put_in_hold() {
+    // Past the take-off: the progress line shows a task done.
+    let a_task_done = |line: &str| {
+        let done = line.split("tasks ").nth(1).and_then(|t| t.split('/').next()?.parse::<u32>().ok());
+        done.is_some_and(|n| n >= 1)
+    };
+    let (r, _) = stopped_at("stall-mission", a_task_done);
     let timeline = r["timeline"].as_array().unwrap();
     let events = |v: u64| -> Vec<&str> {
         timeline.iter().filter(|e| e["vehicle"] == v).map(|e| e["event"].as_str().unwrap()).collect()
@@ -154,12 +176,11 @@ fn an_executor_stopped_mid_flight_takes_back_the_fleet_its_stall_put_in_hold() {
         let after_loss: Vec<&str> = events(v).into_iter().skip_while(|e| !e.starts_with("lost")).collect();
         assert!(after_loss.contains(&"rejoined") && after_loss.contains(&"home"), "vehicle {v}: {after_loss:?}");
     }
-    assert!(!stderr.contains("RTL"), "a held vehicle was sent RTL, uncoordinated: {stderr}");
-    assert_eq!(r["lost_vehicles"], serde_json::json!([]));
-    assert_eq!(r["vehicles_landed"], 10);
-    for t in r["tasks"].as_array().unwrap() {
-        assert!(!t["finish"].is_null(), "{t}");
-    }
-    let closest = common::read_json(&record)["closest_approach"]["distance_m"].as_f64().unwrap();
-    assert!(closest >= 2.0, "closest approach {closest} m");
+}
+
+#[test]
+fn an_executor_stopped_in_the_landing_takes_back_the_vehicles_its_stall_put_in_hold() {
+    // The first vehicle descends: the others fly home or wait for their turn.
+    let (_, stderr) = stopped_at("stall-landing", |line| line.contains("-> AUTO.LAND"));
+    assert!(stderr.contains("in Hold after its setpoints lapsed: taking it back into OFFBOARD"), "{stderr}");
 }

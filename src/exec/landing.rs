@@ -5,7 +5,9 @@
 //! airspace clears (waiting, hovering, while none is) and hovers centred over its home
 //! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
 //! nobody crosses a column in which another one descends. Each vehicle's flight home has its
-//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. [`Landing::hurry`]
+//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. One that a stall
+//! of the executor's left held on the way, and taken back ([`AtHome::Held`]), is cleared a new
+//! flight home from where it holds. [`Landing::hurry`]
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
 use super::airspace::{Airspace, RETRY_S};
@@ -97,15 +99,32 @@ impl Landing {
     }
 
     async fn one(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
-        let result = match self.clear_home(fleet, v).await {
-            Home::Cleared(flight) => self.home_and_down(fleet, v, Some(flight)).await,
-            Home::Unknown => self.home_and_down(fleet, v, None).await,
-            Home::Blocked => {
-                tracing::warn!(
-                    vehicle = v,
-                    "no flight home cleared (hurried, or for {STUCK_S} s): landing where it is"
-                );
-                self.down(fleet, v).await
+        let result = loop {
+            let cleared = match self.clear_home(fleet, v).await {
+                Home::Cleared(flight) => Some(flight),
+                Home::Unknown => None,
+                Home::Blocked => {
+                    tracing::warn!(
+                        vehicle = v,
+                        "no flight home cleared (hurried, or for {STUCK_S} s): landing where it is"
+                    );
+                    break self.down(fleet, v).await;
+                }
+            };
+            match fleet.fly_home(v, cleared).await {
+                Ok(AtHome::Down) => break Ok(()),
+                Ok(AtHome::Hovering) => break self.down(fleet, v).await,
+                Ok(AtHome::Held(at)) => {
+                    // It hovers where its failsafe stopped it, off its flight: a new one from there.
+                    for u in self.state().airspace.hover(v, at, fleet.clock().now_s()) {
+                        tracing::warn!(vehicle = v, "held within the separation of vehicle {u}'s reservation");
+                    }
+                }
+                Err(e @ FleetError::Lost { .. }) => break Err(e),
+                Err(e) => {
+                    tracing::warn!(vehicle = v, "{e}; RTL");
+                    break fleet.return_one(v).await.map_err(|_| e);
+                }
             }
         };
         if fleet.status()[v].landed {
@@ -144,19 +163,6 @@ impl Landing {
             tracing::debug!(vehicle = v, "no clearance home yet: hovering");
             fleet.clock().sleep(RETRY_S).await;
         }
-    }
-
-    async fn home_and_down(&self, fleet: &Fleet, v: usize, cleared: Option<Carrot>) -> Result<(), FleetError> {
-        match fleet.fly_home(v, cleared).await {
-            Ok(AtHome::Down) => return Ok(()),
-            Ok(AtHome::Hovering) => {}
-            Err(e @ FleetError::Lost { .. }) => return Err(e),
-            Err(e) => {
-                tracing::warn!(vehicle = v, "{e}; RTL");
-                return fleet.return_one(v).await.map_err(|_| e);
-            }
-        }
-        self.down(fleet, v).await
     }
 
     /// Lands `v` where it hovers, once it may descend.

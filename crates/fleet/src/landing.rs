@@ -15,6 +15,7 @@ use super::command::{self, COMMAND_TIMEOUT_S, LAND, REQUEST_HOME};
 use super::shared::{Shared, PHASE_SLACK_S};
 use super::vehicle::Telemetry;
 use super::{Fleet, FleetError};
+use swarm_geo::Enu;
 use swarm_px4::{lock, FlightMode};
 
 /// Over home: within this horizontal distance and slower than this, the vehicle may land.
@@ -27,12 +28,16 @@ const MIN_CRUISE_SPEED_MPS: f64 = 1.0;
 const MIN_DESCENT_RATE_MPS: f64 = 0.3;
 
 /// How [`Fleet::fly_home`] ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AtHome {
     /// Hovering over home at its transit altitude, in OFFBOARD: ready for [`Fleet::land`].
     Hovering,
     /// Already down and disarmed, or brought down by RTL (it was not in OFFBOARD).
     Down,
+    /// Stopped on the way by the Hold of its offboard-loss failsafe (the executor's setpoints
+    /// lapsed), and taken back into OFFBOARD where it holds, at this position: neither home nor
+    /// down; it needs a new flight home from there.
+    Held(Enu),
 }
 
 impl Fleet {
@@ -52,13 +57,17 @@ impl Fleet {
         self.shared.land(vehicle).await
     }
 
-    /// One vehicle's whole way home: [`Fleet::fly_home`], then [`Fleet::land`], with no regard
-    /// for the others; a fleet's landing is coordinated by the caller (see the module docs).
+    /// One vehicle's whole way home: [`Fleet::fly_home`] (again from where it was held, if it
+    /// was), then [`Fleet::land`], with no regard for the others; a fleet's landing is
+    /// coordinated by the caller (see the module docs).
     pub async fn land_at_home(&self, vehicle: usize) -> Result<(), FleetError> {
-        if self.fly_home(vehicle, None).await? == AtHome::Hovering {
-            self.land(vehicle).await?;
+        loop {
+            match self.fly_home(vehicle, None).await? {
+                AtHome::Hovering => return self.land(vehicle).await,
+                AtHome::Down => return Ok(()),
+                AtHome::Held(_) => {}
+            }
         }
-        Ok(())
     }
 }
 
@@ -111,6 +120,9 @@ impl Shared {
             return Err(self.lost_error(vehicle));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
+            if self.flies_offboard(vehicle).await.is_ok() {
+                return Ok(AtHome::Held(self.telemetry(vehicle).position.unwrap_or(position)));
+            }
             tracing::warn!(
                 vehicle,
                 %addr,
