@@ -1,8 +1,9 @@
 //! Interrupts, stalls and fatal errors of the executor process, end to end: SIGINT, SIGTERM
 //! and SIGHUP mid-flight, a double signal, the executor stopped (SIGSTOP) long enough for every
-//! vehicle's offboard-loss failsafe to fire, and the stub (a separate `swarm-exec sim` process)
-//! killed mid-flight. Each run must end with the report written and, where vehicles remain,
-//! everyone landed with separation kept (the stub's own record).
+//! vehicle's offboard-loss failsafe to fire (in the take-off, mid-mission, in the landing), and
+//! the stub (a separate `swarm-exec sim` process) killed mid-flight. Each run must end with the
+//! report written and, where vehicles remain, everyone landed with separation kept (the stub's
+//! own record).
 //!
 //! Dry runs at 10× wall time take turns (`one_at_a_time`): PX4's 1 s offboard-loss failsafe is
 //! then 0.1 s of wall time, which several concurrent 10-vehicle flights on a 2-core machine can
@@ -176,6 +177,13 @@ fn an_executor_stopped_mid_mission_takes_back_the_fleet_its_stall_put_in_hold() 
         let after_loss: Vec<&str> = events(v).into_iter().skip_while(|e| !e.starts_with("lost")).collect();
         assert!(after_loss.contains(&"rejoined") && after_loss.contains(&"home"), "vehicle {v}: {after_loss:?}");
     }
+}
+
+#[test]
+fn an_executor_stopped_in_the_take_off_takes_back_the_vehicles_its_stall_put_in_hold() {
+    // The first vehicle climbs: the others climb too or are about to.
+    let (_, stderr) = stopped_at("stall-take-off", |line| line.contains("OFFBOARD: climbing to"));
+    assert!(stderr.contains("in Hold after its setpoints lapsed: taking it back into OFFBOARD"), "{stderr}");
 }
 
 #[test]

@@ -156,29 +156,4 @@ impl Shared {
         let descent_s = t.position.map_or(0.0, |p| p.up().max(0.0)) / MIN_DESCENT_RATE_MPS + PHASE_SLACK_S;
         self.wait_down(vehicle, descent_s, "landing at home").await
     }
-
-    /// `Ok` if `vehicle` flies the executor's setpoints: in OFFBOARD, or taken back into it
-    /// from the Hold (AUTO.LOITER) of its offboard-loss failsafe, where that fired because the
-    /// executor's setpoints lapsed ([`super::VehicleStatus::starved`]). Otherwise its mode:
-    /// RTL, a pilot's choice, or a Hold the executor did not cause, all left to the caller.
-    async fn flies_offboard(&self, vehicle: usize) -> Result<(), FlightMode> {
-        let mode = self.telemetry(vehicle).mode().unwrap_or(FlightMode::Other { main: 0, sub: 0 });
-        let starved = lock(&self.vehicles[vehicle].stream).starved(self.clock.now_s());
-        match mode {
-            FlightMode::Offboard => Ok(()),
-            FlightMode::AutoLoiter if starved => {
-                let addr = self.addr(vehicle);
-                tracing::warn!(vehicle, %addr, "in Hold after its setpoints lapsed: taking it back into OFFBOARD");
-                match self.take_back(vehicle).await {
-                    Ok(true) => Ok(()),
-                    Ok(false) => Err(self.telemetry(vehicle).mode().unwrap_or(mode)),
-                    Err(e) => {
-                        tracing::warn!(vehicle, %addr, "not taken back: {e}");
-                        Err(self.telemetry(vehicle).mode().unwrap_or(mode))
-                    }
-                }
-            }
-            _ => Err(mode),
-        }
-    }
 }

@@ -8,6 +8,11 @@
 //! altitude. A vehicle PX4 disarms on the ground before OFFBOARD engaged is armed again, up to
 //! `TAKEOFF_ATTEMPTS` times. Taking back streams the vehicle's own position first too, then
 //! switches; it never arms.
+//!
+//! A vehicle in the Hold of its offboard-loss failsafe while, or right after, the executor's
+//! setpoints to it lapsed (a stall of the executor's, not a pilot's choice) is taken back
+//! ([`Shared::flies_offboard`]): a climbing one then climbs on, and the landing goes on with
+//! it instead of sending it RTL.
 
 use super::carrot::Carrot;
 use super::command::{self, arm_command, COMMAND_TIMEOUT_S, OFFBOARD};
@@ -156,10 +161,19 @@ impl Shared {
         tracing::info!(vehicle, %addr, "OFFBOARD: climbing to {altitude} m");
         let timeout_s = altitude / MIN_CLIMB_RATE_MPS + PHASE_SLACK_S;
         let reached = |t: &Telemetry| t.position.is_some_and(|p| (p.up() - altitude).abs() <= ALTITUDE_TOLERANCE_M);
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
-            reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
-        })
-        .await;
+        loop {
+            self.wait_vehicle(vehicle, timeout_s, |t, lost| {
+                reached(t) || lost || !t.armed || t.mode() != Some(FlightMode::Offboard)
+            })
+            .await;
+            let t = self.telemetry(vehicle);
+            let out = !reached(&t) && t.armed && t.mode().is_some_and(|m| m != FlightMode::Offboard);
+            // Held by a stall of the executor's (see `flies_offboard`): taken back, it climbs on.
+            if !(out && self.flies_offboard(vehicle).await.is_ok()) {
+                break;
+            }
+            lock(&slot.stream).set_target(target);
+        }
         let t = self.telemetry(vehicle);
         let aborted = |reason: String| FleetError::Aborted { vehicle, addr, what: "take-off", reason };
         if reached(&t) {
@@ -195,5 +209,30 @@ impl Shared {
         command::run(self, vehicle, OFFBOARD, |t| t.mode() == Some(FlightMode::Offboard), COMMAND_TIMEOUT_S).await?;
         tracing::info!(vehicle, addr = %self.addr(vehicle), "taken back into OFFBOARD where it is");
         Ok(true)
+    }
+
+    /// `Ok` if `vehicle` flies the executor's setpoints: in OFFBOARD, or taken back into it
+    /// from the Hold (AUTO.LOITER) of its offboard-loss failsafe, where that fired because the
+    /// executor's setpoints lapsed ([`super::VehicleStatus::starved`]). Otherwise its mode:
+    /// RTL, a pilot's choice, or a Hold the executor did not cause, all left to the caller.
+    pub(super) async fn flies_offboard(&self, vehicle: usize) -> Result<(), FlightMode> {
+        let mode = self.telemetry(vehicle).mode().unwrap_or(FlightMode::Other { main: 0, sub: 0 });
+        let starved = lock(&self.vehicles[vehicle].stream).starved(self.clock.now_s());
+        match mode {
+            FlightMode::Offboard => Ok(()),
+            FlightMode::AutoLoiter if starved => {
+                let addr = self.addr(vehicle);
+                tracing::warn!(vehicle, %addr, "in Hold after its setpoints lapsed: taking it back into OFFBOARD");
+                match self.take_back(vehicle).await {
+                    Ok(true) => Ok(()),
+                    Ok(false) => Err(self.telemetry(vehicle).mode().unwrap_or(mode)),
+                    Err(e) => {
+                        tracing::warn!(vehicle, %addr, "not taken back: {e}");
+                        Err(self.telemetry(vehicle).mode().unwrap_or(mode))
+                    }
+                }
+            }
+            _ => Err(mode),
+        }
     }
 }
