@@ -190,6 +190,20 @@ fn a_reader_that_goes_away_early_is_no_error() {
 /// `--dry-run --lockstep`: the stub and the executor on one paused clock. The same flags fly
 /// the same flight (the report's times, routes, timeline and tracks), and the flag is refused
 /// without a dry run or beside one of the wall-time flags.
+/// Routes (the default planner's flight of site-a, in `tests/fixtures`) whose last vehicle
+/// arrives home at a high level, its descent to the parking altitude still to come when the
+/// landing starts: the landing waits for that descent instead of timing out the flight home
+/// and sending the vehicle RTL.
+#[test]
+fn a_landing_that_starts_during_a_descent_to_park_is_coordinated_to_the_end() {
+    let routes = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/site-a-high-last-arrival.routes.json");
+    let out = swarm(&["--mission", &example("site-a.json"), "--dry-run", "--lockstep", "--routes", routes]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("mission complete: 20/20"), "{stderr}");
+    assert!(!stderr.contains("RTL"), "{stderr}");
+}
+
 #[test]
 fn a_lockstep_dry_run_flies_the_same_flight_twice() {
     let fly = |name: &str| {
@@ -204,7 +218,10 @@ fn a_lockstep_dry_run_flies_the_same_flight_twice() {
             "--report",
             report.to_str().unwrap(),
         ]);
-        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{stderr}");
+        // Warnings are shown by default; nobody leaves the coordinated landing.
+        assert!(!stderr.contains("RTL"), "{stderr}");
         let mut r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
         r["plan_time_ms"] = 0.into(); // the planner's wall time
         r

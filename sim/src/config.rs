@@ -339,6 +339,28 @@ pub enum OffboardLossAction {
 }
 
 impl OffboardLossAction {
+    /// The COM_OBL_RC_ACT a vehicle with this action reports: Return as 0, PX4's default
+    /// (Position mode, which falls back to Return without RC); Land 4; Hold 5.
+    pub(crate) fn com_obl_rc_act(self) -> i32 {
+        match self {
+            OffboardLossAction::Return => 0,
+            OffboardLossAction::Land => 4,
+            OffboardLossAction::Hold => 5,
+        }
+    }
+
+    /// The action of COM_OBL_RC_ACT `value` on a vehicle without RC: 0–2 (modes that need
+    /// manual control) and 3 Return, 4 Land, 5 Hold; `None` for the ones the stub does not
+    /// model (6 Terminate, 7 Disarm) and for values PX4 does not have.
+    pub(crate) fn from_com_obl_rc_act(value: i32) -> Option<OffboardLossAction> {
+        match value {
+            0..=3 => Some(OffboardLossAction::Return),
+            4 => Some(OffboardLossAction::Land),
+            5 => Some(OffboardLossAction::Hold),
+            _ => None,
+        }
+    }
+
     pub(crate) fn mode(self) -> FlightMode {
         match self {
             OffboardLossAction::Return => FlightMode::AutoRtl,

@@ -3,13 +3,15 @@
 //! Owns the table mapping PX4 parameter names to [`VehicleParams`] fields, plus the read-only
 //! `SIM_SPEEDUP` (the stub's time acceleration, as PX4 SITL exposes its simulator's settings as
 //! SIM_* parameters), by which a client can tell a stub at speedup K from a real vehicle. All
-//! are REAL32, as in PX4. Writes (PARAM_SET) take effect immediately for that vehicle; values
+//! but one are REAL32, as in PX4. Writes (PARAM_SET) take effect immediately for that vehicle; values
 //! that [`VehicleParams::validate`] would refuse, and writes to a read-only parameter, are
 //! ignored, and the reply then carries the unchanged value, which is how the protocol reports
-//! a rejected write.
+//! a rejected write. COM_OBL_RC_ACT is INT32, as in PX4, its bytes in the float field
+//! ([`swarm_px4::param`]).
 
-use crate::config::VehicleParams;
+use crate::config::{OffboardLossAction, VehicleParams};
 use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_VALUE_DATA};
+use swarm_px4::param::{int32_from_wire, int32_to_wire, COM_OBL_RC_ACT};
 use swarm_px4::sitl::SIM_SPEEDUP;
 
 /// What a vehicle's parameters are read from.
@@ -22,20 +24,36 @@ pub(crate) struct Values<'a> {
 
 struct Param {
     name: &'static str,
+    /// REAL32 or INT32.
+    kind: MavParamType,
     get: fn(Values) -> f64,
     /// `None`: read-only.
     set: Option<fn(&mut VehicleParams, f64)>,
 }
 
-/// A parameter backed by a [`VehicleParams`] field.
+/// A REAL32 parameter backed by a [`VehicleParams`] field.
 macro_rules! field {
     ($name:literal, $field:ident) => {
-        Param { name: $name, get: |v| v.vehicle.$field, set: Some(|p, x| p.$field = x) }
+        Param { name: $name, kind: REAL32, get: |v| v.vehicle.$field, set: Some(|p, x| p.$field = x) }
     };
 }
 
+const REAL32: MavParamType = MavParamType::MAV_PARAM_TYPE_REAL32;
+const INT32: MavParamType = MavParamType::MAV_PARAM_TYPE_INT32;
+
 const PARAMS: &[Param] = &[
-    Param { name: SIM_SPEEDUP, get: |v| v.speedup, set: None },
+    Param { name: SIM_SPEEDUP, kind: REAL32, get: |v| v.speedup, set: None },
+    // A value the stub does not model (6 Terminate, 7 Disarm, others) leaves it unchanged.
+    Param {
+        name: COM_OBL_RC_ACT,
+        kind: INT32,
+        get: |v| f64::from(v.vehicle.offboard_loss_action.com_obl_rc_act()),
+        set: Some(|p, x| {
+            if let Some(action) = OffboardLossAction::from_com_obl_rc_act(x as i32) {
+                p.offboard_loss_action = action;
+            }
+        }),
+    },
     field!("MIS_TAKEOFF_ALT", takeoff_alt_m),
     field!("RTL_RETURN_ALT", rtl_return_alt_m),
     field!("MPC_XY_VEL_MAX", max_h_speed_mps),
@@ -55,12 +73,13 @@ const PARAMS: &[Param] = &[
 
 fn value(values: Values, index: usize) -> MavMessage {
     let param = &PARAMS[index];
+    let value = (param.get)(values);
     MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-        param_value: (param.get)(values) as f32,
+        param_value: if param.kind == INT32 { int32_to_wire(value as i32) } else { value as f32 },
         param_count: PARAMS.len() as u16,
         param_index: index as u16,
         param_id: param.name.into(),
-        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        param_type: param.kind,
     })
 }
 
@@ -80,16 +99,18 @@ pub(crate) fn read(values: Values, name: &str, index: i16) -> Option<MavMessage>
     i.map(|i| value(values, i))
 }
 
-/// PARAM_SET: applies a valid value and answers with the (possibly unchanged) value.
+/// PARAM_SET: applies a valid value (its field read as the parameter's type) and answers
+/// with the (possibly unchanged) value.
 pub(crate) fn set(params: &mut VehicleParams, speedup: f64, name: &str, new_value: f32) -> Option<MavMessage> {
     let i = index_of(name)?;
+    let new = if PARAMS[i].kind == INT32 { f64::from(int32_from_wire(new_value)) } else { f64::from(new_value) };
     match PARAMS[i].set {
         Some(set) => {
             let mut candidate = params.clone();
-            set(&mut candidate, f64::from(new_value));
+            set(&mut candidate, new);
             match candidate.validate() {
                 Ok(()) => *params = candidate,
-                Err(e) => tracing::warn!(param = name, value = new_value, "PARAM_SET ignored: {e}"),
+                Err(e) => tracing::warn!(param = name, value = new, "PARAM_SET ignored: {e}"),
             }
         }
         None => tracing::warn!(param = name, "PARAM_SET ignored: read-only"),
@@ -120,6 +141,24 @@ mod tests {
         assert_eq!((v.param_value, v.param_id.to_str().unwrap()), (10.0, SIM_SPEEDUP));
         let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 10.0, SIM_SPEEDUP, 1.0) else { panic!() };
         assert_eq!(v.param_value, 10.0, "the write is refused");
+    }
+
+    #[test]
+    fn com_obl_rc_act_is_an_int32_in_its_bytes_as_in_px4() {
+        let mut p = VehicleParams::default();
+        let int = |msg: Option<MavMessage>| match msg {
+            Some(MavMessage::PARAM_VALUE(v)) => {
+                assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+                int32_from_wire(v.param_value)
+            }
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(int(read(Values { vehicle: &p, speedup: 1.0 }, COM_OBL_RC_ACT, -1)), 0, "PX4's default");
+        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(5))), 5);
+        assert_eq!(p.offboard_loss_action, OffboardLossAction::Hold);
+        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(6))), 5, "Terminate is not modelled");
+        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(4))), 4);
+        assert_eq!(p.offboard_loss_action, OffboardLossAction::Land);
     }
 
     #[test]

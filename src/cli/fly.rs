@@ -338,6 +338,10 @@ pub fn fly(args: FlyArgs) -> CliResult {
             let fleet = runtime.block_on(Fleet::connect(config)).map_err(|e| CliError::Failed(e.into()))?;
             // Before arming: mission time runs at --speedup only on vehicles simulated that fast.
             runtime.block_on(fleet.check_speedup(speedup)).map_err(|e| input(anyhow::Error::new(e)))?;
+            let not_holding = runtime.block_on(fleet.not_holding_on_offboard_loss());
+            if !not_holding.vehicles.is_empty() {
+                tracing::warn!("{not_holding}; set COM_OBL_RC_ACT = 5 for swarm flights");
+            }
             runtime.block_on(execute(&mission, &fleet, &options, interrupts))
         }
     }

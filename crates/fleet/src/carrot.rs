@@ -68,7 +68,10 @@ impl Carrot {
     pub fn timed(from: Enu, to: Enu, depart_s: f64, duration_s: f64) -> Carrot {
         let length = from.distance(to);
         if !(length > 0.0 && duration_s > 0.0 && duration_s.is_finite()) {
-            return Carrot::fixed(to);
+            // Nothing to fly, or no time to fly it: at `to`, from `depart_s` on, so that a
+            // caller waiting for its departure waits, and what follows departs no earlier.
+            let rest = Segment { from: to, to, depart_s, arrive_s: depart_s, accel_mps2: 0.0, cruise_mps: 0.0 };
+            return Carrot { first: rest, then: None };
         }
         let duration = duration_s.max(2.0 * (length / MAX_ACCEL_MPS2).sqrt());
         let (accel_mps2, cruise_mps) = if ACCEL_MPS2 * duration * duration >= 4.0 * length {
@@ -197,6 +200,17 @@ mod tests {
             assert_eq!(c.at(t).velocity, Enu::default());
         }
         assert_eq!(Carrot::leg(Enu::new(0.0, 0.0, 5.0), Enu::new(0.0, 0.0, 5.0), 3.0, 5.0).at(4.0).position.up(), 5.0);
+    }
+
+    #[test]
+    fn a_leg_with_nothing_to_fly_still_departs_when_cleared() {
+        // The flight home of a vehicle already over home: it departs once its descent rests.
+        let home = Enu::new(1.0, 2.0, 10.0);
+        let c = Carrot::timed(home, home, 360.0, 0.0);
+        assert_eq!((c.depart_s(), c.arrive_s(), c.start(), c.end()), (360.0, 360.0, home, home));
+        assert_eq!(c.at(0.0).position, home);
+        let after = Carrot::timed(Enu::new(1.0, 2.0, 30.0), home, 340.0, 20.0).then(c);
+        assert!(after.is_some(), "it may follow a flight that rests before it departs");
     }
 
     #[test]

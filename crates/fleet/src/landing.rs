@@ -112,7 +112,10 @@ impl Shared {
             t.position.is_some_and(|p| p.horizontal_distance(home) <= HOME_CENTRE_M)
                 && t.velocity.norm() <= HOME_SPEED_MPS
         };
-        let timeout_s = leg.start().horizontal_distance(home) / MIN_CRUISE_SPEED_MPS + PHASE_SLACK_S;
+        // As long as the flight itself (a level change in place can be most of it), and at
+        // least its distance at the slow rate.
+        let flight_s = leg.arrive_s() - leg.depart_s();
+        let timeout_s = flight_s.max(leg.start().horizontal_distance(home) / MIN_CRUISE_SPEED_MPS) + PHASE_SLACK_S;
         self.wait_vehicle(vehicle, timeout_s, |t, lost| centred(t) || lost || t.mode() != Some(FlightMode::Offboard))
             .await;
         let t = self.telemetry(vehicle);

@@ -1,7 +1,8 @@
-//! The executor's side of the MAVLink parameter protocol, and the speedup check it serves.
+//! The executor's side of the MAVLink parameter protocol, and the preflight checks it serves.
 //!
 //! Owns reading one parameter of every vehicle (PARAM_REQUEST_READ by name, retried; the
-//! answer is the PARAM_VALUE from that vehicle's autopilot with that `param_id`) and
+//! answer is the PARAM_VALUE from that vehicle's autopilot with that `param_id`; INT32 values
+//! decoded as [`swarm_px4::param`] says), [`Fleet::not_holding_on_offboard_loss`], and
 //! [`Fleet::check_speedup`]: mission time runs `--speedup` times faster than the wall clock, so
 //! flying at K ≠ 1 is only sound against vehicles simulated at K. The SITL stub reports its
 //! time acceleration as the read-only parameter `SIM_SPEEDUP` (PX4 SITL exposes its
@@ -9,8 +10,9 @@
 //! answers, which is refused like a different value.
 
 use super::Fleet;
-use mavlink::dialects::common::{MavMessage, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
+use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
 use std::time::Duration;
+use swarm_px4::param::{com_obl_rc_act_name, int32_from_wire, COM_OBL_RC_ACT, COM_OBL_RC_ACT_HOLD};
 use swarm_px4::sitl::SIM_SPEEDUP;
 use swarm_px4::{VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
@@ -54,8 +56,48 @@ fn list(mismatched: &[SpeedupMismatch]) -> String {
 
 impl Fleet {
     /// Reads parameter `name` of `vehicle`: PARAM_REQUEST_READ, retried [`ATTEMPTS`] times.
-    /// `None` when no answer came.
+    /// `None` when no answer came. The value as the wire carries it: an INT32's bytes
+    /// ([`Fleet::read_int_param`] decodes them).
     pub async fn read_param(&self, vehicle: usize, name: &str) -> Option<f32> {
+        self.read_param_value(vehicle, name).await.map(|p| p.param_value)
+    }
+
+    /// Reads integer parameter `name` of `vehicle`; `None` when no answer came or the answer
+    /// is not an integer.
+    pub async fn read_int_param(&self, vehicle: usize, name: &str) -> Option<i32> {
+        self.read_param_value(vehicle, name).await.as_ref().and_then(int_value)
+    }
+
+    /// Every vehicle whose offboard-loss failsafe is not Hold (COM_OBL_RC_ACT = 5), with the
+    /// value it reported (`None`: no answer). Such a vehicle left by the executor's setpoints
+    /// (a stall, a crash) goes its own way, Return or Land, uncoordinated with the others;
+    /// one in Hold waits where it is to be taken back.
+    pub async fn not_holding_on_offboard_loss(&self) -> NotHolding {
+        let values = self.read_param_everywhere(COM_OBL_RC_ACT).await;
+        let reported = values.iter().map(|p| p.as_ref().and_then(int_value));
+        let vehicles = (reported.enumerate())
+            .filter(|(_, value)| *value != Some(COM_OBL_RC_ACT_HOLD))
+            .map(|(v, value)| (self.shared.addr(v), value))
+            .collect();
+        NotHolding { vehicles, of: self.vehicles() }
+    }
+
+    /// [`Fleet::read_param`] of every vehicle at once, in vehicle order.
+    async fn read_param_everywhere(&self, name: &'static str) -> Vec<Option<PARAM_VALUE_DATA>> {
+        let mut reads = JoinSet::new();
+        for v in 0..self.vehicles() {
+            let fleet = self.clone();
+            reads.spawn(async move { (v, fleet.read_param_value(v, name).await) });
+        }
+        let mut values = vec![None; self.vehicles()];
+        while let Some(read) = reads.join_next().await {
+            let (v, value) = read.expect("a parameter read does not panic");
+            values[v] = value;
+        }
+        values
+    }
+
+    async fn read_param_value(&self, vehicle: usize, name: &str) -> Option<PARAM_VALUE_DATA> {
         let mut values = self.shared.params.subscribe();
         let request = MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
             param_index: -1,
@@ -68,9 +110,7 @@ impl Fleet {
             let answer = tokio::time::timeout(ATTEMPT_TIMEOUT, async {
                 loop {
                     match values.recv().await {
-                        Ok((v, p)) if v == vehicle && p.param_id.to_str().is_ok_and(|id| id == name) => {
-                            return Some(p.param_value)
-                        }
+                        Ok((v, p)) if v == vehicle && p.param_id.to_str().is_ok_and(|id| id == name) => return Some(p),
                         Ok(_) | Err(RecvError::Lagged(_)) => {}
                         Err(RecvError::Closed) => return None,
                     }
@@ -90,20 +130,11 @@ impl Fleet {
         if speedup == 1.0 {
             return Ok(());
         }
-        let mut reads = JoinSet::new();
-        for v in 0..self.vehicles() {
-            let fleet = self.clone();
-            reads.spawn(async move { (v, fleet.read_param(v, SIM_SPEEDUP).await) });
-        }
-        let mut mismatched = Vec::new();
-        while let Some(read) = reads.join_next().await {
-            let (v, reported) = read.expect("a parameter read does not panic");
-            let same = reported.is_some_and(|k| (f64::from(k) - speedup).abs() <= SPEEDUP_TOLERANCE * speedup);
-            if !same {
-                mismatched.push(SpeedupMismatch { addr: self.shared.addr(v), reported });
-            }
-        }
-        mismatched.sort_by_key(|m| m.addr);
+        let values = self.read_param_everywhere(SIM_SPEEDUP).await;
+        let mismatched: Vec<SpeedupMismatch> = (values.iter().enumerate())
+            .map(|(v, p)| SpeedupMismatch { addr: self.shared.addr(v), reported: p.as_ref().map(|p| p.param_value) })
+            .filter(|m| !m.reported.is_some_and(|k| (f64::from(k) - speedup).abs() <= SPEEDUP_TOLERANCE * speedup))
+            .collect();
         if mismatched.is_empty() {
             Ok(())
         } else {
@@ -112,9 +143,61 @@ impl Fleet {
     }
 }
 
+/// The vehicles whose offboard-loss failsafe is not Hold ([`Fleet::not_holding_on_offboard_loss`]);
+/// its text is the operator's warning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotHolding {
+    /// Each with the COM_OBL_RC_ACT it reported (`None`: no answer), in fleet order.
+    pub vehicles: Vec<(VehicleAddr, Option<i32>)>,
+    /// Vehicles asked.
+    pub of: usize,
+}
+
+/// Vehicles named in the warning; the rest are counted.
+const NAMED: usize = 5;
+
+impl std::fmt::Display for NotHolding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let one = |(addr, value): &(VehicleAddr, Option<i32>)| match value {
+            Some(v) => format!("{addr}: {v}, {}", com_obl_rc_act_name(*v)),
+            None => format!("{addr}: no answer"),
+        };
+        let named: Vec<String> = self.vehicles.iter().take(NAMED).map(one).collect();
+        let more = self.vehicles.len().saturating_sub(NAMED);
+        let more = if more > 0 { format!(", {more} more") } else { String::new() };
+        write!(
+            f,
+            "COM_OBL_RC_ACT is not {COM_OBL_RC_ACT_HOLD} (Hold mode) on {} of {} vehicles ({}{more}): if the executor's setpoints stop (a stall, a crash), those leave the mission on their own, uncoordinated with the others, where in Hold they would wait to be taken back",
+            self.vehicles.len(),
+            self.of,
+            named.join("; ")
+        )
+    }
+}
+
+/// The integer a PARAM_VALUE carries: an INT32's bytes, or a REAL32 holding a whole number.
+fn int_value(p: &PARAM_VALUE_DATA) -> Option<i32> {
+    match p.param_type {
+        MavParamType::MAV_PARAM_TYPE_INT32 => Some(int32_from_wire(p.param_value)),
+        MavParamType::MAV_PARAM_TYPE_REAL32 if p.param_value.fract() == 0.0 => Some(p.param_value as i32),
+        _ => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_warning_names_the_values_of_the_first_vehicles_and_counts_the_rest() {
+        let addr = |system_id| VehicleAddr { network: Default::default(), system_id };
+        let mut vehicles: Vec<_> = (1..=7).map(|id| (addr(id), Some(0))).collect();
+        vehicles[1].1 = None;
+        let text = NotHolding { vehicles, of: 10 }.to_string();
+        assert!(text.starts_with("COM_OBL_RC_ACT is not 5 (Hold mode) on 7 of 10 vehicles"), "{text}");
+        assert!(text.contains("sysid 1: 0, Position mode; network 0 sysid 2: no answer;"), "{text}");
+        assert!(text.contains("sysid 5: 0, Position mode, 2 more)"), "{text}");
+    }
 
     #[test]
     fn the_error_names_the_flag_and_every_vehicle() {

@@ -13,7 +13,7 @@ use swarm_fleet::{
     Carrot, Endpoint, Fleet, FleetConfig, FleetError, FlightMode, Layout, Missing, NetworkId, Pace, VehicleAddr,
 };
 use swarm_geo::{Enu, Geodetic};
-use swarm_sitl::{start, Fault, LandedState, Ports, SitlConfig, SitlHandle};
+use swarm_sitl::{start, Fault, LandedState, OffboardLossAction, Ports, SitlConfig, SitlHandle, VehicleParams};
 
 /// How a test's stub and fleet keep time.
 #[derive(Debug, Clone, Copy)]
@@ -352,6 +352,28 @@ async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
         let after = fleet.clock().now_s() - last_heard;
         let floor = swarm_fleet::STALL_FLOOR_WALL_S * WALL.speedup;
         assert!(after >= 2.0 + floor && after <= 2.0 + floor + 3.0, "lost after {after} s of silence");
+    })
+    .await;
+}
+
+/// COM_OBL_RC_ACT read from each vehicle (an INT32 in its bytes): the stub's default is PX4's
+/// (0, Position mode, which falls back to Return without RC); with Hold nobody is named.
+#[tokio::test(start_paused = true)]
+async fn vehicles_that_do_not_hold_on_offboard_loss_are_named() {
+    within(LOCKSTEP, 600.0, async {
+        trace();
+        let (sitl, fleet) = fly(3, vec![], LOCKSTEP).await;
+        let not_holding = fleet.not_holding_on_offboard_loss().await;
+        let addr = |system_id| VehicleAddr { network: NetworkId(0), system_id };
+        assert_eq!(not_holding.vehicles, vec![(addr(1), Some(0)), (addr(2), Some(0)), (addr(3), Some(0))]);
+        assert_eq!(not_holding.of, 3);
+        sitl.shutdown().await;
+        let vehicle = VehicleParams { offboard_loss_action: OffboardLossAction::Hold, ..VehicleParams::default() };
+        let stub = SitlConfig { ports: PER_VEHICLE, vehicle, ..stub(3, LOCKSTEP) };
+        let sitl = start(stub.clone()).await.unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 3, Pace::Lockstep)).await.unwrap();
+        assert_eq!(fleet.not_holding_on_offboard_loss().await.vehicles, vec![]);
+        sitl.shutdown().await;
     })
     .await;
 }
