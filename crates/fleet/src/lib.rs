@@ -120,7 +120,7 @@ pub use param::{NotHolding, SpeedupError, SpeedupMismatch};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;
-pub use stream::{STARVED_GAP_S, STARVED_RECENT_S};
+pub use stream::{STARVED_GAP_S, STARVED_RECENT_S, STARVED_RECENT_WALL_S};
 pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, Pace, VehicleAddr};
 pub use vehicle::VehicleStatus;
 
@@ -213,10 +213,7 @@ impl Fleet {
         s.vehicles
             .iter()
             .enumerate()
-            .map(|(v, slot)| {
-                let starved = lock(&slot.stream).starved(now);
-                lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now), starved)
-            })
+            .map(|(v, slot)| lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now), s.starved(v, now)))
             .collect()
     }
 

@@ -7,7 +7,7 @@
 use super::link::Link;
 use super::param;
 use super::plausibility::Plausibility;
-use super::stream::StreamState;
+use super::stream::{StreamState, STARVED_RECENT_S, STARVED_RECENT_WALL_S};
 use super::vehicle::Telemetry;
 use super::{FleetConfig, FleetError};
 use mavlink::dialects::common::COMMAND_ACK_DATA;
@@ -78,6 +78,13 @@ impl Shared {
         let ended = f64::from_bits(self.silence_ended_s.load(Ordering::Relaxed));
         let floor_s = STALL_FLOOR_WALL_S * self.clock.speedup();
         lost_after(self.config.lost_after_s, floor_s, now, last, ended)
+    }
+
+    /// Whether `vehicle`'s setpoints lapsed at `now` or a moment before ([`StreamState::starved`]),
+    /// a moment being [`STARVED_RECENT_S`] or [`STARVED_RECENT_WALL_S`] of wall time.
+    pub(crate) fn starved(&self, vehicle: usize, now: f64) -> bool {
+        let recent_s = STARVED_RECENT_S.max(STARVED_RECENT_WALL_S * self.clock.speedup());
+        lock(&self.vehicles[vehicle].stream).starved(now, recent_s)
     }
 
     /// Notes a message received at `now` (see [`Shared::lost_after_s`]).

@@ -33,9 +33,12 @@ const RATE_WINDOW_S: f64 = 1.0;
 /// A vehicle's setpoints lapsed when none was sent for longer than this (mission seconds):
 /// half PX4's default COM_OF_LOSS_T (1 s), ten setpoint periods at 20 Hz.
 pub const STARVED_GAP_S: f64 = 0.5;
-/// For this long after its setpoints resumed (mission seconds), a vehicle counts as starved
-/// still: its HEARTBEAT (1 Hz) showing the failsafe's mode may come that much later.
+/// For this long after its setpoints resumed, in mission seconds, or [`STARVED_RECENT_WALL_S`]
+/// of wall time if that is longer, a vehicle counts as starved still: its HEARTBEAT (1 Hz)
+/// showing the failsafe's mode may come that much later, and after a stall the executor reads
+/// a backlog of telemetry first.
 pub const STARVED_RECENT_S: f64 = 5.0;
+pub const STARVED_RECENT_WALL_S: f64 = 2.0;
 
 #[derive(Debug, Clone, Default)]
 pub(crate) struct StreamState {
@@ -94,11 +97,12 @@ impl StreamState {
 
     /// Whether the stream has a target and its setpoints lapsed (none sent for longer than
     /// [`STARVED_GAP_S`], for a gap of the executor's or a pause while the vehicle was silent)
-    /// now or within the last [`STARVED_RECENT_S`]. A vehicle that drops out of OFFBOARD then
-    /// does so through its offboard-loss failsafe: the executor's doing, not a pilot's.
-    pub fn starved(&self, now_s: f64) -> bool {
+    /// now or within the last `recent_s` (see [`STARVED_RECENT_S`]). A vehicle that drops out
+    /// of OFFBOARD then does so through its offboard-loss failsafe: the executor's doing, not
+    /// a pilot's.
+    pub fn starved(&self, now_s: f64, recent_s: f64) -> bool {
         let lapsing = self.last_fed_s.is_some_and(|t| now_s - t > STARVED_GAP_S);
-        let lapsed = self.resumed_after_lapse_s.is_some_and(|t| now_s - t <= STARVED_RECENT_S);
+        let lapsed = self.resumed_after_lapse_s.is_some_and(|t| now_s - t <= recent_s);
         self.target.is_some() && (lapsing || lapsed)
     }
 
@@ -332,22 +336,25 @@ mod tests {
         for i in 0..=20 {
             s.record_sent(f64::from(i) * 0.05);
         }
-        assert!(!s.starved(1.0) && !s.starved(1.0 + STARVED_GAP_S), "streaming, or a gap still short");
-        assert!(s.starved(1.0 + STARVED_GAP_S + 0.01), "no setpoint for longer than the lapse");
+        assert!(
+            !s.starved(1.0, STARVED_RECENT_S) && !s.starved(1.0 + STARVED_GAP_S, STARVED_RECENT_S),
+            "streaming, or a gap still short"
+        );
+        assert!(s.starved(1.0 + STARVED_GAP_S + 0.01, STARVED_RECENT_S), "no setpoint for longer than the lapse");
         // A pause while the vehicle is silent (`last_sent_s` cleared) is a lapse too: it got nothing.
         s.last_sent_s = None;
         let resumed = 3.0;
         let mut now = resumed;
         while now < resumed + STARVED_RECENT_S + 0.1 {
             s.record_sent(now);
-            assert_eq!(s.starved(now), now - resumed <= STARVED_RECENT_S, "at {now} s");
+            assert_eq!(s.starved(now, STARVED_RECENT_S), now - resumed <= STARVED_RECENT_S, "at {now} s");
             now += 0.05;
         }
         assert!((s.max_gap_s() - 0.05).abs() < 1e-9, "a pause while silent is not a gap of the stream");
         s.stop();
-        assert!(!s.starved(100.0), "a stopped stream starves nobody");
+        assert!(!s.starved(100.0, STARVED_RECENT_S), "a stopped stream starves nobody");
         s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
         s.record_sent(200.0);
-        assert!(!s.starved(200.1), "a stream started again after a stop is no lapse");
+        assert!(!s.starved(200.1, STARVED_RECENT_S), "a stream started again after a stop is no lapse");
     }
 }

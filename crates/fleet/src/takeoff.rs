@@ -217,7 +217,7 @@ impl Shared {
     /// RTL, a pilot's choice, or a Hold the executor did not cause, all left to the caller.
     pub(super) async fn flies_offboard(&self, vehicle: usize) -> Result<(), FlightMode> {
         let mode = self.telemetry(vehicle).mode().unwrap_or(FlightMode::Other { main: 0, sub: 0 });
-        let starved = lock(&self.vehicles[vehicle].stream).starved(self.clock.now_s());
+        let starved = self.starved(vehicle, self.clock.now_s());
         match mode {
             FlightMode::Offboard => Ok(()),
             FlightMode::AutoLoiter if starved => {
