@@ -586,7 +586,7 @@ impl<'m> Loop<'m> {
                 if !self.control[v].flown() || !(s.lost || s.mode != FlightMode::Offboard) {
                     continue;
                 }
-                let held = !s.lost && s.starved && s.mode == FlightMode::AutoLoiter;
+                let held = s.held_after_lapse();
                 let why = if s.lost {
                     "lost".to_string()
                 } else if held {

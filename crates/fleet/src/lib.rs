@@ -208,13 +208,8 @@ impl Fleet {
 
     /// A snapshot of every vehicle, in index order.
     pub fn status(&self) -> Vec<VehicleStatus> {
-        let s = &self.shared;
-        let now = s.clock.now_s();
-        s.vehicles
-            .iter()
-            .enumerate()
-            .map(|(v, slot)| lock(&slot.telemetry).status(v, s.addr(v), now, s.lost_after_s(now), s.starved(v, now)))
-            .collect()
+        let now = self.shared.clock.now_s();
+        (0..self.vehicles()).map(|v| self.shared.status(v, now)).collect()
     }
 
     /// Resolves on the next received message or lost/found transition after the call.

@@ -8,7 +8,7 @@ use super::link::Link;
 use super::param;
 use super::plausibility::Plausibility;
 use super::stream::{StreamState, STARVED_RECENT_S, STARVED_RECENT_WALL_S};
-use super::vehicle::Telemetry;
+use super::vehicle::{Telemetry, VehicleStatus};
 use super::{FleetConfig, FleetError};
 use mavlink::dialects::common::COMMAND_ACK_DATA;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -78,6 +78,18 @@ impl Shared {
         let ended = f64::from_bits(self.silence_ended_s.load(Ordering::Relaxed));
         let floor_s = STALL_FLOOR_WALL_S * self.clock.speedup();
         lost_after(self.config.lost_after_s, floor_s, now, last, ended)
+    }
+
+    /// `vehicle`'s snapshot at `now`.
+    pub(crate) fn status(&self, vehicle: usize, now: f64) -> VehicleStatus {
+        let starved = self.starved(vehicle, now);
+        lock(&self.vehicles[vehicle].telemetry).status(
+            vehicle,
+            self.addr(vehicle),
+            now,
+            self.lost_after_s(now),
+            starved,
+        )
     }
 
     /// Whether `vehicle`'s setpoints lapsed at `now` or a moment before ([`StreamState::starved`]),

@@ -115,8 +115,8 @@ impl StreamState {
         }
     }
 
+    /// A setpoint went out at `now_s` (the tick counted its gap first, [`StreamState::note_gap`]).
     fn record_sent(&mut self, now_s: f64) {
-        self.note_gap(now_s);
         if self.last_fed_s.is_some_and(|t| now_s - t > STARVED_GAP_S) {
             self.resumed_after_lapse_s = Some(now_s);
         }
@@ -285,6 +285,12 @@ mod tests {
 
     const ORIGIN: Geodetic = Geodetic::PX4_SITL_HOME;
 
+    /// A setpoint sent at `t`, as a tick sends it.
+    fn send(s: &mut StreamState, t: f64) {
+        s.note_gap(t);
+        s.record_sent(t);
+    }
+
     #[test]
     fn setpoint_is_global_relative_with_ned_feed_forward() {
         let motion = Motion {
@@ -316,16 +322,16 @@ mod tests {
         s.set_target(Carrot::fixed(Enu::new(5.0, 2.0, 3.0)));
         assert_eq!(s.streamed_for_s(5.5), 1.5, "a new target does not restart a running stream");
         for i in 0..=40 {
-            s.record_sent(4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s, then one late setpoint
+            send(&mut s, 4.0 + f64::from(i) * 0.05); // 20 Hz for 2 s, then one late setpoint
         }
-        s.record_sent(6.3);
+        send(&mut s, 6.3);
         assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "{}", s.max_gap_s());
         assert!((s.rate_hz(6.0) - 20.0).abs() < 0.5, "{}", s.rate_hz(6.0));
         assert_eq!(s.rate_hz(9.0), 0.0, "stalled");
         s.stop();
         assert_eq!((s.target(), s.streamed_for_s(10.0)), (None, 0.0));
         s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
-        s.record_sent(20.0);
+        send(&mut s, 20.0);
         assert!((s.max_gap_s() - 0.3).abs() < 1e-9, "a stopped stream's pause is no gap");
     }
 
@@ -334,7 +340,7 @@ mod tests {
         let mut s = StreamState::default();
         s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
         for i in 0..=20 {
-            s.record_sent(f64::from(i) * 0.05);
+            send(&mut s, f64::from(i) * 0.05);
         }
         assert!(
             !s.starved(1.0, STARVED_RECENT_S) && !s.starved(1.0 + STARVED_GAP_S, STARVED_RECENT_S),
@@ -346,7 +352,7 @@ mod tests {
         let resumed = 3.0;
         let mut now = resumed;
         while now < resumed + STARVED_RECENT_S + 0.1 {
-            s.record_sent(now);
+            send(&mut s, now);
             assert_eq!(s.starved(now, STARVED_RECENT_S), now - resumed <= STARVED_RECENT_S, "at {now} s");
             now += 0.05;
         }
@@ -354,7 +360,7 @@ mod tests {
         s.stop();
         assert!(!s.starved(100.0, STARVED_RECENT_S), "a stopped stream starves nobody");
         s.set_target(Carrot::fixed(Enu::new(1.0, 2.0, 3.0)));
-        s.record_sent(200.0);
+        send(&mut s, 200.0);
         assert!(!s.starved(200.1, STARVED_RECENT_S), "a stream started again after a stop is no lapse");
     }
 }

@@ -213,26 +213,26 @@ impl Shared {
 
     /// `Ok` if `vehicle` flies the executor's setpoints: in OFFBOARD, or taken back into it
     /// from the Hold (AUTO.LOITER) of its offboard-loss failsafe, where that fired because the
-    /// executor's setpoints lapsed ([`super::VehicleStatus::starved`]). Otherwise its mode:
+    /// executor's setpoints lapsed ([`super::VehicleStatus::held_after_lapse`]). Otherwise its mode:
     /// RTL, a pilot's choice, or a Hold the executor did not cause, all left to the caller.
     pub(super) async fn flies_offboard(&self, vehicle: usize) -> Result<(), FlightMode> {
-        let mode = self.telemetry(vehicle).mode().unwrap_or(FlightMode::Other { main: 0, sub: 0 });
-        let starved = self.starved(vehicle, self.clock.now_s());
-        match mode {
-            FlightMode::Offboard => Ok(()),
-            FlightMode::AutoLoiter if starved => {
-                let addr = self.addr(vehicle);
-                tracing::warn!(vehicle, %addr, "in Hold after its setpoints lapsed: taking it back into OFFBOARD");
-                match self.take_back(vehicle).await {
-                    Ok(true) => Ok(()),
-                    Ok(false) => Err(self.telemetry(vehicle).mode().unwrap_or(mode)),
-                    Err(e) => {
-                        tracing::warn!(vehicle, %addr, "not taken back: {e}");
-                        Err(self.telemetry(vehicle).mode().unwrap_or(mode))
-                    }
-                }
+        let status = self.status(vehicle, self.clock.now_s());
+        if status.mode == FlightMode::Offboard {
+            return Ok(());
+        }
+        if !status.held_after_lapse() {
+            return Err(status.mode);
+        }
+        let addr = self.addr(vehicle);
+        tracing::warn!(vehicle, %addr, "in Hold after its setpoints lapsed: taking it back into OFFBOARD");
+        let mode = || self.telemetry(vehicle).mode().unwrap_or(status.mode);
+        match self.take_back(vehicle).await {
+            Ok(true) => Ok(()),
+            Ok(false) => Err(mode()),
+            Err(e) => {
+                tracing::warn!(vehicle, %addr, "not taken back: {e}");
+                Err(mode())
             }
-            _ => Err(mode),
         }
     }
 }

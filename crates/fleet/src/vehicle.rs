@@ -39,6 +39,15 @@ pub struct VehicleStatus {
     pub home: Option<Enu>,
 }
 
+impl VehicleStatus {
+    /// In the Hold (AUTO.LOITER) of its offboard-loss failsafe because the executor's
+    /// setpoints lapsed, and heard: the executor's doing, not a pilot's, so the executor
+    /// takes it back.
+    pub fn held_after_lapse(&self) -> bool {
+        !self.lost && self.starved && self.mode == FlightMode::AutoLoiter
+    }
+}
+
 /// Everything received from one system id, as last reported.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Telemetry {
