@@ -153,7 +153,7 @@ def stage_progress(recipe, state):
 def export_run(checkpoint, out, note=None):
     """Writes the model files for `checkpoint` into the folder `out`."""
     ckpt, net, weights = load_exported(checkpoint)
-    recipe = recipes.parse(ckpt["recipe"], ckpt["smoke"])
+    recipe = recipes.parse(ckpt["recipe"], ckpt["smoke"], ckpt.get("ablation", False))
 
     onnx_path = os.path.join(out, "dcmrta.onnx")
     export_onnx(net, onnx_path)
@@ -192,10 +192,11 @@ def export_run(checkpoint, out, note=None):
         "network": dict(ckpt["net_config"], exported_weights=weights),
         "training": {
             "command": "python train.py --recipe recipe.toml --out RUN" + (" --smoke" if recipe.smoke else "")
-                       + " (with --resume after an interruption)",
+                       + (" --ablation" if recipe.ablation else "") + " (with --resume after an interruption)",
             "recipe": recipe.text,
             "recipe_sha256": recipe.sha256,
             "smoke": recipe.smoke,
+            "ablation": recipe.ablation,
             "stages": stages,
             "stage_reached": f"{reached[-1]['name']}, {reached[-1]['done']} of {reached[-1]['iterations']} iterations"
                              if reached else None,

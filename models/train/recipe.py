@@ -3,8 +3,10 @@
 A recipe names the seed, the network, the batch and t-test settings, and the stages in order:
 one imitation stage, then REINFORCE stages, each with its length in iterations, learning rate,
 rollouts per instance and instance sizes. `smoke=True` applies the file's `[smoke]` section:
-the same stages on tiny instances, each cut to a few iterations. The text and its SHA-256 go
-into every checkpoint and the model card, so a model names the recipe that made it.
+the same stages on tiny instances, each cut to a few iterations. `ablation=True` applies its
+`[ablation]` section: the same run with other network settings (the estimated-start ablation).
+The text and its SHA-256 go into every checkpoint and the model card, so a model names the
+recipe that made it.
 """
 import dataclasses
 import hashlib
@@ -58,6 +60,7 @@ class Recipe:
     heldout_instances: int
     stages: tuple[Stage, ...]  # imitation first
     smoke: bool
+    ablation: bool
     text: str  # the file as read
     sha256: str
 
@@ -97,16 +100,23 @@ def _merge(base: dict, override: dict) -> dict:
     return {**base, **override}
 
 
-def parse(text: str, smoke: bool = False) -> Recipe:
+def parse(text: str, smoke: bool = False, ablation: bool = False) -> Recipe:
     doc = tomllib.loads(text)
     smoke_table = doc.pop("smoke", {})
     if smoke and not smoke_table:
         raise ValueError("recipe: --smoke needs a [smoke] section")
+    ablation_table = dict(doc.pop("ablation", {}))
+    if ablation and not ablation_table:
+        raise ValueError("recipe: --ablation needs an [ablation] section")
+    ablated_network = ablation_table.pop("network", {})
+    _no_rest(ablation_table, "ablation")
     over = dict(smoke_table) if smoke else {}
     stage_iterations = over.pop("stage_iterations", None)
     smoke_sizes = over.pop("sizes", None)
 
     network = _merge(_take(doc, "network", "top level"), over.pop("network", {}))
+    if ablation:
+        network = _merge(network, ablated_network)
     batches = _merge(_take(doc, "batches", "top level"), over.pop("batches", {}))
     test = _merge(_take(doc, "test", "top level"), over.pop("test", {}))
     imitation = _merge(_take(doc, "imitation", "top level"), over.pop("imitation", {}))
@@ -142,7 +152,7 @@ def parse(text: str, smoke: bool = False) -> Recipe:
         clip=_take(batches, "clip", "batches"),
         test_every=_take(test, "every", "test"), test_groups=_take(test, "groups", "test"),
         eta=_take(test, "eta", "test"), heldout_instances=_take(test, "heldout_instances", "test"),
-        stages=tuple(stages), smoke=smoke, text=text, sha256=hashlib.sha256(text.encode()).hexdigest(),
+        stages=tuple(stages), smoke=smoke, ablation=ablation, text=text, sha256=hashlib.sha256(text.encode()).hexdigest(),
     )
     _no_rest(batches, "batches")
     _no_rest(test, "test")
@@ -156,9 +166,9 @@ def parse(text: str, smoke: bool = False) -> Recipe:
     return recipe
 
 
-def load(path: str, smoke: bool = False) -> Recipe:
+def load(path: str, smoke: bool = False, ablation: bool = False) -> Recipe:
     with open(path, encoding="utf-8") as f:
-        return parse(f.read(), smoke)
+        return parse(f.read(), smoke, ablation)
 
 
 def same_up_to(old: "Recipe", new: "Recipe", index: int) -> bool:

@@ -141,7 +141,7 @@ def main():
     save(ckpt_path, {
         "net": net.state_dict(), "net_config": net.config, "baseline": net.state_dict(),
         "optimizer": optimizer.state_dict(), "state": state, "torch_rng": torch.get_rng_state(),
-        "recipe": recipe.text, "smoke": False, "final": False,
+        "recipe": recipe.text, "smoke": False, "ablation": False, "final": False,
     })
     print(f"wrote {ckpt_path}: iteration {iteration}, {state['baseline_updates']} replacements, "
           f"fixture parity {worst:.2e}; {rows} log rows")

@@ -3,7 +3,8 @@
   .venv/bin/python test_recipe.py WORK
 
 WORK: an empty folder for their runs. Checks: the recipe ends where the committed model's run
-did; recipe errors are caught; the ablation switch hides the estimated-start feature; and a
+did; recipe errors are caught; the ablation switch hides the estimated-start feature and
+`--ablation` changes only it (and is not resumed as the full run); and a
 smoke run interrupted at a stage boundary (a shorter recipe, then the full one resumed) or
 killed mid-stage (SIGKILL while it checkpoints every iteration) and resumed trains exactly what
 an uninterrupted one does: the same log and weights.
@@ -11,6 +12,7 @@ All three go on from one run's first REINFORCE stage: imitation's expert, the se
 has a time budget, so two imitation phases differ with the machine's speed.
 """
 import csv
+import dataclasses
 import json
 import os
 import shutil
@@ -45,7 +47,8 @@ def errors_caught():
     text = open(RECIPE).read()
     for broken, what in [(text.replace("rollouts = 4", "rollouts = 5", 1), "divide batch"),
                          (text.replace("rollouts = 1\n", "rollouts = 1\nrolouts = 1\n", 1), "unknown keys"),
-                         (text.replace('sizes = ["10-40:20-100"]', 'sizes = ["40-10:20-100"]'), "LO ≤ HI")]:
+                         (text.replace('sizes = ["10-40:20-100"]', 'sizes = ["40-10:20-100"]'), "LO ≤ HI"),
+                         (text + "seed = 2\n", "[ablation] has unknown keys")]:
         try:
             recipes.parse(broken)
         except ValueError as e:
@@ -71,8 +74,22 @@ def ablation_ignores_estimate():
         net = Policy(d=32, heads=4, hidden=64, estimated_start=estimated_start)
         with torch.no_grad():
             assert torch.equal(net(tasks, agents, mask), net(other, agents, mask)) == same, estimated_start
-    smoke = recipes.parse(open(RECIPE).read().replace("estimated_start = true", "estimated_start = false"), smoke=True)
-    assert smoke.network["estimated_start"] is False
+    full, ablated = recipes.load(RECIPE), recipes.load(RECIPE, ablation=True)
+    assert full.network["estimated_start"] is True and ablated.network["estimated_start"] is False
+    same = lambda r: dataclasses.replace(r, network={k: v for k, v in r.network.items() if k != "estimated_start"},
+                                         ablation=False)
+    assert same(full) == same(ablated), "the ablation changes only the estimated-start switch"
+    assert recipes.load(RECIPE, smoke=True, ablation=True).network["estimated_start"] is False
+
+
+def ablation_not_resumed_as_the_full_run(reference):
+    """A run is resumed only as what it began: the full recipe's run refuses `--ablation`."""
+    try:
+        train.train(recipes.load(RECIPE, smoke=True, ablation=True), reference, resume=True, checkpoint_minutes=5.0)
+    except SystemExit as e:
+        assert "recipe differs" in str(e), e
+    else:
+        raise AssertionError("the full run was resumed as its ablation")
 
 
 def rows(run):
@@ -141,9 +158,10 @@ def main():
     os.makedirs(work, exist_ok=True)
     reference = start(work)
     tests = [committed_lengths, errors_caught, ablation_ignores_estimate,
+             lambda: ablation_not_resumed_as_the_full_run(reference),
              lambda: resumed_at_stage_boundary(reference, work), lambda: resumed_after_kill(reference, work)]
-    names = ["committed_lengths", "errors_caught", "ablation_ignores_estimate", "resumed_at_stage_boundary",
-             "resumed_after_kill"]
+    names = ["committed_lengths", "errors_caught", "ablation_ignores_estimate", "ablation_not_resumed_as_the_full_run",
+             "resumed_at_stage_boundary", "resumed_after_kill"]
     failed = 0
     for name, test in zip(names, tests):
         try:

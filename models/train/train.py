@@ -21,7 +21,8 @@ as without the interruption). Outputs in `--out`: `log.csv` (one row per iterati
 `checkpoint.pt` (every `--checkpoint-minutes` and at each stage's end), `baselines/update-NNN.pt`
 (a checkpoint at each baseline replacement, for `export.py --checkpoint` and `choose.py`), and,
 once the last stage is done, the exported model in `--export` (default `OUT/export`; see
-export.py). `--smoke` runs the same stages on tiny instances, a few iterations each.
+export.py). `--smoke` runs the same stages on tiny instances, a few iterations each;
+`--ablation` runs the recipe with its `[ablation]` network settings (both: the ablation's smoke).
 """
 import argparse
 import copy
@@ -240,7 +241,7 @@ def train(recipe, out, resume: bool, checkpoint_minutes: float, threads: int = 1
         ckpt = torch.load(ckpt_path, weights_only=False)
         state = ckpt["state"]
         index = 0 if state["phase"] == "il" else recipe.locate_rl(state["iteration"])
-        ran = recipes.parse(ckpt["recipe"], ckpt["smoke"])
+        ran = recipes.parse(ckpt["recipe"], ckpt["smoke"], ckpt.get("ablation", False))
         if not recipes.same_up_to(ran, recipe, min(index, len(ran.stages) - 1)):
             raise SystemExit(f"the recipe differs from the one {ckpt_path} ran with, in its settings or in a stage "
                              "already begun: only the stages after the current one may change")
@@ -265,7 +266,7 @@ def train(recipe, out, resume: bool, checkpoint_minutes: float, threads: int = 1
     # Each start (or resume): the model card's training history.
     state.setdefault("starts", []).append({
         "phase": state["phase"], "iteration": state["iteration"], "recipe_sha256": recipe.sha256,
-        "smoke": recipe.smoke, "git_commit": export.git("rev-parse", "HEAD"),
+        "smoke": recipe.smoke, "ablation": recipe.ablation, "git_commit": export.git("rev-parse", "HEAD"),
         "uncommitted_changes": bool(export.git("status", "--porcelain", "--", *export.CODE_FILES)),
         "machine": {"cpus": os.cpu_count(), "torch_threads": threads, "torch": torch.__version__, "device": "cpu"},
     })
@@ -283,6 +284,7 @@ def train(recipe, out, resume: bool, checkpoint_minutes: float, threads: int = 1
             "torch_rng": torch.get_rng_state(),
             "recipe": recipe.text,
             "smoke": recipe.smoke,
+            "ablation": recipe.ablation,
             "final": final,
         })
         log_file.flush()
@@ -379,6 +381,8 @@ def main():
     parser.add_argument("--out", required=True, help="the run folder, e.g. runs/main")
     parser.add_argument("--resume", action="store_true", help="go on from OUT/checkpoint.pt")
     parser.add_argument("--smoke", action="store_true", help="the recipe's [smoke] version: tiny, about a minute")
+    parser.add_argument("--ablation", action="store_true",
+                        help="the recipe's [ablation] version: the same run with its network settings")
     parser.add_argument("--export", default=None, help="folder for the exported model (default OUT/export; "
                         "../ writes models/ itself)")
     parser.add_argument("--checkpoint-minutes", type=float, default=5.0,
@@ -388,7 +392,7 @@ def main():
     parser.add_argument("--threads", type=int, default=1, help="torch's CPU threads")
     args = parser.parse_args()
     try:
-        recipe = recipes.load(args.recipe, args.smoke)
+        recipe = recipes.load(args.recipe, args.smoke, args.ablation)
     except (OSError, ValueError) as e:
         parser.error(str(e))
     for stage in recipe.stages[1:]:
