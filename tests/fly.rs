@@ -135,6 +135,28 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
     all_landed_and_disarmed(&record, &[]);
 }
 
+/// A ground station (or a failsafe) sends one vehicle home with PX4's Return in the middle of
+/// the mission (`Fault::Return`, the stub's AUTO.RTL: climb to RTL_RETURN_ALT, 30 m here, or
+/// stay higher, fly straight home, land). Its way home ran through vehicles of the fleet: a
+/// coalition partner hovering 3 m away at the task (vehicle 9 of vehicle 7's, and vehicle 2
+/// 10 m above vehicle 1), and others whose flights crossed it: without the executor's doing, 1.00 m and
+/// 1.64 m apart. The fleet keeps clear of its way home: the flights that cross it stop, the
+/// vehicles in it move sideways out of it, and every vehicle stays ≥ 2 m from every other.
+#[test]
+fn a_vehicle_sent_home_by_px4s_return_finds_its_way_clear() {
+    let mission = site_a();
+    for (vehicle, at_s) in [(1, 250.0), (7, 300.0)] {
+        let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::Return { vehicle, at_s }]);
+        let r = &report.executed;
+        assert!(r.success, "{vehicle}@{at_s}: {:?}", r.failure);
+        assert!(r.tasks.iter().all(|t| t.finish.is_some()));
+        assert_eq!((report.landed_early.as_slice(), report.lost_vehicles.as_slice()), (&[vehicle][..], &[][..]));
+        all_landed_and_disarmed(&record, &[]);
+        let closest = record.closest_approach.unwrap();
+        assert!(closest.distance_m >= 2.0, "{vehicle}@{at_s}: {closest:?}");
+    }
+}
+
 #[test]
 fn twenty_percent_packet_loss() {
     let mission =

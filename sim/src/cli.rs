@@ -121,6 +121,10 @@ pub struct SimArgs {
     /// VEH@T: vehicle VEH's battery fails at sim time T; it lands (repeatable).
     #[arg(long, value_name = "VEH@T")]
     pub battery_fail: Vec<VehicleAt>,
+    /// VEH@T: vehicle VEH switches to Return (AUTO.RTL) at sim time T, as on a ground station's
+    /// RTL command (repeatable).
+    #[arg(long = "return", value_name = "VEH@T")]
+    pub return_at: Vec<VehicleAt>,
     /// STREAM=HZ telemetry rate (sim Hz; 0 = off), repeatable. Streams: heartbeat,
     /// global_position_int, local_position_ned, extended_sys_state, sys_status,
     /// home_position, attitude, battery_status.
@@ -167,6 +171,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "fault.silent" => "--silent",
         "fault.dropout" => "--dropout",
         "fault.battery_failure" => "--battery-fail",
+        "fault.return" => "--return",
         _ => return None,
     })
 }
@@ -242,6 +247,7 @@ impl SimArgs {
         config
             .faults
             .extend(self.battery_fail.iter().map(|s| Fault::BatteryFailure { vehicle: s.vehicle, at_s: s.at_s }));
+        config.faults.extend(self.return_at.iter().map(|s| Fault::Return { vehicle: s.vehicle, at_s: s.at_s }));
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
                 return Err(SitlError::Flag { flag: "--duration-s", msg: format!("must be positive, got {d}") });

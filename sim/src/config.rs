@@ -456,6 +456,10 @@ pub enum Fault {
     /// At `at_s` the battery reports 0 % / failed and the vehicle lands (PX4's
     /// COM_LOW_BAT_ACT "Land"); arming is refused from then on.
     BatteryFailure { vehicle: usize, at_s: f64 },
+    /// At `at_s` the vehicle switches to Return (AUTO.RTL) as a ground station's or a pilot's
+    /// RTL command, or a failsafe set to Return, would switch it: it climbs, flies home and
+    /// lands on its own.
+    Return { vehicle: usize, at_s: f64 },
 }
 
 impl Fault {
@@ -467,6 +471,7 @@ impl Fault {
             Fault::Silent { .. } => "fault.silent",
             Fault::Dropout { .. } => "fault.dropout",
             Fault::BatteryFailure { .. } => "fault.battery_failure",
+            Fault::Return { .. } => "fault.return",
         }
     }
 
@@ -501,7 +506,9 @@ impl Fault {
                 }
                 check_time(seconds, "latency")
             }
-            Fault::Silent { vehicle, at_s } | Fault::BatteryFailure { vehicle, at_s } => {
+            Fault::Silent { vehicle, at_s }
+            | Fault::BatteryFailure { vehicle, at_s }
+            | Fault::Return { vehicle, at_s } => {
                 check_vehicle(vehicle)?;
                 check_time(at_s, "at_s")
             }

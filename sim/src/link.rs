@@ -107,7 +107,7 @@ fn link_qualities(config: &SitlConfig) -> Vec<LinkQuality> {
         match *fault {
             Fault::PacketLoss { vehicle, probability } => targets(vehicle).for_each(|v| q[v].loss = probability),
             Fault::Latency { vehicle, seconds } => targets(vehicle).for_each(|v| q[v].latency_s = seconds),
-            Fault::Silent { .. } | Fault::Dropout { .. } | Fault::BatteryFailure { .. } => {}
+            Fault::Silent { .. } | Fault::Dropout { .. } | Fault::BatteryFailure { .. } | Fault::Return { .. } => {}
         }
     }
     q

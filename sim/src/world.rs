@@ -58,8 +58,16 @@ pub(crate) struct World {
     step_s: f64,
     /// Per vehicle: when its link is silent, [from, until) in sim seconds.
     silent_s: Vec<Vec<(f64, f64)>>,
-    battery_fails_at_s: Vec<Option<f64>>,
+    /// Injected events still to come: (sim time, vehicle, what), latest first.
+    events: Vec<(f64, usize, Injected)>,
     recorder: Recorder,
+}
+
+/// What a [`Fault`] does to a vehicle at its time.
+#[derive(Debug, Clone, Copy)]
+enum Injected {
+    BatteryFailure,
+    Return,
 }
 
 impl World {
@@ -83,27 +91,19 @@ impl World {
             })
             .collect();
         let mut silent_s = vec![Vec::new(); n];
-        let mut battery_fails_at_s = vec![None; n];
+        let mut events = Vec::new();
         for fault in &config.faults {
-            // Earliest wins if a fault is listed twice.
-            let earliest = |slot: &mut Option<f64>, t: f64| *slot = Some(slot.map_or(t, |s: f64| s.min(t)));
             match *fault {
                 Fault::Silent { vehicle, at_s } => silent_s[vehicle].push((at_s, f64::INFINITY)),
                 Fault::Dropout { vehicle, at_s, for_s } => silent_s[vehicle].push((at_s, at_s + for_s)),
-                Fault::BatteryFailure { vehicle, at_s } => earliest(&mut battery_fails_at_s[vehicle], at_s),
+                Fault::BatteryFailure { vehicle, at_s } => events.push((at_s, vehicle, Injected::BatteryFailure)),
+                Fault::Return { vehicle, at_s } => events.push((at_s, vehicle, Injected::Return)),
                 Fault::PacketLoss { .. } | Fault::Latency { .. } => {} // applied by the link
             }
         }
+        events.sort_by(|a, b| b.0.total_cmp(&a.0));
         let recorder = Recorder::new(autopilots.iter().map(|ap| ap.addr().system_id), config.track_rate_hz);
-        Self {
-            autopilots,
-            plane,
-            steps: 0,
-            step_s: 1.0 / config.physics_rate_hz,
-            silent_s,
-            battery_fails_at_s,
-            recorder,
-        }
+        Self { autopilots, plane, steps: 0, step_s: 1.0 / config.physics_rate_hz, silent_s, events, recorder }
     }
 
     pub fn time_s(&self) -> f64 {
@@ -121,12 +121,19 @@ impl World {
         while (self.steps + 1) as f64 * self.step_s <= t_s + 1e-9 {
             self.steps += 1;
             let now = self.time_s();
-            for (i, ap) in self.autopilots.iter_mut().enumerate() {
-                if self.battery_fails_at_s[i].is_some_and(|t| now >= t) {
-                    tracing::warn!(vehicle = i, addr = %ap.addr(), "injected battery failure");
-                    ap.vehicle_mut().fail_battery();
-                    self.battery_fails_at_s[i] = None;
+            while let Some(&(_, i, event)) = self.events.last().filter(|(at_s, ..)| now >= *at_s) {
+                self.events.pop();
+                let ap = &mut self.autopilots[i];
+                tracing::warn!(vehicle = i, addr = %ap.addr(), "injected {event:?}");
+                match event {
+                    Injected::BatteryFailure => ap.vehicle_mut().fail_battery(),
+                    Injected::Return => {
+                        let result = ap.vehicle_mut().return_to_launch();
+                        tracing::info!(vehicle = i, "RTL: {result:?}");
+                    }
                 }
+            }
+            for ap in &mut self.autopilots {
                 ap.vehicle_mut().step(self.step_s);
             }
             let observed: Vec<(Enu, bool)> = self
@@ -235,9 +242,9 @@ mod tests {
     }
 
     /// A vehicle in OFFBOARD, hovering at 5 m at sim time 10 s, and its setpoint at time `t`.
-    fn offboard_at_ten_seconds() -> (World, impl Fn(f64) -> (f64, MavMessage)) {
+    fn offboard_at_ten_seconds(faults: Vec<Fault>) -> (World, impl Fn(f64) -> (f64, MavMessage)) {
         use mavlink::dialects::common::{MavCmd, MavFrame, COMMAND_LONG_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA};
-        let config = SitlConfig { vehicles: 1, ..Default::default() };
+        let config = SitlConfig { vehicles: 1, faults, ..Default::default() };
         let mut world = World::new(&config, config.layout().unwrap());
         let command = |command, [param1, param2, param7]: [f32; 3]| {
             MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
@@ -276,19 +283,36 @@ mod tests {
     }
 
     #[test]
+    fn an_injected_return_switches_to_rtl_at_its_time_and_flies_home() {
+        let gcs = MavHeader { system_id: 254, component_id: 190, sequence: 0 };
+        let mut quiet = |_: usize, _: &MavMessage| {};
+        let (mut world, setpoint) = offboard_at_ten_seconds(vec![Fault::Return { vehicle: 0, at_s: 12.0 }]);
+        for i in 1..=60 {
+            let (t, sp) = setpoint(10.0 + f64::from(i) * 0.05);
+            world.deliver_at(t, 0, gcs, &sp, &mut quiet);
+            let expected = if t < 12.0 { FlightMode::Offboard } else { FlightMode::AutoRtl };
+            assert_eq!(world.snapshot()[0].mode, expected, "at {t} s");
+        }
+        world.advance_to(200.0, &mut quiet);
+        let s = &world.snapshot()[0];
+        assert!(!s.armed && s.landed_state == LandedState::OnGround, "{s:?}");
+        assert!(s.position_enu_m.horizontal_distance(s.home_enu_m) < 1.0, "{s:?}");
+    }
+
+    #[test]
     fn messages_are_handled_at_their_arrival_time_when_the_world_runs_late() {
         let gcs = MavHeader { system_id: 254, component_id: 190, sequence: 0 };
         let mut quiet = |_: usize, _: &MavMessage| {};
         // The world loop was held off from 10 s to 13 s while setpoints kept arriving: handled
         // at their times, none is older than COM_OF_LOSS_T (1 s) when the world steps on.
-        let (mut world, setpoint) = offboard_at_ten_seconds();
+        let (mut world, setpoint) = offboard_at_ten_seconds(Vec::new());
         for i in 1..=60 {
             let (t, sp) = setpoint(10.0 + f64::from(i) * 0.05);
             world.deliver_at(t, 0, gcs, &sp, &mut quiet);
         }
         assert_eq!((world.time_s(), world.snapshot()[0].mode), (13.0, FlightMode::Offboard));
         // Stepping to 13 s before handling them is the offboard loss a late loop would fake.
-        let (mut world, setpoint) = offboard_at_ten_seconds();
+        let (mut world, setpoint) = offboard_at_ten_seconds(Vec::new());
         world.advance_to(13.0, &mut quiet);
         let (t, sp) = setpoint(13.0);
         world.deliver_at(t, 0, gcs, &sp, &mut quiet);

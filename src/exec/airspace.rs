@@ -31,7 +31,7 @@
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
 use super::safety::Layers;
-use swarm_fleet::{Carrot, Motion};
+use swarm_fleet::{Carrot, FlightMode, Motion, VehicleStatus};
 use swarm_geo::Enu;
 use swarm_rules::Seconds;
 
@@ -49,6 +49,11 @@ pub const HEADING_BANDS: usize = 4;
 pub const HOLDS_S: [Seconds; 12] = [0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 25.0, 30.0];
 /// The longest of them.
 pub const MAX_HOLD_S: Seconds = HOLDS_S[HOLDS_S.len() - 1];
+/// How far beyond the horizontal separation a vehicle in a returning one's way moves out of
+/// it ([`Airspace::escape`]), m: what the returning one's tracking may add.
+pub const ESCAPE_MARGIN_M: f64 = 0.5;
+/// ... and how fast, m/s: out of the way within about a second.
+pub const ESCAPE_SPEED_MPS: f64 = 3.0;
 /// A flight refused is asked for again this much later, s.
 pub const RETRY_S: Seconds = 1.0;
 /// Trajectories are compared this often, s.
@@ -70,20 +75,63 @@ pub enum Reservation {
     Flight { now: Carrot, next: Option<Carrot> },
     /// Descends through the column below this point (and stays in it until it is down).
     Column(Enu),
+    /// Out of the executor's hands, on PX4's own way home: anywhere in these sheets until it
+    /// is down ([`Reservation::returning`]).
+    Returning([Sheet; 3]),
 }
 
 impl Reservation {
-    fn hover(at: Enu) -> Reservation {
+    pub fn hover(at: Enu) -> Reservation {
         Reservation::Flight { now: Carrot::fixed(at), next: None }
+    }
+
+    /// A vehicle in PX4's Return mode (RTL), seen at `from` and braking to a stop at `stop`,
+    /// its home at `home`, under a fleet that flies no higher than `ceiling`. PX4 climbs where
+    /// it stopped to its return altitude, flies straight home at it, descends there and lands;
+    /// the return altitude lies between the altitude it had and home + RTL_RETURN_ALT (lower
+    /// inside RTL_CONE_ANG's cone, never below the current one: `RTL::computeReturnAltitude`,
+    /// PX4-Autopilot src/modules/navigator/rtl.cpp). Above the ceiling none of the fleet
+    /// flies, so the sheets end there, whatever RTL_RETURN_ALT and the cone say.
+    pub fn returning(from: Enu, stop: Enu, home: Enu, ceiling: f64) -> Reservation {
+        let (lo, hi) = (from.up().min(stop.up()), ceiling.max(from.up()).max(stop.up()));
+        Reservation::Returning([
+            Sheet { a: from, b: stop, lo, hi },
+            Sheet { a: stop, b: home, lo, hi },
+            Sheet::column(home.with_up(hi)),
+        ])
+    }
+
+    /// Where a vehicle out of the executor's hands (`s`: airborne, heard, not in OFFBOARD) will
+    /// fly in `mode`: home by PX4's Return ([`Reservation::returning`]), down where it brakes
+    /// to in Land, hovering there otherwise (Hold, or a pilot's mode: the pilot keeps it clear
+    /// from there).
+    pub fn out_of_hands(mode: FlightMode, s: &VehicleStatus, home: Enu, ceiling: f64) -> Reservation {
+        let stop = s.stopping_point();
+        match mode {
+            FlightMode::AutoRtl => Reservation::returning(s.position, stop, home, ceiling),
+            FlightMode::AutoLand => Reservation::Column(stop),
+            _ => Reservation::hover(stop),
+        }
     }
 
     /// Its flights, in order.
     fn flights(&self) -> impl Iterator<Item = &Carrot> {
         let (now, next) = match self {
             Reservation::Flight { now, next } => (Some(now), next.as_ref()),
-            Reservation::Column(_) => (None, None),
+            Reservation::Column(_) | Reservation::Returning(_) => (None, None),
         };
         now.into_iter().chain(next)
+    }
+
+    /// Where it may be while its flights put it at `at`: a point, a column, or a returning
+    /// vehicle's sheets.
+    fn sheets(&self, at: Enu) -> Sheets {
+        let one = |sheet| Sheets { all: [sheet; 3], len: 1 };
+        match self {
+            Reservation::Flight { .. } => one(Sheet::point(at)),
+            Reservation::Column(top) => one(Sheet::column(*top)),
+            Reservation::Returning(all) => Sheets { all: *all, len: 3 },
+        }
     }
 
     /// Its last flight (`None`: a column).
@@ -91,11 +139,12 @@ impl Reservation {
         self.flights().last()
     }
 
-    /// Where it comes to rest.
+    /// Where it comes to rest (returning: over its home).
     pub fn rest(&self) -> Enu {
         match self {
             Reservation::Flight { .. } => self.last().expect("a flight").end(),
             Reservation::Column(top) => *top,
+            Reservation::Returning([.., home]) => home.a,
         }
     }
 
@@ -107,8 +156,8 @@ impl Reservation {
         match self {
             Reservation::Flight { next: Some(next), .. } if t >= next.depart_s() => next.at(t),
             Reservation::Flight { now, .. } => now.at(t),
-            Reservation::Column(top) => {
-                Motion { position: *top, velocity: Enu::default(), acceleration: Enu::default() }
+            Reservation::Column(_) | Reservation::Returning(_) => {
+                Motion { position: self.rest(), velocity: Enu::default(), acceleration: Enu::default() }
             }
         }
     }
@@ -130,10 +179,92 @@ impl Reservation {
     fn extent(&self) -> Box3 {
         let points: Vec<Enu> = match self {
             Reservation::Flight { .. } => self.flights().flat_map(|c| c.points()).collect(),
-            Reservation::Column(top) => vec![*top, top.with_up(0.0)],
+            Reservation::Column(_) | Reservation::Returning(_) => {
+                let sheets = self.sheets(self.rest());
+                return sheets.iter().map(Sheet::extent).reduce(Box3::union).expect("one sheet at least");
+            }
         };
         points.iter().fold(Box3 { lo: points[0], hi: points[0] }, |b, &p| b.union(Box3 { lo: p, hi: p }))
     }
+}
+
+/// Everything above a horizontal segment from `a` to `b` (their heights aside) between the
+/// heights `lo` and `hi`: a point (one point, its height), a column (down to the ground) or
+/// where a returning vehicle may be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sheet {
+    a: Enu,
+    b: Enu,
+    lo: f64,
+    hi: f64,
+}
+
+impl Sheet {
+    fn point(p: Enu) -> Sheet {
+        Sheet { a: p, b: p, lo: p.up(), hi: p.up() }
+    }
+
+    fn column(top: Enu) -> Sheet {
+        Sheet { a: top, b: top, lo: f64::NEG_INFINITY, hi: top.up() }
+    }
+
+    /// By how much the two exceed the separation, horizontally and vertically (negative:
+    /// closer than it in that direction).
+    fn gaps(&self, o: &Sheet, sep: Separation) -> (f64, f64) {
+        let vertical = (o.lo - self.hi).max(self.lo - o.hi).max(0.0);
+        (segment_distance(self.a, self.b, o.a, o.b) - sep.horizontal_m, vertical - sep.vertical_m)
+    }
+
+    fn extent(&self) -> Box3 {
+        Box3 { lo: self.a.inf(self.b).with_up(self.lo), hi: self.a.sup(self.b).with_up(self.hi) }
+    }
+
+    /// The point of its segment horizontally nearest `p`.
+    fn nearest(&self, p: Enu) -> Enu {
+        let (dx, dy) = (self.b.east() - self.a.east(), self.b.north() - self.a.north());
+        let along = ((p.east() - self.a.east()) * dx + (p.north() - self.a.north()) * dy) / (dx * dx + dy * dy);
+        let t = if along.is_finite() { along.clamp(0.0, 1.0) } else { 0.0 };
+        Enu::new(self.a.east() + t * dx, self.a.north() + t * dy, 0.0)
+    }
+}
+
+/// A reservation's sheets at one moment (one, or a returning vehicle's three).
+struct Sheets {
+    all: [Sheet; 3],
+    len: usize,
+}
+
+impl Sheets {
+    fn iter(&self) -> std::slice::Iter<'_, Sheet> {
+        self.all[..self.len].iter()
+    }
+}
+
+/// The horizontal distance between the segments a–b and c–d (either may be a point).
+fn segment_distance(a: Enu, b: Enu, c: Enu, d: Enu) -> f64 {
+    match (a == b, c == d) {
+        (true, true) => a.horizontal_distance(c),
+        (true, false) => point_to_segment(a, c, d),
+        (false, true) => point_to_segment(c, a, b),
+        (false, false) => {
+            let side = |o: Enu, p: Enu, q: Enu| {
+                (p.east() - o.east()) * (q.north() - o.north()) - (p.north() - o.north()) * (q.east() - o.east()) > 0.0
+            };
+            // Each one's ends on both sides of the other: they cross. (Touching is distance 0 below.)
+            if side(c, d, a) != side(c, d, b) && side(a, b, c) != side(a, b, d) {
+                return 0.0;
+            }
+            point_to_segment(a, c, d)
+                .min(point_to_segment(b, c, d))
+                .min(point_to_segment(c, a, b))
+                .min(point_to_segment(d, a, b))
+        }
+    }
+}
+
+/// The horizontal distance from `p` to the segment a–b (not a point).
+fn point_to_segment(p: Enu, a: Enu, b: Enu) -> f64 {
+    p.horizontal_distance(Sheet { a, b, lo: 0.0, hi: 0.0 }.nearest(p))
 }
 
 /// An axis-aligned box.
@@ -157,20 +288,11 @@ impl Box3 {
     }
 }
 
-/// By how much `a` and `b` exceed the separation at time `t`, horizontally and vertically
-/// (negative: closer than it in that direction). A column is everything below its top.
-fn gaps(a: &Reservation, b: &Reservation, t: f64, sep: Separation) -> (f64, f64) {
-    gaps_between(a, a.at(t), b, b.at(t), sep)
-}
-
-fn gaps_between(a: &Reservation, p: Enu, b: &Reservation, q: Enu, sep: Separation) -> (f64, f64) {
-    let vertical = match (a, b) {
-        (Reservation::Column(_), Reservation::Column(_)) => f64::NEG_INFINITY,
-        (Reservation::Column(_), _) => q.up() - p.up(),
-        (_, Reservation::Column(_)) => p.up() - q.up(),
-        _ => (p.up() - q.up()).abs(),
-    };
-    (p.horizontal_distance(q) - sep.horizontal_m, vertical - sep.vertical_m)
+/// The gaps (as [`Sheet::gaps`]) between each sheet of `a` with its flights at `p` and each
+/// of `b` at `q`.
+fn gaps_between(a: &Reservation, p: Enu, b: &Reservation, q: Enu, sep: Separation) -> impl Iterator<Item = (f64, f64)> {
+    let (mine, theirs) = (a.sheets(p), b.sheets(q));
+    (0..mine.len).flat_map(move |i| (0..theirs.len).map(move |j| mine.all[i].gaps(&theirs.all[j], sep)))
 }
 
 /// How long a `gap` stays open that closes now at `speed` at most, at most `top` ever, and whose
@@ -211,6 +333,7 @@ pub const MIN_PARK_M: f64 = 2.0;
 pub struct Airspace {
     levels: Vec<f64>,
     park: Option<f64>,
+    ceiling: f64,
     separation: Separation,
     reserved: Vec<Option<Reservation>>,
     holds: Holds,
@@ -221,7 +344,14 @@ impl Airspace {
     pub fn new(vehicles: usize, layers: &Layers) -> Airspace {
         let levels = (0..layers.count()).map(|k| layers.level(k)).collect();
         let park = Some(layers.base - PARK_BELOW_M).filter(|up| *up >= MIN_PARK_M);
-        Airspace { levels, park, separation: SEPARATION, reserved: vec![None; vehicles], holds: Holds::default() }
+        Airspace {
+            levels,
+            park,
+            ceiling: layers.ceiling,
+            separation: SEPARATION,
+            reserved: vec![None; vehicles],
+            holds: Holds::default(),
+        }
     }
 
     /// Where vehicles that are home wait for the landing, below every level (`None`: the
@@ -238,13 +368,73 @@ impl Airspace {
         self.reserved[vehicle]
     }
 
-    /// `vehicle` hovers at `at` from `now_s` on (after a take-off, a take-back, a rejoin). Unlike
-    /// a cleared flight this is not checked first: the vehicle is there already. Returns the
-    /// vehicles whose reservations it conflicts with, for the caller to warn about.
+    /// `vehicle` hovers at `at` from `now_s` on (after a take-off, a take-back, a rejoin), as
+    /// [`Airspace::impose`].
     pub fn hover(&mut self, vehicle: usize, at: Enu, now_s: f64) -> Vec<usize> {
-        let hover = Reservation::hover(at);
-        self.reserved[vehicle] = Some(hover);
-        (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &hover, u, now_s)).collect()
+        self.impose(vehicle, Reservation::hover(at), now_s)
+    }
+
+    /// `vehicle` does what `reservation` says from `now_s` on, cleared or not: it is there
+    /// already, or out of the executor's hands ([`Reservation::returning`]). Returns the
+    /// vehicles whose reservations it conflicts with, for the caller to stop or warn about.
+    pub fn impose(&mut self, vehicle: usize, reservation: Reservation, now_s: f64) -> Vec<usize> {
+        self.reserved[vehicle] = Some(reservation);
+        (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &reservation, u, now_s)).collect()
+    }
+
+    /// The highest altitude any flight may reach.
+    pub fn ceiling(&self) -> f64 {
+        self.ceiling
+    }
+
+    /// Whether `vehicle`'s reservation comes within the separation of `other`'s from `now_s` on.
+    pub fn in_the_way(&self, vehicle: usize, other: usize, now_s: f64) -> bool {
+        self.reserved[vehicle].is_some_and(|mine| !self.clear_of(vehicle, &mine, other, now_s))
+    }
+
+    /// A short flight that takes `vehicle` sideways out of `cause`'s reservation (a returning
+    /// vehicle's way, imposed on it), [`ESCAPE_MARGIN_M`] beyond the horizontal separation,
+    /// at [`ESCAPE_SPEED_MPS`], departing at `now_s`; reserved and returned if it keeps the
+    /// separation from everyone else and ends clear of `cause` (on the way out it is inside by
+    /// definition). `None`: no side is clear, or it is not in the way.
+    pub fn escape(&mut self, vehicle: usize, cause: usize, now_s: f64) -> Option<Carrot> {
+        let (from, start) = self.resting(vehicle, now_s)?;
+        let theirs = self.reserved[cause]?;
+        let sep = self.separation;
+        let here = Sheet::point(from);
+        // The sheet it is in, nearest horizontally: the way out is straight away from it.
+        let (_, sheet) = theirs
+            .sheets(theirs.rest())
+            .iter()
+            .map(|s| (here.gaps(s, sep), *s))
+            .filter(|((h, v), _)| *h < 0.0 && *v < 0.0)
+            .min_by(|((a, _), _), ((b, _), _)| a.total_cmp(b))?;
+        let nearest = sheet.nearest(from);
+        let away = Enu::new(from.east() - nearest.east(), from.north() - nearest.north(), 0.0);
+        let (dx, dy) = (sheet.b.east() - sheet.a.east(), sheet.b.north() - sheet.a.north());
+        let sideways = |sign: f64| {
+            // On the segment itself: either side of it.
+            let dir = if away.horizontal_norm() > 1e-6 {
+                away * (sign / away.horizontal_norm())
+            } else if dx.hypot(dy) > 1e-6 {
+                Enu::new(-dy, dx, 0.0) * (sign / dx.hypot(dy))
+            } else {
+                Enu::new(sign, 0.0, 0.0)
+            };
+            nearest.with_up(from.up()) + dir * (sep.horizontal_m + ESCAPE_MARGIN_M)
+        };
+        for to in [sideways(1.0), sideways(-1.0)] {
+            let flight = Carrot::timed(from, to, start, from.horizontal_distance(to) / ESCAPE_SPEED_MPS);
+            let mine = Reservation::Flight { now: flight, next: None };
+            let clear_of_others = (0..self.reserved.len())
+                .filter(|&u| u != vehicle && u != cause)
+                .all(|u| self.clear_of(vehicle, &mine, u, start));
+            if clear_of_others && self.clear_of(vehicle, &Reservation::hover(to), cause, flight.arrive_s()) {
+                self.reserved[vehicle] = Some(mine);
+                return Some(flight);
+            }
+        }
+        None
     }
 
     /// `vehicle` is out of the airspace (down).
@@ -403,8 +593,7 @@ impl Airspace {
         let sep = self.separation;
         // Once both rest, nothing changes any more.
         let rest = mine.rests_from().max(theirs.rests_from()).max(from_s);
-        let (h, v) = gaps(mine, &theirs, rest, sep);
-        if h < 0.0 && v < 0.0 {
+        if gaps_between(mine, mine.at(rest), &theirs, theirs.at(rest), sep).any(|(h, v)| h < 0.0 && v < 0.0) {
             return false;
         }
         // Before: from each moment, step as far as neither can close the larger gap (at their
@@ -414,10 +603,11 @@ impl Airspace {
         let mut t = from_s;
         while t < rest {
             let (a, b) = (mine.motion(t), theirs.motion(t));
-            let (h, v) = gaps_between(mine, a.position, &theirs, b.position, sep);
             let speed_h = a.velocity.horizontal_norm() + b.velocity.horizontal_norm();
             let speed_v = a.velocity.up().abs() + b.velocity.up().abs();
-            let step = open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv));
+            let step = gaps_between(mine, a.position, &theirs, b.position, sep)
+                .map(|(h, v)| open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv)))
+                .fold(f64::INFINITY, f64::min);
             if step < min_step {
                 return false;
             }
@@ -529,6 +719,44 @@ mod tests {
             let c = air.clear(0, to, 100.0 * i as f64, duration).unwrap();
             assert!((c.end().up() - c.start().up()).abs() <= MAX_LEVEL_CHANGE_MPS * duration + 1e-9, "{c:?}");
         }
+    }
+
+    #[test]
+    fn segment_distances() {
+        let p = |e, n| Enu::new(e, n, 7.0);
+        assert_eq!(segment_distance(p(0.0, 0.0), p(0.0, 0.0), p(3.0, 4.0), p(3.0, 4.0)), 5.0);
+        assert_eq!(segment_distance(p(0.0, 1.0), p(0.0, 1.0), p(-5.0, 0.0), p(5.0, 0.0)), 1.0, "beside the middle");
+        assert_eq!(segment_distance(p(8.0, 4.0), p(8.0, 4.0), p(-5.0, 0.0), p(5.0, 0.0)), 5.0, "beyond an end");
+        assert_eq!(segment_distance(p(-1.0, -1.0), p(1.0, 1.0), p(-1.0, 1.0), p(1.0, -1.0)), 0.0, "crossing");
+        assert_eq!(segment_distance(p(0.0, 2.0), p(9.0, 2.0), p(-5.0, 0.0), p(5.0, 0.0)), 2.0, "parallel");
+        assert_eq!(segment_distance(p(7.0, 0.0), p(9.0, 0.0), p(-5.0, 0.0), p(5.0, 0.0)), 2.0, "in line, apart");
+    }
+
+    /// Vehicle 0 returns from (0, 100) at 25 m to its home at the origin: the way home above
+    /// 25 m and the column over its home are its own, whatever altitude PX4 returns at.
+    #[test]
+    fn a_returning_vehicle_keeps_its_way_home_and_the_column_over_it() {
+        let from = Enu::new(0.0, 100.0, 25.0);
+        let back =
+            |air: &Airspace| Reservation::returning(from, from + Enu::new(0.0, 4.0, 0.0), Enu::ZERO, air.ceiling());
+        let mut air = Airspace::new(4, &layers());
+        air.hover(1, Enu::new(1.0, 50.0, 30.0), 0.0);
+        air.hover(2, Enu::new(-50.0, 60.0, 15.0), 0.0);
+        air.hover(3, Enu::new(2.0, 0.0, 15.0), 0.0);
+        assert_eq!(air.impose(0, back(&air), 0.0), vec![1, 3], "1 hovers on the way above 25 m, 3 next to its home");
+        // Below the way home, more than the vertical separation under 25 m, a flight crosses it.
+        let under = air.clear(2, Enu::ground(50.0, 60.0), 0.0, 20.0).unwrap();
+        assert!(under.end().up() < 25.0 - SEPARATION.vertical_m, "{under:?}");
+        // At one level above 25 m, nothing crosses it while vehicle 0 returns.
+        let high = Layers { base: 40.0, spacing: 2.5, ceiling: 40.0 };
+        let mut air = Airspace::new(3, &high);
+        air.hover(2, Enu::new(-50.0, 60.0, 40.0), 0.0);
+        assert!(air.impose(0, back(&air), 0.0).is_empty());
+        assert_eq!(air.clear(2, Enu::ground(50.0, 60.0), 0.0, 20.0), None);
+        assert!(air.clear(2, Enu::ground(-50.0, 80.0), 0.0, 20.0).is_some(), "beside it, it flies");
+        // Down, it is out of the airspace: the way is free.
+        air.leave(0);
+        assert!(air.clear(2, Enu::ground(50.0, 60.0), 0.0, 20.0).is_some());
     }
 
     proptest! {

@@ -5,15 +5,17 @@
 //! airspace clears (waiting, hovering, while none is) and hovers centred over its home
 //! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
 //! nobody crosses a column in which another one descends. Each vehicle's flight home has its
-//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL. One that a stall
+//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL, and the airspace
+//! keeps the others clear of its way home in PX4's hands ([`Reservation::out_of_hands`]), as
+//! it does for one out of the mission already (a pilot's, a failsafe's). One that a stall
 //! of the executor's left held on the way, and taken back ([`AtHome::Held`]), is cleared a new
 //! flight home from where it holds. [`Landing::hurry`]
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
-use super::airspace::{Airspace, RETRY_S};
+use super::airspace::{Airspace, Reservation, RETRY_S};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
-use swarm_fleet::{AtHome, Carrot, Fleet, FleetError};
+use swarm_fleet::{AtHome, Carrot, Fleet, FleetError, FlightMode};
 use swarm_geo::Enu;
 use tokio::sync::Notify;
 
@@ -100,6 +102,12 @@ impl Landing {
 
     async fn one(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
         let result = loop {
+            let s = fleet.status().swap_remove(v);
+            if !s.landed && !s.lost && s.mode != FlightMode::Offboard && !s.held_after_lapse() {
+                // Out of the mission (a pilot's, a failsafe's): PX4 brings it down.
+                self.in_px4s_hands(fleet, v);
+                break fleet.return_one(v).await;
+            }
             let cleared = match self.clear_home(fleet, v).await {
                 Home::Cleared(flight) => Some(flight),
                 Home::Unknown => None,
@@ -123,6 +131,7 @@ impl Landing {
                 Err(e @ FleetError::Lost { .. }) => break Err(e),
                 Err(e) => {
                     tracing::warn!(vehicle = v, "{e}; RTL");
+                    self.in_px4s_hands(fleet, v);
                     break fleet.return_one(v).await.map_err(|_| e);
                 }
             }
@@ -131,6 +140,26 @@ impl Landing {
             self.state().airspace.leave(v);
         }
         result
+    }
+
+    /// `v` comes down in PX4's hands ([`Fleet::return_one`]: RTL, or Land if it lands already or
+    /// has no home): its reservation becomes its way down, and a vehicle whose flight is in
+    /// that way is warned about (the landing's flights are under way).
+    fn in_px4s_hands(&self, fleet: &Fleet, v: usize) {
+        let s = fleet.status().swap_remove(v);
+        if s.landed || s.lost {
+            return;
+        }
+        let (mode, home) = match s.home {
+            Some(home) if s.mode != FlightMode::AutoLand => (FlightMode::AutoRtl, home),
+            _ => (FlightMode::AutoLand, s.position),
+        };
+        let mut state = self.state();
+        let ceiling = state.airspace.ceiling();
+        let way = Reservation::out_of_hands(mode, &s, home, ceiling);
+        for u in state.airspace.impose(v, way, fleet.clock().now_s()) {
+            tracing::warn!(vehicle = u, "within the separation of vehicle {v}'s way down in {mode}");
+        }
     }
 
     /// `v`'s flight home once the airspace clears one.
@@ -172,6 +201,7 @@ impl Landing {
             Err(e @ FleetError::Lost { .. }) => Err(e),
             Err(e) => {
                 tracing::warn!(vehicle = v, "landing: {e}; RTL");
+                self.in_px4s_hands(fleet, v);
                 fleet.return_one(v).await.map_err(|_| e)
             }
             Ok(()) => Ok(()),

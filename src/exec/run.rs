@@ -33,7 +33,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
-use super::airspace::{Airspace, Holds, RETRY_S};
+use super::airspace::{Airspace, Holds, Reservation, RETRY_S};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
@@ -324,6 +324,9 @@ struct Loop<'m> {
     events: Vec<SimEvent>,
     /// Per vehicle: whether the executor flies it.
     control: Vec<Control>,
+    /// Per vehicle out of the mission and in PX4's or a pilot's hands: the mode its
+    /// reservation was made for ([`Loop::out_of_hands`]).
+    out_of_hands: Vec<Option<FlightMode>>,
     /// The mission's state, in mission time, and its record.
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
@@ -443,6 +446,7 @@ pub async fn execute(
         fence,
         airspace: Airspace::new(problem.agents, &options.layers),
         next_to_clear: 0,
+        out_of_hands: vec![None; problem.agents],
         legs: vec![None; problem.agents],
         events: Vec::new(),
         control,
@@ -600,6 +604,11 @@ impl<'m> Loop<'m> {
                     self.hover_where_it_is(v, s.position, now, "held");
                 }
                 self.events.extend(self.sim.lose(AgentId(v), now, why));
+            }
+            for (v, s) in status.iter().enumerate() {
+                if matches!(self.control[v], Control::Out) {
+                    self.out_of_hands(v, s, now);
+                }
             }
             self.rejoin(&status, now).await;
             self.detect_arrivals(&status, now);
@@ -973,6 +982,86 @@ impl<'m> Loop<'m> {
             }
         }
         Ok(())
+    }
+
+    /// Vehicle `v` is out of the mission, in PX4's or a pilot's hands: its reservation becomes
+    /// where it will fly ([`Reservation::out_of_hands`]), made again when its mode changes and
+    /// given up once it is down, and the vehicles in the way stop ([`Loop::stop_for`]). A lost
+    /// (silent) one keeps its last reservation: where it is is not known.
+    fn out_of_hands(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
+        if s.lost {
+            return;
+        }
+        if s.landed {
+            if self.out_of_hands[v].take().is_some() {
+                self.airspace.leave(v);
+            }
+            return;
+        }
+        if self.out_of_hands[v] == Some(s.mode) {
+            return;
+        }
+        self.out_of_hands[v] = Some(s.mode);
+        let home = s.home.unwrap_or(self.home_of(v));
+        let reservation = Reservation::out_of_hands(s.mode, s, home, self.airspace.ceiling());
+        let in_the_way = self.airspace.impose(v, reservation, self.t0 + now);
+        tracing::warn!(
+            vehicle = v,
+            "out of the mission in {}: the others keep clear of where it flies ({} in the way)",
+            s.mode,
+            in_the_way.len()
+        );
+        self.stop_for(v, in_the_way, now);
+    }
+
+    /// Gets each of `in_the_way` (of vehicle `cause`'s reservation) out of it where it can: one
+    /// on a flight stops, hovering where it brakes to, and one still in the way then (or
+    /// hovering in it: at its task, waiting, parked) moves sideways out of it
+    /// ([`Airspace::escape`]); its leg is cleared again from there. In turn, so are the
+    /// vehicles in the way of a stop. One that cannot get out (no side clear, or not the
+    /// executor's to fly) is warned about.
+    fn stop_for(&mut self, cause: usize, mut in_the_way: Vec<usize>, now: Seconds) {
+        let status = self.fleet.status();
+        let mut moved = vec![false; self.problem.agents];
+        let t = self.t0 + now;
+        while let Some(u) = in_the_way.pop() {
+            if u == cause || std::mem::replace(&mut moved[u], true) {
+                continue;
+            }
+            let Some(leg) = self.legs[u].filter(|_| self.control[u].flown()) else {
+                tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and not the executor's to fly");
+                continue;
+            };
+            let mut moves = leg.flight.is_some() && !leg.arrived && !leg.parked;
+            if moves {
+                // Braking: ahead on its flight, inside the geofence as the flight is (or where it is).
+                let at = Some(status[u].stopping_point()).filter(|&p| self.fence.check(p).is_ok());
+                let at = at.unwrap_or(status[u].position);
+                in_the_way.extend(self.airspace.impose(u, Reservation::hover(at), t));
+                self.fleet.set_target(u, Carrot::fixed(at));
+                tracing::info!(vehicle = u, "stopped: in the way of vehicle {cause}");
+            }
+            if self.airspace.in_the_way(u, cause, t) {
+                let rest = self.airspace.reservation(u).map(|r| r.rest());
+                match self.airspace.escape(u, cause, t) {
+                    Some(flight) if self.fence.check(flight.end()).is_ok() => {
+                        self.fleet.set_target(u, flight);
+                        moves = true;
+                        tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
+                    }
+                    escape => {
+                        if let (Some(_), Some(rest)) = (escape, rest) {
+                            self.airspace.impose(u, Reservation::hover(rest), t);
+                            // outside the geofence
+                        }
+                        tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear");
+                    }
+                }
+            }
+            if moves {
+                self.legs[u] = Some(Leg { flight: None, retry: now, ..leg });
+            }
+        }
     }
 
     /// Vehicle `v`, back in the mission (`how`), hovers at `at` in the airspace. It is there

@@ -46,6 +46,12 @@ impl VehicleStatus {
     pub fn held_after_lapse(&self) -> bool {
         !self.lost && self.starved && self.mode == FlightMode::AutoLoiter
     }
+
+    /// Where it comes to rest if it brakes now at PX4's MPC_ACC_HOR ([`crate::carrot::ACCEL_MPS2`]).
+    pub fn stopping_point(&self) -> Enu {
+        let v = self.velocity.horizontal();
+        self.position + v * (v.norm() / (2.0 * crate::carrot::ACCEL_MPS2))
+    }
 }
 
 /// Everything received from one system id, as last reported.

@@ -6,7 +6,8 @@ HEARTBEAT and a GLOBAL_POSITION_INT from every system id. Once the vehicles fly 
 ground station sends RTL to one vehicle (COMMAND_LONG, as QGroundControl does); the vehicle must
 acknowledge it on the ground station's link and return, and the executor must take it out of
 the mission cleanly: nothing for it after it left, reported as landed early (not lost), every
-task still done by a full coalition of the others, every vehicle down, exit 0.
+task still done by a full coalition of the others, every vehicle down, every pair of vehicles
+(the returning one too) at least 2 m apart throughout, exit 0.
 """
 
 import argparse
@@ -91,6 +92,9 @@ def main():
     vehicle = RTL_SYSID - 1
     check("the vehicle is reported landed early, not lost", report["landed_early"] == [vehicle] and report["lost_vehicles"] == [], (report["landed_early"], report["lost_vehicles"]))
     check("every vehicle landed", report["vehicles_landed"] == args.vehicles, report["vehicles_landed"])
+    separation = report["min_separation_m"]
+    check("every pair stayed at least 2 m apart", separation is not None and separation >= 2.0,
+          (separation, report.get("closest_approach")))
     out = [e["t"] for e in report["timeline"] if e["event"].startswith("lost") and e["vehicle"] == vehicle]
     after = [e for e in report["timeline"] if out and e["vehicle"] == vehicle and e["t"] > out[0]]
     check("it left the mission once, and nothing of it comes after", len(out) == 1 and not after, (out, after))
