@@ -304,6 +304,7 @@ fn sim_flags_out_of_range_are_exit_2_naming_the_flag() {
         (&["--latency-ms", "nan"], "--latency-ms"),
         (&["--vehicles", "2", "--silent", "9@1"], "--silent"),
         (&["--battery-fail", "0@inf"], "--battery-fail"),
+        (&["--vehicles", "2", "--return", "2@10"], "--return"),
         (&["--rate", "bogus=1"], "--rate"),
         (&["--duration-s", "0"], "--duration-s"),
     ] {
