@@ -1028,11 +1028,12 @@ impl<'m> Loop<'m> {
             if u == cause || std::mem::replace(&mut moved[u], true) {
                 continue;
             }
-            let Some(leg) = self.legs[u].filter(|_| self.control[u].flown()) else {
+            if !self.control[u].flown() {
                 tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and not the executor's to fly");
                 continue;
-            };
-            let mut moves = leg.flight.is_some() && !leg.arrived && !leg.parked;
+            }
+            let leg = self.legs[u];
+            let mut moves = leg.is_some_and(|leg| leg.flight.is_some() && !leg.arrived && !leg.parked);
             if moves {
                 // Braking: ahead on its flight, inside the geofence as the flight is (or where it is).
                 let at = Some(status[u].stopping_point()).filter(|&p| self.fence.check(p).is_ok());
@@ -1043,22 +1044,20 @@ impl<'m> Loop<'m> {
             }
             if self.airspace.in_the_way(u, cause, t) {
                 let rest = self.airspace.reservation(u).map(|r| r.rest());
-                match self.airspace.escape(u, cause, t) {
-                    Some(flight) if self.fence.check(flight.end()).is_ok() => {
+                match (self.airspace.escape(u, cause, t), rest) {
+                    (Some(flight), _) if self.fence.check(flight.end()).is_ok() => {
                         self.fleet.set_target(u, flight);
                         moves = true;
                         tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
                     }
-                    escape => {
-                        if let (Some(_), Some(rest)) = (escape, rest) {
-                            self.airspace.impose(u, Reservation::hover(rest), t);
-                            // outside the geofence
-                        }
-                        tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear");
+                    (Some(_), Some(rest)) => {
+                        self.airspace.impose(u, Reservation::hover(rest), t);
+                        tracing::warn!(vehicle = u, "in the way of vehicle {cause}: its way out leaves the geofence");
                     }
+                    _ => tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear"),
                 }
             }
-            if moves {
+            if let Some(leg) = leg.filter(|_| moves) {
                 self.legs[u] = Some(Leg { flight: None, retry: now, ..leg });
             }
         }
