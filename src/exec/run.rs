@@ -1002,8 +1002,7 @@ impl<'m> Loop<'m> {
             return;
         }
         self.out_of_hands[v] = Some(s.mode);
-        let home = s.home.unwrap_or(self.home_of(v));
-        let reservation = Reservation::out_of_hands(s.mode, s, home, self.airspace.ceiling());
+        let reservation = Reservation::out_of_hands(s.mode, s, self.home_of(v), self.airspace.ceiling());
         let in_the_way = self.airspace.impose(v, reservation, self.t0 + now);
         tracing::warn!(
             vehicle = v,
