@@ -121,11 +121,7 @@ impl Autopilot {
                     .into_iter()
                     .collect()
             }
-            MavMessage::PARAM_SET(s) => {
-                params::set(self.vehicle.params_mut(), self.speedup, s.param_id.to_str().unwrap_or(""), s.param_value)
-                    .into_iter()
-                    .collect()
-            }
+            MavMessage::PARAM_SET(s) => vec![params::set(self.vehicle.params_mut(), self.speedup, s)],
             // A request (tc1 == 0) is answered with our clock; answers to others are ignored.
             MavMessage::TIMESYNC(t) if t.tc1 == 0 => vec![MavMessage::TIMESYNC(TIMESYNC_DATA {
                 tc1: (self.vehicle.now_s() * 1e9).round() as i64,

@@ -2,16 +2,23 @@
 //!
 //! Owns the table mapping PX4 parameter names to [`VehicleParams`] fields, plus the read-only
 //! `SIM_SPEEDUP` (the stub's time acceleration, as PX4 SITL exposes its simulator's settings as
-//! SIM_* parameters), by which a client can tell a stub at speedup K from a real vehicle. All
-//! but one are REAL32, as in PX4. Writes (PARAM_SET) take effect immediately for that vehicle; values
-//! that [`VehicleParams::validate`] would refuse, and writes to a read-only parameter, are
-//! ignored, and the reply then carries the unchanged value, which is how the protocol reports
-//! a rejected write. COM_OBL_RC_ACT is INT32, as in PX4, its bytes in the float field
-//! ([`swarm_px4::param`]).
+//! SIM_* parameters), by which a client can tell a stub at speedup K from a real vehicle, and
+//! the read-only `RTL_CONE_ANG` 0 (the stub's Return has no cone). All but those two INT32s,
+//! COM_OBL_RC_ACT and RTL_CONE_ANG, are REAL32, as in PX4; an INT32 travels as its bytes in the
+//! float field ([`swarm_px4::param`]).
+//!
+//! Writes (PARAM_SET) take effect immediately for that vehicle. Values that
+//! [`VehicleParams::validate`] would refuse, and writes to a read-only parameter, are ignored,
+//! and the reply then carries the unchanged value, which is how the protocol reports a rejected
+//! write. As in PX4, a write of an unknown parameter, or one whose `param_type` is not the
+//! parameter's (INT32 for INT32, REAL32 for a float), sets nothing and is answered only by a
+//! STATUSTEXT (src/modules/mavlink/mavlink_parameters.cpp, PARAM_SET).
 
 use crate::config::{OffboardLossAction, VehicleParams};
-use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_VALUE_DATA};
-use swarm_px4::param::{int32_from_wire, int32_to_wire, COM_OBL_RC_ACT};
+use mavlink::dialects::common::{
+    MavMessage, MavParamType, MavSeverity, PARAM_SET_DATA, PARAM_VALUE_DATA, STATUSTEXT_DATA,
+};
+use swarm_px4::param::{int32_from_wire, int32_to_wire, COM_OBL_RC_ACT, RTL_CONE_ANG};
 use swarm_px4::sitl::SIM_SPEEDUP;
 
 /// What a vehicle's parameters are read from.
@@ -56,6 +63,7 @@ const PARAMS: &[Param] = &[
     },
     field!("MIS_TAKEOFF_ALT", takeoff_alt_m),
     field!("RTL_RETURN_ALT", rtl_return_alt_m),
+    Param { name: RTL_CONE_ANG, kind: INT32, get: |_| 0.0, set: None },
     field!("MPC_XY_VEL_MAX", max_h_speed_mps),
     field!("MPC_Z_VEL_MAX_UP", max_up_speed_mps),
     field!("MPC_Z_VEL_MAX_DN", max_down_speed_mps),
@@ -100,10 +108,17 @@ pub(crate) fn read(values: Values, name: &str, index: i16) -> Option<MavMessage>
 }
 
 /// PARAM_SET: applies a valid value (its field read as the parameter's type) and answers
-/// with the (possibly unchanged) value.
-pub(crate) fn set(params: &mut VehicleParams, speedup: f64, name: &str, new_value: f32) -> Option<MavMessage> {
-    let i = index_of(name)?;
-    let new = if PARAMS[i].kind == INT32 { f64::from(int32_from_wire(new_value)) } else { f64::from(new_value) };
+/// with the (possibly unchanged) value; an unknown name or a wrong type is a STATUSTEXT.
+pub(crate) fn set(params: &mut VehicleParams, speedup: f64, write: &PARAM_SET_DATA) -> MavMessage {
+    let name = write.param_id.to_str().unwrap_or("");
+    let Some(i) = index_of(name) else { return statustext(format!("[pm] unknown param: {name}")) };
+    if write.param_type != PARAMS[i].kind {
+        return statustext(format!("[pm] param types mismatch param: {name}"));
+    }
+    let new = match PARAMS[i].kind {
+        INT32 => f64::from(int32_from_wire(write.param_value)),
+        _ => f64::from(write.param_value),
+    };
     match PARAMS[i].set {
         Some(set) => {
             let mut candidate = params.clone();
@@ -115,22 +130,58 @@ pub(crate) fn set(params: &mut VehicleParams, speedup: f64, name: &str, new_valu
         }
         None => tracing::warn!(param = name, "PARAM_SET ignored: read-only"),
     }
-    Some(value(Values { vehicle: params, speedup }, i))
+    value(Values { vehicle: params, speedup }, i)
+}
+
+/// PX4's answer to a PARAM_SET it does not apply (`send_statustext_info`).
+fn statustext(text: String) -> MavMessage {
+    tracing::warn!("PARAM_SET ignored: {text}");
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity: MavSeverity::MAV_SEVERITY_INFO,
+        text: text.as_str().into(),
+        ..Default::default()
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// A PARAM_SET of `name` with the wire's `value`, typed as that parameter is.
+    fn write(name: &str, value: f32) -> PARAM_SET_DATA {
+        let kind = PARAMS.iter().find(|p| p.name == name).map_or(REAL32, |p| p.kind);
+        PARAM_SET_DATA { param_value: value, param_id: name.into(), param_type: kind, ..Default::default() }
+    }
+
+    fn param_value(reply: MavMessage) -> PARAM_VALUE_DATA {
+        match reply {
+            MavMessage::PARAM_VALUE(v) => v,
+            other => panic!("{other:?}"),
+        }
+    }
+
     #[test]
     fn set_applies_valid_values_and_keeps_invalid_ones_out() {
         let mut p = VehicleParams::default();
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", 5.0) else { panic!() };
-        assert_eq!(v.param_value, 5.0);
+        assert_eq!(param_value(set(&mut p, 1.0, &write("MIS_TAKEOFF_ALT", 5.0))).param_value, 5.0);
         assert_eq!(p.takeoff_alt_m, 5.0);
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 1.0, "MIS_TAKEOFF_ALT", -1.0) else { panic!() };
-        assert_eq!(v.param_value, 5.0);
-        assert!(set(&mut p, 1.0, "NO_SUCH_PARAM", 1.0).is_none());
+        assert_eq!(param_value(set(&mut p, 1.0, &write("MIS_TAKEOFF_ALT", -1.0))).param_value, 5.0);
+        assert_eq!(p.takeoff_alt_m, 5.0);
+    }
+
+    #[test]
+    fn unknown_names_and_wrong_types_set_nothing_and_are_a_statustext_as_in_px4() {
+        let mut p = VehicleParams::default();
+        let text = |reply: MavMessage| match reply {
+            MavMessage::STATUSTEXT(t) => t.text.to_str().unwrap().to_string(),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(text(set(&mut p, 1.0, &write("NO_SUCH_PARAM", 1.0))), "[pm] unknown param: NO_SUCH_PARAM");
+        let as_int = PARAM_SET_DATA { param_type: INT32, ..write("MIS_TAKEOFF_ALT", int32_to_wire(5)) };
+        assert_eq!(text(set(&mut p, 1.0, &as_int)), "[pm] param types mismatch param: MIS_TAKEOFF_ALT");
+        let as_real = PARAM_SET_DATA { param_type: REAL32, ..write(COM_OBL_RC_ACT, 5.0) };
+        assert_eq!(text(set(&mut p, 1.0, &as_real)), "[pm] param types mismatch param: COM_OBL_RC_ACT");
+        assert_eq!(p, VehicleParams::default(), "nothing set");
     }
 
     #[test]
@@ -139,26 +190,26 @@ mod tests {
         let values = Values { vehicle: &p, speedup: 10.0 };
         let Some(MavMessage::PARAM_VALUE(v)) = read(values, SIM_SPEEDUP, -1) else { panic!() };
         assert_eq!((v.param_value, v.param_id.to_str().unwrap()), (10.0, SIM_SPEEDUP));
-        let Some(MavMessage::PARAM_VALUE(v)) = set(&mut p, 10.0, SIM_SPEEDUP, 1.0) else { panic!() };
-        assert_eq!(v.param_value, 10.0, "the write is refused");
+        assert_eq!(param_value(set(&mut p, 10.0, &write(SIM_SPEEDUP, 1.0))).param_value, 10.0, "the write is refused");
     }
 
     #[test]
     fn com_obl_rc_act_is_an_int32_in_its_bytes_as_in_px4() {
         let mut p = VehicleParams::default();
-        let int = |msg: Option<MavMessage>| match msg {
-            Some(MavMessage::PARAM_VALUE(v)) => {
-                assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
-                int32_from_wire(v.param_value)
-            }
-            other => panic!("{other:?}"),
+        let int = |reply: MavMessage| {
+            let v = param_value(reply);
+            assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+            int32_from_wire(v.param_value)
         };
-        assert_eq!(int(read(Values { vehicle: &p, speedup: 1.0 }, COM_OBL_RC_ACT, -1)), 0, "PX4's default");
-        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(5))), 5);
+        let read_int = |p: &VehicleParams, name| int(read(Values { vehicle: p, speedup: 1.0 }, name, -1).unwrap());
+        assert_eq!(read_int(&p, COM_OBL_RC_ACT), 0, "PX4's default");
+        assert_eq!(int(set(&mut p, 1.0, &write(COM_OBL_RC_ACT, int32_to_wire(5)))), 5);
         assert_eq!(p.offboard_loss_action, OffboardLossAction::Hold);
-        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(6))), 5, "Terminate is not modelled");
-        assert_eq!(int(set(&mut p, 1.0, COM_OBL_RC_ACT, int32_to_wire(4))), 4);
+        assert_eq!(int(set(&mut p, 1.0, &write(COM_OBL_RC_ACT, int32_to_wire(6)))), 5, "Terminate is not modelled");
+        assert_eq!(int(set(&mut p, 1.0, &write(COM_OBL_RC_ACT, int32_to_wire(4)))), 4);
         assert_eq!(p.offboard_loss_action, OffboardLossAction::Land);
+        assert_eq!(read_int(&p, RTL_CONE_ANG), 0, "the stub's Return has no cone");
+        assert_eq!(int(set(&mut p, 1.0, &write(RTL_CONE_ANG, int32_to_wire(45)))), 0, "read-only");
     }
 
     #[test]

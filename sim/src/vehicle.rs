@@ -28,6 +28,7 @@ pub use crate::kinematics::Setpoint;
 use crate::kinematics::{stopping_point, Horizontal, MotionTarget, PointMass, Vertical};
 use std::f64::consts::{PI, TAU};
 use swarm_geo::Enu;
+use swarm_px4::param::ReturnAltitude;
 use swarm_px4::{FlightMode, LandedState};
 
 /// A vehicle counts as touching the ground below this height (m).
@@ -379,7 +380,8 @@ impl Vehicle {
             match mode {
                 FlightMode::Offboard => Guidance::Offboard,
                 FlightMode::AutoRtl => {
-                    Guidance::RtlClimb { up: (self.home.up() + self.params.rtl_return_alt_m).max(p.up()) }
+                    let rtl = ReturnAltitude { above_home_m: self.params.rtl_return_alt_m, cone: false };
+                    Guidance::RtlClimb { up: *rtl.range(p.up(), self.home.up()).end() }
                 }
                 FlightMode::AutoLand => Guidance::Descend { east: p.east(), north: p.north() },
                 // Hold, and the modes `set_mode` refuses before getting here.

@@ -31,8 +31,10 @@
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
 use super::safety::Layers;
-use swarm_fleet::{Carrot, FlightMode, Motion, VehicleStatus};
+use std::ops::RangeInclusive;
+use swarm_fleet::{Carrot, FlightMode, Motion};
 use swarm_geo::Enu;
+use swarm_px4::param::ReturnAltitude;
 use swarm_rules::Seconds;
 
 /// The planned separation: 2 m (the separation warning) plus what PX4's tracking of a
@@ -49,6 +51,15 @@ pub const HEADING_BANDS: usize = 4;
 pub const HOLDS_S: [Seconds; 12] = [0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 25.0, 30.0];
 /// The longest of them.
 pub const MAX_HOLD_S: Seconds = HOLDS_S[HOLDS_S.len() - 1];
+/// Whether PX4's Return (`rtl`, `None`: not known) takes a vehicle home clear of every level of `layers`: from any of them it climbs first, where it stops, to
+/// more than the vertical separation above the top one, and flies home there. Otherwise a
+/// Return from among the levels may fly home through them, and the vehicles in its way have to
+/// get out of it ([`Airspace::escape`]) in the time it takes them to see it leave.
+pub fn climbs_clear(rtl: Option<ReturnAltitude>, layers: &Layers) -> bool {
+    // Altitudes are above each vehicle's home (the fleet's frame).
+    rtl.is_some_and(|r| *r.range(layers.top(), 0.0).start() >= layers.top() + SEPARATION.vertical_m)
+}
+
 /// How far beyond the horizontal separation a vehicle in a returning one's way moves out of
 /// it ([`Airspace::escape`]), m: what the returning one's tracking may add.
 pub const ESCAPE_MARGIN_M: f64 = 0.5;
@@ -86,29 +97,26 @@ impl Reservation {
     }
 
     /// A vehicle in PX4's Return mode (RTL), seen at `from` and braking to a stop at `stop`,
-    /// its home at `home`, under a fleet that flies no higher than `ceiling`. PX4 climbs where
-    /// it stopped to its return altitude, flies straight home at it, descends there and lands;
-    /// the return altitude lies between the altitude it had and home + RTL_RETURN_ALT (lower
-    /// inside RTL_CONE_ANG's cone, never below the current one: `RTL::computeReturnAltitude`,
-    /// PX4-Autopilot src/modules/navigator/rtl.cpp). Above the ceiling none of the fleet
-    /// flies, so the sheets end there, whatever RTL_RETURN_ALT and the cone say.
-    pub fn returning(from: Enu, stop: Enu, home: Enu, ceiling: f64) -> Reservation {
-        let (lo, hi) = (from.up().min(stop.up()), ceiling.max(from.up()).max(stop.up()));
+    /// its home at `home`, returning at an altitude in `way` ([`ReturnAltitude::range`]). PX4
+    /// climbs where it stopped to its return altitude, flies straight home at it, descends
+    /// there and lands (`RTL::computeReturnAltitude` and the direct return's phases,
+    /// PX4-Autopilot src/modules/navigator/rtl.cpp and rtl_direct.cpp).
+    pub fn returning(from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
+        let (lo, hi) = (from.up().min(stop.up()), way.end().max(from.up()).max(stop.up()));
         Reservation::Returning([
             Sheet { a: from, b: stop, lo, hi },
-            Sheet { a: stop, b: home, lo, hi },
+            Sheet { a: stop, b: home, lo: *way.start(), hi: *way.end() },
             Sheet::column(home.with_up(hi)),
         ])
     }
 
-    /// Where a vehicle out of the executor's hands (`s`: airborne, heard, not in OFFBOARD) will
-    /// fly in `mode`: home by PX4's Return ([`Reservation::returning`]), down where it brakes
-    /// to in Land, hovering there otherwise (Hold, or a pilot's mode: the pilot keeps it clear
-    /// from there).
-    pub fn out_of_hands(mode: FlightMode, s: &VehicleStatus, home: Enu, ceiling: f64) -> Reservation {
-        let stop = s.stopping_point();
+    /// Where a vehicle out of the executor's hands, seen at `from` and braking to `stop`, will
+    /// fly in `mode`: home by PX4's Return at an altitude in `way` ([`Reservation::returning`]),
+    /// down where it stops in Land, hovering there otherwise (Hold, or a pilot's mode: the
+    /// pilot keeps it clear from there).
+    fn out_of_hands(mode: FlightMode, from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
         match mode {
-            FlightMode::AutoRtl => Reservation::returning(s.position, stop, home, ceiling),
+            FlightMode::AutoRtl => Reservation::returning(from, stop, home, way),
             FlightMode::AutoLand => Reservation::Column(stop),
             _ => Reservation::hover(stop),
         }
@@ -334,6 +342,8 @@ pub struct Airspace {
     levels: Vec<f64>,
     park: Option<f64>,
     ceiling: f64,
+    /// Each vehicle's Return, as its parameters say (`None`: not known).
+    returns: Vec<Option<ReturnAltitude>>,
     separation: Separation,
     reserved: Vec<Option<Reservation>>,
     holds: Holds,
@@ -348,10 +358,18 @@ impl Airspace {
             levels,
             park,
             ceiling: layers.ceiling,
+            returns: vec![None; vehicles],
             separation: SEPARATION,
             reserved: vec![None; vehicles],
             holds: Holds::default(),
         }
+    }
+
+    /// The same, knowing at what altitude PX4's Return flies each vehicle home (in vehicle
+    /// order; `None`: not known, so anywhere up to the ceiling).
+    pub fn with_returns(self, returns: Vec<Option<ReturnAltitude>>) -> Airspace {
+        assert_eq!(returns.len(), self.reserved.len(), "one per vehicle");
+        Airspace { returns, ..self }
     }
 
     /// Where vehicles that are home wait for the landing, below every level (`None`: the
@@ -382,9 +400,26 @@ impl Airspace {
         (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &reservation, u, now_s)).collect()
     }
 
-    /// The highest altitude any flight may reach.
-    pub fn ceiling(&self) -> f64 {
-        self.ceiling
+    /// `vehicle` is out of the executor's hands in `mode`: airborne, heard, not in OFFBOARD,
+    /// seen at `from` and braking to `stop` ([`swarm_fleet::VehicleStatus::stopping_point`]), its home at
+    /// `home`. It reserves where PX4 or its pilot will fly it from `now_s` on
+    /// ([`Reservation::out_of_hands`]; a Return at the altitude its parameters give, else
+    /// anywhere between where it is and the ceiling) and returns the vehicles in the way, as
+    /// [`Airspace::impose`].
+    pub fn out_of_hands(
+        &mut self,
+        vehicle: usize,
+        mode: FlightMode,
+        from: Enu,
+        stop: Enu,
+        home: Enu,
+        now_s: f64,
+    ) -> Vec<usize> {
+        let way = match self.returns[vehicle] {
+            Some(rtl) => rtl.range(from.up(), home.up()),
+            None => from.up()..=self.ceiling.max(from.up()),
+        };
+        self.impose(vehicle, Reservation::out_of_hands(mode, from, stop, home, way), now_s)
     }
 
     /// Whether `vehicle`'s reservation comes within the separation of `other`'s from `now_s` on.
@@ -737,8 +772,9 @@ mod tests {
     #[test]
     fn a_returning_vehicle_keeps_its_way_home_and_the_column_over_it() {
         let from = Enu::new(0.0, 100.0, 25.0);
-        let back =
-            |air: &Airspace| Reservation::returning(from, from + Enu::new(0.0, 4.0, 0.0), Enu::ZERO, air.ceiling());
+        let back = |air: &Airspace| {
+            Reservation::returning(from, from + Enu::new(0.0, 4.0, 0.0), Enu::ZERO, 25.0..=air.ceiling)
+        };
         let mut air = Airspace::new(4, &layers());
         air.hover(1, Enu::new(1.0, 50.0, 30.0), 0.0);
         air.hover(2, Enu::new(-50.0, 60.0, 15.0), 0.0);
@@ -757,6 +793,39 @@ mod tests {
         // Down, it is out of the airspace: the way is free.
         air.leave(0);
         assert!(air.clear(2, Enu::ground(50.0, 60.0), 0.0, 20.0).is_some());
+    }
+
+    #[test]
+    fn a_return_climbs_clear_of_the_levels_only_above_the_top_one_and_without_a_cone() {
+        let few = Layers { base: 15.0, spacing: 2.5, ceiling: 25.0 };
+        let rtl = |above_home_m, cone| Some(ReturnAltitude { above_home_m, cone });
+        assert!(climbs_clear(rtl(27.5, false), &few), "27.5 m: above 25 m + 2.4 m");
+        assert!(!climbs_clear(rtl(27.0, false), &few), "27 m: within the separation of the top level");
+        assert!(!climbs_clear(rtl(60.0, true), &few), "a cone: lower near home");
+        assert!(!climbs_clear(None, &few), "not known");
+    }
+
+    /// With its parameters known, a returning vehicle reserves only the altitude it returns
+    /// at: over its stop, along its way home and over its home.
+    #[test]
+    fn a_known_return_altitude_narrows_the_way_home_to_it() {
+        let from = Enu::new(0.0, 100.0, 20.0);
+        let back = |air: &mut Airspace| air.out_of_hands(0, FlightMode::AutoRtl, from, from, Enu::ZERO, 0.0);
+        let setup = |returns| {
+            let mut air = Airspace::new(3, &layers()).with_returns(returns);
+            air.hover(1, Enu::new(1.0, 50.0, 25.0), 0.0);
+            air.hover(2, Enu::new(1.0, 50.0, 40.0), 0.0);
+            air
+        };
+        let rtl = |cone| Some(ReturnAltitude { above_home_m: 40.0, cone });
+        let mut air = setup(vec![rtl(false), None, None]);
+        assert_eq!(back(&mut air), vec![2], "only the one at 40 m");
+        let mut air = setup(vec![rtl(true), None, None]);
+        assert_eq!(back(&mut air), vec![1, 2], "a cone: 20 to 40 m");
+        let mut air = setup(vec![None, None, None]);
+        assert_eq!(back(&mut air), vec![1, 2], "not known: up to the ceiling");
+        let mut air = setup(vec![Some(ReturnAltitude { above_home_m: 10.0, cone: false }), None, None]);
+        assert!(back(&mut air).is_empty(), "above it: at 20 m, where it is");
     }
 
     proptest! {

@@ -6,13 +6,13 @@
 //! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
 //! nobody crosses a column in which another one descends. Each vehicle's flight home has its
 //! own time-out: one that does not make it (or has left OFFBOARD) goes RTL, and the airspace
-//! keeps the others clear of its way home in PX4's hands ([`Reservation::out_of_hands`]), as
+//! keeps the others clear of its way home in PX4's hands ([`Airspace::out_of_hands`]), as
 //! it does for one out of the mission already (a pilot's, a failsafe's). One that a stall
 //! of the executor's left held on the way, and taken back ([`AtHome::Held`]), is cleared a new
 //! flight home from where it holds. [`Landing::hurry`]
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
-use super::airspace::{Airspace, Reservation, RETRY_S};
+use super::airspace::{Airspace, RETRY_S};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
 use swarm_fleet::{AtHome, Carrot, Fleet, FleetError, FlightMode};
@@ -154,10 +154,8 @@ impl Landing {
             Some(home) if s.mode != FlightMode::AutoLand => (FlightMode::AutoRtl, home),
             _ => (FlightMode::AutoLand, s.position),
         };
-        let mut state = self.state();
-        let ceiling = state.airspace.ceiling();
-        let way = Reservation::out_of_hands(mode, &s, home, ceiling);
-        for u in state.airspace.impose(v, way, fleet.clock().now_s()) {
+        let now = fleet.clock().now_s();
+        for u in self.state().airspace.out_of_hands(v, mode, s.position, s.stopping_point(), home, now) {
             tracing::warn!(vehicle = u, "within the separation of vehicle {v}'s way down in {mode}");
         }
     }

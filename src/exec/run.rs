@@ -33,7 +33,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
-use super::airspace::{Airspace, Holds, Reservation, RETRY_S};
+use super::airspace::{climbs_clear, Airspace, Holds, Reservation, RETRY_S, SEPARATION};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
@@ -52,6 +52,7 @@ use swarm_geo::Enu;
 use swarm_learned::onnx::{Model, Shapes};
 use swarm_learned::{Plan, PlanOptions, Planner};
 use swarm_mission::Mission;
+use swarm_px4::param::ReturnAltitude;
 use swarm_rules::greedy::Greedy;
 use swarm_rules::report::{Report, RunInfo};
 use swarm_rules::routes::{FollowPlan, FollowRoutes, Routes};
@@ -435,6 +436,8 @@ pub async fn execute(
             (sim, predicted, plan_time_ms, None, airborne)
         }
     };
+    let returns = fleet.return_altitudes().await;
+    warn_of_returns_through_the_fleet(&returns, &options.layers);
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.take_off(v)).collect();
     let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
     let control = Control::from_journal(sim.entries(), problem.agents);
@@ -444,7 +447,7 @@ pub async fn execute(
         options,
         fleet,
         fence,
-        airspace: Airspace::new(problem.agents, &options.layers),
+        airspace: Airspace::new(problem.agents, &options.layers).with_returns(returns),
         next_to_clear: 0,
         out_of_hands: vec![None; problem.agents],
         legs: vec![None; problem.agents],
@@ -510,6 +513,34 @@ pub async fn execute(
     run.sim.record(run.now(), Record::End { success: report.executed.success });
     run.sim.close_journal();
     Ok(report)
+}
+
+/// Vehicles named in a warning; the rest are counted.
+const NAMED: usize = 5;
+
+/// Warns, before take-off, of the vehicles whose Return may fly home through the fleet's
+/// levels ([`climbs_clear`]), and says which parameters would keep every Return above them.
+fn warn_of_returns_through_the_fleet(returns: &[Option<ReturnAltitude>], layers: &Layers) {
+    let through: Vec<String> = (returns.iter().enumerate())
+        .filter(|(_, rtl)| !climbs_clear(**rtl, layers))
+        .map(|(v, rtl)| match rtl {
+            None => format!("{v}: no RTL_RETURN_ALT"),
+            Some(rtl) if rtl.cone => format!("{v}: RTL_CONE_ANG not 0"),
+            Some(rtl) => format!("{v}: RTL_RETURN_ALT {} m", rtl.above_home_m),
+        })
+        .collect();
+    if through.is_empty() {
+        return;
+    }
+    let more = through.len().saturating_sub(NAMED);
+    let more = if more > 0 { format!(", {more} more") } else { String::new() };
+    tracing::warn!(
+        "PX4's Return may fly {} of {} vehicles home through the fleet's levels (vehicle {}{more}): the others move out of its way once they see it leave. With RTL_RETURN_ALT at least {:.1} m and RTL_CONE_ANG 0, or a lower --ceiling-m, every Return climbs clear of the fleet first",
+        through.len(),
+        returns.len(),
+        through[..through.len().min(NAMED)].join("; "),
+        layers.top() + SEPARATION.vertical_m,
+    );
 }
 
 /// The landing of the whole fleet ([`Landing`]) under further interrupts (`seen` so far):
@@ -985,7 +1016,7 @@ impl<'m> Loop<'m> {
     }
 
     /// Vehicle `v` is out of the mission, in PX4's or a pilot's hands: its reservation becomes
-    /// where it will fly ([`Reservation::out_of_hands`]), made again when its mode changes and
+    /// where it will fly ([`Airspace::out_of_hands`]), made again when its mode changes and
     /// given up once it is down, and the vehicles in the way stop ([`Loop::stop_for`]). A lost
     /// (silent) one keeps its last reservation: where it is is not known.
     fn out_of_hands(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
@@ -1002,8 +1033,8 @@ impl<'m> Loop<'m> {
             return;
         }
         self.out_of_hands[v] = Some(s.mode);
-        let reservation = Reservation::out_of_hands(s.mode, s, self.home_of(v), self.airspace.ceiling());
-        let in_the_way = self.airspace.impose(v, reservation, self.t0 + now);
+        let (from, stop, home) = (s.position, s.stopping_point(), self.home_of(v));
+        let in_the_way = self.airspace.out_of_hands(v, s.mode, from, stop, home, self.t0 + now);
         tracing::warn!(
             vehicle = v,
             "out of the mission in {}: the others keep clear of where it flies ({} in the way)",

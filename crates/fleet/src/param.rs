@@ -2,7 +2,8 @@
 //!
 //! Owns reading one parameter of every vehicle (PARAM_REQUEST_READ by name, retried; the
 //! answer is the PARAM_VALUE from that vehicle's autopilot with that `param_id`; INT32 values
-//! decoded as [`swarm_px4::param`] says), [`Fleet::not_holding_on_offboard_loss`], and
+//! decoded as [`swarm_px4::param`] says), [`Fleet::not_holding_on_offboard_loss`],
+//! [`Fleet::return_altitudes`] (where PX4's Return will fly each vehicle home), and
 //! [`Fleet::check_speedup`]: mission time runs `--speedup` times faster than the wall clock, so
 //! flying at K ≠ 1 is only sound against vehicles simulated at K. The SITL stub reports its
 //! time acceleration as the read-only parameter `SIM_SPEEDUP` (PX4 SITL exposes its
@@ -12,7 +13,8 @@
 use super::Fleet;
 use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
 use std::time::Duration;
-use swarm_px4::param::{com_obl_rc_act_name, int32_from_wire, COM_OBL_RC_ACT, COM_OBL_RC_ACT_HOLD};
+use swarm_px4::param::{com_obl_rc_act_name, int32_from_wire, ReturnAltitude, COM_OBL_RC_ACT, COM_OBL_RC_ACT_HOLD};
+use swarm_px4::param::{RTL_CONE_ANG, RTL_RETURN_ALT};
 use swarm_px4::sitl::SIM_SPEEDUP;
 use swarm_px4::{VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
@@ -80,6 +82,22 @@ impl Fleet {
             .map(|(v, value)| (self.shared.addr(v), value))
             .collect();
         NotHolding { vehicles, of: self.vehicles() }
+    }
+
+    /// The altitude PX4's Return flies each vehicle home at, from its RTL_RETURN_ALT and
+    /// RTL_CONE_ANG, in vehicle order. `None`: no RTL_RETURN_ALT came (it may return at any
+    /// altitude); a cone not known is taken as one (the wider range).
+    pub async fn return_altitudes(&self) -> Vec<Option<ReturnAltitude>> {
+        let (alts, cones) =
+            tokio::join!(self.read_param_everywhere(RTL_RETURN_ALT), self.read_param_everywhere(RTL_CONE_ANG));
+        let real =
+            |p: &PARAM_VALUE_DATA| (p.param_type == MavParamType::MAV_PARAM_TYPE_REAL32).then_some(p.param_value);
+        (alts.iter().zip(&cones))
+            .map(|(alt, cone)| {
+                let above_home_m = f64::from(alt.as_ref().and_then(real)?);
+                Some(ReturnAltitude { above_home_m, cone: cone.as_ref().and_then(int_value) != Some(0) })
+            })
+            .collect()
     }
 
     /// [`Fleet::read_param`] of every vehicle at once, in vehicle order.

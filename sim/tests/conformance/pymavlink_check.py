@@ -17,6 +17,7 @@ import argparse
 import math
 import os
 import signal
+import struct
 import sys
 import time
 
@@ -110,6 +111,13 @@ def ground_checks(conn, sysid, east_m, speedup):
     conn.mav.param_set_send(sysid, 1, b"MIS_TAKEOFF_ALT", 4.0, mav.MAV_PARAM_TYPE_REAL32)
     pv = recv(conn, "PARAM_VALUE", 3)
     check(f"sysid {sysid}: PARAM_SET answered with the new value", pv is not None and abs(pv.param_value - 4.0) < 1e-6, pv)
+    # PX4 takes a write only in the parameter's own type (mavlink_parameters.cpp, PARAM_SET).
+    conn.mav.param_set_send(sysid, 1, b"MIS_TAKEOFF_ALT", struct.unpack("<f", struct.pack("<i", 7))[0], mav.MAV_PARAM_TYPE_INT32)
+    st = recv(conn, "STATUSTEXT", 3)
+    check(f"sysid {sysid}: PARAM_SET of a REAL32 typed INT32 refused by STATUSTEXT", st is not None and "param types mismatch" in st.text, st)
+    conn.mav.param_request_read_send(sysid, 1, b"MIS_TAKEOFF_ALT", -1)
+    pv = recv(conn, "PARAM_VALUE", 3)
+    check(f"sysid {sysid}: ... and nothing set", pv is not None and abs(pv.param_value - 4.0) < 1e-6, pv)
 
     check(f"sysid {sysid}: arm accepted", command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED)
     hb = recv(conn, "HEARTBEAT", 3, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
