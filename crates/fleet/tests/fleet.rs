@@ -356,6 +356,23 @@ async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
     .await;
 }
 
+/// RTL_RETURN_ALT (REAL32) and RTL_CONE_ANG (INT32) read from each vehicle: the stub's own
+/// RTL_RETURN_ALT, and no cone.
+#[tokio::test(start_paused = true)]
+async fn the_return_altitude_of_every_vehicle_is_read() {
+    within(LOCKSTEP, 600.0, async {
+        trace();
+        let vehicle = VehicleParams { rtl_return_alt_m: 42.5, ..VehicleParams::default() };
+        let stub = SitlConfig { ports: PER_VEHICLE, vehicle, ..stub(2, LOCKSTEP) };
+        let sitl = start(stub.clone()).await.unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 2, Pace::Lockstep)).await.unwrap();
+        let rtl = swarm_px4::param::ReturnAltitude { above_home_m: 42.5, cone: false };
+        assert_eq!(fleet.return_altitudes().await, vec![Some(rtl); 2]);
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
 /// COM_OBL_RC_ACT read from each vehicle (an INT32 in its bytes): the stub's default is PX4's
 /// (0, Position mode, which falls back to Return without RC); with Hold nobody is named.
 #[tokio::test(start_paused = true)]
