@@ -144,17 +144,37 @@ fn a_vehicle_lost_while_working_interrupts_the_task_which_is_restaffed() {
 /// vehicles in it move sideways out of it, and every vehicle stays ≥ 2 m from every other.
 #[test]
 fn a_vehicle_sent_home_by_px4s_return_finds_its_way_clear() {
-    let mission = site_a();
     for (vehicle, at_s) in [(1, 250.0), (7, 300.0)] {
-        let (report, record) = fly(&mission, Planner::Greedy, vec![Fault::Return { vehicle, at_s }]);
-        let r = &report.executed;
-        assert!(r.success, "{vehicle}@{at_s}: {:?}", r.failure);
-        assert!(r.tasks.iter().all(|t| t.finish.is_some()));
-        assert_eq!((report.landed_early.as_slice(), report.lost_vehicles.as_slice()), (&[vehicle][..], &[][..]));
-        all_landed_and_disarmed(&record, &[]);
-        let closest = record.closest_approach.unwrap();
-        assert!(closest.distance_m >= 2.0, "{vehicle}@{at_s}: {closest:?}");
+        let report = fly_home_early(&options(Planner::Greedy), vehicle, at_s);
+        assert!(report.holds.in_the_way > 0, "{vehicle}@{at_s}: {:?}", report.holds);
     }
+}
+
+/// The same Returns under a 25 m ceiling: the stub's RTL_RETURN_ALT, 30 m, is more than the
+/// vertical separation above every level, and the stub's Return has no cone, so each climbs
+/// clear of the fleet where it stops and flies home above it, in nobody's way.
+#[test]
+fn a_return_above_every_level_is_in_nobodys_way() {
+    let mut options = options(Planner::Greedy);
+    options.layers.ceiling = 25.0;
+    for (vehicle, at_s) in [(1, 250.0), (7, 300.0)] {
+        let report = fly_home_early(&options, vehicle, at_s);
+        assert_eq!(report.holds.in_the_way, 0, "{vehicle}@{at_s}: {:?}", report.holds);
+    }
+}
+
+/// Site-a with `vehicle` sent home by PX4's Return at `at_s`: the mission is done without it,
+/// it lands early, everyone lands, and every pair stays ≥ 2 m apart (the stub's record).
+fn fly_home_early(options: &ExecOptions, vehicle: usize, at_s: f64) -> ExecReport {
+    let (report, record) = fly_with(&site_a(), options, vec![Fault::Return { vehicle, at_s }]);
+    let r = &report.executed;
+    assert!(r.success, "{vehicle}@{at_s}: {:?}", r.failure);
+    assert!(r.tasks.iter().all(|t| t.finish.is_some()));
+    assert_eq!((report.landed_early.as_slice(), report.lost_vehicles.as_slice()), (&[vehicle][..], &[][..]));
+    all_landed_and_disarmed(&record, &[]);
+    let closest = record.closest_approach.unwrap();
+    assert!(closest.distance_m >= 2.0, "{vehicle}@{at_s}: {closest:?}");
+    report
 }
 
 #[test]

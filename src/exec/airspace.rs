@@ -318,7 +318,8 @@ fn open_for(gap: f64, speed: f64, accel: f64, top: f64) -> f64 {
     by_top.max(by_accel)
 }
 
-/// How much separation cost so far: holds and the flights that found no clearance.
+/// How much separation cost so far: holds, the flights that found no clearance, and the
+/// vehicles that had to get out of someone's way.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Holds {
     /// Flights cleared after a hold.
@@ -329,6 +330,9 @@ pub struct Holds {
     pub max_s: Seconds,
     /// Requests that no candidate cleared (asked for again later).
     pub refused: usize,
+    /// Vehicles found in the way of one out of the executor's hands ([`Airspace::out_of_hands`]:
+    /// each then stops or moves out of it), once per reservation made.
+    pub in_the_way: usize,
 }
 
 /// Vehicles home park this far below the lowest level: more than the vertical separation and
@@ -419,7 +423,9 @@ impl Airspace {
             Some(rtl) => rtl.range(from.up(), home.up()),
             None => from.up()..=self.ceiling.max(from.up()),
         };
-        self.impose(vehicle, Reservation::out_of_hands(mode, from, stop, home, way), now_s)
+        let in_the_way = self.impose(vehicle, Reservation::out_of_hands(mode, from, stop, home, way), now_s);
+        self.holds.in_the_way += in_the_way.len();
+        in_the_way
     }
 
     /// Whether `vehicle`'s reservation comes within the separation of `other`'s from `now_s` on.
@@ -820,12 +826,14 @@ mod tests {
         let rtl = |cone| Some(ReturnAltitude { above_home_m: 40.0, cone });
         let mut air = setup(vec![rtl(false), None, None]);
         assert_eq!(back(&mut air), vec![2], "only the one at 40 m");
+        assert_eq!(air.holds().in_the_way, 1);
         let mut air = setup(vec![rtl(true), None, None]);
         assert_eq!(back(&mut air), vec![1, 2], "a cone: 20 to 40 m");
         let mut air = setup(vec![None, None, None]);
         assert_eq!(back(&mut air), vec![1, 2], "not known: up to the ceiling");
         let mut air = setup(vec![Some(ReturnAltitude { above_home_m: 10.0, cone: false }), None, None]);
         assert!(back(&mut air).is_empty(), "above it: at 20 m, where it is");
+        assert_eq!(air.holds().in_the_way, 0);
     }
 
     proptest! {
