@@ -51,15 +51,6 @@ pub const HEADING_BANDS: usize = 4;
 pub const HOLDS_S: [Seconds; 12] = [0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0, 25.0, 30.0];
 /// The longest of them.
 pub const MAX_HOLD_S: Seconds = HOLDS_S[HOLDS_S.len() - 1];
-/// Whether PX4's Return (`rtl`, `None`: not known) takes a vehicle home clear of every level of `layers`: from any of them it climbs first, where it stops, to
-/// more than the vertical separation above the top one, and flies home there. Otherwise a
-/// Return from among the levels may fly home through them, and the vehicles in its way have to
-/// get out of it ([`Airspace::escape`]) in the time it takes them to see it leave.
-pub fn climbs_clear(rtl: Option<ReturnAltitude>, layers: &Layers) -> bool {
-    // Altitudes are above each vehicle's home (the fleet's frame).
-    rtl.is_some_and(|r| *r.range(layers.top(), 0.0).start() >= layers.top() + SEPARATION.vertical_m)
-}
-
 /// How far beyond the horizontal separation a vehicle in a returning one's way moves out of
 /// it ([`Airspace::escape`]), m: what the returning one's tracking may add.
 pub const ESCAPE_MARGIN_M: f64 = 0.5;
@@ -69,6 +60,16 @@ pub const ESCAPE_SPEED_MPS: f64 = 3.0;
 pub const RETRY_S: Seconds = 1.0;
 /// Trajectories are compared this often, s.
 pub const SAMPLE_S: Seconds = 0.05;
+
+/// Whether PX4's Return (`rtl`, `None`: not known) takes a vehicle home above every level of
+/// `layers`: from any of them it climbs first, where it stops, to more than the vertical
+/// separation above the top one, and flies home there; only vehicles above it, in its climb,
+/// can be in its way. Otherwise a Return from among the levels may fly home through them, and
+/// the vehicles in its way have to get out of it ([`Airspace::escape`]).
+pub fn climbs_clear(rtl: Option<ReturnAltitude>, layers: &Layers) -> bool {
+    // Altitudes are above each vehicle's home (the fleet's frame).
+    rtl.is_some_and(|r| *r.range(layers.top(), 0.0).start() >= layers.top() + SEPARATION.vertical_m)
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Separation {
@@ -405,8 +406,8 @@ impl Airspace {
     }
 
     /// `vehicle` is out of the executor's hands in `mode`: airborne, heard, not in OFFBOARD,
-    /// seen at `from` and braking to `stop` ([`swarm_fleet::VehicleStatus::stopping_point`]), its home at
-    /// `home`. It reserves where PX4 or its pilot will fly it from `now_s` on
+    /// seen at `from` and braking to `stop` ([`swarm_fleet::VehicleStatus::stopping_point`]),
+    /// its home at `home`. It reserves where PX4 or its pilot will fly it from `now_s` on
     /// ([`Reservation::out_of_hands`]; a Return at the altitude its parameters give, else
     /// anywhere between where it is and the ceiling) and returns the vehicles in the way, as
     /// [`Airspace::impose`].

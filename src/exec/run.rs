@@ -535,7 +535,7 @@ fn warn_of_returns_through_the_fleet(returns: &[Option<ReturnAltitude>], layers:
     let more = through.len().saturating_sub(NAMED);
     let more = if more > 0 { format!(", {more} more") } else { String::new() };
     tracing::warn!(
-        "PX4's Return may fly {} of {} vehicles home through the fleet's levels (vehicle {}{more}): the others move out of its way once they see it leave. With RTL_RETURN_ALT at least {:.1} m and RTL_CONE_ANG 0, or a lower --ceiling-m, every Return climbs clear of the fleet first",
+        "PX4's Return may fly {} of {} vehicles home through the fleet's levels (vehicle {}{more}): the others move out of its way once they see it leave. With RTL_RETURN_ALT at least {:.1} m and RTL_CONE_ANG 0, or a lower --ceiling-m, every Return climbs where it stops and flies home above the fleet",
         through.len(),
         returns.len(),
         through[..through.len().min(NAMED)].join("; "),
