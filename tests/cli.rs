@@ -1,4 +1,6 @@
 //! The command line, end to end: exit codes, reports, and error messages.
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -201,7 +203,7 @@ fn a_landing_that_starts_during_a_descent_to_park_is_coordinated_to_the_end() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("mission complete: 20/20"), "{stderr}");
-    assert!(!stderr.contains("RTL"), "{stderr}");
+    assert!(!common::sent_rtl(&stderr), "{stderr}");
 }
 
 #[test]
@@ -221,7 +223,7 @@ fn a_lockstep_dry_run_flies_the_same_flight_twice() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(0), "{stderr}");
         // Warnings are shown by default; nobody leaves the coordinated landing.
-        assert!(!stderr.contains("RTL"), "{stderr}");
+        assert!(!common::sent_rtl(&stderr), "{stderr}");
         let mut r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
         r["plan_time_ms"] = 0.into(); // the planner's wall time
         r

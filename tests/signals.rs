@@ -146,7 +146,7 @@ fn stopped_at(name: &str, moment: impl Fn(&str) -> bool) -> (serde_json::Value, 
     assert_eq!(r["success"], true, "{}", r["failure"]);
     let gap_ms = r["max_setpoint_gap_ms"].as_f64().unwrap();
     assert!(gap_ms >= 10_000.0, "the stall is in the report: {gap_ms} ms");
-    assert!(!stderr.contains("RTL"), "a held vehicle was sent RTL, uncoordinated: {stderr}");
+    assert!(!common::sent_rtl(&stderr), "a held vehicle was sent RTL, uncoordinated: {stderr}");
     assert_eq!(r["lost_vehicles"], serde_json::json!([]));
     assert_eq!(r["vehicles_landed"], 10);
     for t in r["tasks"].as_array().unwrap() {

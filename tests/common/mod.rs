@@ -19,6 +19,12 @@ pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// Whether the executor's log says a vehicle was sent RTL (the names of PX4's RTL_*
+/// parameters, which preflight reads and may warn about, aside).
+pub fn sent_rtl(stderr: &str) -> bool {
+    stderr.replace("RTL_", "").contains("RTL")
+}
+
 /// A fresh directory for one test's files.
 pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("swarm-exec-{name}-{}", std::process::id()));
