@@ -150,17 +150,23 @@ fn a_vehicle_sent_home_by_px4s_return_finds_its_way_clear() {
     }
 }
 
-/// The same Returns under a 25 m ceiling: the stub's RTL_RETURN_ALT, 30 m, is more than the
-/// vertical separation above every level, and the stub's Return has no cone, so each climbs
-/// clear of the fleet where it stops and flies home above it, in nobody's way.
+/// The same Returns under a 25 m ceiling (two vehicles a level): the stub's RTL_RETURN_ALT,
+/// 30 m, is more than the vertical separation above every level, and the stub's Return has no
+/// cone, so each climbs where it stops and flies home above the fleet, in nobody's way.
+/// Vehicle 8's, at 300 s, climbs at once from 17.5 m through the level of vehicle 9, flying
+/// 2.5 m above it and 1.9 m aside, which is in its way and stops in time: the mode change is
+/// seen from CURRENT_MODE within 50 ms (seen only at the 1 Hz HEARTBEAT, they came within
+/// 1.78 m).
 #[test]
-fn a_return_above_every_level_is_in_nobodys_way() {
+fn returns_under_a_low_ceiling_climb_clear() {
     let mut options = options(Planner::Greedy);
     options.layers.ceiling = 25.0;
     for (vehicle, at_s) in [(1, 250.0), (7, 300.0)] {
         let report = fly_home_early(&options, vehicle, at_s);
         assert_eq!(report.holds.in_the_way, 0, "{vehicle}@{at_s}: {:?}", report.holds);
     }
+    let report = fly_home_early(&options, 8, 300.0);
+    assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
 }
 
 /// Site-a with `vehicle` sent home by PX4's Return at `at_s`: the mission is done without it,

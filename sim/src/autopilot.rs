@@ -20,6 +20,9 @@ use swarm_px4::{FlightMode, VehicleAddr, AUTOPILOT_COMPONENT_ID};
 /// MAV_CMD_COMPONENT_ARM_DISARM param2 magic that forces (dis)arming.
 const FORCE_ARM_MAGIC: f32 = 21196.0;
 
+/// How often PX4's commander publishes vehicle_status when nothing changes, s.
+const STATUS_PERIOD_S: f64 = 0.5;
+
 /// A command's parameters, from COMMAND_LONG or COMMAND_INT.
 struct Command {
     id: MavCmd,
@@ -37,6 +40,8 @@ pub(crate) struct Autopilot {
     streams: StreamScheduler,
     /// The stub's time acceleration, reported as SIM_SPEEDUP.
     speedup: f64,
+    /// The mode the last CURRENT_MODE carried, and when it went.
+    mode_sent: Option<(FlightMode, f64)>,
 }
 
 impl Autopilot {
@@ -47,7 +52,7 @@ impl Autopilot {
         streams: StreamScheduler,
         speedup: f64,
     ) -> Self {
-        Self { vehicle, addr, plane, streams, speedup }
+        Self { vehicle, addr, plane, streams, speedup, mode_sent: None }
     }
 
     fn param_values(&self) -> params::Values<'_> {
@@ -69,7 +74,20 @@ impl Autopilot {
     /// Streamed messages due now (call after each physics step).
     pub fn due_telemetry(&mut self) -> Vec<MavMessage> {
         let now = self.vehicle.now_s();
-        self.streams.due(now).into_iter().map(|s| s.build(&self.vehicle, &self.plane)).collect()
+        let due = self.streams.due(now).into_iter().filter(|&s| s != Stream::CurrentMode || self.new_status(now));
+        due.collect::<Vec<_>>().into_iter().map(|s| s.build(&self.vehicle, &self.plane)).collect()
+    }
+
+    /// Whether PX4 would have a new vehicle_status for CURRENT_MODE to send: commander
+    /// publishes one when the mode changes and every [`STATUS_PERIOD_S`], and the stream sends
+    /// only a new one (`_vehicle_status_sub.update`, src/modules/mavlink/streams/CURRENT_MODE.hpp).
+    fn new_status(&mut self, now: f64) -> bool {
+        let mode = self.vehicle.mode();
+        let new = self.mode_sent.is_none_or(|(sent, at)| sent != mode || now - at >= STATUS_PERIOD_S - 1e-9);
+        if new {
+            self.mode_sent = Some((mode, now));
+        }
+        new
     }
 
     fn addressed_to_us(&self, msg: &MavMessage) -> bool {
@@ -474,16 +492,32 @@ mod tests {
             ap.handle(GCS, &long(1, 1, MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
         assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_ACCEPTED);
         assert!(matches!(replies[1], MavMessage::HOME_POSITION(_)));
-        let replies = ap
-            .handle(GCS, &long(1, 1, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [0.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        let interval =
+            |id: u32| long(1, 1, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [id as f32, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let replies = ap.handle(GCS, &interval(HEARTBEAT_DATA::ID));
+        assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_UNSUPPORTED, "PX4 keeps HEARTBEAT at 1 Hz");
+        let replies = ap.handle(GCS, &interval(CURRENT_MODE_DATA::ID));
         assert_eq!(ack(&replies).result, MavResult::MAV_RESULT_ACCEPTED);
-        let mut heartbeats = 0;
-        // Steps at t = 0.02 .. 0.98: due at 0.02 (set "now" at 0), then 0.1, 0.2, ... 0.9.
-        for _ in 0..49 {
+        let (mut modes, mut heartbeats, idle) = (Vec::new(), 0, ap.vehicle().mode());
+        // Steps at t = 0.02 .. 0.98, CURRENT_MODE due at 0.02 (set "now" at 0), then every 0.1 s.
+        for step in 1..50 {
+            if step == 36 {
+                assert_eq!(ap.vehicle_mut().set_mode(FlightMode::AutoLand), CommandResult::Accepted);
+            }
             ap.vehicle_mut().step(DT);
-            heartbeats += ap.due_telemetry().iter().filter(|m| matches!(m, MavMessage::HEARTBEAT(_))).count();
+            for m in ap.due_telemetry() {
+                if let MavMessage::CURRENT_MODE(c) = &m {
+                    modes.push((
+                        (ap.vehicle().now_s() * 100.0).round() as u32,
+                        FlightMode::from_custom_mode(c.custom_mode),
+                    ));
+                }
+                heartbeats += usize::from(matches!(m, MavMessage::HEARTBEAT(_)));
+            }
         }
-        assert_eq!(heartbeats, 10, "10 Hz");
+        let land = FlightMode::AutoLand;
+        assert_eq!(modes, [(2, idle), (60, idle), (80, land)], "every 0.5 s, and when first due after a change");
+        assert_eq!(heartbeats, 1, "HEARTBEAT at 1 Hz");
     }
 
     #[test]

@@ -127,7 +127,7 @@ pub struct SimArgs {
     pub return_at: Vec<VehicleAt>,
     /// STREAM=HZ telemetry rate (sim Hz; 0 = off), repeatable. Streams: heartbeat,
     /// global_position_int, local_position_ned, extended_sys_state, sys_status,
-    /// home_position, attitude, battery_status.
+    /// home_position, attitude, battery_status, current_mode.
     #[arg(long, value_name = "STREAM=HZ", value_parser = parse_rate)]
     pub rate: Vec<(String, f64)>,
     /// Seed of the packet-loss RNG.

@@ -383,6 +383,10 @@ pub struct TelemetryRates {
     pub home_position_hz: f64,
     pub attitude_hz: f64,
     pub battery_status_hz: f64,
+    /// CURRENT_MODE: PX4 1.15 streams it at 0.5 Hz (`configure_stream_local("CURRENT_MODE",
+    /// 0.5f)`, src/modules/mavlink/mavlink_main.cpp); a client asks for more to see a mode
+    /// change sooner than the HEARTBEAT shows it.
+    pub current_mode_hz: f64,
 }
 
 impl Default for TelemetryRates {
@@ -396,6 +400,7 @@ impl Default for TelemetryRates {
             home_position_hz: 0.5,
             attitude_hz: 10.0,
             battery_status_hz: 1.0,
+            current_mode_hz: 0.5,
         }
     }
 }
@@ -411,6 +416,7 @@ impl TelemetryRates {
             self.home_position_hz,
             self.attitude_hz,
             self.battery_status_hz,
+            self.current_mode_hz,
         ] {
             if !(hz.is_finite() && hz >= 0.0) {
                 return Err(config_error("telemetry", format!("rates must be >= 0, got {hz}")));
@@ -420,7 +426,8 @@ impl TelemetryRates {
     }
 
     /// Sets a rate by its CLI name (`heartbeat`, `global_position_int`, `local_position_ned`,
-    /// `extended_sys_state`, `sys_status`, `home_position`, `attitude`, `battery_status`).
+    /// `extended_sys_state`, `sys_status`, `home_position`, `attitude`, `battery_status`,
+    /// `current_mode`).
     pub fn set_by_name(&mut self, name: &str, hz: f64) -> Result<(), SitlError> {
         let slot = match name {
             "heartbeat" => &mut self.heartbeat_hz,
@@ -431,6 +438,7 @@ impl TelemetryRates {
             "home_position" => &mut self.home_position_hz,
             "attitude" => &mut self.attitude_hz,
             "battery_status" => &mut self.battery_status_hz,
+            "current_mode" => &mut self.current_mode_hz,
             other => return Err(config_error("telemetry", format!("unknown stream {other:?}"))),
         };
         *slot = hz;

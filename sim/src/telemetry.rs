@@ -2,8 +2,10 @@
 //!
 //! Owns the builders that turn a [`Vehicle`] into the messages PX4 streams (HEARTBEAT,
 //! GLOBAL_POSITION_INT, LOCAL_POSITION_NED, EXTENDED_SYS_STATE, SYS_STATUS, HOME_POSITION,
-//! ATTITUDE, BATTERY_STATUS) plus AUTOPILOT_VERSION, and the `StreamScheduler` that emits
-//! them at per-message intervals in sim time (changeable by MAV_CMD_SET_MESSAGE_INTERVAL).
+//! ATTITUDE, BATTERY_STATUS, CURRENT_MODE) plus AUTOPILOT_VERSION, and the `StreamScheduler`
+//! that emits them at per-message intervals in sim time (changeable by
+//! MAV_CMD_SET_MESSAGE_INTERVAL, except HEARTBEAT's, which PX4 refuses:
+//! `MavlinkReceiver::set_message_interval`, src/modules/mavlink/mavlink_receiver.cpp).
 //!
 //! Conventions at this edge: NED for local frames, the vehicle's spawn point as the local
 //! origin and as home (PX4's local origin is where its estimator started), `time_boot_ms` =
@@ -37,10 +39,11 @@ pub(crate) enum Stream {
     HomePosition,
     Attitude,
     BatteryStatus,
+    CurrentMode,
 }
 
 impl Stream {
-    const ALL: [Stream; 8] = [
+    const ALL: [Stream; 9] = [
         Stream::Heartbeat,
         Stream::GlobalPositionInt,
         Stream::LocalPositionNed,
@@ -49,6 +52,7 @@ impl Stream {
         Stream::HomePosition,
         Stream::Attitude,
         Stream::BatteryStatus,
+        Stream::CurrentMode,
     ];
 
     fn message_id(self) -> u32 {
@@ -61,6 +65,7 @@ impl Stream {
             Stream::HomePosition => HOME_POSITION_DATA::ID,
             Stream::Attitude => ATTITUDE_DATA::ID,
             Stream::BatteryStatus => BATTERY_STATUS_DATA::ID,
+            Stream::CurrentMode => CURRENT_MODE_DATA::ID,
         }
     }
 
@@ -78,6 +83,7 @@ impl Stream {
             Stream::HomePosition => rates.home_position_hz,
             Stream::Attitude => rates.attitude_hz,
             Stream::BatteryStatus => rates.battery_status_hz,
+            Stream::CurrentMode => rates.current_mode_hz,
         }
     }
 
@@ -91,6 +97,7 @@ impl Stream {
             Stream::HomePosition => home_position(v, plane),
             Stream::Attitude => attitude(v),
             Stream::BatteryStatus => battery_status(v),
+            Stream::CurrentMode => current_mode(v),
         }
     }
 }
@@ -152,9 +159,10 @@ impl StreamScheduler {
 
     /// MAV_CMD_SET_MESSAGE_INTERVAL semantics: `interval_us` -1 disables, 0 restores the
     /// default, > 0 sets the interval (sim microseconds). False if the message is not one of
-    /// the streams.
+    /// the streams, or is HEARTBEAT (PX4 keeps it at 1 Hz).
     pub fn set_interval(&mut self, message_id: u32, interval_us: f64, now: f64) -> bool {
-        let Some(slot) = self.slots.iter_mut().find(|s| s.stream.message_id() == message_id) else {
+        let settable = |s: &&mut Slot| s.stream != Stream::Heartbeat && s.stream.message_id() == message_id;
+        let Some(slot) = self.slots.iter_mut().find(settable) else {
             return false;
         };
         slot.interval_s = if interval_us < 0.0 {
@@ -171,6 +179,13 @@ impl StreamScheduler {
 
 fn time_boot_ms(v: &Vehicle) -> u32 {
     (v.now_s() * 1000.0).round() as u32
+}
+
+/// The mode, as PX4's CURRENT_MODE stream sends it (src/modules/mavlink/streams/CURRENT_MODE.hpp):
+/// the intended mode is the one the stub is in (it models no mode it cannot enter).
+fn current_mode(v: &Vehicle) -> MavMessage {
+    let custom_mode = v.mode().custom_mode();
+    MavMessage::CURRENT_MODE(CURRENT_MODE_DATA { custom_mode, intended_custom_mode: custom_mode, ..Default::default() })
 }
 
 pub(crate) fn heartbeat(v: &Vehicle) -> MavMessage {
@@ -415,12 +430,13 @@ mod tests {
         }
         assert_eq!(heartbeats, 11, "1 Hz over 10 s, both ends");
         assert_eq!(positions, 101);
-        assert!(s.set_interval(HEARTBEAT_DATA::ID, 200_000.0, 10.0));
+        assert!(s.set_interval(EXTENDED_SYS_STATE_DATA::ID, 100_000.0, 10.0));
         let n: usize =
-            (501..550).map(|i| s.due(i as f64 * 0.02).iter().filter(|&&x| x == Stream::Heartbeat).count()).sum();
-        assert_eq!(n, 5, "5 Hz after SET_MESSAGE_INTERVAL");
-        assert!(s.set_interval(HEARTBEAT_DATA::ID, -1.0, 11.0));
-        assert!(s.due(100.0).iter().all(|&x| x != Stream::Heartbeat));
+            (501..550).map(|i| s.due(i as f64 * 0.02).iter().filter(|&&x| x == Stream::ExtendedSysState).count()).sum();
+        assert_eq!(n, 10, "10 Hz after SET_MESSAGE_INTERVAL");
+        assert!(s.set_interval(EXTENDED_SYS_STATE_DATA::ID, -1.0, 11.0));
+        assert!(s.due(100.0).iter().all(|&x| x != Stream::ExtendedSysState));
         assert!(!s.set_interval(AUTOPILOT_VERSION_DATA::ID, 1000.0, 0.0));
+        assert!(!s.set_interval(HEARTBEAT_DATA::ID, 200_000.0, 0.0), "PX4 refuses HEARTBEAT's");
     }
 }

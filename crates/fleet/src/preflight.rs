@@ -1,7 +1,10 @@
 //! Connecting ([`Fleet::connect`]): the link bound, the tasks started, then preflight: every
 //! vehicle must send a HEARTBEAT and a position within the connect time-out (if not, the error
-//! says why: a wrong key, no key, or silence), and the landed state and home that have not
-//! arrived yet are asked for.
+//! says why: a wrong key, no key, or silence), the landed state and home that have not
+//! arrived yet are asked for, and CURRENT_MODE at 20 Hz: PX4 sends HEARTBEAT at 1 Hz and
+//! refuses to send it faster (`MavlinkReceiver::set_message_interval`,
+//! src/modules/mavlink/mavlink_receiver.cpp), so a mode change (a pilot's, a failsafe's) would
+//! take up to a second to be seen; CURRENT_MODE (PX4 1.15 and later) shows it within 50 ms.
 
 use super::command::{self, Command, REQUEST_HOME};
 use super::link::{self, Identity, Link, LinkSetup};
@@ -10,7 +13,7 @@ use super::shared::{Shared, Slot};
 use super::tasks::Tasks;
 use super::vehicle::Telemetry;
 use super::{Fleet, FleetConfig, FleetError, LandedState, Missing};
-use mavlink::dialects::common::{MavCmd, EXTENDED_SYS_STATE_DATA};
+use mavlink::dialects::common::{MavCmd, CURRENT_MODE_DATA, EXTENDED_SYS_STATE_DATA};
 use mavlink::MessageData;
 use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
@@ -26,6 +29,13 @@ const LANDED_STATE_STREAM: Command = Command {
     what: "EXTENDED_SYS_STATE stream request",
     id: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
     params: [EXTENDED_SYS_STATE_DATA::ID as f32, 200_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+};
+/// CURRENT_MODE every 50 ms: PX4 sends it then if the mode changed, at 2 Hz otherwise
+/// (commander publishes vehicle_status on a change and every 500 ms).
+const MODE_STREAM: Command = Command {
+    what: "CURRENT_MODE stream request (without it, mode changes are seen at the 1 Hz HEARTBEAT)",
+    id: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+    params: [CURRENT_MODE_DATA::ID as f32, 50_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
 };
 
 impl Fleet {
@@ -139,7 +149,8 @@ impl Shared {
 
     /// Makes sure the landed state and home of `vehicle` are known, asking for them if they
     /// have not arrived yet (PX4 streams both, at low rates and depending on the link's
-    /// MAVLink mode). Not fatal: a refusal is logged, and landing asks for home again.
+    /// MAVLink mode), and asks for its mode at 20 Hz ([`MODE_STREAM`]). Not fatal: a refusal
+    /// is logged, and landing asks for home again.
     pub(super) async fn complete_telemetry(&self, vehicle: usize) {
         let requests = [
             command::run(
@@ -151,6 +162,11 @@ impl Shared {
             )
             .await,
             command::run(self, vehicle, REQUEST_HOME, |t| t.home.is_some(), TELEMETRY_REQUEST_TIMEOUT_S).await,
+            {
+                let asked = self.clock.now_s();
+                let streams = move |t: &Telemetry| t.current_mode_s.is_some_and(|s| s > asked);
+                command::run(self, vehicle, MODE_STREAM, streams, TELEMETRY_REQUEST_TIMEOUT_S).await
+            },
         ];
         for e in requests.into_iter().filter_map(Result::err) {
             tracing::warn!("{e}");

@@ -13,7 +13,7 @@
 //! fixed rate until it changes. Nothing is sent while a vehicle has no target (before
 //! take-off, once landing or RTL has taken over), while it is lost (then PX4's failsafe takes
 //! the vehicle the executor can no longer watch), and a stream stops by itself once its
-//! vehicle, having been armed, is on the ground and disarmed.
+//! vehicle, having been in the air, is on the ground and disarmed.
 
 use super::carrot::{Carrot, Motion};
 use super::frame::global_from_horizontal;
@@ -45,8 +45,9 @@ pub(crate) struct StreamState {
     target: Option<Carrot>,
     /// Mission time of the first setpoint sent in the current gap-free run.
     streaming_since_s: Option<f64>,
-    /// The vehicle was seen armed during this stream (so on-ground-and-disarmed means landed).
-    armed_seen: bool,
+    /// The vehicle was seen in the air during this stream (so on-ground-and-disarmed means
+    /// landed, not a take-off PX4 disarmed before the climb: that one is armed again).
+    airborne_seen: bool,
     meter: RateMeter,
     /// Mission time of the last setpoint sent while streaming (None while paused or stopped).
     last_sent_s: Option<f64>,
@@ -65,7 +66,7 @@ impl StreamState {
     pub fn set_target(&mut self, target: Carrot) {
         if self.target.is_none() {
             self.streaming_since_s = None;
-            self.armed_seen = false;
+            self.airborne_seen = false;
         }
         self.target = Some(target);
     }
@@ -248,15 +249,15 @@ impl Drop for Streams {
 fn tick(shared: &Shared, vehicle: usize, route: Option<Route>) {
     let now = shared.clock.now_s();
     let slot = &shared.vehicles[vehicle];
-    let (lost, armed, landed_and_disarmed) = {
+    let (lost, airborne, landed_and_disarmed) = {
         let t = lock(&slot.telemetry);
-        (t.is_lost(now, shared.lost_after_s(now)), t.armed, t.landed_and_disarmed())
+        (t.is_lost(now, shared.lost_after_s(now)), t.landed_state.is_airborne(), t.landed_and_disarmed())
     };
     let mut stream = lock(&slot.stream);
     let Some(target) = stream.target else { return };
     stream.note_gap(now);
-    stream.armed_seen |= armed;
-    if stream.armed_seen && landed_and_disarmed {
+    stream.airborne_seen |= airborne;
+    if stream.airborne_seen && landed_and_disarmed {
         tracing::info!(vehicle, addr = %shared.addr(vehicle), "landed and disarmed: setpoint stream stopped");
         stream.stop();
         return;

@@ -57,8 +57,11 @@ impl VehicleStatus {
 /// Everything received from one system id, as last reported.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Telemetry {
-    /// `custom_mode` of the last HEARTBEAT; `None` before the first.
+    /// `custom_mode` of the last HEARTBEAT, or of a CURRENT_MODE since while airborne; `None`
+    /// before the first HEARTBEAT.
     pub custom_mode: Option<u32>,
+    /// When the last CURRENT_MODE came (`None`: never).
+    pub current_mode_s: Option<f64>,
     /// The HEARTBEAT said MAV_AUTOPILOT_PX4 (the `custom_mode` decoding assumes PX4).
     pub is_px4: bool,
     pub armed: bool,
@@ -123,6 +126,16 @@ impl Telemetry {
                 match home.filter(|&q| plausible.home(self.home, q)) {
                     Some(q) => self.home = Some(q),
                     None => self.implausible += 1,
+                }
+            }
+            // The mode between HEARTBEATs, once there was one (which says whether it is PX4's),
+            // and only in the air: on the ground, where arming and the switch to OFFBOARD go
+            // together (take-off) and PX4 may disarm, the mode and the armed flag then come from
+            // the same HEARTBEAT and never disagree.
+            MavMessage::CURRENT_MODE(m) => {
+                self.current_mode_s = Some(now_s);
+                if self.custom_mode.is_some() && self.landed_state.is_airborne() {
+                    self.custom_mode = Some(m.custom_mode);
                 }
             }
             MavMessage::EXTENDED_SYS_STATE(s) => self.landed_state = s.landed_state.into(),
@@ -205,6 +218,29 @@ mod tests {
         t.apply(&heartbeat(4 << 16 | 6 << 24, false), 2.0, &ORIGIN, &P);
         assert_eq!(t.mode(), Some(FlightMode::AutoLand));
         assert!(!t.armed);
+    }
+
+    #[test]
+    fn current_mode_changes_the_mode_between_heartbeats_in_the_air_once_there_was_one() {
+        let mut t = Telemetry::default();
+        let current = |custom_mode| MavMessage::CURRENT_MODE(CURRENT_MODE_DATA { custom_mode, ..Default::default() });
+        let landed = |s| {
+            MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
+                landed_state: s,
+            })
+        };
+        let (rtl, hold) = (4 << 16 | 5 << 24, 4 << 16 | 3 << 24);
+        t.apply(&current(rtl), 0.5, &ORIGIN, &P);
+        assert!(!t.has_heartbeat() && t.current_mode_s == Some(0.5), "not before a HEARTBEAT");
+        t.apply(&heartbeat(6 << 16, true), 1.0, &ORIGIN, &P);
+        t.apply(&landed(MavLandedState::MAV_LANDED_STATE_ON_GROUND), 1.0, &ORIGIN, &P);
+        t.apply(&current(hold), 1.05, &ORIGIN, &P);
+        assert_eq!(t.mode(), Some(FlightMode::Offboard), "on the ground the mode goes with the HEARTBEAT's armed flag");
+        t.apply(&landed(MavLandedState::MAV_LANDED_STATE_IN_AIR), 1.1, &ORIGIN, &P);
+        t.apply(&current(rtl), 1.15, &ORIGIN, &P);
+        assert_eq!(t.mode(), Some(FlightMode::AutoRtl));
+        assert!(t.armed, "the rest is the HEARTBEAT's");
     }
 
     #[test]

@@ -356,6 +356,33 @@ async fn an_executor_stall_loses_nobody_but_a_silent_fleet_is_lost() {
     .await;
 }
 
+/// A vehicle switched to Return in the air (as by a ground station) is seen in Return from
+/// CURRENT_MODE, asked for at 20 Hz at connect, within a tenth of a second: not at its next
+/// HEARTBEAT, every 4 s here.
+#[tokio::test(start_paused = true)]
+async fn a_mode_change_is_seen_within_a_tenth_of_a_second() {
+    within(LOCKSTEP, 600.0, async {
+        trace();
+        const RETURN_AT_S: f64 = 30.0;
+        let telemetry = swarm_sitl::TelemetryRates { heartbeat_hz: 0.25, ..Default::default() };
+        let faults = vec![Fault::Return { vehicle: 1, at_s: RETURN_AT_S }];
+        let stub = SitlConfig { ports: PER_VEHICLE, faults, telemetry, ..stub(2, LOCKSTEP) };
+        let sitl = start(stub.clone()).await.unwrap();
+        let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 2, Pace::Lockstep)).await.unwrap();
+        fleet.take_off(&[10.0, 13.0]).await.unwrap();
+        let stub_clock = sitl.clock();
+        assert!(stub_clock.now_s() < RETURN_AT_S - 1.0, "take-off took too long for this test");
+        stub_clock.sleep_until(RETURN_AT_S).await;
+        while fleet.status()[1].mode != FlightMode::AutoRtl {
+            assert!(stub_clock.now_s() < RETURN_AT_S + 0.1, "not seen in Return after 0.1 s: {:?}", fleet.status()[1]);
+            stub_clock.sleep(0.01).await;
+        }
+        assert_eq!(fleet.status()[0].mode, FlightMode::Offboard);
+        sitl.shutdown().await;
+    })
+    .await;
+}
+
 /// RTL_RETURN_ALT (REAL32) and RTL_CONE_ANG (INT32) read from each vehicle: the stub's own
 /// RTL_RETURN_ALT, and no cone.
 #[tokio::test(start_paused = true)]
