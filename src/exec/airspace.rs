@@ -85,16 +85,30 @@ pub enum Reservation {
     /// Hovers at the start of `now` until it departs, follows it, then `next` if any (which
     /// departs once `now` rests), and hovers where the last one ends.
     Flight { now: Carrot, next: Option<Carrot> },
-    /// Descends through the column below this point (and stays in it until it is down).
-    Column(Enu),
-    /// Out of the executor's hands, on PX4's own way home: anywhere in these sheets until it
-    /// is down ([`Reservation::returning`]).
-    Returning([Sheet; 3]),
+    /// Anywhere in these sheets, at any time, until another reservation replaces it, then at
+    /// rest where the last one ends: descending through a column ([`Reservation::column`]),
+    /// braking to a stop ([`Reservation::braking`]), or out of the executor's hands on PX4's
+    /// own way home ([`Reservation::returning`]).
+    Anywhere(Sheets),
 }
 
 impl Reservation {
     pub fn hover(at: Enu) -> Reservation {
         Reservation::Flight { now: Carrot::fixed(at), next: None }
+    }
+
+    /// Descends through the column below `top` (and stays in it until it is down).
+    pub fn column(top: Enu) -> Reservation {
+        Reservation::Anywhere(Sheets::one(Sheet::column(top)))
+    }
+
+    /// Seen at `from`, braking to a stop at `stop` ([`swarm_fleet::VehicleStatus::stopping_point`]):
+    /// anywhere on the way between, since it slows down along it from a speed that no flight's
+    /// carrot has. Asked about ([`Airspace::conflicts`]), not reserved: once it stops, it
+    /// hovers there, and flights depart from there.
+    pub fn braking(from: Enu, stop: Enu) -> Reservation {
+        let (lo, hi) = (from.up().min(stop.up()), from.up().max(stop.up()));
+        Reservation::Anywhere(Sheets::one(Sheet { a: from, b: stop, lo, hi }))
     }
 
     /// A vehicle in PX4's Return mode (RTL), seen at `from` and braking to a stop at `stop`,
@@ -104,11 +118,14 @@ impl Reservation {
     /// PX4-Autopilot src/modules/navigator/rtl.cpp and rtl_direct.cpp).
     pub fn returning(from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
         let (lo, hi) = (from.up().min(stop.up()), way.end().max(from.up()).max(stop.up()));
-        Reservation::Returning([
-            Sheet { a: from, b: stop, lo, hi },
-            Sheet { a: stop, b: home, lo: *way.start(), hi: *way.end() },
-            Sheet::column(home.with_up(hi)),
-        ])
+        Reservation::Anywhere(Sheets {
+            all: [
+                Sheet { a: from, b: stop, lo, hi },
+                Sheet { a: stop, b: home, lo: *way.start(), hi: *way.end() },
+                Sheet::column(home.with_up(hi)),
+            ],
+            len: 3,
+        })
     }
 
     /// Where a vehicle out of the executor's hands, seen at `from` and braking to `stop`, will
@@ -118,7 +135,7 @@ impl Reservation {
     fn out_of_hands(mode: FlightMode, from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
         match mode {
             FlightMode::AutoRtl => Reservation::returning(from, stop, home, way),
-            FlightMode::AutoLand => Reservation::Column(stop),
+            FlightMode::AutoLand => Reservation::column(stop),
             _ => Reservation::hover(stop),
         }
     }
@@ -127,23 +144,20 @@ impl Reservation {
     fn flights(&self) -> impl Iterator<Item = &Carrot> {
         let (now, next) = match self {
             Reservation::Flight { now, next } => (Some(now), next.as_ref()),
-            Reservation::Column(_) | Reservation::Returning(_) => (None, None),
+            Reservation::Anywhere(_) => (None, None),
         };
         now.into_iter().chain(next)
     }
 
-    /// Where it may be while its flights put it at `at`: a point, a column, or a returning
-    /// vehicle's sheets.
+    /// Where it may be while its flights put it at `at`: a point, or its sheets.
     fn sheets(&self, at: Enu) -> Sheets {
-        let one = |sheet| Sheets { all: [sheet; 3], len: 1 };
         match self {
-            Reservation::Flight { .. } => one(Sheet::point(at)),
-            Reservation::Column(top) => one(Sheet::column(*top)),
-            Reservation::Returning(all) => Sheets { all: *all, len: 3 },
+            Reservation::Flight { .. } => Sheets::one(Sheet::point(at)),
+            Reservation::Anywhere(sheets) => *sheets,
         }
     }
 
-    /// Its last flight (`None`: a column).
+    /// Its last flight (`None`: anywhere in its sheets).
     fn last(&self) -> Option<&Carrot> {
         self.flights().last()
     }
@@ -152,8 +166,7 @@ impl Reservation {
     pub fn rest(&self) -> Enu {
         match self {
             Reservation::Flight { .. } => self.last().expect("a flight").end(),
-            Reservation::Column(top) => *top,
-            Reservation::Returning([.., home]) => home.a,
+            Reservation::Anywhere(sheets) => sheets.iter().last().expect("one sheet at least").b,
         }
     }
 
@@ -165,7 +178,7 @@ impl Reservation {
         match self {
             Reservation::Flight { next: Some(next), .. } if t >= next.depart_s() => next.at(t),
             Reservation::Flight { now, .. } => now.at(t),
-            Reservation::Column(_) | Reservation::Returning(_) => {
+            Reservation::Anywhere(_) => {
                 Motion { position: self.rest(), velocity: Enu::default(), acceleration: Enu::default() }
             }
         }
@@ -188,8 +201,7 @@ impl Reservation {
     fn extent(&self) -> Box3 {
         let points: Vec<Enu> = match self {
             Reservation::Flight { .. } => self.flights().flat_map(|c| c.points()).collect(),
-            Reservation::Column(_) | Reservation::Returning(_) => {
-                let sheets = self.sheets(self.rest());
+            Reservation::Anywhere(sheets) => {
                 return sheets.iter().map(Sheet::extent).reduce(Box3::union).expect("one sheet at least");
             }
         };
@@ -238,12 +250,17 @@ impl Sheet {
 }
 
 /// A reservation's sheets at one moment (one, or a returning vehicle's three).
-struct Sheets {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sheets {
     all: [Sheet; 3],
     len: usize,
 }
 
 impl Sheets {
+    fn one(sheet: Sheet) -> Sheets {
+        Sheets { all: [sheet; 3], len: 1 }
+    }
+
     fn iter(&self) -> std::slice::Iter<'_, Sheet> {
         self.all[..self.len].iter()
     }
@@ -402,7 +419,13 @@ impl Airspace {
     /// vehicles whose reservations it conflicts with, for the caller to stop or warn about.
     pub fn impose(&mut self, vehicle: usize, reservation: Reservation, now_s: f64) -> Vec<usize> {
         self.reserved[vehicle] = Some(reservation);
-        (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, &reservation, u, now_s)).collect()
+        self.conflicts(vehicle, &reservation, now_s)
+    }
+
+    /// The vehicles whose reservations `vehicle`'s would conflict with from `now_s` on
+    /// (reserving nothing): those in the way of a braking ([`Reservation::braking`]), say.
+    pub fn conflicts(&self, vehicle: usize, reservation: &Reservation, now_s: f64) -> Vec<usize> {
+        (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, reservation, u, now_s)).collect()
     }
 
     /// `vehicle` is out of the executor's hands in `mode`: airborne, heard, not in OFFBOARD,
@@ -491,7 +514,7 @@ impl Airspace {
         if current.rests_from() > now_s {
             return false;
         }
-        let column = Reservation::Column(current.at(now_s));
+        let column = Reservation::column(current.at(now_s));
         let clear = (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &column, u, now_s));
         if clear {
             self.reserved[vehicle] = Some(column);
@@ -835,6 +858,18 @@ mod tests {
         let mut air = setup(vec![Some(ReturnAltitude { above_home_m: 10.0, cone: false }), None, None]);
         assert!(back(&mut air).is_empty(), "above it: at 20 m, where it is");
         assert_eq!(air.holds().in_the_way, 0);
+    }
+
+    /// Braking to a stop, a vehicle passes whoever is beside its way there, even one clear of
+    /// where it stops.
+    #[test]
+    fn a_braking_vehicle_is_in_the_way_of_those_beside_its_way_to_the_stop() {
+        let (from, stop) = (Enu::new(0.0, 0.0, 20.0), Enu::new(6.0, 0.0, 20.0));
+        let mut air = Airspace::new(3, &layers());
+        air.hover(1, Enu::new(2.0, 1.0, 20.0), 0.0);
+        air.hover(2, Enu::new(6.0, 5.0, 20.0), 0.0);
+        assert_eq!(air.conflicts(0, &Reservation::braking(from, stop), 0.0), vec![1]);
+        assert!(air.impose(0, Reservation::hover(stop), 0.0).is_empty(), "clear of the stop itself");
     }
 
     proptest! {

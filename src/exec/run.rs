@@ -515,9 +515,6 @@ pub async fn execute(
     Ok(report)
 }
 
-/// Vehicles named in a warning; the rest are counted.
-const NAMED: usize = 5;
-
 /// Warns, before take-off, of the vehicles whose Return may fly home through the fleet's
 /// levels ([`climbs_clear`]), and says which parameters would keep every Return above them.
 fn warn_of_returns_through_the_fleet(returns: &[Option<ReturnAltitude>], layers: &Layers) {
@@ -532,13 +529,11 @@ fn warn_of_returns_through_the_fleet(returns: &[Option<ReturnAltitude>], layers:
     if through.is_empty() {
         return;
     }
-    let more = through.len().saturating_sub(NAMED);
-    let more = if more > 0 { format!(", {more} more") } else { String::new() };
     tracing::warn!(
-        "PX4's Return may fly {} of {} vehicles home through the fleet's levels (vehicle {}{more}): the others move out of its way once they see it leave. With RTL_RETURN_ALT at least {:.1} m and RTL_CONE_ANG 0, or a lower --ceiling-m, every Return climbs where it stops and flies home above the fleet",
+        "PX4's Return may fly {} of {} vehicles home through the fleet's levels (vehicle {}): the others move out of its way once they see it leave. With RTL_RETURN_ALT at least {:.1} m and RTL_CONE_ANG 0, or a lower --ceiling-m, every Return climbs where it stops and flies home above the fleet",
         through.len(),
         returns.len(),
-        through[..through.len().min(NAMED)].join("; "),
+        swarm_fleet::some_of(&through),
         layers.top() + SEPARATION.vertical_m,
     );
 }
@@ -1048,8 +1043,8 @@ impl<'m> Loop<'m> {
     /// on a flight stops, hovering where it brakes to, and one still in the way then (or
     /// hovering in it: at its task, waiting, parked) moves sideways out of it
     /// ([`Airspace::escape`]); its leg is cleared again from there. In turn, so are the
-    /// vehicles in the way of a stop. One that cannot get out (no side clear, or not the
-    /// executor's to fly) is warned about.
+    /// vehicles in the way of a stop, on its way or where it ends. One that cannot get out (no
+    /// side clear, or not the executor's to fly) is warned about.
     fn stop_for(&mut self, cause: usize, mut in_the_way: Vec<usize>, now: Seconds) {
         let status = self.fleet.status();
         let mut moved = vec![false; self.problem.agents];
@@ -1065,9 +1060,11 @@ impl<'m> Loop<'m> {
             let leg = self.legs[u];
             let mut moves = leg.is_some_and(|leg| leg.flight.is_some() && !leg.arrived && !leg.parked);
             if moves {
-                // Braking: ahead on its flight, inside the geofence as the flight is (or where it is).
+                // Braking: ahead on its flight, inside the geofence as the flight is (or where it
+                // is); whoever is beside its way there is in the way of the stop too.
                 let at = Some(status[u].stopping_point()).filter(|&p| self.fence.check(p).is_ok());
                 let at = at.unwrap_or(status[u].position);
+                in_the_way.extend(self.airspace.conflicts(u, &Reservation::braking(status[u].position, at), t));
                 in_the_way.extend(self.airspace.impose(u, Reservation::hover(at), t));
                 self.fleet.set_target(u, Carrot::fixed(at));
                 tracing::info!(vehicle = u, "stopped: in the way of vehicle {cause}");

@@ -116,7 +116,7 @@ pub use carrot::{Carrot, Motion};
 pub use config::{check_networks, Endpoint, FleetConfig, NetworkError, PX4_SITL_MAX_VEHICLES};
 pub use error::{FleetError, Missing};
 pub use landing::{AtHome, HOME_CENTRE_M};
-pub use param::{NotHolding, SpeedupError, SpeedupMismatch};
+pub use param::{some_of, NotHolding, SpeedupError, SpeedupMismatch};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
 pub use shared::STALL_FLOOR_WALL_S;

@@ -171,8 +171,18 @@ pub struct NotHolding {
     pub of: usize,
 }
 
-/// Vehicles named in the warning; the rest are counted.
+/// Vehicles named in a warning; the rest are counted.
 const NAMED: usize = 5;
+
+/// The first few of `vehicles` (what a warning says of each), then how many more: a warning
+/// about a large fleet stays one line.
+pub fn some_of(vehicles: &[String]) -> String {
+    let named = vehicles[..vehicles.len().min(NAMED)].join("; ");
+    match vehicles.len().saturating_sub(NAMED) {
+        0 => named,
+        more => format!("{named}, {more} more"),
+    }
+}
 
 impl std::fmt::Display for NotHolding {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -180,15 +190,13 @@ impl std::fmt::Display for NotHolding {
             Some(v) => format!("{addr}: {v}, {}", com_obl_rc_act_name(*v)),
             None => format!("{addr}: no answer"),
         };
-        let named: Vec<String> = self.vehicles.iter().take(NAMED).map(one).collect();
-        let more = self.vehicles.len().saturating_sub(NAMED);
-        let more = if more > 0 { format!(", {more} more") } else { String::new() };
+        let each: Vec<String> = self.vehicles.iter().map(one).collect();
         write!(
             f,
-            "COM_OBL_RC_ACT is not {COM_OBL_RC_ACT_HOLD} (Hold mode) on {} of {} vehicles ({}{more}): if the executor's setpoints stop (a stall, a crash), those leave the mission on their own, uncoordinated with the others, where in Hold they would wait to be taken back",
+            "COM_OBL_RC_ACT is not {COM_OBL_RC_ACT_HOLD} (Hold mode) on {} of {} vehicles ({}): if the executor's setpoints stop (a stall, a crash), those leave the mission on their own, uncoordinated with the others, where in Hold they would wait to be taken back",
             self.vehicles.len(),
             self.of,
-            named.join("; ")
+            some_of(&each)
         )
     }
 }
