@@ -108,6 +108,22 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
     all_landed_and_disarmed(&record, &[3]);
 }
 
+/// Vehicle 1 goes silent at 250 s, hovering at its task at 20 m with vehicle 2 3 m aside at
+/// 30 m. The stub's offboard-loss failsafe (PX4's default, Return) climbs it to its return
+/// altitude, 30 m, and flies it home, through vehicle 2's place. Silent, it reserves where
+/// its link-loss parameters let PX4 fly it, and vehicle 2 moves out of the way (with its last
+/// reservation kept instead, they came within 1.0 m).
+#[test]
+fn a_silent_vehicle_is_kept_clear_of_wherever_px4_may_fly_it() {
+    let (report, record) = fly(&site_a(), Planner::Greedy, vec![Fault::Silent { vehicle: 1, at_s: 250.0 }]);
+    assert!(report.executed.success, "{:?}", report.executed.failure);
+    assert_eq!(report.lost_vehicles, vec![1]);
+    assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
+    all_landed_and_disarmed(&record, &[]);
+    let closest = record.closest_approach.unwrap();
+    assert!(closest.distance_m >= 2.0, "{closest:?}");
+}
+
 /// Vehicle 7 works on brace-4 (3 vehicles, 59 s: 53-112 s in this flight) when its battery
 /// fails at 85 s: the stub's PX4 failsafe lands it. The task is interrupted, not credited, and
 /// done again in full by a coalition without vehicle 7, which landed early: done, not lost.

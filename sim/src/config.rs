@@ -349,14 +349,14 @@ impl OffboardLossAction {
         }
     }
 
-    /// The action of COM_OBL_RC_ACT `value` on a vehicle without RC: 0–2 (modes that need
-    /// manual control) and 3 Return, 4 Land, 5 Hold; `None` for the ones the stub does not
-    /// model (6 Terminate, 7 Disarm) and for values PX4 does not have.
+    /// The action of COM_OBL_RC_ACT `value` on a vehicle without RC
+    /// ([`swarm_px4::param::offboard_loss_mode`]); `None` for the ones the stub does not model
+    /// (6 Terminate, 7 Disarm) and for values PX4 does not have.
     pub(crate) fn from_com_obl_rc_act(value: i32) -> Option<OffboardLossAction> {
-        match value {
-            0..=3 => Some(OffboardLossAction::Return),
-            4 => Some(OffboardLossAction::Land),
-            5 => Some(OffboardLossAction::Hold),
+        match swarm_px4::param::offboard_loss_mode(value)? {
+            FlightMode::AutoRtl => Some(OffboardLossAction::Return),
+            FlightMode::AutoLand => Some(OffboardLossAction::Land),
+            FlightMode::AutoLoiter => Some(OffboardLossAction::Hold),
             _ => None,
         }
     }

@@ -3,8 +3,9 @@
 //! Owns the table mapping PX4 parameter names to [`VehicleParams`] fields, plus the read-only
 //! `SIM_SPEEDUP` (the stub's time acceleration, as PX4 SITL exposes its simulator's settings as
 //! SIM_* parameters), by which a client can tell a stub at speedup K from a real vehicle, and
-//! the read-only `RTL_CONE_ANG` 0 (the stub's Return has no cone). All but those two INT32s,
-//! COM_OBL_RC_ACT and RTL_CONE_ANG, are REAL32, as in PX4; an INT32 travels as its bytes in the
+//! the read-only `RTL_CONE_ANG` 0 (the stub's Return has no cone) and `NAV_DLL_ACT` 0 (it has
+//! no GCS-link-loss failsafe: PX4's default, Disabled). All but the INT32s COM_OBL_RC_ACT,
+//! RTL_CONE_ANG and NAV_DLL_ACT are REAL32, as in PX4; an INT32 travels as its bytes in the
 //! float field ([`swarm_px4::param`]).
 //!
 //! Writes (PARAM_SET) take effect immediately for that vehicle. Values that
@@ -18,7 +19,9 @@ use crate::config::{OffboardLossAction, VehicleParams};
 use mavlink::dialects::common::{
     MavMessage, MavParamType, MavSeverity, PARAM_SET_DATA, PARAM_VALUE_DATA, STATUSTEXT_DATA,
 };
-use swarm_px4::param::{int32_from_wire, int32_to_wire, COM_OBL_RC_ACT, RTL_CONE_ANG};
+use swarm_px4::param::{
+    int32_from_wire, int32_to_wire, COM_OBL_RC_ACT, COM_OF_LOSS_T, NAV_DLL_ACT, RTL_CONE_ANG, RTL_RETURN_ALT,
+};
 use swarm_px4::sitl::SIM_SPEEDUP;
 
 /// What a vehicle's parameters are read from.
@@ -40,7 +43,7 @@ struct Param {
 
 /// A REAL32 parameter backed by a [`VehicleParams`] field.
 macro_rules! field {
-    ($name:literal, $field:ident) => {
+    ($name:expr, $field:ident) => {
         Param { name: $name, kind: REAL32, get: |v| v.vehicle.$field, set: Some(|p, x| p.$field = x) }
     };
 }
@@ -62,8 +65,9 @@ const PARAMS: &[Param] = &[
         }),
     },
     field!("MIS_TAKEOFF_ALT", takeoff_alt_m),
-    field!("RTL_RETURN_ALT", rtl_return_alt_m),
+    field!(RTL_RETURN_ALT, rtl_return_alt_m),
     Param { name: RTL_CONE_ANG, kind: INT32, get: |_| 0.0, set: None },
+    Param { name: NAV_DLL_ACT, kind: INT32, get: |_| 0.0, set: None },
     field!("MPC_XY_VEL_MAX", max_h_speed_mps),
     field!("MPC_Z_VEL_MAX_UP", max_up_speed_mps),
     field!("MPC_Z_VEL_MAX_DN", max_down_speed_mps),
@@ -74,7 +78,7 @@ const PARAMS: &[Param] = &[
     field!("MPC_Z_VEL_P_ACC", z_vel_gain),
     field!("MPC_TILTMAX_AIR", max_tilt_deg),
     field!("MPC_LAND_SPEED", land_speed_mps),
-    field!("COM_OF_LOSS_T", offboard_loss_timeout_s),
+    field!(COM_OF_LOSS_T, offboard_loss_timeout_s),
     field!("COM_DISARM_PRFLT", disarm_preflight_s),
     field!("COM_DISARM_LAND", disarm_land_s),
 ];

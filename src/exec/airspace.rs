@@ -60,6 +60,16 @@ pub const ESCAPE_SPEED_MPS: f64 = 3.0;
 pub const RETRY_S: Seconds = 1.0;
 /// Trajectories are compared this often, s.
 pub const SAMPLE_S: Seconds = 0.05;
+/// The slowest a vehicle in PX4's Return or Land is taken to fly, m/s, to bound when one that
+/// went silent is down ([`Reservation::down_within_s`]), from PX4's defaults
+/// (src/modules/mc_pos_control/multicopter_*_params.yaml): 80 % of MPC_XY_CRUISE 5 (Return's
+/// speed), two thirds of MPC_Z_V_AUTO_UP 3, and MPC_LAND_SPEED 0.7 for the whole descent
+/// (PX4 descends faster above MPC_LAND_ALT1). A vehicle set slower is still on its way then.
+pub const SLOWEST_RETURN_MPS: f64 = 4.0;
+pub const SLOWEST_CLIMB_MPS: f64 = 2.0;
+pub const SLOWEST_DESCENT_MPS: f64 = 0.7;
+/// ... and what it may take on top: the turns between the phases, a landing's last metres.
+pub const DOWN_SLACK_S: Seconds = 30.0;
 
 /// Whether PX4's Return (`rtl`, `None`: not known) takes a vehicle home above every level of
 /// `layers`: from any of them it climbs first, where it stops, to more than the vertical
@@ -138,6 +148,20 @@ impl Reservation {
             FlightMode::AutoLand => Reservation::column(stop),
             _ => Reservation::hover(stop),
         }
+    }
+
+    /// How long a vehicle flying its sheets takes at most to be down, flying them at
+    /// [`SLOWEST_RETURN_MPS`], climbing their first at [`SLOWEST_CLIMB_MPS`] and descending from
+    /// the highest at [`SLOWEST_DESCENT_MPS`], plus [`DOWN_SLACK_S`]; `None` for a flight (it
+    /// hovers where it ends).
+    pub fn down_within_s(&self) -> Option<Seconds> {
+        let Reservation::Anywhere(sheets) = self else { return None };
+        let along: f64 = sheets.iter().map(|s| s.a.horizontal_distance(s.b)).sum();
+        let top = sheets.iter().map(|s| s.hi).fold(f64::NEG_INFINITY, f64::max);
+        let first = sheets.iter().next().expect("one sheet at least");
+        // A column reaches down to the ground: nothing to climb.
+        let climb = if first.lo.is_finite() { first.hi - first.lo } else { 0.0 };
+        Some(along / SLOWEST_RETURN_MPS + climb / SLOWEST_CLIMB_MPS + top.max(0.0) / SLOWEST_DESCENT_MPS + DOWN_SLACK_S)
     }
 
     /// Its flights, in order.
@@ -368,6 +392,9 @@ pub struct Airspace {
     returns: Vec<Option<ReturnAltitude>>,
     separation: Separation,
     reserved: Vec<Option<Reservation>>,
+    /// When each reservation lapses, if it does: a silent vehicle's, once it must be down
+    /// ([`Airspace::lapse_at`]).
+    lapses: Vec<Option<f64>>,
     holds: Holds,
 }
 
@@ -383,6 +410,7 @@ impl Airspace {
             returns: vec![None; vehicles],
             separation: SEPARATION,
             reserved: vec![None; vehicles],
+            lapses: vec![None; vehicles],
             holds: Holds::default(),
         }
     }
@@ -418,7 +446,7 @@ impl Airspace {
     /// already, or out of the executor's hands ([`Reservation::returning`]). Returns the
     /// vehicles whose reservations it conflicts with, for the caller to stop or warn about.
     pub fn impose(&mut self, vehicle: usize, reservation: Reservation, now_s: f64) -> Vec<usize> {
-        self.reserved[vehicle] = Some(reservation);
+        self.reserve(vehicle, Some(reservation));
         self.conflicts(vehicle, &reservation, now_s)
     }
 
@@ -495,7 +523,7 @@ impl Airspace {
                 .filter(|&u| u != vehicle && u != cause)
                 .all(|u| self.clear_of(vehicle, &mine, u, start));
             if clear_of_others && self.clear_of(vehicle, &Reservation::hover(to), cause, flight.arrive_s()) {
-                self.reserved[vehicle] = Some(mine);
+                self.reserve(vehicle, Some(mine));
                 return Some(flight);
             }
         }
@@ -504,7 +532,19 @@ impl Airspace {
 
     /// `vehicle` is out of the airspace (down).
     pub fn leave(&mut self, vehicle: usize) {
-        self.reserved[vehicle] = None;
+        self.reserve(vehicle, None);
+    }
+
+    /// `vehicle`'s reservation lapses at `at_s` (until another replaces it): from then on it
+    /// is in nobody's way. For a vehicle that went silent in PX4's Return or Land, once it must
+    /// be down ([`Reservation::down_within_s`]), as no telemetry will say it is.
+    pub fn lapse_at(&mut self, vehicle: usize, at_s: f64) {
+        self.lapses[vehicle] = Some(at_s);
+    }
+
+    fn reserve(&mut self, vehicle: usize, reservation: Option<Reservation>) {
+        self.reserved[vehicle] = reservation;
+        self.lapses[vehicle] = None;
     }
 
     /// Reserves the column below `vehicle`'s resting point for its descent, if that column is
@@ -517,7 +557,7 @@ impl Airspace {
         let column = Reservation::column(current.at(now_s));
         let clear = (0..self.reserved.len()).all(|u| u == vehicle || self.clear_of(vehicle, &column, u, now_s));
         if clear {
-            self.reserved[vehicle] = Some(column);
+            self.reserve(vehicle, Some(column));
         }
         clear
     }
@@ -596,7 +636,7 @@ impl Airspace {
                 // From its departure on: before, it rests where its reservation already did.
                 let from_s = carrot.depart_s();
                 if near.iter().all(|&u| self.clear_of(vehicle, &flight, u, from_s)) {
-                    self.reserved[vehicle] = Some(flight);
+                    self.reserve(vehicle, Some(flight));
                     if hold > 0.0 {
                         self.holds.count += 1;
                         self.holds.total_s += hold;
@@ -651,7 +691,7 @@ impl Airspace {
 
     fn clear_of(&self, vehicle: usize, mine: &Reservation, other: usize, from_s: f64) -> bool {
         debug_assert_ne!(vehicle, other);
-        if !self.boxes_meet(mine.extent(), other) {
+        if self.lapses[other].is_some_and(|t| from_s >= t) || !self.boxes_meet(mine.extent(), other) {
             return true;
         }
         let theirs = self.reserved[other].expect("its box met mine");
@@ -870,6 +910,34 @@ mod tests {
         air.hover(2, Enu::new(6.0, 5.0, 20.0), 0.0);
         assert_eq!(air.conflicts(0, &Reservation::braking(from, stop), 0.0), vec![1]);
         assert!(air.impose(0, Reservation::hover(stop), 0.0).is_empty(), "clear of the stop itself");
+    }
+
+    /// A Return from 100 m out at 20 m, climbing to 40 m: 100 m at 4 m/s, 20 m up at 2 m/s,
+    /// 40 m down at 0.7 m/s, and the slack; a Land only its descent.
+    #[test]
+    fn a_return_or_a_landing_is_down_within_its_flight_at_px4s_slowest() {
+        let from = Enu::new(0.0, 100.0, 20.0);
+        let back = Reservation::returning(from, from, Enu::ZERO, 40.0..=40.0);
+        let want = 100.0 / 4.0 + 20.0 / 2.0 + 40.0 / 0.7 + DOWN_SLACK_S;
+        assert!((back.down_within_s().unwrap() - want).abs() < 1e-9, "{:?}", back.down_within_s());
+        let land = Reservation::column(from);
+        assert!((land.down_within_s().unwrap() - (20.0 / 0.7 + DOWN_SLACK_S)).abs() < 1e-9);
+        assert_eq!(Reservation::hover(from).down_within_s(), None);
+    }
+
+    /// A reservation that lapses is in everyone's way until then and in nobody's after; one
+    /// made again lapses no more.
+    #[test]
+    fn a_lapsed_reservation_is_in_nobodys_way() {
+        let mut air = Airspace::new(2, &layers());
+        air.impose(0, Reservation::column(Enu::new(0.0, 0.0, 120.0)), 0.0);
+        air.lapse_at(0, 100.0);
+        air.hover(1, Enu::new(-20.0, 0.0, 15.0), 0.0);
+        let across = |air: &mut Airspace, now| air.clear(1, Enu::ground(20.0, 0.0), now, 8.0);
+        assert_eq!(across(&mut air.clone(), 50.0), None, "before it lapses");
+        assert!(across(&mut air.clone(), 100.0).is_some(), "once it has");
+        air.impose(0, Reservation::column(Enu::new(0.0, 0.0, 120.0)), 0.0);
+        assert_eq!(across(&mut air, 100.0), None, "made again");
     }
 
     proptest! {

@@ -52,7 +52,7 @@ use swarm_geo::Enu;
 use swarm_learned::onnx::{Model, Shapes};
 use swarm_learned::{Plan, PlanOptions, Planner};
 use swarm_mission::Mission;
-use swarm_px4::param::ReturnAltitude;
+use swarm_px4::param::{farther, LinkLoss, ReturnAltitude};
 use swarm_rules::greedy::Greedy;
 use swarm_rules::report::{Report, RunInfo};
 use swarm_rules::routes::{FollowPlan, FollowRoutes, Routes};
@@ -326,8 +326,10 @@ struct Loop<'m> {
     /// Per vehicle: whether the executor flies it.
     control: Vec<Control>,
     /// Per vehicle out of the mission and in PX4's or a pilot's hands: the mode its
-    /// reservation was made for ([`Loop::out_of_hands`]).
+    /// reservation was made for ([`Loop::out_of_hands`], [`Loop::silent`]).
     out_of_hands: Vec<Option<FlightMode>>,
+    /// Per vehicle, what PX4 does with it once its link is lost, read before take-off.
+    link_losses: Vec<LinkLoss>,
     /// The mission's state, in mission time, and its record.
     sim: LiveSim<'m>,
     /// Where budgeted planners re-plan.
@@ -438,6 +440,7 @@ pub async fn execute(
     };
     let returns = fleet.return_altitudes().await;
     warn_of_returns_through_the_fleet(&returns, &options.layers);
+    let link_losses = fleet.link_losses().await;
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.take_off(v)).collect();
     let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
     let control = Control::from_journal(sim.entries(), problem.agents);
@@ -450,6 +453,7 @@ pub async fn execute(
         airspace: Airspace::new(problem.agents, &options.layers).with_returns(returns),
         next_to_clear: 0,
         out_of_hands: vec![None; problem.agents],
+        link_losses,
         legs: vec![None; problem.agents],
         events: Vec::new(),
         control,
@@ -628,6 +632,8 @@ impl<'m> Loop<'m> {
                 if held {
                     // It holds where it stopped, not on the flight it was cleared for.
                     self.hover_where_it_is(v, s.position, now, "held");
+                } else if s.lost && !s.landed {
+                    self.silent(v, s, now);
                 }
                 self.events.extend(self.sim.lose(AgentId(v), now, why));
             }
@@ -1012,10 +1018,13 @@ impl<'m> Loop<'m> {
 
     /// Vehicle `v` is out of the mission, in PX4's or a pilot's hands: its reservation becomes
     /// where it will fly ([`Airspace::out_of_hands`]), made again when its mode changes and
-    /// given up once it is down, and the vehicles in the way stop ([`Loop::stop_for`]). A lost
-    /// (silent) one keeps its last reservation: where it is is not known.
+    /// given up once it is down, and the vehicles in the way stop ([`Loop::stop_for`]). One
+    /// that goes silent reserves where PX4 may fly it then ([`Loop::silent`]).
     fn out_of_hands(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
         if s.lost {
+            if !s.landed && self.out_of_hands[v] != Some(farther(s.mode, self.link_losses[v].mode)) {
+                self.silent(v, s, now);
+            }
             return;
         }
         if s.landed {
@@ -1034,6 +1043,33 @@ impl<'m> Loop<'m> {
             vehicle = v,
             "out of the mission in {}: the others keep clear of where it flies ({} in the way)",
             s.mode,
+            in_the_way.len()
+        );
+        self.stop_for(v, in_the_way, now);
+    }
+
+    /// Vehicle `v` went silent in the air (`s`: as last heard). Where it is is not known, only
+    /// where PX4 may fly it ([`LinkLoss`]): in OFFBOARD on along its last setpoint until its
+    /// offboard-loss failsafe fires, in another mode not; then braking, and on in the farther
+    /// of its mode and its link-loss failsafes' ([`farther`]). It reserves all of that
+    /// ([`Airspace::out_of_hands`]) until it is heard again or, in Return or Land, until it
+    /// must be down even at PX4's slowest ([`Airspace::lapse_at`]), in the landing too; the
+    /// vehicles in the way stop ([`Loop::stop_for`]).
+    fn silent(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
+        let loss = self.link_losses[v];
+        let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
+        let mode = farther(s.mode, loss.mode);
+        self.out_of_hands[v] = Some(mode);
+        let (from, stop, home) = (s.position, s.stopping_point_after(coast_s), self.home_of(v));
+        let in_the_way = self.airspace.out_of_hands(v, mode, from, stop, home, self.t0 + now);
+        let down_within_s = self.airspace.reservation(v).and_then(|r| r.down_within_s());
+        if let Some(d) = down_within_s {
+            self.airspace.lapse_at(v, self.t0 + now + d);
+        }
+        let until = down_within_s.map_or("it is heard again".into(), |d| format!("it is heard again or for {d:.0} s"));
+        tracing::warn!(
+            vehicle = v,
+            "silent in the air: the others keep clear of where PX4 may fly it in {mode}, until {until} ({} in the way)",
             in_the_way.len()
         );
         self.stop_for(v, in_the_way, now);
@@ -1093,6 +1129,7 @@ impl<'m> Loop<'m> {
     /// Vehicle `v`, back in the mission (`how`), hovers at `at` in the airspace. It is there
     /// already, so a conflict with another reservation is only warned about.
     fn hover_where_it_is(&mut self, v: usize, at: Enu, now: Seconds, how: &str) {
+        self.out_of_hands[v] = None;
         for u in self.airspace.hover(v, at, self.t0 + now) {
             tracing::warn!(vehicle = v, "{how} within the separation of vehicle {u}'s reservation");
         }

@@ -3,7 +3,8 @@
 //! Owns reading one parameter of every vehicle (PARAM_REQUEST_READ by name, retried; the
 //! answer is the PARAM_VALUE from that vehicle's autopilot with that `param_id`; INT32 values
 //! decoded as [`swarm_px4::param`] says), [`Fleet::not_holding_on_offboard_loss`],
-//! [`Fleet::return_altitudes`] (where PX4's Return will fly each vehicle home), and
+//! [`Fleet::return_altitudes`] (where PX4's Return will fly each vehicle home),
+//! [`Fleet::link_losses`] (where PX4 may fly each vehicle once its link is lost), and
 //! [`Fleet::check_speedup`]: mission time runs `--speedup` times faster than the wall clock, so
 //! flying at K ≠ 1 is only sound against vehicles simulated at K. The SITL stub reports its
 //! time acceleration as the read-only parameter `SIM_SPEEDUP` (PX4 SITL exposes its
@@ -14,7 +15,7 @@ use super::Fleet;
 use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA};
 use std::time::Duration;
 use swarm_px4::param::{com_obl_rc_act_name, int32_from_wire, ReturnAltitude, COM_OBL_RC_ACT, COM_OBL_RC_ACT_HOLD};
-use swarm_px4::param::{RTL_CONE_ANG, RTL_RETURN_ALT};
+use swarm_px4::param::{LinkLoss, COM_OF_LOSS_T, NAV_DLL_ACT, RTL_CONE_ANG, RTL_RETURN_ALT};
 use swarm_px4::sitl::SIM_SPEEDUP;
 use swarm_px4::{VehicleAddr, AUTOPILOT_COMPONENT_ID};
 use tokio::sync::broadcast::{self, error::RecvError};
@@ -90,13 +91,26 @@ impl Fleet {
     pub async fn return_altitudes(&self) -> Vec<Option<ReturnAltitude>> {
         let (alts, cones) =
             tokio::join!(self.read_param_everywhere(RTL_RETURN_ALT), self.read_param_everywhere(RTL_CONE_ANG));
-        let real =
-            |p: &PARAM_VALUE_DATA| (p.param_type == MavParamType::MAV_PARAM_TYPE_REAL32).then_some(p.param_value);
         (alts.iter().zip(&cones))
             .map(|(alt, cone)| {
-                let above_home_m = f64::from(alt.as_ref().and_then(real)?);
+                let above_home_m = alt.as_ref().and_then(real_value)?;
                 Some(ReturnAltitude { above_home_m, cone: cone.as_ref().and_then(int_value) != Some(0) })
             })
+            .collect()
+    }
+
+    /// What PX4 does with each vehicle whose link to the executor is lost in the air
+    /// ([`LinkLoss`]: from COM_OBL_RC_ACT, NAV_DLL_ACT and COM_OF_LOSS_T), in vehicle order.
+    pub async fn link_losses(&self) -> Vec<LinkLoss> {
+        let (offboard, link, timeouts) = tokio::join!(
+            self.read_param_everywhere(COM_OBL_RC_ACT),
+            self.read_param_everywhere(NAV_DLL_ACT),
+            self.read_param_everywhere(COM_OF_LOSS_T)
+        );
+        let int = |p: &Option<PARAM_VALUE_DATA>| p.as_ref().and_then(int_value);
+        let real = |p: &Option<PARAM_VALUE_DATA>| p.as_ref().and_then(real_value);
+        (0..self.vehicles())
+            .map(|v| LinkLoss::from_params(int(&offboard[v]), int(&link[v]), real(&timeouts[v])))
             .collect()
     }
 
@@ -199,6 +213,11 @@ impl std::fmt::Display for NotHolding {
             some_of(&each)
         )
     }
+}
+
+/// The number a REAL32 PARAM_VALUE carries.
+fn real_value(p: &PARAM_VALUE_DATA) -> Option<f64> {
+    (p.param_type == MavParamType::MAV_PARAM_TYPE_REAL32).then_some(f64::from(p.param_value))
 }
 
 /// The integer a PARAM_VALUE carries: an INT32's bytes, or a REAL32 holding a whole number.

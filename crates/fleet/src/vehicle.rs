@@ -49,8 +49,13 @@ impl VehicleStatus {
 
     /// Where it comes to rest if it brakes now at PX4's MPC_ACC_HOR ([`crate::carrot::ACCEL_MPS2`]).
     pub fn stopping_point(&self) -> Enu {
+        self.stopping_point_after(0.0)
+    }
+
+    /// Where it comes to rest if it flies on as it is for `coast_s` first, then brakes.
+    pub fn stopping_point_after(&self, coast_s: f64) -> Enu {
         let v = self.velocity.horizontal();
-        self.position + v * (v.norm() / (2.0 * crate::carrot::ACCEL_MPS2))
+        self.position + v * (coast_s + v.norm() / (2.0 * crate::carrot::ACCEL_MPS2))
     }
 }
 

@@ -400,6 +400,32 @@ async fn the_return_altitude_of_every_vehicle_is_read() {
     .await;
 }
 
+/// What PX4 does with a vehicle whose link is lost, read from each: the stub's default
+/// offboard-loss failsafe is Return; in Hold, with its NAV_DLL_ACT 0 (no GCS-link-loss
+/// failsafe), it hovers where it stops; its COM_OF_LOSS_T as set.
+#[tokio::test(start_paused = true)]
+async fn what_a_lost_link_does_to_every_vehicle_is_read() {
+    within(LOCKSTEP, 600.0, async {
+        trace();
+        let vehicle = VehicleParams { offboard_loss_timeout_s: 0.7, ..VehicleParams::default() };
+        for (action, mode) in
+            [(OffboardLossAction::Return, FlightMode::AutoRtl), (OffboardLossAction::Hold, FlightMode::AutoLoiter)]
+        {
+            let vehicle = VehicleParams { offboard_loss_action: action, ..vehicle.clone() };
+            let stub = SitlConfig { ports: PER_VEHICLE, vehicle, ..stub(2, LOCKSTEP) };
+            let sitl = start(stub.clone()).await.unwrap();
+            let fleet = Fleet::connect(fleet_config(&stub, endpoints_of(&sitl), 2, Pace::Lockstep)).await.unwrap();
+            let losses = fleet.link_losses().await;
+            assert!(
+                losses.iter().all(|l| l.mode == mode && (l.offboard_loss_s - 0.7).abs() < 1e-6),
+                "{action:?}: {losses:?}"
+            );
+            sitl.shutdown().await;
+        }
+    })
+    .await;
+}
+
 /// COM_OBL_RC_ACT read from each vehicle (an INT32 in its bytes): the stub's default is PX4's
 /// (0, Position mode, which falls back to Return without RC); with Hold nobody is named.
 #[tokio::test(start_paused = true)]

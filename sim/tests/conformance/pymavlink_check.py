@@ -118,6 +118,11 @@ def ground_checks(conn, sysid, east_m, speedup):
     conn.mav.param_request_read_send(sysid, 1, b"MIS_TAKEOFF_ALT", -1)
     pv = recv(conn, "PARAM_VALUE", 3)
     check(f"sysid {sysid}: ... and nothing set", pv is not None and abs(pv.param_value - 4.0) < 1e-6, pv)
+    # An INT32 travels as its bytes (mavlink_parameters.cpp): NAV_DLL_ACT 0 is PX4's Disabled.
+    conn.mav.param_request_read_send(sysid, 1, b"NAV_DLL_ACT", -1)
+    pv = recv(conn, "PARAM_VALUE", 3, lambda m: m.param_id == "NAV_DLL_ACT")
+    int_value = pv and struct.unpack("<i", struct.pack("<f", pv.param_value))[0]
+    check(f"sysid {sysid}: PARAM_VALUE NAV_DLL_ACT INT32 0", pv is not None and pv.param_type == mav.MAV_PARAM_TYPE_INT32 and int_value == 0, pv)
 
     check(f"sysid {sysid}: arm accepted", command(conn, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED)
     hb = recv(conn, "HEARTBEAT", 3, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
