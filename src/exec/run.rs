@@ -1053,8 +1053,8 @@ impl<'m> Loop<'m> {
     /// offboard-loss failsafe fires, in another mode not; then braking, and on in the farther
     /// of its mode and its link-loss failsafes' ([`farther`]). It reserves all of that
     /// ([`Airspace::out_of_hands`]) until it is heard again or, in Return or Land, until it
-    /// must be down even at PX4's slowest ([`Airspace::lapse_at`]), in the landing too; the
-    /// vehicles in the way stop ([`Loop::stop_for`]).
+    /// must be down ([`Reservation::down_within_s`], [`Airspace::lapse_at`]), in the landing
+    /// too; the vehicles in the way stop ([`Loop::stop_for`]).
     fn silent(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
         let loss = self.link_losses[v];
         let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
