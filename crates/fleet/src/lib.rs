@@ -36,7 +36,8 @@
 //! - `landing`: the flight home and the landing over it;
 //! - `failsafe`: RTL (or LAND, or a disarm) for one vehicle or all, until they are down;
 //! - `carrot`: the moving target a vehicle follows;
-//! - `param`: parameter reads and the SIM_SPEEDUP check;
+//! - `param`: parameter reads (what PX4 does on offboard and link loss, where its Return flies)
+//!   and the SIM_SPEEDUP check;
 //! - `setup_signing`: putting the key on the vehicles;
 //! - `config`: what the fleet connects to, and the checks of it;
 //! - `shared`: the state the handle, the tasks and the procedures share, and the waits on it;

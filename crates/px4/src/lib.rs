@@ -8,7 +8,8 @@
 //!   MAV_LANDED_STATE ([`LandedState`]);
 //! - [`ids`]: the autopilot's component id and the multi-vehicle numbering: the fleet's
 //!   vehicle index ↔ its network and system id ([`Layout`], [`VehicleAddr`]);
-//! - [`param`]: the PX4 parameters the executor reads, and how INT32 values travel;
+//! - [`param`]: the PX4 parameters the executor reads, what they mean (a Return's altitude, what a
+//!   lost link does), and how INT32 values travel;
 //! - [`sitl`]: PX4 SITL's port layout and its `SIM_SPEEDUP` parameter;
 //! - [`signing`]: the wire format: a MAVLink 2 frame encoded (signed with a key, or not), a
 //!   datagram decoded into frames that say whether their signature verified, the key and its
