@@ -112,12 +112,37 @@ fn a_vehicle_lost_mid_mission_releases_its_work() {
 /// 30 m. The stub's offboard-loss failsafe (PX4's default, Return) climbs it to its return
 /// altitude, 30 m, and flies it home, through vehicle 2's place. Silent, it reserves where
 /// its link-loss parameters let PX4 fly it, and vehicle 2 moves out of the way (with its last
-/// reservation kept instead, they came within 1.0 m).
+/// reservation kept instead, they came within 1.0 m). Vehicle 7, silent at 300 s at 37.5 m,
+/// above its return altitude, sets off home at its level 1 s later (COM_OF_LOSS_T), past its
+/// partner 3 m aside, a second before it counts as lost (`--lost-after-s` 2 s): quiet after
+/// 0.5 s, it has the partner move aside already (acting only once it was lost, they came
+/// within 1.70 m).
 #[test]
 fn a_silent_vehicle_is_kept_clear_of_wherever_px4_may_fly_it() {
-    let (report, record) = fly(&site_a(), Planner::Greedy, vec![Fault::Silent { vehicle: 1, at_s: 250.0 }]);
+    for (vehicle, at_s) in [(1, 250.0), (7, 300.0)] {
+        let (report, record) = fly(&site_a(), Planner::Greedy, vec![Fault::Silent { vehicle, at_s }]);
+        assert!(report.executed.success, "{vehicle}@{at_s}: {:?}", report.executed.failure);
+        assert_eq!(report.lost_vehicles, vec![vehicle]);
+        assert!(report.holds.in_the_way > 0, "{vehicle}@{at_s}: {:?}", report.holds);
+        all_landed_and_disarmed(&record, &[]);
+        let closest = record.closest_approach.unwrap();
+        assert!(closest.distance_m >= 2.0, "{vehicle}@{at_s}: {closest:?}");
+    }
+}
+
+/// Vehicle 7's link drops out for 0.8 s at 300 s, for less than PX4's COM_OF_LOSS_T (1 s)
+/// and the executor's `--lost-after-s` (2 s). Quiet, it has its partner move out of the way
+/// PX4 would have flown it home; heard again, it is still in the mission: nothing is lost,
+/// interrupted or re-staffed.
+#[test]
+fn a_vehicle_quiet_for_a_moment_stays_in_the_mission() {
+    let dropout = Fault::Dropout { vehicle: 7, at_s: 300.0, for_s: 0.8 };
+    let (report, record) = fly(&site_a(), Planner::Greedy, vec![dropout]);
     assert!(report.executed.success, "{:?}", report.executed.failure);
-    assert_eq!(report.lost_vehicles, vec![1]);
+    assert_eq!((report.lost_vehicles.as_slice(), report.landed_early.as_slice()), (&[][..], &[][..]));
+    let lost_or_interrupted =
+        report.timeline.iter().filter(|e| e.event.starts_with("lost") || e.event == "interrupted");
+    assert_eq!(lost_or_interrupted.count(), 0);
     assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
     all_landed_and_disarmed(&record, &[]);
     let closest = record.closest_approach.unwrap();

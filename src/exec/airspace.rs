@@ -7,7 +7,10 @@
 //! flight is cleared only if, at every moment from its departure on, it keeps the separation
 //! from every other vehicle's reservation. So the reservations stay conflict-free among
 //! themselves as flights come and go: a hovering vehicle is never in anyone's way, a flight
-//! that would be waits (a hold) or flies at another altitude instead.
+//! that would be waits (a hold) or flies at another altitude instead. A vehicle gone quiet
+//! (unheard for a moment) may also be wherever PX4 may fly it without its link, its
+//! contingency ([`Airspace::contingency`]), and flights keep clear of that too until it is
+//! heard again.
 //!
 //! The altitudes are the [`Layers`] under the ceiling, shared by the whole fleet. Each flight
 //! keeps the simulator's travel time (horizontal distance / fleet speed) and may change level
@@ -32,7 +35,7 @@
 //! can close in that time), so far-apart pairs cost a few steps.
 use super::safety::Layers;
 use std::ops::RangeInclusive;
-use swarm_fleet::{Carrot, FlightMode, Motion};
+use swarm_fleet::{Carrot, FlightMode, Motion, StoppingPoint};
 use swarm_geo::Enu;
 use swarm_px4::param::ReturnAltitude;
 use swarm_rules::Seconds;
@@ -70,6 +73,9 @@ pub const SLOWEST_CLIMB_MPS: f64 = 2.0;
 pub const SLOWEST_DESCENT_MPS: f64 = 0.7;
 /// ... and what it may take on top: the turns between the phases, a landing's last metres.
 pub const DOWN_SLACK_S: Seconds = 30.0;
+/// What a Return's climb where it stopped may take beyond [`SLOWEST_CLIMB_MPS`]: the turn
+/// into it. Climbed, it is on its way home ([`Reservation::returning`]).
+pub const CLIMB_SLACK_S: Seconds = 10.0;
 
 /// Whether PX4's Return (`rtl`, `None`: not known) takes a vehicle home above every level of
 /// `layers`: from any of them it climbs first, where it stops, to more than the vertical
@@ -118,20 +124,23 @@ impl Reservation {
     /// hovers there, and flights depart from there.
     pub fn braking(from: Enu, stop: Enu) -> Reservation {
         let (lo, hi) = (from.up().min(stop.up()), from.up().max(stop.up()));
-        Reservation::Anywhere(Sheets::one(Sheet { a: from, b: stop, lo, hi }))
+        Reservation::Anywhere(Sheets::one(Sheet { a: from, b: stop, lo, hi, until: f64::INFINITY }))
     }
 
     /// A vehicle in PX4's Return mode (RTL), seen at `from` and braking to a stop at `stop`,
     /// its home at `home`, returning at an altitude in `way` ([`ReturnAltitude::range`]). PX4
     /// climbs where it stopped to its return altitude, flies straight home at it, descends
     /// there and lands (`RTL::computeReturnAltitude` and the direct return's phases,
-    /// PX4-Autopilot src/modules/navigator/rtl.cpp and rtl_direct.cpp).
-    pub fn returning(from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
-        let (lo, hi) = (from.up().min(stop.up()), way.end().max(from.up()).max(stop.up()));
+    /// PX4-Autopilot src/modules/navigator/rtl.cpp and rtl_direct.cpp). Its way to the stop
+    /// and the climb there are its own until it has climbed at [`SLOWEST_CLIMB_MPS`], plus
+    /// [`CLIMB_SLACK_S`]; the way home and the column over home for good.
+    pub fn returning(from: Enu, stop: StoppingPoint, home: Enu, way: RangeInclusive<f64>) -> Reservation {
+        let (lo, hi) = (from.up().min(stop.at.up()), way.end().max(from.up()).max(stop.at.up()));
+        let climbed_s = stop.by_s + (hi - stop.at.up()) / SLOWEST_CLIMB_MPS + CLIMB_SLACK_S;
         Reservation::Anywhere(Sheets {
             all: [
-                Sheet { a: from, b: stop, lo, hi },
-                Sheet { a: stop, b: home, lo: *way.start(), hi: *way.end() },
+                Sheet { a: from, b: stop.at, lo, hi, until: climbed_s },
+                Sheet { a: stop.at, b: home, lo: *way.start(), hi: *way.end(), until: f64::INFINITY },
                 Sheet::column(home.with_up(hi)),
             ],
             len: 3,
@@ -142,11 +151,17 @@ impl Reservation {
     /// fly in `mode`: home by PX4's Return at an altitude in `way` ([`Reservation::returning`]),
     /// down where it stops in Land, hovering there otherwise (Hold, or a pilot's mode: the
     /// pilot keeps it clear from there).
-    fn out_of_hands(mode: FlightMode, from: Enu, stop: Enu, home: Enu, way: RangeInclusive<f64>) -> Reservation {
+    fn out_of_hands(
+        mode: FlightMode,
+        from: Enu,
+        stop: StoppingPoint,
+        home: Enu,
+        way: RangeInclusive<f64>,
+    ) -> Reservation {
         match mode {
             FlightMode::AutoRtl => Reservation::returning(from, stop, home, way),
-            FlightMode::AutoLand => Reservation::column(stop),
-            _ => Reservation::hover(stop),
+            FlightMode::AutoLand => Reservation::column(stop.at),
+            _ => Reservation::hover(stop.at),
         }
     }
 
@@ -173,11 +188,11 @@ impl Reservation {
         now.into_iter().chain(next)
     }
 
-    /// Where it may be while its flights put it at `at`: a point, or its sheets.
-    fn sheets(&self, at: Enu) -> Sheets {
+    /// Where it may be at `t`, while its flights put it at `at`: a point, or its sheets then.
+    fn sheets(&self, at: Enu, t: f64) -> Sheets {
         match self {
             Reservation::Flight { .. } => Sheets::one(Sheet::point(at)),
-            Reservation::Anywhere(sheets) => *sheets,
+            Reservation::Anywhere(sheets) => sheets.at(t),
         }
     }
 
@@ -234,23 +249,24 @@ impl Reservation {
 }
 
 /// Everything above a horizontal segment from `a` to `b` (their heights aside) between the
-/// heights `lo` and `hi`: a point (one point, its height), a column (down to the ground) or
-/// where a returning vehicle may be.
+/// heights `lo` and `hi`, until the fleet time `until`: a point (one point, its height), a
+/// column (down to the ground) or where a returning vehicle may be.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sheet {
     a: Enu,
     b: Enu,
     lo: f64,
     hi: f64,
+    until: f64,
 }
 
 impl Sheet {
     fn point(p: Enu) -> Sheet {
-        Sheet { a: p, b: p, lo: p.up(), hi: p.up() }
+        Sheet { a: p, b: p, lo: p.up(), hi: p.up(), until: f64::INFINITY }
     }
 
     fn column(top: Enu) -> Sheet {
-        Sheet { a: top, b: top, lo: f64::NEG_INFINITY, hi: top.up() }
+        Sheet { a: top, b: top, lo: f64::NEG_INFINITY, hi: top.up(), until: f64::INFINITY }
     }
 
     /// By how much the two exceed the separation, horizontally and vertically (negative:
@@ -288,6 +304,17 @@ impl Sheets {
     fn iter(&self) -> std::slice::Iter<'_, Sheet> {
         self.all[..self.len].iter()
     }
+
+    /// Those that are there at `t` (none once all have lapsed).
+    fn at(&self, t: f64) -> Sheets {
+        let mut there = *self;
+        there.len = 0;
+        for s in self.iter().filter(|s| t < s.until) {
+            there.all[there.len] = *s;
+            there.len += 1;
+        }
+        there
+    }
 }
 
 /// The horizontal distance between the segments a–b and c–d (either may be a point).
@@ -314,7 +341,7 @@ fn segment_distance(a: Enu, b: Enu, c: Enu, d: Enu) -> f64 {
 
 /// The horizontal distance from `p` to the segment a–b (not a point).
 fn point_to_segment(p: Enu, a: Enu, b: Enu) -> f64 {
-    p.horizontal_distance(Sheet { a, b, lo: 0.0, hi: 0.0 }.nearest(p))
+    p.horizontal_distance(Sheet { a, b, lo: 0.0, hi: 0.0, until: f64::INFINITY }.nearest(p))
 }
 
 /// An axis-aligned box.
@@ -338,10 +365,17 @@ impl Box3 {
     }
 }
 
-/// The gaps (as [`Sheet::gaps`]) between each sheet of `a` with its flights at `p` and each
-/// of `b` at `q`.
-fn gaps_between(a: &Reservation, p: Enu, b: &Reservation, q: Enu, sep: Separation) -> impl Iterator<Item = (f64, f64)> {
-    let (mine, theirs) = (a.sheets(p), b.sheets(q));
+/// The gaps (as [`Sheet::gaps`]) at `t` between each sheet of `a` with its flights at `p` and
+/// each of `b` at `q`.
+fn gaps_between(
+    a: &Reservation,
+    p: Enu,
+    b: &Reservation,
+    q: Enu,
+    t: f64,
+    sep: Separation,
+) -> impl Iterator<Item = (f64, f64)> {
+    let (mine, theirs) = (a.sheets(p, t), b.sheets(q, t));
     (0..mine.len).flat_map(move |i| (0..theirs.len).map(move |j| mine.all[i].gaps(&theirs.all[j], sep)))
 }
 
@@ -392,9 +426,8 @@ pub struct Airspace {
     returns: Vec<Option<ReturnAltitude>>,
     separation: Separation,
     reserved: Vec<Option<Reservation>>,
-    /// When each reservation lapses, if it does: a silent vehicle's, once it must be down
-    /// ([`Airspace::lapse_at`]).
-    lapses: Vec<Option<f64>>,
+    /// Where each vehicle may be besides its reservation ([`Airspace::contingency`]).
+    contingencies: Vec<Option<Reservation>>,
     holds: Holds,
 }
 
@@ -410,7 +443,7 @@ impl Airspace {
             returns: vec![None; vehicles],
             separation: SEPARATION,
             reserved: vec![None; vehicles],
-            lapses: vec![None; vehicles],
+            contingencies: vec![None; vehicles],
             holds: Holds::default(),
         }
     }
@@ -456,28 +489,58 @@ impl Airspace {
         (0..self.reserved.len()).filter(|&u| u != vehicle && !self.clear_of(vehicle, reservation, u, now_s)).collect()
     }
 
-    /// `vehicle` is out of the executor's hands in `mode`: airborne, heard, not in OFFBOARD,
-    /// seen at `from` and braking to `stop` ([`swarm_fleet::VehicleStatus::stopping_point`]),
-    /// its home at `home`. It reserves where PX4 or its pilot will fly it from `now_s` on
-    /// ([`Reservation::out_of_hands`]; a Return at the altitude its parameters give, else
-    /// anywhere between where it is and the ceiling) and returns the vehicles in the way, as
-    /// [`Airspace::impose`].
+    /// Where `vehicle` flies out of the executor's hands in `mode`, seen at `from` and
+    /// braking to `stop` ([`swarm_fleet::VehicleStatus::stop_after`]), its home at `home`:
+    /// where PX4 or its pilot flies it ([`Reservation::out_of_hands`]; a Return at the altitude
+    /// its parameters give, else anywhere between where it is and the ceiling).
+    pub fn px4s_way(&self, vehicle: usize, mode: FlightMode, from: Enu, stop: StoppingPoint, home: Enu) -> Reservation {
+        let way = match self.returns[vehicle] {
+            Some(rtl) => rtl.range(from.up(), home.up()),
+            None => from.up()..=self.ceiling.max(from.up()),
+        };
+        Reservation::out_of_hands(mode, from, stop, home, way)
+    }
+
+    /// `vehicle` is out of the executor's hands in `mode` (airborne, not in OFFBOARD, or
+    /// silent), as [`Airspace::px4s_way`]: it reserves that way from `now_s` on and returns
+    /// the vehicles in it, as [`Airspace::impose`].
     pub fn out_of_hands(
         &mut self,
         vehicle: usize,
         mode: FlightMode,
         from: Enu,
-        stop: Enu,
+        stop: StoppingPoint,
         home: Enu,
         now_s: f64,
     ) -> Vec<usize> {
-        let way = match self.returns[vehicle] {
-            Some(rtl) => rtl.range(from.up(), home.up()),
-            None => from.up()..=self.ceiling.max(from.up()),
-        };
-        let in_the_way = self.impose(vehicle, Reservation::out_of_hands(mode, from, stop, home, way), now_s);
+        let way = self.px4s_way(vehicle, mode, from, stop, home);
+        let in_the_way = self.impose(vehicle, way, now_s);
         self.holds.in_the_way += in_the_way.len();
         in_the_way
+    }
+
+    /// Where `vehicle` may be besides its reservation, from `now_s` on: `Some(way)` for a
+    /// vehicle gone quiet ([`swarm_fleet::VehicleStatus::quiet`]), where PX4 may fly it should
+    /// its link be lost ([`Airspace::px4s_way`]), until it is heard again or lost (`None`). Its
+    /// reservation stays as it is (it may still be flying it); flights are cleared clear of
+    /// both. Returns the vehicles in the way of `way`, as [`Airspace::out_of_hands`].
+    pub fn contingency(&mut self, vehicle: usize, way: Option<Reservation>, now_s: f64) -> Vec<usize> {
+        self.contingencies[vehicle] = way;
+        let Some(way) = way else { return Vec::new() };
+        let in_the_way = self.conflicts(vehicle, &way, now_s);
+        self.holds.in_the_way += in_the_way.len();
+        in_the_way
+    }
+
+    /// Whether `vehicle` has a contingency ([`Airspace::contingency`]).
+    pub fn has_contingency(&self, vehicle: usize) -> bool {
+        self.contingencies[vehicle].is_some()
+    }
+
+    /// The same airspace without the contingencies: for the landing, which does not watch for
+    /// quiet vehicles.
+    pub fn without_contingencies(self) -> Airspace {
+        Airspace { contingencies: vec![None; self.reserved.len()], ..self }
     }
 
     /// Whether `vehicle`'s reservation comes within the separation of `other`'s from `now_s` on.
@@ -489,16 +552,20 @@ impl Airspace {
     /// vehicle's way, imposed on it), [`ESCAPE_MARGIN_M`] beyond the horizontal separation,
     /// at [`ESCAPE_SPEED_MPS`], departing at `now_s`; reserved and returned if it keeps the
     /// separation from everyone else and ends clear of `cause` (on the way out it is inside by
-    /// definition). `None`: no side is clear, or it is not in the way.
+    /// definition), beside every sheet of `cause`'s if a side is. `None`: no side is clear, or
+    /// it is not in the way.
     pub fn escape(&mut self, vehicle: usize, cause: usize, now_s: f64) -> Option<Carrot> {
         let (from, start) = self.resting(vehicle, now_s)?;
-        let theirs = self.reserved[cause]?;
         let sep = self.separation;
-        let here = Sheet::point(from);
+        let theirs: Vec<Sheet> = (self.claims(cause))
+            .flat_map(|r| {
+                let sheets = r.sheets(r.rest(), now_s);
+                sheets.all.into_iter().take(sheets.len)
+            })
+            .collect();
         // The sheet it is in, nearest horizontally: the way out is straight away from it.
-        let (_, sheet) = theirs
-            .sheets(theirs.rest())
-            .iter()
+        let here = Sheet::point(from);
+        let (_, sheet) = (theirs.iter())
             .map(|s| (here.gaps(s, sep), *s))
             .filter(|((h, v), _)| *h < 0.0 && *v < 0.0)
             .min_by(|((a, _), _), ((b, _), _)| a.total_cmp(b))?;
@@ -516,7 +583,12 @@ impl Airspace {
             };
             nearest.with_up(from.up()) + dir * (sep.horizontal_m + ESCAPE_MARGIN_M)
         };
-        for to in [sideways(1.0), sideways(-1.0)] {
+        // Beside every sheet, not only clear of them: one left under another sheet (the way
+        // home over it) could neither climb through it nor fly on past the first.
+        let beside = |to: Enu| theirs.iter().all(|s| Sheet::point(to).gaps(s, sep).0 >= 0.0);
+        let sides = [sideways(1.0), sideways(-1.0)];
+        let (besides, others): (Vec<Enu>, Vec<Enu>) = sides.into_iter().partition(|&to| beside(to));
+        for to in besides.into_iter().chain(others) {
             let flight = Carrot::timed(from, to, start, from.horizontal_distance(to) / ESCAPE_SPEED_MPS);
             let mine = Reservation::Flight { now: flight, next: None };
             let clear_of_others = (0..self.reserved.len())
@@ -533,18 +605,22 @@ impl Airspace {
     /// `vehicle` is out of the airspace (down).
     pub fn leave(&mut self, vehicle: usize) {
         self.reserve(vehicle, None);
+        self.contingencies[vehicle] = None;
     }
 
     /// `vehicle`'s reservation lapses at `at_s` (until another replaces it): from then on it
     /// is in nobody's way. For a vehicle that went silent in PX4's Return or Land, once it must
     /// be down ([`Reservation::down_within_s`]), as no telemetry will say it is.
     pub fn lapse_at(&mut self, vehicle: usize, at_s: f64) {
-        self.lapses[vehicle] = Some(at_s);
+        if let Some(Reservation::Anywhere(sheets)) = &mut self.reserved[vehicle] {
+            for s in &mut sheets.all[..sheets.len] {
+                s.until = s.until.min(at_s);
+            }
+        }
     }
 
     fn reserve(&mut self, vehicle: usize, reservation: Option<Reservation>) {
         self.reserved[vehicle] = reservation;
-        self.lapses[vehicle] = None;
     }
 
     /// Reserves the column below `vehicle`'s resting point for its descent, if that column is
@@ -682,44 +758,50 @@ impl Airspace {
         (levels.into_iter().map(|(_, up)| up).collect(), band)
     }
 
-    /// Whether `mine` (`vehicle`'s, from `from_s` on) keeps the separation from `other`'s
-    /// reservation at every moment.
-    /// Whether `other`'s reservation reaches within the separation of `mine`.
-    fn boxes_meet(&self, mine: Box3, other: usize) -> bool {
-        self.reserved[other].is_some_and(|theirs| mine.within(theirs.extent(), self.separation))
+    /// Where `other` may be: its reservation and its contingency.
+    fn claims(&self, other: usize) -> impl Iterator<Item = &Reservation> {
+        self.reserved[other].iter().chain(&self.contingencies[other])
     }
 
+    /// Whether anything `other` may be in reaches within the separation of `mine`.
+    fn boxes_meet(&self, mine: Box3, other: usize) -> bool {
+        self.claims(other).any(|theirs| mine.within(theirs.extent(), self.separation))
+    }
+
+    /// Whether `mine` (`vehicle`'s, from `from_s` on) keeps the separation from wherever
+    /// `other` may be at every moment.
     fn clear_of(&self, vehicle: usize, mine: &Reservation, other: usize, from_s: f64) -> bool {
         debug_assert_ne!(vehicle, other);
-        if self.lapses[other].is_some_and(|t| from_s >= t) || !self.boxes_meet(mine.extent(), other) {
-            return true;
-        }
-        let theirs = self.reserved[other].expect("its box met mine");
-        let sep = self.separation;
-        // Once both rest, nothing changes any more.
-        let rest = mine.rests_from().max(theirs.rests_from()).max(from_s);
-        if gaps_between(mine, mine.at(rest), &theirs, theirs.at(rest), sep).any(|(h, v)| h < 0.0 && v < 0.0) {
+        let (sep, extent) = (self.separation, mine.extent());
+        self.claims(other).all(|theirs| !extent.within(theirs.extent(), sep) || separated(mine, theirs, from_s, sep))
+    }
+}
+
+/// Whether `mine` and `theirs` keep the separation `sep` at every moment from `from_s` on.
+fn separated(mine: &Reservation, theirs: &Reservation, from_s: f64, sep: Separation) -> bool {
+    // Once both rest, nothing changes any more.
+    let rest = mine.rests_from().max(theirs.rests_from()).max(from_s);
+    if gaps_between(mine, mine.at(rest), theirs, theirs.at(rest), rest, sep).any(|(h, v)| h < 0.0 && v < 0.0) {
+        return false;
+    }
+    // Before: from each moment, step as far as neither can close the larger gap (at their
+    // speeds then, their accelerations and top speeds), and at least half a sample.
+    let (((mh, mv), (mah, mav)), ((th, tv), (tah, tav))) = (mine.limits(), theirs.limits());
+    let min_step = SAMPLE_S / 2.0;
+    let mut t = from_s;
+    while t < rest {
+        let (a, b) = (mine.motion(t), theirs.motion(t));
+        let speed_h = a.velocity.horizontal_norm() + b.velocity.horizontal_norm();
+        let speed_v = a.velocity.up().abs() + b.velocity.up().abs();
+        let step = gaps_between(mine, a.position, theirs, b.position, t, sep)
+            .map(|(h, v)| open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv)))
+            .fold(f64::INFINITY, f64::min);
+        if step < min_step {
             return false;
         }
-        // Before: from each moment, step as far as neither can close the larger gap (at their
-        // speeds then, their accelerations and top speeds), and at least half a sample.
-        let (((mh, mv), (mah, mav)), ((th, tv), (tah, tav))) = (mine.limits(), theirs.limits());
-        let min_step = SAMPLE_S / 2.0;
-        let mut t = from_s;
-        while t < rest {
-            let (a, b) = (mine.motion(t), theirs.motion(t));
-            let speed_h = a.velocity.horizontal_norm() + b.velocity.horizontal_norm();
-            let speed_v = a.velocity.up().abs() + b.velocity.up().abs();
-            let step = gaps_between(mine, a.position, &theirs, b.position, sep)
-                .map(|(h, v)| open_for(h, speed_h, mah + tah, mh + th).max(open_for(v, speed_v, mav + tav, mv + tv)))
-                .fold(f64::INFINITY, f64::min);
-            if step < min_step {
-                return false;
-            }
-            t += step;
-        }
-        true
+        t += step;
     }
+    true
 }
 
 #[cfg(test)]
@@ -730,6 +812,10 @@ mod tests {
 
     fn layers() -> Layers {
         Layers { base: 15.0, spacing: 2.5, ceiling: DEFAULT_CEILING_M }
+    }
+
+    fn stopped(at: Enu, by_s: f64) -> StoppingPoint {
+        StoppingPoint { at, by_s }
     }
 
     /// The least separated pair of reservations from `from` until every one rests, in units
@@ -843,7 +929,7 @@ mod tests {
     fn a_returning_vehicle_keeps_its_way_home_and_the_column_over_it() {
         let from = Enu::new(0.0, 100.0, 25.0);
         let back = |air: &Airspace| {
-            Reservation::returning(from, from + Enu::new(0.0, 4.0, 0.0), Enu::ZERO, 25.0..=air.ceiling)
+            Reservation::returning(from, stopped(from + Enu::new(0.0, 4.0, 0.0), 0.0), Enu::ZERO, 25.0..=air.ceiling)
         };
         let mut air = Airspace::new(4, &layers());
         air.hover(1, Enu::new(1.0, 50.0, 30.0), 0.0);
@@ -880,7 +966,8 @@ mod tests {
     #[test]
     fn a_known_return_altitude_narrows_the_way_home_to_it() {
         let from = Enu::new(0.0, 100.0, 20.0);
-        let back = |air: &mut Airspace| air.out_of_hands(0, FlightMode::AutoRtl, from, from, Enu::ZERO, 0.0);
+        let back =
+            |air: &mut Airspace| air.out_of_hands(0, FlightMode::AutoRtl, from, stopped(from, 0.0), Enu::ZERO, 0.0);
         let setup = |returns| {
             let mut air = Airspace::new(3, &layers()).with_returns(returns);
             air.hover(1, Enu::new(1.0, 50.0, 25.0), 0.0);
@@ -917,12 +1004,32 @@ mod tests {
     #[test]
     fn a_return_or_a_landing_is_down_within_its_flight_at_px4s_slowest() {
         let from = Enu::new(0.0, 100.0, 20.0);
-        let back = Reservation::returning(from, from, Enu::ZERO, 40.0..=40.0);
+        let back = Reservation::returning(from, stopped(from, 0.0), Enu::ZERO, 40.0..=40.0);
         let want = 100.0 / 4.0 + 20.0 / 2.0 + 40.0 / 0.7 + DOWN_SLACK_S;
         assert!((back.down_within_s().unwrap() - want).abs() < 1e-9, "{:?}", back.down_within_s());
         let land = Reservation::column(from);
         assert!((land.down_within_s().unwrap() - (20.0 / 0.7 + DOWN_SLACK_S)).abs() < 1e-9);
         assert_eq!(Reservation::hover(from).down_within_s(), None);
+    }
+
+    /// Vehicle 0 returns from 15 m, braking 10 m east to a stop by 2 s, home 100 m north of
+    /// the stop at 15 to 30 m (a cone), under a 25 m ceiling: its way to the stop and the climb
+    /// there keep vehicle 1 from crossing them until it has climbed at PX4's slowest (15 m at
+    /// 2 m/s, and the slack); the way home keeps vehicle 2 from crossing it for good.
+    #[test]
+    fn a_return_climbed_out_where_it_stopped_is_on_its_way_home() {
+        let low = Layers { base: 15.0, spacing: 2.5, ceiling: 25.0 };
+        let mut air = Airspace::new(3, &low);
+        let (from, stop) = (Enu::new(0.0, 0.0, 15.0), stopped(Enu::new(10.0, 0.0, 15.0), 2.0));
+        air.impose(0, Reservation::returning(from, stop, Enu::new(10.0, 100.0, 0.0), 15.0..=30.0), 0.0);
+        air.hover(1, Enu::new(5.0, -20.0, 20.0), 0.0);
+        air.hover(2, Enu::new(-10.0, 50.0, 20.0), 0.0);
+        let climbed_s = 2.0 + 15.0 / SLOWEST_CLIMB_MPS + CLIMB_SLACK_S;
+        let across_the_climb = |air: &mut Airspace, now| air.clear(1, Enu::ground(5.0, 20.0), now, 8.0).unwrap();
+        let held = across_the_climb(&mut air.clone(), climbed_s - 9.0);
+        assert!(held.depart_s() + 4.0 >= climbed_s, "held until it has climbed: {held:?}");
+        assert_eq!(across_the_climb(&mut air.clone(), climbed_s).depart_s(), climbed_s, "climbed: on its way home");
+        assert_eq!(air.clear(2, Enu::ground(30.0, 50.0), climbed_s, 8.0), None, "the way home is its own");
     }
 
     /// A reservation that lapses is in everyone's way until then and in nobody's after; one
@@ -938,6 +1045,34 @@ mod tests {
         assert!(across(&mut air.clone(), 100.0).is_some(), "once it has");
         air.impose(0, Reservation::column(Enu::new(0.0, 0.0, 120.0)), 0.0);
         assert_eq!(across(&mut air, 100.0), None, "made again");
+    }
+
+    /// Vehicle 0, quiet on its flight east at 20 m (the only level), may be returning home to
+    /// the origin: its contingency is in the way of vehicle 1 hovering halfway home (and nobody
+    /// else), it refuses flights across that way, and 1 can escape it. Its flight stays
+    /// reserved throughout; heard again, the way home is free.
+    #[test]
+    fn a_quiet_vehicles_contingency_is_kept_clear_of_besides_its_flight() {
+        let one_level = Layers { base: 20.0, spacing: 2.5, ceiling: 20.0 };
+        let mut air = Airspace::new(3, &one_level);
+        air.hover(0, Enu::new(0.0, 100.0, 20.0), 0.0);
+        let east = air.clear(0, Enu::ground(100.0, 100.0), 0.0, 20.0).unwrap();
+        let flight = air.reservation(0);
+        let from = east.at(5.0).position;
+        air.hover(1, (from * 0.5).with_up(20.0), 5.0);
+        air.hover(2, Enu::new(-20.0, 20.0, 20.0), 5.0);
+        let home = air.px4s_way(0, FlightMode::AutoRtl, from, stopped(from, 5.0), Enu::ZERO);
+        assert_eq!(air.contingency(0, Some(home), 5.0), vec![1], "1 hovers on the way home");
+        assert!(air.has_contingency(0));
+        assert_eq!((air.reservation(0), air.holds().in_the_way), (flight, 1));
+        let across_home = |air: &mut Airspace| air.clear(2, Enu::ground(20.0, 20.0), 5.0, 8.0);
+        assert_eq!(across_home(&mut air.clone()), None, "across the way home");
+        let escape = air.clone().escape(1, 0, 5.0).expect("a side of the way home is clear");
+        assert!(air.clear_of(1, &Reservation::hover(escape.end()), 0, escape.arrive_s()));
+        air.contingency(0, None, 5.0);
+        assert!(!air.has_contingency(0));
+        assert_eq!(air.reservation(0), flight);
+        assert!(across_home(&mut air).is_some(), "heard again");
     }
 
     proptest! {

@@ -155,7 +155,7 @@ impl Landing {
             _ => (FlightMode::AutoLand, s.position),
         };
         let now = fleet.clock().now_s();
-        for u in self.state().airspace.out_of_hands(v, mode, s.position, s.stopping_point(), home, now) {
+        for u in self.state().airspace.out_of_hands(v, mode, s.position, s.stop_after(0.0), home, now) {
             tracing::warn!(vehicle = u, "within the separation of vehicle {v}'s way down in {mode}");
         }
     }

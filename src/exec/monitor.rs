@@ -199,6 +199,7 @@ mod tests {
             landed,
             battery_pct: None,
             last_heard_s: 0.0,
+            quiet: false,
             lost: false,
             starved: false,
             home: None,

@@ -5,7 +5,8 @@
 //! thread replicates and the journal records): the same rules as planning, driven by the
 //! world. Every tick (mission time) the loop
 //! 1. reads telemetry: a travelling vehicle within the arrival radius of its slot and slower
-//!    than the threshold has *arrived* ([`Sim::arrived`]); a silent one is *lost* ([`Sim::lose`]);
+//!    than the threshold has *arrived* ([`Sim::arrived`]); a silent one is *lost* ([`Sim::lose`]),
+//!    and one quiet for a moment already has the others keep clear of where PX4 may fly it;
 //! 2. moves the simulator's clock ([`Sim::advance`]): task ends and abandonments fire;
 //! 3. lets every free vehicle decide, in the simulator's order, with the chosen policy on the
 //!    live state (a budgeted planner first re-plans from that state on the planner thread);
@@ -47,7 +48,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-use swarm_fleet::{Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
+use swarm_fleet::{Carrot, Fleet, FleetError, FlightMode, StoppingPoint, VehicleStatus, QUIET_AFTER_S};
 use swarm_geo::Enu;
 use swarm_learned::onnx::{Model, Shapes};
 use swarm_learned::{Plan, PlanOptions, Planner};
@@ -441,6 +442,7 @@ pub async fn execute(
     let returns = fleet.return_altitudes().await;
     warn_of_returns_through_the_fleet(&returns, &options.layers);
     let link_losses = fleet.link_losses().await;
+    warn_of_failsafes_before_quiet(&link_losses);
     let altitudes: Vec<f64> = (0..problem.agents).map(|v| options.layers.take_off(v)).collect();
     let fence = Geofence::around(mission, options.fence_margin_m, &options.layers);
     let control = Control::from_journal(sim.entries(), problem.agents);
@@ -499,7 +501,7 @@ pub async fn execute(
             }
         })
     });
-    let landing = Landing::new(run.airspace.clone(), problem.speed);
+    let landing = Landing::new(run.airspace.clone().without_contingencies(), problem.speed);
     interrupts_seen = bring_down(fleet, &landing, &mut interrupts, interrupts_seen).await;
     // The landing's flights and holds too.
     run.airspace = landing.airspace();
@@ -539,6 +541,25 @@ fn warn_of_returns_through_the_fleet(returns: &[Option<ReturnAltitude>], layers:
         returns.len(),
         swarm_fleet::some_of(&through),
         layers.top() + SEPARATION.vertical_m,
+    );
+}
+
+/// Warns, before take-off, of the vehicles whose offboard-loss failsafe fires before the
+/// executor takes them for quiet ([`QUIET_AFTER_S`]): should the link be lost, PX4 may fly
+/// one off before the others keep clear of its way.
+fn warn_of_failsafes_before_quiet(link_losses: &[LinkLoss]) {
+    let early: Vec<String> = (link_losses.iter().enumerate())
+        .filter(|(_, loss)| loss.offboard_loss_s <= QUIET_AFTER_S)
+        .map(|(v, loss)| format!("{v}: COM_OF_LOSS_T {} s", loss.offboard_loss_s))
+        .collect();
+    if early.is_empty() {
+        return;
+    }
+    tracing::warn!(
+        "{} of {} vehicles fail safe within {QUIET_AFTER_S} s of a lost link (vehicle {}), before the executor knows: the others may not be clear of where PX4 flies them. COM_OF_LOSS_T above {QUIET_AFTER_S} s gives them time",
+        early.len(),
+        link_losses.len(),
+        swarm_fleet::some_of(&early),
     );
 }
 
@@ -642,6 +663,7 @@ impl<'m> Loop<'m> {
                     self.out_of_hands(v, s, now);
                 }
             }
+            self.keep_clear_of_quiet(&status, now);
             self.rejoin(&status, now).await;
             self.detect_arrivals(&status, now);
             // Each event that frees vehicles is followed by their decisions, as in planning.
@@ -1037,7 +1059,7 @@ impl<'m> Loop<'m> {
             return;
         }
         self.out_of_hands[v] = Some(s.mode);
-        let (from, stop, home) = (s.position, s.stopping_point(), self.home_of(v));
+        let (from, stop, home) = (s.position, s.stop_after(0.0), self.home_of(v));
         let in_the_way = self.airspace.out_of_hands(v, s.mode, from, stop, home, self.t0 + now);
         tracing::warn!(
             vehicle = v,
@@ -1048,20 +1070,55 @@ impl<'m> Loop<'m> {
         self.stop_for(v, in_the_way, now);
     }
 
+    /// Where PX4 may fly vehicle `v` (`s`: as last heard) once its link is lost ([`LinkLoss`]):
+    /// in OFFBOARD on along its last setpoint until its offboard-loss failsafe fires, in another
+    /// mode not; then braking, and on in the farther of its mode and its link-loss failsafes'
+    /// ([`farther`]). Returns that mode and where it stops.
+    fn without_link(&self, v: usize, s: &VehicleStatus) -> (FlightMode, StoppingPoint) {
+        let loss = self.link_losses[v];
+        let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
+        (farther(s.mode, loss.mode), s.stop_after(coast_s))
+    }
+
+    /// A vehicle of the mission gone quiet in the air ([`VehicleStatus::quiet`]) may be flown by
+    /// its offboard-loss failsafe before it counts as lost: the others keep clear of where PX4
+    /// may fly it then ([`Loop::without_link`]) besides where it flies now, until it is heard
+    /// again or lost ([`Airspace::contingency`]); the vehicles in the way stop
+    /// ([`Loop::stop_for`]).
+    fn keep_clear_of_quiet(&mut self, status: &[VehicleStatus], now: Seconds) {
+        for (v, s) in status.iter().enumerate() {
+            let quiet = self.control[v].flown() && s.quiet && !s.landed;
+            if quiet == self.airspace.has_contingency(v) {
+                continue;
+            }
+            if !quiet {
+                self.airspace.contingency(v, None, self.t0 + now);
+                if self.control[v].flown() {
+                    tracing::info!(vehicle = v, "heard again");
+                }
+                continue;
+            }
+            let (mode, stop) = self.without_link(v, s);
+            let way = self.airspace.px4s_way(v, mode, s.position, stop, self.home_of(v));
+            let in_the_way = self.airspace.contingency(v, Some(way), self.t0 + now);
+            tracing::warn!(
+                vehicle = v,
+                "quiet: until it is heard again, the others keep clear of where PX4 may fly it in {mode} should its link be lost ({} in the way)",
+                in_the_way.len()
+            );
+            self.stop_for(v, in_the_way, now);
+        }
+    }
+
     /// Vehicle `v` went silent in the air (`s`: as last heard). Where it is is not known, only
-    /// where PX4 may fly it ([`LinkLoss`]): in OFFBOARD on along its last setpoint until its
-    /// offboard-loss failsafe fires, in another mode not; then braking, and on in the farther
-    /// of its mode and its link-loss failsafes' ([`farther`]). It reserves all of that
+    /// where PX4 may fly it ([`Loop::without_link`]). It reserves all of that
     /// ([`Airspace::out_of_hands`]) until it is heard again or, in Return or Land, until it
     /// must be down ([`Reservation::down_within_s`], [`Airspace::lapse_at`]), in the landing
     /// too; the vehicles in the way stop ([`Loop::stop_for`]).
     fn silent(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
-        let loss = self.link_losses[v];
-        let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
-        let mode = farther(s.mode, loss.mode);
+        let (mode, stop) = self.without_link(v, s);
         self.out_of_hands[v] = Some(mode);
-        let (from, stop, home) = (s.position, s.stopping_point_after(coast_s), self.home_of(v));
-        let in_the_way = self.airspace.out_of_hands(v, mode, from, stop, home, self.t0 + now);
+        let in_the_way = self.airspace.out_of_hands(v, mode, s.position, stop, self.home_of(v), self.t0 + now);
         let down_within_s = self.airspace.reservation(v).and_then(|r| r.down_within_s());
         if let Some(d) = down_within_s {
             self.airspace.lapse_at(v, self.t0 + now + d);

@@ -75,6 +75,9 @@
 //!   offboard-loss failsafe); done when EXTENDED_SYS_STATE says ON_GROUND and the vehicle is
 //!   disarmed (PX4 disarms by itself, COM_DISARM_LAND). A vehicle found outside OFFBOARD is
 //!   brought home with RTL instead.
+//! - **Quiet**: no telemetry for [`QUIET_AFTER_S`] (0.5 s; grown in a stall, as below): still
+//!   the executor's, but its offboard-loss failsafe may take it next, so the executor keeps the
+//!   others clear of where PX4 would fly it until it is heard again ([`VehicleStatus::quiet`]).
 //! - **Lost**: no telemetry for `lost_after_s`. Its setpoints stop, so PX4's offboard-loss
 //!   failsafe (hold, then land or RTL) takes a vehicle the executor can no longer watch. When
 //!   nothing at all was received for that long, the executor itself may have stalled (its
@@ -120,10 +123,10 @@ pub use landing::{AtHome, HOME_CENTRE_M};
 pub use param::{some_of, NotHolding, SpeedupError, SpeedupMismatch};
 pub use security::{Security, DEFAULT_SYSTEM_ID};
 pub use setup_signing::{install_key, Failed, Keyed, SetupError, SigningSetup};
-pub use shared::STALL_FLOOR_WALL_S;
+pub use shared::{QUIET_AFTER_S, STALL_FLOOR_WALL_S};
 pub use stream::{STARVED_GAP_S, STARVED_RECENT_S, STARVED_RECENT_WALL_S};
 pub use swarm_px4::{Clock, FlightMode, LandedState, Layout, LayoutError, NetworkId, Pace, VehicleAddr};
-pub use vehicle::VehicleStatus;
+pub use vehicle::{StoppingPoint, VehicleStatus};
 
 use shared::Shared;
 use std::sync::Arc;

@@ -2,7 +2,7 @@
 //! ([`Shared`]): the configuration, the clock, the link, each vehicle's [`Slot`] (telemetry,
 //! setpoint stream, command lock), the channels of COMMAND_ACK and PARAM_VALUE, and the
 //! notification of every change; and the waits on it (a condition until a time-out, re-checked
-//! on every change), and when a vehicle counts as lost.
+//! on every change), and when a vehicle counts as quiet or lost.
 
 use super::link::Link;
 use super::param;
@@ -44,6 +44,11 @@ pub(crate) const PHASE_SLACK_S: f64 = 30.0;
 /// wall time: the executor's own stall, not theirs, is the likelier cause.
 pub const STALL_FLOOR_WALL_S: f64 = 2.0;
 
+/// The silence after which a vehicle is quiet (mission s, at most `lost_after_s`, and grown as
+/// that is): half of PX4's default COM_OF_LOSS_T (1 s, src/modules/commander/commander_params.yaml),
+/// so that the executor knows before PX4's offboard-loss failsafe may take the vehicle.
+pub const QUIET_AFTER_S: f64 = 0.5;
+
 /// The silence after which a vehicle is lost at `now`: `after_s`, grown by `floor_s` while
 /// nothing at all has been received for `after_s` and for `floor_s` after messages came again
 /// (at `silence_ended`).
@@ -74,10 +79,20 @@ impl Shared {
 
     /// The silence after which a vehicle is lost at `now` (see the module docs).
     pub(crate) fn lost_after_s(&self, now: f64) -> f64 {
+        self.silent_after_s(self.config.lost_after_s, now)
+    }
+
+    /// ... and quiet ([`QUIET_AFTER_S`]).
+    fn quiet_after_s(&self, now: f64) -> f64 {
+        self.silent_after_s(QUIET_AFTER_S.min(self.config.lost_after_s), now)
+    }
+
+    /// `after_s`, grown at `now` while the whole fleet is silent (see the module docs).
+    fn silent_after_s(&self, after_s: f64, now: f64) -> f64 {
         let last = f64::from_bits(self.last_received_s.load(Ordering::Relaxed));
         let ended = f64::from_bits(self.silence_ended_s.load(Ordering::Relaxed));
         let floor_s = STALL_FLOOR_WALL_S * self.clock.speedup();
-        lost_after(self.config.lost_after_s, floor_s, now, last, ended)
+        lost_after(after_s, floor_s, now, last, ended)
     }
 
     /// `vehicle`'s snapshot at `now`.
@@ -87,7 +102,7 @@ impl Shared {
             vehicle,
             self.addr(vehicle),
             now,
-            self.lost_after_s(now),
+            (self.quiet_after_s(now), self.lost_after_s(now)),
             starved,
         )
     }

@@ -30,7 +30,10 @@ pub struct VehicleStatus {
     /// Remaining battery (0..=100) from SYS_STATUS or BATTERY_STATUS, if reported.
     pub battery_pct: Option<f64>,
     pub last_heard_s: f64,
-    /// Silent for longer than [`super::FleetConfig::lost_after_s`].
+    /// Silent for longer than [`super::QUIET_AFTER_S`]: PX4's offboard-loss failsafe may be
+    /// about to take it, if its link is lost both ways. Still in the executor's hands.
+    pub quiet: bool,
+    /// Silent for longer than [`super::FleetConfig::lost_after_s`] (and quiet).
     pub lost: bool,
     /// The executor's setpoints to it lapsed, now or a moment ago ([`super::STARVED_GAP_S`],
     /// [`super::STARVED_RECENT_S`]): a drop out of OFFBOARD now is its offboard-loss failsafe.
@@ -49,14 +52,27 @@ impl VehicleStatus {
 
     /// Where it comes to rest if it brakes now at PX4's MPC_ACC_HOR ([`crate::carrot::ACCEL_MPS2`]).
     pub fn stopping_point(&self) -> Enu {
-        self.stopping_point_after(0.0)
+        self.stop_after(0.0).at
     }
 
-    /// Where it comes to rest if it flies on as it is for `coast_s` first, then brakes.
-    pub fn stopping_point_after(&self, coast_s: f64) -> Enu {
+    /// Where and when it comes to rest if, from when it was last heard, it flies on as it was
+    /// for `coast_s`, then brakes.
+    pub fn stop_after(&self, coast_s: f64) -> StoppingPoint {
         let v = self.velocity.horizontal();
-        self.position + v * (coast_s + v.norm() / (2.0 * crate::carrot::ACCEL_MPS2))
+        let braking_s = v.norm() / crate::carrot::ACCEL_MPS2;
+        StoppingPoint {
+            at: self.position + v * (coast_s + braking_s / 2.0),
+            by_s: self.last_heard_s + coast_s + braking_s,
+        }
     }
+}
+
+/// Where a vehicle comes to rest, and by when ([`VehicleStatus::stop_after`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StoppingPoint {
+    pub at: Enu,
+    /// Mission time.
+    pub by_s: f64,
 }
 
 /// Everything received from one system id, as last reported.
@@ -155,7 +171,8 @@ impl Telemetry {
         }
     }
 
-    /// The public snapshot, `starved` from its setpoint stream. Before the first HEARTBEAT and
+    /// The public snapshot, quiet and lost after the silences `after_s`, `starved` from its
+    /// setpoint stream. Before the first HEARTBEAT and
     /// position, which only happens before [`super::Fleet::connect`] returns, the mode reads
     /// `Other { main: 0, sub: 0 }` and the position the origin.
     pub fn status(
@@ -163,7 +180,7 @@ impl Telemetry {
         vehicle: usize,
         addr: VehicleAddr,
         now_s: f64,
-        lost_after_s: f64,
+        (quiet_after_s, lost_after_s): (f64, f64),
         starved: bool,
     ) -> VehicleStatus {
         VehicleStatus {
@@ -178,6 +195,7 @@ impl Telemetry {
             landed: self.landed_state == LandedState::OnGround,
             battery_pct: self.battery_pct,
             last_heard_s: self.last_heard_s.unwrap_or(f64::NEG_INFINITY),
+            quiet: self.is_lost(now_s, quiet_after_s),
             lost: self.is_lost(now_s, lost_after_s),
             starved,
             home: self.home,
@@ -312,7 +330,7 @@ mod tests {
         );
         let home = t.home.unwrap();
         assert!(home.east().abs() < 1e-6 && home.north().abs() < 1e-6 && home.up() == 0.0);
-        let s = t.status(2, VehicleAddr { network: NetworkId(1), system_id: 3 }, 4.0, 2.0, false);
+        let s = t.status(2, VehicleAddr { network: NetworkId(1), system_id: 3 }, 4.0, (0.5, 2.0), false);
         assert_eq!((s.vehicle, s.network, s.system_id, s.last_heard_s, s.lost), (2, NetworkId(1), 3, 3.5, false));
     }
 
@@ -341,12 +359,16 @@ mod tests {
     }
 
     #[test]
-    fn lost_only_after_having_been_heard() {
+    fn quiet_then_lost_only_after_having_been_heard() {
         let mut t = Telemetry::default();
         assert!(!t.is_lost(100.0, 2.0), "never heard is not lost (connect reports that)");
         t.apply(&heartbeat(0, false), 10.0, &ORIGIN, &P);
         assert!(!t.is_lost(12.0, 2.0));
         assert!(t.is_lost(12.01, 2.0));
-        assert!(t.status(0, VehicleAddr { network: NetworkId(0), system_id: 1 }, 12.5, 2.0, false).lost);
+        let at = |now| {
+            let s = t.status(0, VehicleAddr { network: NetworkId(0), system_id: 1 }, now, (0.5, 2.0), false);
+            (s.quiet, s.lost)
+        };
+        assert_eq!([at(10.4), at(10.6), at(12.5)], [(false, false), (true, false), (true, true)]);
     }
 }
