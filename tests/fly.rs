@@ -5,6 +5,7 @@
 //! tests/signals.rs, tests/resume.rs, tests/rejoin.rs and tests/security.rs.
 use std::time::Duration;
 use swarm_exec::exec::dry_run::{dry_run, DryRun};
+use swarm_exec::exec::interrupt::Interrupts;
 use swarm_exec::exec::run::{ExecOptions, ExecReport};
 use swarm_fleet::Pace;
 use swarm_learned::{PlanOptions, Planner};
@@ -143,6 +144,38 @@ fn a_vehicle_quiet_for_a_moment_stays_in_the_mission() {
     let lost_or_interrupted =
         report.timeline.iter().filter(|e| e.event.starts_with("lost") || e.event == "interrupted");
     assert_eq!(lost_or_interrupted.count(), 0);
+    assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
+    all_landed_and_disarmed(&record, &[]);
+    let closest = record.closest_approach.unwrap();
+    assert!(closest.distance_m >= 2.0, "{closest:?}");
+}
+
+/// The mission is aborted at 200 s (the stub's clock; mission time 182 s), and vehicle 1 goes
+/// silent at 215 s, flying home in the landing beside its coalition partner, vehicle 2. PX4's
+/// Return flies it home on its own way: with the landing keeping nothing clear of it, it came
+/// within 0.07 m of vehicle 2. Quiet, then lost, it has the flights home in its way stop and
+/// its partner move aside, as in the mission.
+#[test]
+fn a_vehicle_silent_in_the_landing_after_an_abort_is_kept_clear_of() {
+    let dry = DryRun {
+        pace: Pace::Lockstep,
+        faults: vec![Fault::Silent { vehicle: 1, at_s: 215.0 }],
+        seed: 7,
+        ..DryRun::default()
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().start_paused(true).build().unwrap();
+    let (report, record) = runtime
+        .block_on(async {
+            let (abort, interrupts) = Interrupts::channel();
+            tokio::spawn(async move {
+                tokio::time::sleep(Duration::from_secs(200)).await;
+                abort.send("the test").unwrap();
+            });
+            dry_run(&site_a(), &options(Planner::Greedy), &dry, interrupts).await
+        })
+        .expect("the dry run flies");
+    assert!(report.interrupted && !report.executed.success);
+    assert_eq!(report.lost_vehicles, vec![1]);
     assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
     all_landed_and_disarmed(&record, &[]);
     let closest = record.closest_approach.unwrap();

@@ -35,9 +35,9 @@
 //! can close in that time), so far-apart pairs cost a few steps.
 use super::safety::Layers;
 use std::ops::RangeInclusive;
-use swarm_fleet::{Carrot, FlightMode, Motion, StoppingPoint};
+use swarm_fleet::{Carrot, FlightMode, Motion, StoppingPoint, VehicleStatus};
 use swarm_geo::Enu;
-use swarm_px4::param::ReturnAltitude;
+use swarm_px4::param::{farther, LinkLoss, ReturnAltitude};
 use swarm_rules::Seconds;
 
 /// The planned separation: 2 m (the separation warning) plus what PX4's tracking of a
@@ -179,6 +179,12 @@ impl Reservation {
         Some(along / SLOWEST_RETURN_MPS + climb / SLOWEST_CLIMB_MPS + top.max(0.0) / SLOWEST_DESCENT_MPS + DOWN_SLACK_S)
     }
 
+    /// Whether it still moves after `t` (on a flight; a vehicle anywhere in sheets does not
+    /// move where the executor can say).
+    pub fn moves_after(&self, t: f64) -> bool {
+        self.rests_from() > t
+    }
+
     /// Its flights, in order.
     fn flights(&self) -> impl Iterator<Item = &Carrot> {
         let (now, next) = match self {
@@ -246,6 +252,15 @@ impl Reservation {
         };
         points.iter().fold(Box3 { lo: points[0], hi: points[0] }, |b, &p| b.union(Box3 { lo: p, hi: p }))
     }
+}
+
+/// Where PX4 may fly a vehicle (`s`: as last heard) once its link is lost (`loss`): in OFFBOARD
+/// on along its last setpoint until its offboard-loss failsafe fires, in another mode not;
+/// then braking, and on in the farther of its mode and its link-loss failsafes' ([`farther`]).
+/// Returns that mode and where it stops.
+fn without_link(s: &VehicleStatus, loss: LinkLoss) -> (FlightMode, StoppingPoint) {
+    let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
+    (farther(s.mode, loss.mode), s.stop_after(coast_s))
 }
 
 /// Everything above a horizontal segment from `a` to `b` (their heights aside) between the
@@ -519,6 +534,46 @@ impl Airspace {
         in_the_way
     }
 
+    /// `vehicle` went quiet in the air (`s`: as last heard; [`VehicleStatus::quiet`]): its
+    /// contingency becomes where PX4 may fly it should its link be lost ([`without_link`]), as
+    /// [`Airspace::contingency`]. Returns that mode and the vehicles in the way.
+    pub fn quiet(
+        &mut self,
+        vehicle: usize,
+        s: &VehicleStatus,
+        loss: LinkLoss,
+        home: Enu,
+        now_s: f64,
+    ) -> (FlightMode, Vec<usize>) {
+        let (mode, stop) = without_link(s, loss);
+        let way = self.px4s_way(vehicle, mode, s.position, stop, home);
+        (mode, self.contingency(vehicle, Some(way), now_s))
+    }
+
+    /// `vehicle` went silent in the air (`s`: as last heard): where it is is not known, only
+    /// where PX4 may fly it ([`without_link`]). It reserves all of that
+    /// ([`Airspace::out_of_hands`], its contingency given up) until another reservation
+    /// replaces it or, in Return or Land, until it must be down
+    /// ([`Reservation::down_within_s`], [`Airspace::lapse_at`]). Returns that mode, the
+    /// vehicles in the way, and in how long it lapses if it does.
+    pub fn silent(
+        &mut self,
+        vehicle: usize,
+        s: &VehicleStatus,
+        loss: LinkLoss,
+        home: Enu,
+        now_s: f64,
+    ) -> (FlightMode, Vec<usize>, Option<Seconds>) {
+        let (mode, stop) = without_link(s, loss);
+        self.contingencies[vehicle] = None;
+        let in_the_way = self.out_of_hands(vehicle, mode, s.position, stop, home, now_s);
+        let down_within_s = self.reserved[vehicle].and_then(|r| r.down_within_s());
+        if let Some(d) = down_within_s {
+            self.lapse_at(vehicle, now_s + d);
+        }
+        (mode, in_the_way, down_within_s)
+    }
+
     /// Where `vehicle` may be besides its reservation, from `now_s` on: `Some(way)` for a
     /// vehicle gone quiet ([`swarm_fleet::VehicleStatus::quiet`]), where PX4 may fly it should
     /// its link be lost ([`Airspace::px4s_way`]), until it is heard again or lost (`None`). Its
@@ -535,12 +590,6 @@ impl Airspace {
     /// Whether `vehicle` has a contingency ([`Airspace::contingency`]).
     pub fn has_contingency(&self, vehicle: usize) -> bool {
         self.contingencies[vehicle].is_some()
-    }
-
-    /// The same airspace without the contingencies: for the landing, which does not watch for
-    /// quiet vehicles.
-    pub fn without_contingencies(self) -> Airspace {
-        Airspace { contingencies: vec![None; self.reserved.len()], ..self }
     }
 
     /// Whether `vehicle`'s reservation comes within the separation of `other`'s from `now_s` on.

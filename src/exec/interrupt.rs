@@ -42,6 +42,13 @@ impl Interrupts {
         Ok(Interrupts { requests: Some(rx) })
     }
 
+    /// Interrupts that the caller sends itself, each named by its cause (an embedding
+    /// program's abort button, a test's abort at a chosen moment).
+    pub fn channel() -> (mpsc::UnboundedSender<&'static str>, Interrupts) {
+        let (tx, rx) = mpsc::unbounded_channel();
+        (tx, Interrupts { requests: Some(rx) })
+    }
+
     /// Resolves with the next interrupt's cause; never, if there is none to come.
     pub async fn next(&mut self) -> &'static str {
         match &mut self.requests {
@@ -67,8 +74,7 @@ mod tests {
 
     #[tokio::test]
     async fn delivers_each_request_and_none_never_resolves() {
-        let (tx, rx) = mpsc::unbounded_channel();
-        let mut one = Interrupts { requests: Some(rx) };
+        let (tx, mut one) = Interrupts::channel();
         tx.send("SIGTERM").unwrap();
         assert_eq!(one.next().await, "SIGTERM");
         let second = tokio::time::timeout(std::time::Duration::from_millis(50), one.next()).await;

@@ -9,14 +9,18 @@
 //! keeps the others clear of its way home in PX4's hands ([`Airspace::out_of_hands`]), as
 //! it does for one out of the mission already (a pilot's, a failsafe's). One that a stall
 //! of the executor's left held on the way, and taken back ([`AtHome::Held`]), is cleared a new
-//! flight home from where it holds. [`Landing::hurry`]
+//! flight home from where it holds. A vehicle that goes quiet or silent in the landing has the
+//! others keep clear of where PX4 may fly it, as in the mission ([`Airspace::quiet`],
+//! [`Airspace::silent`]): the flights home in that way stop and are cleared again from where
+//! they stopped. [`Landing::hurry`]
 //! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
 //! where it is instead, through a clear column like every descent.
-use super::airspace::{Airspace, RETRY_S};
+use super::airspace::{Airspace, Reservation, RETRY_S};
 use super::run::STUCK_S;
 use std::sync::{Arc, Mutex, MutexGuard};
-use swarm_fleet::{AtHome, Carrot, Fleet, FleetError, FlightMode};
+use swarm_fleet::{AtHome, Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
 use swarm_geo::Enu;
+use swarm_px4::param::LinkLoss;
 use tokio::sync::Notify;
 
 /// Horizontal radius of the column a relaunched vehicle needs free above its home: less than
@@ -47,16 +51,19 @@ pub struct Landing {
     state: Arc<Mutex<State>>,
     changed: Arc<Notify>,
     speed_mps: f64,
+    /// Per vehicle, what PX4 does with it once its link is lost.
+    link_losses: Arc<[LinkLoss]>,
 }
 
 impl Landing {
     /// The landing of the vehicles of `airspace` (with their reservations so far), flying home
-    /// at `speed_mps`.
-    pub fn new(airspace: Airspace, speed_mps: f64) -> Landing {
+    /// at `speed_mps`, each flown by PX4 as `link_losses` says once its link is lost.
+    pub fn new(airspace: Airspace, speed_mps: f64, link_losses: Vec<LinkLoss>) -> Landing {
         Landing {
             state: Arc::new(Mutex::new(State { hurried: false, airspace })),
             changed: Arc::new(Notify::new()),
             speed_mps,
+            link_losses: link_losses.into(),
         }
     }
 
@@ -88,6 +95,10 @@ impl Landing {
                 (v, result)
             });
         }
+        let watch = tokio::spawn({
+            let (landing, fleet) = (self.clone(), fleet.clone());
+            async move { landing.keep_clear_of_silent(&fleet).await }
+        });
         let mut failed = Vec::new();
         while let Some(joined) = all.join_next().await {
             match joined {
@@ -96,8 +107,82 @@ impl Landing {
                 Err(e) => tracing::error!("landing task failed: {e}"),
             }
         }
+        watch.abort();
         failed.sort_by_key(|(v, _)| *v);
         failed
+    }
+
+    /// Every [`RECHECK_S`]: a vehicle gone quiet has the others keep clear of where PX4 may fly
+    /// it should its link be lost, besides its flight ([`Airspace::quiet`]), until it is heard
+    /// again; one lost reserves that way ([`Airspace::silent`]). The vehicles in the way stop
+    /// ([`Landing::stop_for`]).
+    async fn keep_clear_of_silent(&self, fleet: &Fleet) {
+        let mut lost = vec![false; fleet.vehicles()];
+        loop {
+            let now = fleet.clock().now_s();
+            let status = fleet.status();
+            for (v, s) in status.iter().enumerate() {
+                let (home, loss) = (s.home.unwrap_or(s.position), self.link_losses[v]);
+                let in_the_way = {
+                    let air = &mut self.state().airspace;
+                    if s.landed || air.reservation(v).is_none() {
+                        continue;
+                    }
+                    if s.lost && !std::mem::replace(&mut lost[v], true) {
+                        let (mode, in_the_way, _) = air.silent(v, s, loss, home, now);
+                        tracing::warn!(
+                            vehicle = v,
+                            "silent in the landing: the others keep clear of where PX4 may fly it in {mode} ({} in the way)",
+                            in_the_way.len()
+                        );
+                        in_the_way
+                    } else if s.quiet && !s.lost && !air.has_contingency(v) {
+                        let (mode, in_the_way) = air.quiet(v, s, loss, home, now);
+                        tracing::warn!(
+                            vehicle = v,
+                            "quiet in the landing: the others keep clear of where PX4 may fly it in {mode} should its link be lost ({} in the way)",
+                            in_the_way.len()
+                        );
+                        in_the_way
+                    } else {
+                        if !s.quiet && air.has_contingency(v) {
+                            air.contingency(v, None, now);
+                        }
+                        continue;
+                    }
+                };
+                for u in in_the_way {
+                    self.stop_for(fleet, v, &status[u], now);
+                }
+                self.changed.notify_waiters();
+            }
+            fleet.clock().sleep(RECHECK_S).await;
+        }
+    }
+
+    /// Vehicle `s.vehicle`, in the way of vehicle `cause`'s reservation, gets out of it where it
+    /// can: on its flight home it stops where it brakes to, and if still in the way (or
+    /// hovering in it) it moves sideways out of it ([`Airspace::escape`]); either way it is
+    /// cleared a new flight home from there ([`AtHome::Held`]). One that cannot (descending, or
+    /// no side clear) is warned about.
+    fn stop_for(&self, fleet: &Fleet, cause: usize, s: &VehicleStatus, now: f64) {
+        let u = s.vehicle;
+        let air = &mut self.state().airspace;
+        if air.reservation(u).is_some_and(|r| r.moves_after(now)) {
+            let at = s.stopping_point();
+            air.impose(u, Reservation::hover(at), now);
+            fleet.set_target(u, Carrot::fixed(at));
+            tracing::info!(vehicle = u, "stopped on its way home: in the way of vehicle {cause}");
+        }
+        if air.in_the_way(u, cause, now) {
+            match air.escape(u, cause, now) {
+                Some(flight) => {
+                    fleet.set_target(u, flight);
+                    tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
+                }
+                None => tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear"),
+            }
+        }
     }
 
     async fn one(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
@@ -123,9 +208,13 @@ impl Landing {
                 Ok(AtHome::Down) => break Ok(()),
                 Ok(AtHome::Hovering) => break self.down(fleet, v).await,
                 Ok(AtHome::Held(at)) => {
-                    // It hovers where its failsafe stopped it, off its flight: a new one from there.
-                    for u in self.state().airspace.hover(v, at, fleet.clock().now_s()) {
-                        tracing::warn!(vehicle = v, "held within the separation of vehicle {u}'s reservation");
+                    // It hovers where its failsafe or a stop for another stopped it, off its
+                    // flight: a new one from there (a stop's is reserved already).
+                    let air = &mut self.state().airspace;
+                    if air.reservation(v).map(|r| r.rest()) != Some(at) {
+                        for u in air.hover(v, at, fleet.clock().now_s()) {
+                            tracing::warn!(vehicle = v, "held within the separation of vehicle {u}'s reservation");
+                        }
                     }
                 }
                 Err(e @ FleetError::Lost { .. }) => break Err(e),

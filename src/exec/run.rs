@@ -48,7 +48,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-use swarm_fleet::{Carrot, Fleet, FleetError, FlightMode, StoppingPoint, VehicleStatus, QUIET_AFTER_S};
+use swarm_fleet::{Carrot, Fleet, FleetError, FlightMode, VehicleStatus, QUIET_AFTER_S};
 use swarm_geo::Enu;
 use swarm_learned::onnx::{Model, Shapes};
 use swarm_learned::{Plan, PlanOptions, Planner};
@@ -163,8 +163,8 @@ pub struct ExecReport {
     /// Per vehicle, its track in telemetry: `[t, x, y, up]` (mission s, m), a point per 2 m
     /// moved (at most 1 s apart) and at least one per 30 s, from take-off to landing.
     pub tracks: Vec<Vec<[f64; 4]>>,
-    /// Vehicles that left the mission (silent, or out of OFFBOARD) and were not seen down
-    /// afterwards: where they are is not known.
+    /// Vehicles that left the mission (silent, or out of OFFBOARD), or went silent in the
+    /// landing, and were not seen down afterwards: where they are is not known.
     pub lost_vehicles: Vec<usize>,
     /// Vehicles that left the mission (a PX4 failsafe such as a low battery, a pilot, a
     /// silence) and were then seen on the ground and disarmed: done, not lost. Their unfinished
@@ -501,7 +501,7 @@ pub async fn execute(
             }
         })
     });
-    let landing = Landing::new(run.airspace.clone().without_contingencies(), problem.speed);
+    let landing = Landing::new(run.airspace.clone(), problem.speed, run.link_losses.clone());
     interrupts_seen = bring_down(fleet, &landing, &mut interrupts, interrupts_seen).await;
     // The landing's flights and holds too.
     run.airspace = landing.airspace();
@@ -1070,21 +1070,10 @@ impl<'m> Loop<'m> {
         self.stop_for(v, in_the_way, now);
     }
 
-    /// Where PX4 may fly vehicle `v` (`s`: as last heard) once its link is lost ([`LinkLoss`]):
-    /// in OFFBOARD on along its last setpoint until its offboard-loss failsafe fires, in another
-    /// mode not; then braking, and on in the farther of its mode and its link-loss failsafes'
-    /// ([`farther`]). Returns that mode and where it stops.
-    fn without_link(&self, v: usize, s: &VehicleStatus) -> (FlightMode, StoppingPoint) {
-        let loss = self.link_losses[v];
-        let coast_s = if s.mode == FlightMode::Offboard { loss.offboard_loss_s } else { 0.0 };
-        (farther(s.mode, loss.mode), s.stop_after(coast_s))
-    }
-
     /// A vehicle of the mission gone quiet in the air ([`VehicleStatus::quiet`]) may be flown by
     /// its offboard-loss failsafe before it counts as lost: the others keep clear of where PX4
-    /// may fly it then ([`Loop::without_link`]) besides where it flies now, until it is heard
-    /// again or lost ([`Airspace::contingency`]); the vehicles in the way stop
-    /// ([`Loop::stop_for`]).
+    /// may fly it then besides where it flies now, until it is heard again or lost
+    /// ([`Airspace::quiet`]); the vehicles in the way stop ([`Loop::stop_for`]).
     fn keep_clear_of_quiet(&mut self, status: &[VehicleStatus], now: Seconds) {
         for (v, s) in status.iter().enumerate() {
             let quiet = self.control[v].flown() && s.quiet && !s.landed;
@@ -1098,9 +1087,7 @@ impl<'m> Loop<'m> {
                 }
                 continue;
             }
-            let (mode, stop) = self.without_link(v, s);
-            let way = self.airspace.px4s_way(v, mode, s.position, stop, self.home_of(v));
-            let in_the_way = self.airspace.contingency(v, Some(way), self.t0 + now);
+            let (mode, in_the_way) = self.airspace.quiet(v, s, self.link_losses[v], self.home_of(v), self.t0 + now);
             tracing::warn!(
                 vehicle = v,
                 "quiet: until it is heard again, the others keep clear of where PX4 may fly it in {mode} should its link be lost ({} in the way)",
@@ -1110,20 +1097,14 @@ impl<'m> Loop<'m> {
         }
     }
 
-    /// Vehicle `v` went silent in the air (`s`: as last heard). Where it is is not known, only
-    /// where PX4 may fly it ([`Loop::without_link`]). It reserves all of that
-    /// ([`Airspace::out_of_hands`]) until it is heard again or, in Return or Land, until it
-    /// must be down ([`Reservation::down_within_s`], [`Airspace::lapse_at`]), in the landing
-    /// too; the vehicles in the way stop ([`Loop::stop_for`]).
+    /// Vehicle `v` went silent in the air (`s`: as last heard): it reserves where PX4 may fly
+    /// it ([`Airspace::silent`]) until it is heard again or, in Return or Land, until it must
+    /// be down, in the landing too; the vehicles in the way stop ([`Loop::stop_for`]).
     fn silent(&mut self, v: usize, s: &VehicleStatus, now: Seconds) {
-        let (mode, stop) = self.without_link(v, s);
+        let (mode, in_the_way, lapses_in_s) =
+            self.airspace.silent(v, s, self.link_losses[v], self.home_of(v), self.t0 + now);
         self.out_of_hands[v] = Some(mode);
-        let in_the_way = self.airspace.out_of_hands(v, mode, s.position, stop, self.home_of(v), self.t0 + now);
-        let down_within_s = self.airspace.reservation(v).and_then(|r| r.down_within_s());
-        if let Some(d) = down_within_s {
-            self.airspace.lapse_at(v, self.t0 + now + d);
-        }
-        let until = down_within_s.map_or("it is heard again".into(), |d| format!("it is heard again or for {d:.0} s"));
+        let until = lapses_in_s.map_or("it is heard again".into(), |d| format!("it is heard again or for {d:.0} s"));
         tracing::warn!(
             vehicle = v,
             "silent in the air: the others keep clear of where PX4 may fly it in {mode}, until {until} ({} in the way)",
@@ -1234,8 +1215,15 @@ impl<'m> Loop<'m> {
         let watch = monitor.watch(self.fleet);
         // A vehicle out of the mission (silent, or out of OFFBOARD: a PX4 failsafe, a pilot)
         // that was seen on the ground and disarmed is done, not lost: it landed early.
-        let (landed_early, lost_vehicles): (Vec<usize>, Vec<usize>) =
+        let (landed_early, mut lost_vehicles): (Vec<usize>, Vec<usize>) =
             (0..self.problem.agents).filter(|&v| !self.control[v].flown()).partition(|&v| watch.down_at_s(v).is_some());
+        // ... and one that went silent in the landing and was not seen down is lost too.
+        let status = self.fleet.status();
+        lost_vehicles.extend(
+            (0..self.problem.agents)
+                .filter(|&v| self.control[v].flown() && status[v].lost && watch.down_at_s(v).is_none()),
+        );
+        lost_vehicles.sort_unstable();
         // The loop also ends with every vehicle home or lost while the simulator still runs
         // a task (its whole coalition lost): not done, so not a success.
         let undone: Vec<&str> =

@@ -34,8 +34,9 @@ pub enum AtHome {
     Hovering,
     /// Already down and disarmed, or brought down by RTL (it was not in OFFBOARD).
     Down,
-    /// Stopped on the way by the Hold of its offboard-loss failsafe (the executor's setpoints
-    /// lapsed), and taken back into OFFBOARD where it holds, at this position: neither home nor
+    /// Stopped on the way, at this position: by the Hold of its offboard-loss failsafe (the
+    /// executor's setpoints lapsed) and taken back into OFFBOARD where it holds, or by the
+    /// caller, who gave it another target meanwhile ([`Fleet::set_target`]). Neither home nor
     /// down; it needs a new flight home from there.
     Held(Enu),
 }
@@ -44,7 +45,8 @@ impl Fleet {
     /// Flies `vehicle` home and waits until it hovers centred over home (see [`AtHome`]): on
     /// `cleared`, a flight home that departs when its current target comes to rest (it keeps
     /// that target until then); without one, straight home from where it is at its current
-    /// setpoint's altitude. A vehicle outside OFFBOARD is brought down with RTL instead.
+    /// setpoint's altitude. A vehicle outside OFFBOARD is brought down with RTL instead; one
+    /// given another target on the way stops there ([`AtHome::Held`]).
     pub async fn fly_home(&self, vehicle: usize, cleared: Option<Carrot>) -> Result<AtHome, FleetError> {
         self.shared.check_index(vehicle)?;
         self.shared.fly_home(vehicle, cleared).await
@@ -97,7 +99,13 @@ impl Shared {
         let position = t.position.unwrap_or_default();
         let leg = match cleared {
             Some(leg) => {
+                let before = lock(&slot.stream).target();
                 self.clock.sleep_until(leg.depart_s()).await;
+                // Given another target meanwhile: it stops there, not on this flight.
+                let target = lock(&slot.stream).target();
+                if let Some(target) = target.filter(|&target| Some(target) != before) {
+                    return Ok(AtHome::Held(target.end()));
+                }
                 leg
             }
             None => {
@@ -116,11 +124,18 @@ impl Shared {
         // least its distance at the slow rate.
         let flight_s = leg.arrive_s() - leg.depart_s();
         let timeout_s = flight_s.max(leg.start().horizontal_distance(home) / MIN_CRUISE_SPEED_MPS) + PHASE_SLACK_S;
-        self.wait_vehicle(vehicle, timeout_s, |t, lost| centred(t) || lost || t.mode() != Some(FlightMode::Offboard))
-            .await;
+        let rerouted = || lock(&slot.stream).target() != Some(leg);
+        self.wait_vehicle(vehicle, timeout_s, |t, lost| {
+            centred(t) || lost || t.mode() != Some(FlightMode::Offboard) || rerouted()
+        })
+        .await;
         let t = self.telemetry(vehicle);
         if self.is_lost(&t) {
             return Err(self.lost_error(vehicle));
+        }
+        let target = lock(&slot.stream).target();
+        if let Some(target) = target.filter(|&target| target != leg) {
+            return Ok(AtHome::Held(target.end()));
         }
         if let Some(mode) = t.mode().filter(|m| *m != FlightMode::Offboard) {
             if self.flies_offboard(vehicle).await.is_ok() {
