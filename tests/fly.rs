@@ -150,19 +150,13 @@ fn a_vehicle_quiet_for_a_moment_stays_in_the_mission() {
     assert!(closest.distance_m >= 2.0, "{closest:?}");
 }
 
-/// The mission is aborted at 200 s (the stub's clock; mission time 182 s), and vehicle 1 goes
-/// silent at 215 s, flying home in the landing beside its coalition partner, vehicle 2. PX4's
-/// Return flies it home on its own way: with the landing keeping nothing clear of it, it came
-/// within 0.07 m of vehicle 2. Quiet, then lost, it has the flights home in its way stop and
-/// its partner move aside, as in the mission.
-#[test]
-fn a_vehicle_silent_in_the_landing_after_an_abort_is_kept_clear_of() {
-    let dry = DryRun {
-        pace: Pace::Lockstep,
-        faults: vec![Fault::Silent { vehicle: 1, at_s: 215.0 }],
-        seed: 7,
-        ..DryRun::default()
-    };
+/// Site-a aborted at 200 s (the stub's clock; mission time 182 s), with `fault` in the landing,
+/// under a `ceiling_m` ceiling: interrupted, someone in the way of the faulty vehicle, everyone
+/// down (but for `lost`), and every pair ≥ 2 m apart.
+fn aborted_with(fault: Fault, ceiling_m: f64, lost: &[usize]) {
+    let dry = DryRun { pace: Pace::Lockstep, faults: vec![fault.clone()], seed: 7, ..DryRun::default() };
+    let mut options = options(Planner::Greedy);
+    options.layers.ceiling = ceiling_m;
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().start_paused(true).build().unwrap();
     let (report, record) = runtime
         .block_on(async {
@@ -171,15 +165,36 @@ fn a_vehicle_silent_in_the_landing_after_an_abort_is_kept_clear_of() {
                 tokio::time::sleep(Duration::from_secs(200)).await;
                 abort.send("the test").unwrap();
             });
-            dry_run(&site_a(), &options(Planner::Greedy), &dry, interrupts).await
+            dry_run(&site_a(), &options, &dry, interrupts).await
         })
         .expect("the dry run flies");
-    assert!(report.interrupted && !report.executed.success);
-    assert_eq!(report.lost_vehicles, vec![1]);
-    assert!(report.holds.in_the_way > 0, "{:?}", report.holds);
+    assert!(report.interrupted && !report.executed.success, "{fault:?}");
+    assert_eq!(report.lost_vehicles, lost, "{fault:?}");
+    assert!(report.holds.in_the_way > 0, "{fault:?}: {:?}", report.holds);
     all_landed_and_disarmed(&record, &[]);
     let closest = record.closest_approach.unwrap();
-    assert!(closest.distance_m >= 2.0, "{closest:?}");
+    assert!(closest.distance_m >= 2.0, "{fault:?}: {closest:?}");
+}
+
+/// Vehicle 1 goes silent at 215 s, flying home in the landing beside its coalition partner,
+/// vehicle 2: PX4's Return flies it home on its own way (with the landing keeping nothing clear
+/// of it, it came within 0.07 m of vehicle 2). Under a 25 m ceiling, vehicle 7's silence at
+/// 206 s stops vehicle 3 on its way home, where vehicle 9 was to fly by: vehicle 9 stops too
+/// (stopping only those in the way of vehicle 7, 3 and 9 came within 1.64 m).
+#[test]
+fn a_vehicle_silent_in_the_landing_after_an_abort_is_kept_clear_of() {
+    aborted_with(Fault::Silent { vehicle: 1, at_s: 215.0 }, 120.0, &[1]);
+    aborted_with(Fault::Silent { vehicle: 7, at_s: 206.0 }, 25.0, &[7]);
+}
+
+/// A pilot's (or a failsafe's) Return in the landing: vehicle 3's at 201 s, under a 120 m
+/// ceiling, and vehicle 5's at 210 s under 25 m. The fleet's flight home gives way to it
+/// (returning with RTL instead), and the landing keeps the others clear of its way home as the
+/// mission does (with nobody keeping clear of it, it came within 0.28 m and 1.30 m of another).
+#[test]
+fn a_vehicle_sent_home_by_px4_in_the_landing_after_an_abort_is_kept_clear_of() {
+    aborted_with(Fault::Return { vehicle: 3, at_s: 201.0 }, 120.0, &[]);
+    aborted_with(Fault::Return { vehicle: 5, at_s: 210.0 }, 25.0, &[]);
 }
 
 /// Vehicle 7 works on brace-4 (3 vehicles, 59 s: 53-112 s in this flight) when its battery

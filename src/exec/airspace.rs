@@ -33,7 +33,7 @@
 //! vertically. The check steps along both trajectories as far as neither gap can close at
 //! their top speeds (at least half of [`SAMPLE_S`]: each gap must leave room for what they
 //! can close in that time), so far-apart pairs cost a few steps.
-use super::safety::Layers;
+use super::safety::{Geofence, Layers};
 use std::ops::RangeInclusive;
 use swarm_fleet::{Carrot, FlightMode, Motion, StoppingPoint, VehicleStatus};
 use swarm_geo::Enu;
@@ -432,6 +432,17 @@ pub const PARK_BELOW_M: f64 = 5.0;
 /// ... but not lower than this above home.
 pub const MIN_PARK_M: f64 = 2.0;
 
+/// A vehicle in another's way as the one flying it (the flight loop, the landing) sees it, for
+/// [`Airspace::make_way`].
+#[derive(Debug, Clone, Copy)]
+pub struct Mover {
+    pub position: Enu,
+    /// Where it comes to rest if it brakes now ([`VehicleStatus::stopping_point`]).
+    pub stopping_point: Enu,
+    /// On a flight it may stop (not hovering: at its task, waiting, parked, over its home).
+    pub on_a_flight: bool,
+}
+
 #[derive(Debug, Clone)]
 pub struct Airspace {
     levels: Vec<f64>,
@@ -649,6 +660,58 @@ impl Airspace {
             }
         }
         None
+    }
+
+    /// Gets each of `in_the_way` (of `cause`'s claims) out of it where it can, as the one
+    /// flying them sees them (`mover`; `None`: not the executor's to fly): one on a flight
+    /// stops, hovering where it brakes to (inside `fence`, else where it is), and one still in
+    /// the way then (or hovering in it) moves sideways out of it ([`Airspace::escape`]), if
+    /// that ends inside `fence`. In turn, so do the vehicles in the way of a stop, on its way
+    /// there ([`Reservation::braking`]) or where it ends. One that cannot get out (no side
+    /// clear, or not the executor's to fly) is warned about. Returns the new flights to send,
+    /// in order (a vehicle's later one replaces its earlier).
+    pub fn make_way(
+        &mut self,
+        cause: usize,
+        mut in_the_way: Vec<usize>,
+        fence: &Geofence,
+        mover: impl Fn(usize) -> Option<Mover>,
+        now_s: f64,
+    ) -> Vec<(usize, Carrot)> {
+        let mut moved = vec![false; self.reserved.len()];
+        let mut flights = Vec::new();
+        while let Some(u) = in_the_way.pop() {
+            if u == cause || std::mem::replace(&mut moved[u], true) {
+                continue;
+            }
+            let Some(m) = mover(u) else {
+                tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and not the executor's to fly");
+                continue;
+            };
+            if m.on_a_flight {
+                let at = Some(m.stopping_point).filter(|&p| fence.check(p).is_ok()).unwrap_or(m.position);
+                in_the_way.extend(self.conflicts(u, &Reservation::braking(m.position, at), now_s));
+                in_the_way.extend(self.impose(u, Reservation::hover(at), now_s));
+                flights.push((u, Carrot::fixed(at)));
+                tracing::info!(vehicle = u, "stopped: in the way of vehicle {cause}");
+            }
+            if !self.in_the_way(u, cause, now_s) {
+                continue;
+            }
+            let rest = self.reserved[u].map(|r| r.rest());
+            match (self.escape(u, cause, now_s), rest) {
+                (Some(flight), _) if fence.check(flight.end()).is_ok() => {
+                    flights.push((u, flight));
+                    tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
+                }
+                (Some(_), Some(rest)) => {
+                    self.impose(u, Reservation::hover(rest), now_s);
+                    tracing::warn!(vehicle = u, "in the way of vehicle {cause}: its way out leaves the geofence");
+                }
+                _ => tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear"),
+            }
+        }
+        flights
     }
 
     /// `vehicle` is out of the airspace (down).
@@ -1122,6 +1185,42 @@ mod tests {
         assert!(!air.has_contingency(0));
         assert_eq!(air.reservation(0), flight);
         assert!(across_home(&mut air).is_some(), "heard again");
+    }
+
+    /// Vehicle 1 flies east through vehicle 0's way home and stops; where it stops, vehicle 2
+    /// will fly by, so vehicle 2 stops too: the vehicles in the way of a stop get out of it in
+    /// turn. One outside the geofence keeps flying (a stop there would leave it), and one not
+    /// the executor's to fly is left alone.
+    #[test]
+    fn the_vehicles_in_the_way_of_a_stop_stop_in_turn() {
+        let one_level = Layers { base: 20.0, spacing: 2.5, ceiling: 20.0 };
+        let mut air = Airspace::new(4, &one_level);
+        let flight = |a: Enu, b: Enu, s: f64| Reservation::Flight { now: Carrot::timed(a, b, 0.0, s), next: None };
+        air.impose(1, flight(Enu::new(-10.0, 0.0, 20.0), Enu::new(30.0, 0.0, 20.0), 8.0), 0.0);
+        air.impose(2, flight(Enu::new(0.0, -30.0, 20.0), Enu::new(0.0, 30.0, 20.0), 12.0), 0.0);
+        air.hover(3, Enu::new(60.0, 60.0, 20.0), 0.0);
+        let from = Enu::new(-10.0, 20.0, 20.0);
+        let in_the_way =
+            air.out_of_hands(0, FlightMode::AutoRtl, from, stopped(from, 0.0), Enu::new(-10.0, -20.0, 0.0), 0.0);
+        assert_eq!(in_the_way, vec![1]);
+        let fence = Geofence { min: Enu::ground(-50.0, -50.0), max: Enu::ground(50.0, 50.0), ceiling: 40.0 };
+        let stops = [Enu::new(-1.0, 0.0, 20.0), Enu::new(0.0, -29.0, 20.0)];
+        let at = [Enu::new(-10.0, 0.0, 20.0), Enu::new(0.0, -30.0, 20.0)];
+        let mover = |u: usize| {
+            (u == 1 || u == 2).then(|| Mover { position: at[u - 1], stopping_point: stops[u - 1], on_a_flight: true })
+        };
+        let flights = air.clone().make_way(0, in_the_way.clone(), &fence, mover, 0.0);
+        assert_eq!(flights, vec![(1, Carrot::fixed(stops[0])), (2, Carrot::fixed(stops[1]))]);
+        let mut stopped_air = air.clone();
+        stopped_air.make_way(0, in_the_way.clone(), &fence, mover, 0.0);
+        assert!(!stopped_air.in_the_way(1, 2, 0.0) && !stopped_air.in_the_way(1, 0, 0.0));
+        // Its stop outside the geofence, vehicle 1 stops where it is, in the way: it moves aside.
+        let small = Geofence { max: Enu::ground(-2.0, 50.0), ..fence };
+        let aside = air.clone().make_way(0, in_the_way, &small, mover, 0.0);
+        assert_eq!(aside[0], (1, Carrot::fixed(at[0])));
+        assert!(aside.len() == 2 && aside[1].0 == 1, "{aside:?}");
+        let none = air.make_way(0, vec![3], &fence, mover, 0.0);
+        assert!(none.is_empty(), "not the executor's: {none:?}");
     }
 
     proptest! {

@@ -5,18 +5,21 @@
 //! airspace clears (waiting, hovering, while none is) and hovers centred over its home
 //! ([`Fleet::fly_home`]); it descends once the airspace reserves the column below it, so
 //! nobody crosses a column in which another one descends. Each vehicle's flight home has its
-//! own time-out: one that does not make it (or has left OFFBOARD) goes RTL, and the airspace
-//! keeps the others clear of its way home in PX4's hands ([`Airspace::out_of_hands`]), as
-//! it does for one out of the mission already (a pilot's, a failsafe's). One that a stall
-//! of the executor's left held on the way, and taken back ([`AtHome::Held`]), is cleared a new
-//! flight home from where it holds. A vehicle that goes quiet or silent in the landing has the
-//! others keep clear of where PX4 may fly it, as in the mission ([`Airspace::quiet`],
-//! [`Airspace::silent`]): the flights home in that way stop and are cleared again from where
-//! they stopped. [`Landing::hurry`]
-//! (a second interrupt) makes a vehicle still waiting for its flight home to be cleared land
-//! where it is instead, through a clear column like every descent.
-use super::airspace::{Airspace, Reservation, RETRY_S};
+//! own time-out: one that does not make it goes RTL. One that a stall of the executor's left
+//! held on the way, and taken back ([`AtHome::Held`]), is cleared a new flight home from where
+//! it holds. [`Landing::hurry`] (a second interrupt) makes a vehicle still waiting for its
+//! flight home to be cleared land where it is instead, through a clear column like every
+//! descent.
+//!
+//! As in the mission, the others keep clear of a vehicle in PX4's hands: one out of the
+//! mission already, one the landing sends RTL, one that leaves OFFBOARD on its way down (a
+//! pilot's, a failsafe's) reserve where PX4 flies it ([`Airspace::out_of_hands`]), and one
+//! that goes quiet or silent where PX4 may fly it ([`Airspace::quiet`],
+//! [`Airspace::silent`]). The flights home in that way stop, a vehicle still in it moves
+//! aside ([`Airspace::make_way`]), and each is cleared a new flight home from there.
+use super::airspace::{Airspace, Mover, RETRY_S};
 use super::run::STUCK_S;
+use super::safety::Geofence;
 use std::sync::{Arc, Mutex, MutexGuard};
 use swarm_fleet::{AtHome, Carrot, Fleet, FleetError, FlightMode, VehicleStatus};
 use swarm_geo::Enu;
@@ -43,6 +46,20 @@ enum Home {
 struct State {
     hurried: bool,
     airspace: Airspace,
+    hands: Vec<Hands>,
+}
+
+/// In whose hands a vehicle of the landing is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Hands {
+    /// The landing's (in OFFBOARD, or held by a stall of the executor's, to be taken back).
+    Landing,
+    /// PX4's or a pilot's, not by the landing's doing: the airspace keeps clear of where it
+    /// flies in this mode.
+    Px4s(FlightMode),
+    /// PX4's, handed over by the landing (its descent, its RTL): its mode changes from then on
+    /// are the landing's doing.
+    HandedOver,
 }
 
 /// One coordinated landing of a fleet; cheap to clone (clones share it).
@@ -50,6 +67,7 @@ struct State {
 pub struct Landing {
     state: Arc<Mutex<State>>,
     changed: Arc<Notify>,
+    fence: Geofence,
     speed_mps: f64,
     /// Per vehicle, what PX4 does with it once its link is lost.
     link_losses: Arc<[LinkLoss]>,
@@ -57,11 +75,17 @@ pub struct Landing {
 
 impl Landing {
     /// The landing of the vehicles of `airspace` (with their reservations so far), flying home
-    /// at `speed_mps`, each flown by PX4 as `link_losses` says once its link is lost.
-    pub fn new(airspace: Airspace, speed_mps: f64, link_losses: Vec<LinkLoss>) -> Landing {
+    /// at `speed_mps` inside `fence`, each flown by PX4 as `link_losses` says once its link is
+    /// lost.
+    pub fn new(airspace: Airspace, fence: Geofence, speed_mps: f64, link_losses: Vec<LinkLoss>) -> Landing {
         Landing {
-            state: Arc::new(Mutex::new(State { hurried: false, airspace })),
+            state: Arc::new(Mutex::new(State {
+                hurried: false,
+                hands: vec![Hands::Landing; airspace.vehicles()],
+                airspace,
+            })),
             changed: Arc::new(Notify::new()),
+            fence,
             speed_mps,
             link_losses: link_losses.into(),
         }
@@ -114,8 +138,10 @@ impl Landing {
 
     /// Every [`RECHECK_S`]: a vehicle gone quiet has the others keep clear of where PX4 may fly
     /// it should its link be lost, besides its flight ([`Airspace::quiet`]), until it is heard
-    /// again; one lost reserves that way ([`Airspace::silent`]). The vehicles in the way stop
-    /// ([`Landing::stop_for`]).
+    /// again; one lost reserves that way ([`Airspace::silent`]); one that left OFFBOARD not by
+    /// the landing's doing (a pilot's, a failsafe's) reserves where PX4 flies it in its mode
+    /// ([`Airspace::out_of_hands`]). The vehicles in the way get out of it
+    /// ([`Landing::make_way`]).
     async fn keep_clear_of_silent(&self, fleet: &Fleet) {
         let mut lost = vec![false; fleet.vehicles()];
         loop {
@@ -123,65 +149,78 @@ impl Landing {
             let status = fleet.status();
             for (v, s) in status.iter().enumerate() {
                 let (home, loss) = (s.home.unwrap_or(s.position), self.link_losses[v]);
-                let in_the_way = {
-                    let air = &mut self.state().airspace;
-                    if s.landed || air.reservation(v).is_none() {
-                        continue;
-                    }
-                    if s.lost && !std::mem::replace(&mut lost[v], true) {
-                        let (mode, in_the_way, _) = air.silent(v, s, loss, home, now);
-                        tracing::warn!(
-                            vehicle = v,
-                            "silent in the landing: the others keep clear of where PX4 may fly it in {mode} ({} in the way)",
-                            in_the_way.len()
-                        );
-                        in_the_way
-                    } else if s.quiet && !s.lost && !air.has_contingency(v) {
-                        let (mode, in_the_way) = air.quiet(v, s, loss, home, now);
-                        tracing::warn!(
-                            vehicle = v,
-                            "quiet in the landing: the others keep clear of where PX4 may fly it in {mode} should its link be lost ({} in the way)",
-                            in_the_way.len()
-                        );
-                        in_the_way
-                    } else {
-                        if !s.quiet && air.has_contingency(v) {
-                            air.contingency(v, None, now);
-                        }
-                        continue;
-                    }
-                };
-                for u in in_the_way {
-                    self.stop_for(fleet, v, &status[u], now);
+                let state = &mut *self.state();
+                let air = &mut state.airspace;
+                if s.landed || air.reservation(v).is_none() {
+                    continue;
                 }
+                let in_the_way = if s.lost && !std::mem::replace(&mut lost[v], true) {
+                    let (mode, in_the_way, _) = air.silent(v, s, loss, home, now);
+                    tracing::warn!(
+                        vehicle = v,
+                        "silent in the landing: the others keep clear of where PX4 may fly it in {mode} ({} in the way)",
+                        in_the_way.len()
+                    );
+                    in_the_way
+                } else if s.lost {
+                    continue;
+                } else if s.quiet && !air.has_contingency(v) {
+                    let (mode, in_the_way) = air.quiet(v, s, loss, home, now);
+                    tracing::warn!(
+                        vehicle = v,
+                        "quiet in the landing: the others keep clear of where PX4 may fly it in {mode} should its link be lost ({} in the way)",
+                        in_the_way.len()
+                    );
+                    in_the_way
+                } else if s.mode != FlightMode::Offboard
+                    && !s.held_after_lapse()
+                    && ![Hands::HandedOver, Hands::Px4s(s.mode)].contains(&state.hands[v])
+                {
+                    state.hands[v] = Hands::Px4s(s.mode);
+                    let in_the_way = air.out_of_hands(v, s.mode, s.position, s.stop_after(0.0), home, now);
+                    tracing::warn!(
+                        vehicle = v,
+                        "out of the landing in {}: the others keep clear of where it flies ({} in the way)",
+                        s.mode,
+                        in_the_way.len()
+                    );
+                    in_the_way
+                } else {
+                    if !s.quiet && air.has_contingency(v) {
+                        air.contingency(v, None, now);
+                    }
+                    continue;
+                };
+                self.make_way(fleet, state, &status, v, in_the_way, now);
                 self.changed.notify_waiters();
             }
             fleet.clock().sleep(RECHECK_S).await;
         }
     }
 
-    /// Vehicle `s.vehicle`, in the way of vehicle `cause`'s reservation, gets out of it where it
-    /// can: on its flight home it stops where it brakes to, and if still in the way (or
-    /// hovering in it) it moves sideways out of it ([`Airspace::escape`]); either way it is
-    /// cleared a new flight home from there ([`AtHome::Held`]). One that cannot (descending, or
-    /// no side clear) is warned about.
-    fn stop_for(&self, fleet: &Fleet, cause: usize, s: &VehicleStatus, now: f64) {
-        let u = s.vehicle;
-        let air = &mut self.state().airspace;
-        if air.reservation(u).is_some_and(|r| r.moves_after(now)) {
-            let at = s.stopping_point();
-            air.impose(u, Reservation::hover(at), now);
-            fleet.set_target(u, Carrot::fixed(at));
-            tracing::info!(vehicle = u, "stopped on its way home: in the way of vehicle {cause}");
-        }
-        if air.in_the_way(u, cause, now) {
-            match air.escape(u, cause, now) {
-                Some(flight) => {
-                    fleet.set_target(u, flight);
-                    tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
-                }
-                None => tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear"),
-            }
+    /// Gets `in_the_way` (of vehicle `cause`'s claims) out of it ([`Airspace::make_way`]): the
+    /// landing flies a vehicle in OFFBOARD (or held by a stall of its own, to be taken back),
+    /// and one on its flight home, which moves until its reservation rests, stops;
+    /// [`Fleet::fly_home`] then ends [`AtHome::Held`], to be cleared a new one from there.
+    fn make_way(
+        &self,
+        fleet: &Fleet,
+        state: &mut State,
+        status: &[VehicleStatus],
+        cause: usize,
+        in_the_way: Vec<usize>,
+        now: f64,
+    ) {
+        let air = &mut state.airspace;
+        let moving: Vec<bool> =
+            (0..status.len()).map(|u| air.reservation(u).is_some_and(|r| r.moves_after(now))).collect();
+        let mover = |u: usize| {
+            let s = &status[u];
+            let flown = !s.landed && !s.lost && (s.mode == FlightMode::Offboard || s.held_after_lapse());
+            flown.then(|| Mover { position: s.position, stopping_point: s.stopping_point(), on_a_flight: moving[u] })
+        };
+        for (u, flight) in air.make_way(cause, in_the_way, &self.fence, mover, now) {
+            fleet.set_target(u, flight);
         }
     }
 
@@ -232,10 +271,13 @@ impl Landing {
     }
 
     /// `v` comes down in PX4's hands ([`Fleet::return_one`]: RTL, or Land if it lands already or
-    /// has no home): its reservation becomes its way down, and a vehicle whose flight is in
-    /// that way is warned about (the landing's flights are under way).
+    /// has no home), the landing's doing: its reservation becomes its way down, and the
+    /// vehicles in that way get out of it ([`Landing::make_way`]).
     fn in_px4s_hands(&self, fleet: &Fleet, v: usize) {
-        let s = fleet.status().swap_remove(v);
+        let status = fleet.status();
+        let s = &status[v];
+        let state = &mut *self.state();
+        state.hands[v] = Hands::HandedOver;
         if s.landed || s.lost {
             return;
         }
@@ -244,9 +286,15 @@ impl Landing {
             _ => (FlightMode::AutoLand, s.position),
         };
         let now = fleet.clock().now_s();
-        for u in self.state().airspace.out_of_hands(v, mode, s.position, s.stop_after(0.0), home, now) {
-            tracing::warn!(vehicle = u, "within the separation of vehicle {v}'s way down in {mode}");
+        let in_the_way = state.airspace.out_of_hands(v, mode, s.position, s.stop_after(0.0), home, now);
+        if !in_the_way.is_empty() {
+            tracing::warn!(
+                vehicle = v,
+                "in {mode}: the others keep clear of its way down ({} in the way)",
+                in_the_way.len()
+            );
         }
+        self.make_way(fleet, state, &status, v, in_the_way, now);
     }
 
     /// `v`'s flight home once the airspace clears one.
@@ -284,6 +332,7 @@ impl Landing {
     /// Lands `v` where it hovers, once it may descend.
     async fn down(&self, fleet: &Fleet, v: usize) -> Result<(), FleetError> {
         self.wait_turn(fleet, v).await;
+        self.state().hands[v] = Hands::HandedOver;
         match fleet.land(v).await {
             Err(e @ FleetError::Lost { .. }) => Err(e),
             Err(e) => {

@@ -34,7 +34,7 @@
 //! taken back into OFFBOARD where it is ([`Fleet::take_back`]; nothing is armed). A vehicle
 //! that is down or landing, or no longer at the task it was waiting or working at, is out of
 //! the mission (its work is re-staffed, an interrupted task restarts). Then the loop goes on.
-use super::airspace::{climbs_clear, Airspace, Holds, Reservation, RETRY_S, SEPARATION};
+use super::airspace::{climbs_clear, Airspace, Holds, Mover, RETRY_S, SEPARATION};
 use super::interrupt::Interrupts;
 use super::journal::{Entry, Header, JournalError, JournalWriter, Record};
 use super::landing::{column_is_clear, Landing};
@@ -501,7 +501,7 @@ pub async fn execute(
             }
         })
     });
-    let landing = Landing::new(run.airspace.clone(), problem.speed, run.link_losses.clone());
+    let landing = Landing::new(run.airspace.clone(), run.fence, problem.speed, run.link_losses.clone());
     interrupts_seen = bring_down(fleet, &landing, &mut interrupts, interrupts_seen).await;
     // The landing's flights and holds too.
     run.airspace = landing.airspace();
@@ -1113,52 +1113,22 @@ impl<'m> Loop<'m> {
         self.stop_for(v, in_the_way, now);
     }
 
-    /// Gets each of `in_the_way` (of vehicle `cause`'s reservation) out of it where it can: one
-    /// on a flight stops, hovering where it brakes to, and one still in the way then (or
-    /// hovering in it: at its task, waiting, parked) moves sideways out of it
-    /// ([`Airspace::escape`]); its leg is cleared again from there. In turn, so are the
-    /// vehicles in the way of a stop, on its way or where it ends. One that cannot get out (no
-    /// side clear, or not the executor's to fly) is warned about.
-    fn stop_for(&mut self, cause: usize, mut in_the_way: Vec<usize>, now: Seconds) {
+    /// Gets each of `in_the_way` (of vehicle `cause`'s claims) out of it
+    /// ([`Airspace::make_way`]): a vehicle of the mission on a flight stops, one still in the
+    /// way moves sideways out of it, and either one's leg is cleared again from there.
+    fn stop_for(&mut self, cause: usize, in_the_way: Vec<usize>, now: Seconds) {
         let status = self.fleet.status();
-        let mut moved = vec![false; self.problem.agents];
-        let t = self.t0 + now;
-        while let Some(u) = in_the_way.pop() {
-            if u == cause || std::mem::replace(&mut moved[u], true) {
-                continue;
-            }
-            if !self.control[u].flown() {
-                tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and not the executor's to fly");
-                continue;
-            }
-            let leg = self.legs[u];
-            let mut moves = leg.is_some_and(|leg| leg.flight.is_some() && !leg.arrived && !leg.parked);
-            if moves {
-                // Braking: ahead on its flight, inside the geofence as the flight is (or where it
-                // is); whoever is beside its way there is in the way of the stop too.
-                let at = Some(status[u].stopping_point()).filter(|&p| self.fence.check(p).is_ok());
-                let at = at.unwrap_or(status[u].position);
-                in_the_way.extend(self.airspace.conflicts(u, &Reservation::braking(status[u].position, at), t));
-                in_the_way.extend(self.airspace.impose(u, Reservation::hover(at), t));
-                self.fleet.set_target(u, Carrot::fixed(at));
-                tracing::info!(vehicle = u, "stopped: in the way of vehicle {cause}");
-            }
-            if self.airspace.in_the_way(u, cause, t) {
-                let rest = self.airspace.reservation(u).map(|r| r.rest());
-                match (self.airspace.escape(u, cause, t), rest) {
-                    (Some(flight), _) if self.fence.check(flight.end()).is_ok() => {
-                        self.fleet.set_target(u, flight);
-                        moves = true;
-                        tracing::info!(vehicle = u, "moving sideways out of the way of vehicle {cause}");
-                    }
-                    (Some(_), Some(rest)) => {
-                        self.airspace.impose(u, Reservation::hover(rest), t);
-                        tracing::warn!(vehicle = u, "in the way of vehicle {cause}: its way out leaves the geofence");
-                    }
-                    _ => tracing::warn!(vehicle = u, "in the way of vehicle {cause}, and no side out of it is clear"),
-                }
-            }
-            if let Some(leg) = leg.filter(|_| moves) {
+        let (control, legs) = (&self.control, &self.legs);
+        let mover = |u: usize| {
+            control[u].flown().then(|| Mover {
+                position: status[u].position,
+                stopping_point: status[u].stopping_point(),
+                on_a_flight: legs[u].is_some_and(|leg| leg.flight.is_some() && !leg.arrived && !leg.parked),
+            })
+        };
+        for (u, flight) in self.airspace.make_way(cause, in_the_way, &self.fence, mover, self.t0 + now) {
+            self.fleet.set_target(u, flight);
+            if let Some(leg) = self.legs[u] {
                 self.legs[u] = Some(Leg { flight: None, retry: now, ..leg });
             }
         }
