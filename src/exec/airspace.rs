@@ -1189,8 +1189,8 @@ mod tests {
 
     /// Vehicle 1 flies east through vehicle 0's way home and stops; where it stops, vehicle 2
     /// will fly by, so vehicle 2 stops too: the vehicles in the way of a stop get out of it in
-    /// turn. One outside the geofence keeps flying (a stop there would leave it), and one not
-    /// the executor's to fly is left alone.
+    /// turn. One whose stop would be outside the geofence stops where it is (and, still in the
+    /// way, moves aside), and one not the executor's to fly is left alone.
     #[test]
     fn the_vehicles_in_the_way_of_a_stop_stop_in_turn() {
         let one_level = Layers { base: 20.0, spacing: 2.5, ceiling: 20.0 };
