@@ -1,7 +1,8 @@
 """Rebuilds a resumable run folder from the committed model files (run from models/train/).
 
-Run folders (`runs/`) are not committed, so a fresh checkout cannot `train.py --resume` the run
-that produced `models/dcmrta.onnx`. This writes `runs/NAME/checkpoint.pt` and `runs/NAME/log.csv`
+Run folders (`runs/`) are not committed (but for the checkpoints of the recipe's runs in
+progress, `runs/README.md`), so a fresh checkout cannot `train.py --resume` the run that
+produced `models/dcmrta.onnx`. This writes `runs/NAME/checkpoint.pt` and `runs/NAME/log.csv`
 from what is committed, as a run of `--recipe` that has reached the card's REINFORCE iteration
 (append a stage to the recipe to train on from there):
   - the network and the baseline: the ONNX weights (the exported baseline's);
